@@ -1,0 +1,5 @@
+import sys
+
+from encomp.cli import main
+
+sys.exit(main())

@@ -1,0 +1,59 @@
+"""Small validation helpers shared by the config dataclasses (core layer)."""
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from encomp.errors import ConfigError
+
+
+def finite(owner: str, name: str, value: Any) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{owner}.{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise ConfigError(f"{owner}.{name} must be finite, got {value!r}")
+    return v
+
+
+def positive(owner: str, name: str, value: Any) -> float:
+    v = finite(owner, name, value)
+    if v <= 0:
+        raise ConfigError(f"{owner}.{name} must be > 0, got {value!r}")
+    return v
+
+
+def non_negative(owner: str, name: str, value: Any) -> float:
+    v = finite(owner, name, value)
+    if v < 0:
+        raise ConfigError(f"{owner}.{name} must be >= 0, got {value!r}")
+    return v
+
+
+def in_range(owner: str, name: str, value: Any, lo: float, hi: float) -> float:
+    v = finite(owner, name, value)
+    if not (lo <= v <= hi):
+        raise ConfigError(f"{owner}.{name} must be in [{lo}, {hi}], got {value!r}")
+    return v
+
+
+def positive_int(owner: str, name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int,)) or value <= 0:
+        raise ConfigError(f"{owner}.{name} must be a positive int, got {value!r}")
+    return int(value)
+
+
+def check_fields(obj: Any, **rules: Any) -> None:
+    """Validate dataclass fields: ``rules`` maps field name to a checker above.
+
+    Checkers taking bounds are passed as ``(checker, lo, hi)`` tuples.
+    """
+    owner = type(obj).__name__
+    for name, rule in rules.items():
+        value = getattr(obj, name)
+        if isinstance(rule, tuple):
+            fn, *args = rule
+            fn(owner, name, value, *args)
+        else:
+            rule(owner, name, value)
