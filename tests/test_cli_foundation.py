@@ -1,0 +1,42 @@
+"""Smoke tests of the foundation commands, run as a user runs them (subprocess)."""
+import json
+import subprocess
+import sys
+
+import pytest
+
+
+def encomp(*args, cwd=None):
+    return subprocess.run([sys.executable, "-m", "encomp", *args], capture_output=True, text=True, cwd=cwd, timeout=300)
+
+
+def test_demo_writes_png_and_summary(tmp_path):
+    out = tmp_path / "demo"
+    r = encomp("demo", "--scenario", "urban", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert str(out.resolve()) in r.stdout
+    s = json.loads((out / "summary.json").read_text())
+    assert s["scenario"] == "urban" and 0.0 <= s["exposure_pct"] <= 100.0
+    assert {"n_collisions", "reached_goal", "time_s", "length_m"} <= set(s)
+    assert (out / "top_view.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_scenario_show(tmp_path):
+    png = tmp_path / "u.png"
+    r = encomp("scenario", "show", "scenarios/urban.toml", "--out", str(png))
+    assert r.returncode == 0, r.stderr
+    assert png.stat().st_size > 10_000
+
+
+def test_bench_json_has_sim_figures():
+    r = encomp("bench", "--json", "--reps", "3", "--stages", "sim")
+    assert r.returncode == 0, r.stderr
+    d = json.loads(r.stdout)
+    assert d["lidar_scan_ms"] > 0 and d["los_truth_ms"] > 0 and d["lidar_rays"] >= 57600
+
+
+def test_bad_scenario_exits_2_with_message(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[world\n")
+    r = encomp("scenario", "show", str(bad))
+    assert r.returncode == 2 and "bad.toml" in r.stderr and "malformed" in r.stderr
