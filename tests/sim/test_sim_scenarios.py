@@ -70,7 +70,8 @@ def test_shipped_scenarios_meet_the_brief(name):
     sim = Simulator(s)
     direct = route_exposure(sim, np.vstack([s.start.xy, s.goal_xy]), speed_mps=1.0).mean()
     covert = route_exposure(sim, np.vstack([s.start.xy, s.covert_route, s.goal_xy]), speed_mps=1.0).mean()
-    # measured 2026-12-13: urban 1.00 / 0.19, forest 0.97 / 0.24, mixed 0.78 / 0.24
+    # measured 2026-12-13 (direct / covert): urban 0.79 / 0.11, forest 0.78 / 0.00, mixed 0.75 / 0.10;
+    # covert route lengths 112 m vs 104 m direct (1.08x)
     assert direct >= 0.65, f"{name}: direct route exposure {direct:.2f}"
     assert covert <= 0.30, f"{name}: covert route exposure {covert:.2f}"
     # the covert route is drivable: it never enters an object
