@@ -40,3 +40,17 @@ def test_bad_scenario_exits_2_with_message(tmp_path):
     bad.write_text("[world\n")
     r = encomp("scenario", "show", str(bad))
     assert r.returncode == 2 and "bad.toml" in r.stderr and "malformed" in r.stderr
+
+
+def test_eval_then_replay(tmp_path):
+    out = tmp_path / "ev"
+    r = encomp("eval", "--scenarios", "urban", "--planners", "straight-line", "--seeds", "1", "--max-time", "3",
+               "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert (out / "table.md").exists() and (out / "plots" / "urban_metrics.png").exists()
+    row = json.loads((out / "runs.jsonl").read_text().splitlines()[0])
+    rp = encomp("replay", row["log"], "--out", str(tmp_path / "rp"), "--stride", "10")
+    assert rp.returncode == 0, rp.stderr
+    assert (tmp_path / "rp" / "replay.gif").stat().st_size > 1000
+    mcap = (tmp_path / "rp" / "run.mcap").read_bytes()
+    assert mcap[:8] == b"\x89MCAP0\r\n"

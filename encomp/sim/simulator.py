@@ -66,8 +66,18 @@ class SensorConfig:
     gps_sigma_m: float = 2.0
     gps_dropout_prob: float = 0.02
     gps_outages_s: tuple[tuple[float, float], ...] = ()
+    #: the robot's own threat detector (camera/LiDAR people detector): threats in line of
+    #: sight of the sensor within ``detect_range_m`` are reported with position noise
+    #: ``detect_sigma_m`` and probability ``detect_prob`` per step; false alarms appear
+    #: at ``false_alarm_rate`` per step uniformly within range.
+    detect_range_m: float = 40.0
+    detect_sigma_m: float = 1.0
+    detect_prob: float = 0.9
+    false_alarm_rate: float = 0.01
 
     def __post_init__(self) -> None:
+        V.check_fields(self, detect_range_m=V.positive, detect_sigma_m=V.non_negative,
+                       detect_prob=(V.in_range, 0.0, 1.0), false_alarm_rate=V.non_negative)
         V.check_fields(self, odom_v_sigma_mps=V.non_negative, odom_omega_sigma_radps=V.non_negative,
                        odom_scale_sigma=V.non_negative, odom_bias_sigma_radps=V.non_negative,
                        gps_rate_hz=V.positive, gps_sigma_m=V.non_negative, gps_dropout_prob=(V.in_range, 0.0, 1.0))
@@ -144,6 +154,7 @@ class SimStep:
     odom: OdomReading
     gps: GpsFix
     threats: ThreatTruth
+    detections_xy: np.ndarray  # (K, 2) the robot's own threat detections (noisy, may hold false alarms)
     exposed: bool
     collided: bool
     detected: bool
@@ -247,14 +258,28 @@ class Simulator:
         det_t = np.array([th.detection_time_s for th in self.scenario.threats])
         self.detected_by |= self.exposure_s >= det_t - 1e-9  # 10 × 0.1 s sums to 0.999…
         gps = self._gps()
+        dets = self._detections(eye)
         goal = np.asarray(self.scenario.goal_xy)
         reached = bool(np.hypot(self.pose.x_m - goal[0], self.pose.y_m - goal[1]) <= self.scenario.goal_tolerance_m)
         return SimStep(
             t_s=self.t_s, pose=self.pose, v_mps=self.v, omega_radps=self.omega, odom=odom, gps=gps,
             threats=ThreatTruth(xy, hd, eye, in_sight, self.exposure_s.copy(), self.detected_by.copy()),
+            detections_xy=dets,
             exposed=bool(in_sight.any()), collided=collided, detected=bool(self.detected_by.any()),
             goal_reached=reached, timed_out=self.t_s >= self.scenario.time_limit_s,
         )
+
+    def _detections(self, eye: np.ndarray) -> np.ndarray:
+        s = self.config.sensors
+        sensor = np.array([self.pose.x_m, self.pose.y_m, self.ground_z() + self.config.robot.height_m])
+        dist = np.linalg.norm(eye - sensor[None], axis=1)
+        los = self.world.line_of_sight(sensor[None], eye)[0]
+        seen = los & (dist <= s.detect_range_m) & (self.rng.random(len(eye)) < s.detect_prob)
+        out = eye[seen, :2] + self.rng.normal(0.0, s.detect_sigma_m, (int(seen.sum()), 2))
+        if self.rng.random() < s.false_alarm_rate:
+            a, r = self.rng.uniform(-math.pi, math.pi), s.detect_range_m * math.sqrt(self.rng.random())
+            out = np.vstack([out, [[self.pose.x_m + r * math.cos(a), self.pose.y_m + r * math.sin(a)]]])
+        return out.reshape(-1, 2)
 
     def _gps(self) -> GpsFix:
         s = self.config.sensors

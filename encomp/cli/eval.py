@@ -1,0 +1,63 @@
+"""``encomp eval``: scenario × planner × seed in closed loop against ground truth."""
+from __future__ import annotations
+
+from pathlib import Path
+
+
+def register(sub) -> None:
+    p = sub.add_parser("eval", help="closed-loop evaluation with the paper's metrics (resumable)")
+    p.add_argument("--scenarios", default="scenarios/", help="a folder of .toml files, or comma-separated names/files")
+    p.add_argument("--planners", default="encomp,cover-only,phi-grid,shortest", help="comma-separated planner names")
+    p.add_argument("--seeds", type=int, default=20, help="number of seeds (0..N-1)")
+    p.add_argument("--seed-offset", type=int, default=0)
+    p.add_argument("--out", required=True, help="output folder (re-running resumes)")
+    p.add_argument("--backend", choices=["local", "ray"], default="local")
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
+    p.add_argument("--max-time", type=float, default=None, help="cap each run's time limit, s")
+    p.add_argument("--cover-radius", type=float, default=3.0, help="m from a true cover object counting as cover")
+    p.add_argument("--no-plots", action="store_true")
+    p.add_argument("--no-logs", action="store_true", help="do not write per-run replay logs")
+    p.set_defaults(func=_run)
+
+
+def _scenario_list(spec: str) -> list[str]:
+    from encomp.errors import InputError
+
+    path = Path(spec)
+    if path.is_dir():
+        files = sorted(str(f) for f in path.glob("*.toml"))
+        if not files:
+            raise InputError(f"--scenarios: folder {spec!r} holds no .toml files")
+        return files
+    return [s for s in spec.split(",") if s]
+
+
+def _run(args) -> int:
+    import json
+
+    from encomp.evaluation.harness import markdown_table, run_grid, summarize
+    from encomp.errors import InputError
+
+    if args.seeds < 1:
+        raise InputError(f"--seeds must be >= 1, got {args.seeds}")
+    scenarios = _scenario_list(args.scenarios)
+    planners = [p for p in args.planners.split(",") if p]
+    out = Path(args.out)
+    rows = run_grid(scenarios, planners, list(range(args.seed_offset, args.seed_offset + args.seeds)), out,
+                    backend=args.backend, workers=args.workers, ray_address=args.address,
+                    cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs)
+    summ = summarize(rows)
+    (out / "summary.json").write_text(json.dumps(summ, indent=2))
+    table = markdown_table(summ)
+    (out / "table.md").write_text(table)
+    if not args.no_plots:
+        from encomp.plots.eval import write_eval_plots
+
+        write_eval_plots(out, rows, summ)
+    print(table)
+    failed = [r for r in rows if r.get("status") != "ok"]
+    if failed:
+        print(f"{len(failed)} run(s) failed; see 'error' in {out / 'runs.jsonl'}")
+    print(out.resolve())
+    return 0

@@ -1,0 +1,88 @@
+"""Evaluation harness: resumable rows, failures recorded, metrics, backends."""
+import json
+
+import numpy as np
+import pytest
+
+from encomp.evaluation import EvalConfig, compute_metrics, run_episode
+from encomp.evaluation.harness import markdown_table, read_rows, run_grid, summarize
+from encomp.evaluation.log import load_run_log
+from encomp.evaluation.policies import StraightLinePolicy
+from encomp.sim import load_scenario
+
+FAST = dict(max_time_s=4.0, progress=False)
+
+
+def test_metrics_hand_case():
+    t = np.arange(5) * 0.1
+    xy = np.column_stack([np.arange(5) * 0.1, np.zeros(5)])
+    m = compute_metrics(t, xy, [True, True, False, False, False], [0.5, 5.0, 5.0, 1.0, 9.0], True, False, False, False,
+                        EvalConfig(cover_radius_m=2.0))
+    # the last sample closes the run: 4 intervals of 0.1 s; exposed 2 of 4, in cover 2 of 4
+    assert m.success and m.exposure_pct == pytest.approx(50.0) and m.cover_pct == pytest.approx(50.0)
+    assert m.length_m == pytest.approx(0.4) and m.time_s == pytest.approx(0.4)
+    assert not compute_metrics(t, xy, [False] * 5, [9.0] * 5, True, False, True, False).success  # detected
+
+
+def test_resume_never_duplicates_or_loses_rows(tmp_path):
+    out = tmp_path / "ev"
+    rows = run_grid(["urban"], ["straight-line"], [0, 1], out, **FAST)
+    assert [r["key"] for r in rows] == ["urban|straight-line|0", "urban|straight-line|1"]
+    # a kill mid-write leaves a torn last line: it is dropped and that run redone
+    p = out / "runs.jsonl"
+    lines = p.read_text().splitlines()
+    p.write_text(lines[0] + "\n" + lines[1][: len(lines[1]) // 2])
+    rows2 = run_grid(["urban"], ["straight-line"], [0, 1, 2], out, **FAST)
+    keys = [r["key"] for r in rows2]
+    assert sorted(keys) == ["urban|straight-line|0", "urban|straight-line|1", "urban|straight-line|2"]
+    assert len(keys) == len(set(keys))
+    again = run_grid(["urban"], ["straight-line"], [0, 1, 2], out, **FAST)
+    assert len(again) == 3
+    # the same seed gives the same row when redone
+    r1 = next(r for r in rows if r["seed"] == 1)
+    r1b = next(r for r in rows2 if r["seed"] == 1)
+    assert r1["exposure_pct"] == r1b["exposure_pct"] and r1["length_m"] == r1b["length_m"]
+
+
+def test_failures_are_recorded_and_evaluation_goes_on(tmp_path):
+    bad = tmp_path / "broken.toml"
+    bad.write_text("[world\n")
+    rows = run_grid([str(bad), "urban"], ["no-such-planner", "straight-line"], [0], tmp_path / "ev", **FAST)
+    by = {r["key"]: r for r in rows}
+    assert by["broken|straight-line|0"]["status"] == "failed" and "ScenarioError" in by["broken|straight-line|0"]["error"]
+    assert "no-such-planner" in by["urban|no-such-planner|0"]["error"]
+    assert by["urban|straight-line|0"]["status"] == "ok"
+    table = markdown_table(summarize(rows))
+    assert "Threat exposure" in table and "straight-line" in table
+
+
+class Exploding(StraightLinePolicy):
+    name = "exploding"
+
+    def act(self, obs):
+        if obs.t_s > 0.5:
+            raise RuntimeError("boom")
+        return super().act(obs)
+
+
+def test_policy_exception_is_recorded_not_raised():
+    rec = run_episode(load_scenario("urban"), Exploding(), seed=0, max_time_s=3.0)
+    assert rec.error == "RuntimeError: boom" and not rec.metrics.success and len(rec.t_s) >= 5
+
+
+def test_run_log_round_trip(tmp_path):
+    rows = run_grid(["urban"], ["straight-line"], [0], tmp_path / "ev", **FAST)
+    log = load_run_log(rows[0]["log"])
+    assert log.meta["scenario"] == "urban" and log["pose"].shape[1] == 3
+    assert log["exposed"].shape == log["t_s"].shape
+    assert log.meta["metrics"]["exposure_pct"] == pytest.approx(rows[0]["exposure_pct"])
+
+
+def test_ray_backend_rows_equal_local(tmp_path):
+    pytest.importorskip("ray", reason="Ray is an optional extra ('ray'); CI installs it")
+    local = run_grid(["urban"], ["straight-line"], [0, 1], tmp_path / "a", write_logs=False, **FAST)
+    ray_rows = run_grid(["urban"], ["straight-line"], [0, 1], tmp_path / "b", backend="ray", workers=2,
+                        write_logs=False, **FAST)
+    strip = lambda rs: sorted(({k: v for k, v in r.items() if k not in ("wall_s", "cycle_ms_median", "stage_ms_median")}
+                               for r in rs), key=lambda r: r["key"])
+    assert strip(local) == strip(ray_rows)
