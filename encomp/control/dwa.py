@@ -1,0 +1,162 @@
+"""Dynamic Window Approach safety layer (Fox, Burgard, Thrun 1997; paper: Implementation Details).
+
+The dynamic window is the set of (v, ω) reachable within one control period
+from the current command under the acceleration limits, intersected with the
+cycle's limits (``f_v``, ``f_ω``). Each sample is rolled out as a constant
+(v, ω) arc over ``sim_time_s``. A sample is admissible when the arc keeps
+``robot_radius_m`` clear of every obstacle point and the robot can still stop
+before the nearest obstacle on the arc (``v <= sqrt(2 · a_brake · dist)``).
+The score of an admissible sample is::
+
+    w_heading · heading + w_clearance · clearance + w_speed · v / v_max
+
+with ``heading = 1 − |angle(goal − arc end) − θ_end| / π``, and ``clearance``
+the arc's minimum clearance, capped at ``clearance_cap_m`` and normalised to [0, 1].
+With no admissible sample the command is the hardest allowed braking with ω = 0.
+"""
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from encomp import _validate as V
+from encomp.errors import InputError
+from encomp.control.path import unicycle_rollout
+
+__all__ = ["DwaConfig", "DwaStatus", "DwaResult", "dwa_command"]
+
+
+class DwaStatus(str, enum.Enum):
+    OK = "ok"
+    NO_ADMISSIBLE = "no_admissible"  #: every sample collides; braking command returned
+
+
+@dataclass(frozen=True)
+class DwaConfig:
+    """DWA settings (see module docstring)."""
+
+    control_dt_s: float = 0.1
+    sim_time_s: float = 1.5
+    sim_dt_s: float = 0.1
+    n_v: int = 9
+    n_omega: int = 21
+    accel_max_mps2: float = 1.0
+    alpha_max_radps2: float = 3.0
+    robot_radius_m: float = 0.4
+    clearance_cap_m: float = 2.0
+    w_heading: float = 1.0
+    w_clearance: float = 0.6
+    w_speed: float = 0.4
+
+    def __post_init__(self) -> None:
+        V.check_fields(self, control_dt_s=V.positive, sim_time_s=V.positive, sim_dt_s=V.positive,
+                       n_v=V.positive_int, n_omega=V.positive_int, accel_max_mps2=V.positive,
+                       alpha_max_radps2=V.positive, robot_radius_m=V.non_negative, clearance_cap_m=V.positive,
+                       w_heading=V.non_negative, w_clearance=V.non_negative, w_speed=V.non_negative)
+
+
+@dataclass(frozen=True)
+class DwaResult:
+    """Outcome of one DWA cycle.
+
+    Attributes:
+        status: :class:`DwaStatus`.
+        command: ``(v_mps, omega_radps)``.
+        trajectory: ``(S, 3)`` the chosen arc (poses after each ``sim_dt_s``).
+        score: score of the chosen sample (``-inf`` when none was admissible).
+        min_clearance_m: clearance of the chosen arc.
+        n_admissible: number of admissible samples out of ``n_samples``.
+    """
+
+    status: DwaStatus
+    command: tuple[float, float]
+    trajectory: np.ndarray
+    score: float
+    min_clearance_m: float
+    n_admissible: int
+    n_samples: int
+
+
+def _clearance(traj_xy: np.ndarray, obstacles: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per arc: min distance to obstacles ``(K,)`` and path length up to the closest approach."""
+    K, S, _ = traj_xy.shape
+    if len(obstacles) == 0:
+        return np.full(K, np.inf), np.full(K, np.inf)
+    d = np.hypot(traj_xy[..., None, 0] - obstacles[None, None, :, 0],
+                 traj_xy[..., None, 1] - obstacles[None, None, :, 1]).min(axis=-1)  # (K, S)
+    return d.min(axis=1), d
+
+
+def dwa_command(pose, current_command, goal_xy_m, obstacles_xy_m, *, v_max_mps: float, omega_max_radps: float,
+                config: DwaConfig = DwaConfig()) -> DwaResult:
+    """Best admissible (v, ω) in the dynamic window.
+
+    Args:
+        pose: ``(x, y, yaw)`` or ``Pose2``, world frame.
+        current_command: current (v, ω).
+        goal_xy_m: ``(2,)`` local goal (e.g. a look-ahead point on the path), world frame.
+        obstacles_xy_m: ``(K, 2)`` obstacle points, world frame (may be empty).
+        v_max_mps, omega_max_radps: the cycle's limits.
+    """
+    c = config
+    x0 = np.asarray(pose.as_array() if hasattr(pose, "as_array") else pose, dtype=np.float64).ravel()
+    if x0.shape != (3,) or not np.all(np.isfinite(x0)):
+        raise InputError(f"pose must be 3 finite numbers (x, y, yaw), got {pose!r}")
+    u0 = np.asarray(current_command, dtype=np.float64).ravel()
+    if u0.shape != (2,) or not np.all(np.isfinite(u0)):
+        raise InputError(f"current_command must be 2 finite numbers, got {current_command!r}")
+    g = np.asarray(goal_xy_m, dtype=np.float64).ravel()
+    if g.shape != (2,) or not np.all(np.isfinite(g)):
+        raise InputError(f"goal_xy_m must be 2 finite numbers, got {goal_xy_m!r}")
+    obs = np.asarray(obstacles_xy_m if obstacles_xy_m is not None else np.zeros((0, 2)), dtype=np.float64)
+    if obs.ndim != 2 or obs.shape[1] != 2:
+        raise InputError(f"obstacles_xy_m must have shape (K, 2), got {obs.shape}")
+    obs = obs[np.all(np.isfinite(obs), axis=1)]
+    for name, val in (("v_max_mps", v_max_mps), ("omega_max_radps", omega_max_radps)):
+        if not (math.isfinite(float(val)) and float(val) >= 0):
+            raise InputError(f"{name} must be a finite number >= 0, got {val!r}")
+    v_lo = max(0.0, u0[0] - c.accel_max_mps2 * c.control_dt_s)
+    v_hi = min(float(v_max_mps), u0[0] + c.accel_max_mps2 * c.control_dt_s)
+    if v_hi < v_lo:  # limit dropped below the current speed: the limit wins
+        v_lo = v_hi = float(v_max_mps)
+    w_lo = max(-float(omega_max_radps), u0[1] - c.alpha_max_radps2 * c.control_dt_s)
+    w_hi = min(float(omega_max_radps), u0[1] + c.alpha_max_radps2 * c.control_dt_s)
+    if w_hi < w_lo:
+        w_lo = w_hi = float(np.clip(u0[1], -omega_max_radps, omega_max_radps))
+    vs = np.linspace(v_lo, v_hi, c.n_v)
+    ws = np.unique(np.concatenate([np.linspace(w_lo, w_hi, c.n_omega), [np.clip(0.0, w_lo, w_hi)]]))
+    V_, W_ = np.meshgrid(vs, ws, indexing="ij")
+    V_, W_ = V_.ravel(), W_.ravel()
+    n_steps = max(1, int(round(c.sim_time_s / c.sim_dt_s)))
+    traj = unicycle_rollout(x0, V_, W_, c.sim_dt_s, n_steps)  # (K, S, 3)
+    clear_min, d_all = _clearance(traj[..., :2], obs)
+    if len(obs):
+        # Fox et al.: an arc that meets an obstacle is admissible only if the
+        # robot can brake to a stop before the first colliding step.
+        near = d_all <= c.robot_radius_m
+        first = np.where(near.any(axis=1), near.argmax(axis=1), n_steps)
+        dist_to_hit = V_ * c.sim_dt_s * first
+        admissible = (clear_min > c.robot_radius_m) | (
+            (first >= 1) & (V_ * V_ / (2.0 * c.accel_max_mps2) < dist_to_hit - 1e-9))
+    else:
+        admissible = np.ones_like(V_, dtype=bool)
+    end = traj[:, -1, :]
+    ang = np.arctan2(g[1] - end[:, 1], g[0] - end[:, 0])
+    head = 1.0 - np.abs((ang - end[:, 2] + np.pi) % (2 * np.pi) - np.pi) / np.pi
+    clear = np.minimum(np.where(np.isfinite(clear_min), clear_min, c.clearance_cap_m), c.clearance_cap_m)
+    clear = clear / c.clearance_cap_m
+    vnorm = V_ / max(float(v_max_mps), 1e-9)
+    score = c.w_heading * head + c.w_clearance * clear + c.w_speed * vnorm
+    n_adm = int(np.count_nonzero(admissible))
+    if n_adm == 0:
+        v_brake = max(0.0, min(float(v_max_mps), u0[0] - c.accel_max_mps2 * c.control_dt_s))
+        tr = unicycle_rollout(x0, np.array([v_brake]), np.array([0.0]), c.sim_dt_s, n_steps)[0]
+        cm, _ = _clearance(tr[None, :, :2], obs)
+        return DwaResult(DwaStatus.NO_ADMISSIBLE, (v_brake, 0.0), tr, -math.inf, float(cm[0]), 0, len(V_))
+    score = np.where(admissible, score, -np.inf)
+    k = int(np.argmax(score))
+    return DwaResult(DwaStatus.OK, (float(V_[k]), float(W_[k])), traj[k], float(score[k]), float(clear_min[k]),
+                     n_adm, len(V_))
