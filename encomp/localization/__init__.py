@@ -1,0 +1,14 @@
+"""Localization stage: GTSAM iSAM2 Pose2 localizer, TUM I/O, ATE, Plaza dataset, ICP factors.
+
+Imports only the core (geometry, errors, _validate); gtsam, scipy and open3d are
+imported where used.
+"""
+from __future__ import annotations
+
+from encomp.localization.datasets import PlazaData, load_plaza, plaza_path
+from encomp.localization.isam import LocalizationEstimate, Localizer, LocalizerConfig
+from encomp.localization.scan_match import IcpResult, icp_pose2
+from encomp.localization.trajio import AteResult, associate, ate_rmse, read_tum, write_tum
+
+__all__ = ["Localizer", "LocalizerConfig", "LocalizationEstimate", "PlazaData", "load_plaza", "plaza_path",
+           "IcpResult", "icp_pose2", "AteResult", "associate", "ate_rmse", "read_tum", "write_tum"]
