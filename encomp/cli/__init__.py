@@ -1,18 +1,27 @@
 """The ``encomp`` command line (top layer).
 
 Each subcommand lives in its own module under ``encomp.cli`` exposing
-``register(subparsers)``; the module sets ``func`` on its parser. Add a module
-name to ``_COMMANDS`` to add a command.
+``register(subparsers)``; the module sets ``func`` on its parser. Modules are
+discovered: adding ``encomp/cli/<name>.py`` adds the command (``_ORDER`` only
+sets the order in ``--help``).
 """
 from __future__ import annotations
 
 import argparse
 import importlib
+import pkgutil
 import sys
 
 from encomp.errors import EncompError
 
-_COMMANDS = ["demo", "scenario", "bench", "eval", "replay"]
+_ORDER = ["demo", "plan", "eval", "replay", "scenario", "maps", "atave", "dataset", "train", "bench"]
+
+
+def _commands() -> list[str]:
+    import encomp.cli as pkg
+
+    found = [m.name for m in pkgutil.iter_modules(pkg.__path__) if not m.name.startswith("_")]
+    return [n for n in _ORDER if n in found] + sorted(n for n in found if n not in _ORDER)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -22,7 +31,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--version", action="version", version=f"encomp-nav {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
-    for name in _COMMANDS:
+    for name in _commands():
         importlib.import_module(f"encomp.cli.{name}").register(sub)
     return p
 

@@ -39,8 +39,8 @@ class StraightLinePolicy:
 def policy_names() -> list[str]:
     names = ["straight-line"]
     try:
-        from planners.registry import available
-        names += list(available())
+        from planners.registry import names as planner_names
+        names += list(planner_names())
     except ImportError:  # planners not built yet
         pass
     return names
