@@ -1,0 +1,119 @@
+"""Point-cloud input: validation and real-format readers (stage layer).
+
+Points are ``(N, 3)`` float64 x, y, z in metres, in whatever frame the
+caller states (the pipeline wants the world frame). Rows with NaN or
+infinite coordinates are *dropped* and counted (a real LiDAR reports no-return
+beams that way); a wrong shape or type is an :class:`~encomp.errors.InputError`.
+"""
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+
+import numpy as np
+
+from encomp.errors import InputError
+
+__all__ = ["CleanCloud", "clean_points", "read_point_cloud", "SUPPORTED_SUFFIXES"]
+
+SUPPORTED_SUFFIXES = (".las", ".laz", ".pcd", ".ply")
+
+
+@dataclass(frozen=True)
+class CleanCloud:
+    """A validated cloud.
+
+    Attributes:
+        points: ``(N, 3)`` float64, all finite.
+        n_dropped: rows removed for NaN/inf coordinates.
+    """
+
+    points: np.ndarray
+    n_dropped: int
+
+
+def clean_points(points, name: str = "points") -> CleanCloud:
+    """Validate ``points`` (array-like ``(N, 3)``; extra columns are ignored).
+
+    Raises:
+        InputError: not numeric, not 2-D, or fewer than 3 columns (message names
+            ``name`` and the shape / dtype).
+    """
+    try:
+        a = np.asarray(points, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a numeric (N, 3) array, got {type(points).__name__}") from None
+    if a.ndim == 1 and a.size == 0:
+        a = a.reshape(0, 3)
+    if a.ndim != 2 or a.shape[1] < 3:
+        raise InputError(f"{name} must have shape (N, 3), got {a.shape}")
+    a = a[:, :3]
+    ok = np.isfinite(a).all(axis=1)
+    n_bad = int(a.shape[0] - np.count_nonzero(ok))
+    if n_bad:
+        a = a[ok]
+    return CleanCloud(np.ascontiguousarray(a), n_bad)
+
+
+def _read_las(path: str) -> np.ndarray:
+    import laspy
+
+    try:
+        with laspy.open(path) as f:
+            las = f.read()
+        xyz = np.column_stack([np.asarray(las.x, dtype=np.float64), np.asarray(las.y, dtype=np.float64),
+                               np.asarray(las.z, dtype=np.float64)])
+    except Exception as exc:  # laspy raises many types (LaspyException, ValueError, struct errors)
+        raise InputError(f"path {path!r}: not a readable LAS/LAZ file ({type(exc).__name__}: {exc})") from None
+    return xyz
+
+
+def _read_o3d(path: str) -> np.ndarray:
+    import open3d as o3d
+
+    suffix = os.path.splitext(path)[1].lower()
+    with open(path, "rb") as fh:
+        head = fh.read(64)
+    magic = {".ply": b"ply", ".pcd": None}[suffix]
+    if magic is not None and not head.startswith(magic):
+        raise InputError(f"path {path!r}: not a PLY file (header {head[:16]!r})")
+    if suffix == ".pcd" and b"VERSION" not in head and b"FIELDS" not in head and not head.startswith(b"#"):
+        raise InputError(f"path {path!r}: not a PCD file (header {head[:16]!r})")
+    pcd = o3d.io.read_point_cloud(path, format=suffix[1:], print_progress=False)
+    xyz = np.asarray(pcd.points, dtype=np.float64)
+    declared = _declared_points(path, suffix)
+    # Open3D reports a parse failure only on stderr and returns an empty cloud.
+    if declared is not None and declared > 0 and len(xyz) != declared:
+        raise InputError(f"path {path!r}: file declares {declared} points but {len(xyz)} could be read "
+                         "(truncated or malformed)")
+    return xyz.reshape(-1, 3)
+
+
+def _declared_points(path: str, suffix: str) -> int | None:
+    with open(path, "rb") as fh:
+        head = fh.read(4096)
+    for line in head.split(b"\n"):
+        parts = line.strip().split()
+        if suffix == ".pcd" and len(parts) == 2 and parts[0] == b"POINTS":
+            return int(parts[1])
+        if suffix == ".ply" and len(parts) == 3 and parts[:2] == [b"element", b"vertex"]:
+            return int(parts[2])
+    return None
+
+
+def read_point_cloud(path) -> np.ndarray:
+    """Read a LAS/LAZ (laspy) or PCD/PLY (Open3D) file into ``(N, 3)`` float64 (x, y, z in m).
+
+    Raises:
+        InputError: unknown suffix, missing file, or a file that cannot be parsed
+            (truncated, wrong magic, fewer points than declared); the message names the path.
+    """
+    p = os.fspath(path)
+    suffix = os.path.splitext(p)[1].lower()
+    if suffix not in SUPPORTED_SUFFIXES:
+        raise InputError(f"path {p!r}: unsupported point-cloud suffix {suffix!r} (supported: {SUPPORTED_SUFFIXES})")
+    if not os.path.isfile(p):
+        raise InputError(f"path {p!r}: no such file")
+    if suffix in (".las", ".laz"):
+        return _read_las(p)
+    return _read_o3d(p)

@@ -1,0 +1,179 @@
+"""Frozen, validated configuration of the perception stage (stage layer).
+
+Every threshold of the paper's "Finding Cover" section lives here, with the
+defaults validated on the synthetic and simulated scenes (see
+``tests/perception`` and ``encomp.evaluation.perception``).
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
+from encomp.errors import ConfigError
+
+__all__ = ["GroundConfig", "ClusterConfig", "CoverConfig", "TraversabilityConfig", "PerceptionConfig"]
+
+
+@dataclass(frozen=True)
+class GroundConfig:
+    """Ground segmentation: a local lowest-point surface, not a global plane.
+
+    The cloud is binned on a ``cell_m`` grid; the per-cell minimum z is opened
+    (grey erosion then dilation) with growing windows as in a progressive
+    morphological filter, cells that stand above the opened surface by more
+    than ``dh0_m + tan(max_slope) · half_window`` are dropped as object cells,
+    holes are filled from the nearest ground cell, and a point is ground when
+    it lies within ``tolerance_m`` of the bilinear surface.
+
+    Attributes:
+        cell_m: ground-surface cell size, m.
+        windows_cells: opening window sizes (odd cells), increasing.
+        dh0_m: height an object cell must exceed the opened surface by, m.
+        max_slope_deg: steepest terrain slope the filter keeps as ground, deg.
+        tolerance_m: a point within this height of the surface is ground, m.
+    """
+
+    cell_m: float = 1.0
+    windows_cells: tuple[int, ...] = (3, 5, 9, 17)
+    dh0_m: float = 0.3
+    max_slope_deg: float = 35.0
+    tolerance_m: float = 0.2
+
+    def __post_init__(self) -> None:
+        check_fields(self, cell_m=positive, dh0_m=non_negative, tolerance_m=positive,
+                     max_slope_deg=(in_range, 0.0, 80.0))
+        w = self.windows_cells
+        if (not isinstance(w, tuple) or not w
+                or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 or k % 2 == 0 for k in w)
+                or list(w) != sorted(w)):
+            raise ConfigError(f"GroundConfig.windows_cells must be increasing odd positive ints, got {w!r}")
+
+
+@dataclass(frozen=True)
+class ClusterConfig:
+    """Euclidean cluster extraction of the non-ground points.
+
+    ``method="voxel"`` (default): sparse-voxel connected components (26
+    neighbours) on an anisotropic voxel grid, a numba union-find; two points
+    join when their voxels touch, i.e. a Euclidean clustering with a
+    tolerance of one voxel. The taller z voxel bridges the vertical gaps
+    between a spinning LiDAR's rings at range. ``method="dbscan"``: Open3D's
+    ``cluster_dbscan`` after a ``voxel_xy_m`` voxel downsample (the labels are
+    carried back to every point), the paper's stand-in for PCL.
+
+    Attributes:
+        method: ``"voxel"`` or ``"dbscan"``.
+        voxel_xy_m, voxel_z_m: voxel edge along x/y and along z, m.
+        eps_m, min_points: DBSCAN neighbourhood radius (m) and core size.
+    """
+
+    method: str = "voxel"
+    voxel_xy_m: float = 0.5
+    voxel_z_m: float = 1.0
+    eps_m: float = 0.6
+    min_points: int = 3
+
+    def __post_init__(self) -> None:
+        if self.method not in ("voxel", "dbscan"):
+            raise ConfigError(f"ClusterConfig.method must be 'voxel' or 'dbscan', got {self.method!r}")
+        check_fields(self, voxel_xy_m=positive, voxel_z_m=positive, eps_m=positive, min_points=positive_int)
+
+
+@dataclass(frozen=True)
+class CoverConfig:
+    """The paper's cover criteria ``h_j ≥ h_min, d_j ≥ d_min, v_j ≥ v_min`` and two guards.
+
+    ``h_j = max z − min z``, ``v_j = Δx·Δy·h_j`` (axis-aligned bounding box),
+    ``d_j = |C_j| / v_j`` (points per m³; ``inf`` when ``v_j = 0``).
+
+    Attributes:
+        h_min_m: minimum cluster height, m. Default 0.5 m: taller than the robot.
+        d_min_per_m3: minimum point density, points/m³. Kept low because a
+            spinning LiDAR's density falls with range² (a wall at 50 m has
+            rings 1.1 m apart); the point and height tests reject stray points.
+        v_min_m3: minimum bounding-box volume, m³ (a 0.3 m trunk seen from one
+            side, 1 m tall, is about 0.05 m³; a 5 cm pole is not cover).
+        min_points: clusters with fewer points are noise, never cover.
+        max_base_height_m: extension of the paper: the cluster's lowest point
+            must be within this height of the local ground, so an overhanging
+            canopy with no trunk under it (the robot can be seen beneath it) is
+            not cover. ``inf`` disables it (the paper's literal rule).
+        band_m: extension: points higher than this above the local ground do
+            not enter the cover density ``c_ij`` (numerator nor denominator),
+            so a cell under a canopy is not cover, and a wall cell is 1.
+            ``inf`` gives the paper's literal ``c_ij`` over all points.
+    """
+
+    h_min_m: float = 0.5
+    d_min_per_m3: float = 0.5
+    v_min_m3: float = 0.03
+    min_points: int = 3
+    max_base_height_m: float = 1.0
+    band_m: float = 2.5
+
+    def __post_init__(self) -> None:
+        check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
+                     min_points=positive_int)
+        for name in ("max_base_height_m", "band_m"):
+            v = getattr(self, name)
+            try:
+                f = float(v)
+            except (TypeError, ValueError):
+                raise ConfigError(f"CoverConfig.{name} must be a number, got {v!r}") from None
+            if not f > 0:  # inf allowed, NaN rejected
+                raise ConfigError(f"CoverConfig.{name} must be > 0 (inf allowed), got {v!r}")
+
+
+@dataclass(frozen=True)
+class TraversabilityConfig:
+    """Height-step and slope test at the robot's radius (Jackal-class defaults).
+
+    A cell is blocked when a non-ground point between ``step_max_m`` and
+    ``robot_height_m + clearance_m`` above the local ground falls in it (an
+    obstacle the body would hit; canopy above that is ignored) or when the
+    ground slope measured across the robot's diameter exceeds
+    ``max_slope_deg``. Blocked cells are inflated by ``robot_radius_m``.
+
+    Attributes:
+        robot_radius_m: robot footprint radius, m.
+        robot_height_m: robot height, m.
+        clearance_m: extra head room above the robot, m.
+        step_max_m: highest step the robot climbs (the paper's ``h_max``), m.
+        max_slope_deg: steepest slope the robot drives, deg.
+    """
+
+    robot_radius_m: float = 0.3
+    robot_height_m: float = 0.5
+    clearance_m: float = 0.3
+    step_max_m: float = 0.2
+    max_slope_deg: float = 25.0
+
+    def __post_init__(self) -> None:
+        check_fields(self, robot_radius_m=non_negative, robot_height_m=positive, clearance_m=non_negative,
+                     step_max_m=positive, max_slope_deg=(in_range, 0.0, 89.0))
+
+
+@dataclass(frozen=True)
+class PerceptionConfig:
+    """All perception settings.
+
+    Attributes:
+        ground, cluster, cover, traversability: sub-configs (see each).
+        shelter_radius_m: radius over which cover spreads into the shelter layer, m.
+        shelter_cover_min: a cell with cover density at least this is a cover cell
+            for the shelter layer (and for evaluation).
+    """
+
+    ground: GroundConfig = field(default_factory=GroundConfig)
+    cluster: ClusterConfig = field(default_factory=ClusterConfig)
+    cover: CoverConfig = field(default_factory=CoverConfig)
+    traversability: TraversabilityConfig = field(default_factory=TraversabilityConfig)
+    shelter_radius_m: float = 2.0
+    shelter_cover_min: float = 0.5
+
+    def __post_init__(self) -> None:
+        for name, cls in (("ground", GroundConfig), ("cluster", ClusterConfig), ("cover", CoverConfig),
+                          ("traversability", TraversabilityConfig)):
+            if not isinstance(getattr(self, name), cls):
+                raise ConfigError(f"PerceptionConfig.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
+        check_fields(self, shelter_radius_m=positive, shelter_cover_min=(in_range, 0.0, 1.0))

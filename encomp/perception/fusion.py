@@ -1,0 +1,167 @@
+"""Fusion of successive scans into a world-frame rolling map, and robot-centric crops."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from encomp.errors import InputError
+from encomp.geometry import Pose2
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+from encomp.perception.config import PerceptionConfig
+from encomp.perception.layers import CellStats, build_layers
+from encomp.perception.pipeline import ScanResult, process_scan, scan_stats
+
+__all__ = ["FusedMap", "crop_layer", "robot_crop", "critic_stack", "CRITIC_LAYERS"]
+
+#: Default critic channels (the paper's ``s = [C, T, H, M_g, ...]`` perception part).
+CRITIC_LAYERS = ("cover", "height", "traversable", "goal_dist", "goal_angle")
+
+
+class FusedMap:
+    """World-frame map fused over scans, on a rolling window around the robot.
+
+    The window is a fixed ``size_m`` square of ``resolution_m`` cells. When the
+    robot gets farther than ``recenter_m`` from the window centre, the window is
+    moved by a whole number of cells so that the robot is at its centre again;
+    cells that leave it are forgotten (bounded memory), cells that enter are
+    unobserved. Heights are world z, so fused scans must be in the world frame.
+
+    Args:
+        size_m: window edge, m.
+        resolution_m: cell size, m.
+        config: perception settings.
+        recenter_m: distance from the centre that triggers a shift (default size/4).
+    """
+
+    def __init__(self, size_m: float = 100.0, resolution_m: float = 0.5,
+                 config: PerceptionConfig = PerceptionConfig(), recenter_m: float | None = None,
+                 center_xy_m=(0.0, 0.0)) -> None:
+        for name, v in (("size_m", size_m), ("resolution_m", resolution_m)):
+            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+                raise InputError(f"{name} must be a positive finite number, got {v!r}")
+        self.config = config
+        self.resolution_m = float(resolution_m)
+        self.n = int(round(size_m / resolution_m))
+        if self.n < 1:
+            raise InputError(f"size_m={size_m!r} is smaller than one cell of {resolution_m!r} m")
+        self.recenter_m = float(size_m) / 4 if recenter_m is None else float(recenter_m)
+        self.stats = CellStats.empty(self._grid_at(center_xy_m))
+        self.n_scans = 0
+        self.n_dropped_outside = 0
+
+    @property
+    def grid(self) -> GridSpec:
+        return self.stats.grid
+
+    def _grid_at(self, center_xy_m) -> GridSpec:
+        d = self.resolution_m
+        half = 0.5 * self.n * d
+        # Snap the origin to whole cells so shifted windows stay aligned.
+        x0 = math.floor((center_xy_m[0] - half) / d + 0.5) * d
+        y0 = math.floor((center_xy_m[1] - half) / d + 0.5) * d
+        return GridSpec(x0, y0, d, (self.n, self.n))
+
+    def _recenter(self, xy) -> None:
+        g = self.grid
+        cx = g.x_min_m + 0.5 * self.n * g.resolution_m
+        cy = g.y_min_m + 0.5 * self.n * g.resolution_m
+        if max(abs(xy[0] - cx), abs(xy[1] - cy)) <= self.recenter_m:
+            return
+        new = self._grid_at(xy)
+        di = int(round((new.x_min_m - g.x_min_m) / g.resolution_m))
+        dj = int(round((new.y_min_m - g.y_min_m) / g.resolution_m))
+        fresh = CellStats.empty(new)
+        n = self.n
+        si0, si1 = max(di, 0), min(n + di, n)  # source rows kept
+        sj0, sj1 = max(dj, 0), min(n + dj, n)
+        if si0 < si1 and sj0 < sj1:
+            for name, a in self.stats.arrays().items():
+                getattr(fresh, name)[si0 - di:si1 - di, sj0 - dj:sj1 - dj] = a[si0:si1, sj0:sj1]
+        self.stats = fresh
+
+    def update(self, scan, pose: Pose2) -> ScanResult:
+        """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud or a :class:`ScanResult`.
+
+        The window is recentred on ``pose`` first. An empty or all-invalid scan
+        leaves the map unchanged (and is still counted in ``n_scans``).
+        """
+        if not isinstance(pose, Pose2):
+            raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")
+        res = scan if isinstance(scan, ScanResult) else process_scan(scan, self.config)
+        self._recenter((pose.x_m, pose.y_m))
+        if len(res.points):
+            inside = self.grid.contains(res.points)
+            self.n_dropped_outside += int(len(inside) - np.count_nonzero(inside))
+            scan_stats(res, self.grid, self.config, into=self.stats)
+        self.n_scans += 1
+        return res
+
+    def to_multimap(self, goal_xy_m=None) -> MultiMap:
+        """The fused layers (see :func:`~encomp.perception.layers.build_layers`)."""
+        return build_layers(self.stats, self.config, goal_xy_m)
+
+
+def crop_layer(layer: np.ndarray, grid: GridSpec, pose: Pose2, shape: tuple[int, int],
+               resolution_m: float | None = None, fill: float = np.nan) -> np.ndarray:
+    """Robot-centric crop of a world layer, rotated into the robot's heading.
+
+    Crop cell ``[u, v]`` has its centre at robot-frame ``(x_u, y_v)`` with
+    ``x_u = (u − (H−1)/2)·δ`` forward and ``y_v = (v − (W−1)/2)·δ`` left; its value
+    is the world cell under ``pose ⊕ (x_u, y_v)`` (nearest cell), ``fill`` off the map.
+    """
+    H, W = int(shape[0]), int(shape[1])
+    if H < 1 or W < 1:
+        raise InputError(f"shape must be two positive ints, got {shape!r}")
+    d = grid.resolution_m if resolution_m is None else float(resolution_m)
+    xu = (np.arange(H) - 0.5 * (H - 1)) * d
+    yv = (np.arange(W) - 0.5 * (W - 1)) * d
+    XU, YV = np.meshgrid(xu, yv, indexing="ij")
+    c, s = math.cos(pose.yaw_rad), math.sin(pose.yaw_rad)
+    # Round the rotation of exact right angles so 90° crops are exact permutations.
+    c = round(c) if abs(c - round(c)) < 1e-12 else c
+    s = round(s) if abs(s - round(s)) < 1e-12 else s
+    wx = pose.x_m + c * XU - s * YV
+    wy = pose.y_m + s * XU + c * YV
+    ij = grid.world_to_cell(np.stack([wx, wy], axis=-1))
+    ok = grid.in_bounds(ij)
+    out = np.full((H, W), fill, dtype=np.float64)
+    out[ok] = np.asarray(layer)[ij[ok][:, 0], ij[ok][:, 1]]
+    return out
+
+
+def robot_crop(mm: MultiMap, pose: Pose2, shape: tuple[int, int] = (64, 64),
+               resolution_m: float | None = None, names=None) -> MultiMap:
+    """Robot-centric crops of ``mm``'s layers as a MultiMap on a ``robot``-frame grid."""
+    names = list(mm.layers) if names is None else list(names)
+    d = mm.grid.resolution_m if resolution_m is None else float(resolution_m)
+    H, W = shape
+    g = GridSpec(-0.5 * H * d, -0.5 * W * d, d, (H, W), frame_id="robot")
+    return MultiMap(g, {n: crop_layer(mm[n], mm.grid, pose, shape, d) for n in names})
+
+
+def critic_stack(mm: MultiMap, pose: Pose2, names=CRITIC_LAYERS, shape: tuple[int, int] = (64, 64),
+                 resolution_m: float | None = None, nan_value: float = 0.0,
+                 with_known: bool = True) -> np.ndarray:
+    """``(C, H, W)`` float32 robot-centric stack for the critic.
+
+    Channels are ``names`` in order, NaN (unobserved / off map) replaced by
+    ``nan_value``; with ``with_known`` one last channel is 1 where the first
+    layer was observed and 0 where it was NaN, so the fill is never silent.
+    Height is made relative to the ground under the robot when known.
+    """
+    crops = robot_crop(mm, pose, shape, resolution_m, names)
+    chans = []
+    for n in names:
+        a = crops[n]
+        if n == "height":
+            ref = mm.sample("ground", np.array([pose.x_m, pose.y_m])) if "ground" in mm else np.nan
+            if np.isfinite(ref):
+                a = a - float(ref)
+        chans.append(a)
+    if with_known:
+        chans.append(np.isfinite(crops[names[0]]).astype(np.float64))
+    out = np.stack(chans).astype(np.float32)
+    return np.nan_to_num(out, nan=nan_value, posinf=nan_value, neginf=nan_value)

@@ -1,0 +1,109 @@
+"""Ground segmentation on uneven terrain (stage layer).
+
+Not a global plane: a local lowest-point surface filtered like a progressive
+morphological filter (Zhang et al. 2003), refined with the mean of the ground
+points per cell. See :class:`~encomp.perception.config.GroundConfig`.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from encomp.perception._kernels import bilinear, bin_mean, bin_min
+from encomp.perception.config import GroundConfig
+
+__all__ = ["GroundResult", "segment_ground"]
+
+_BIG = 1e9
+
+
+@dataclass(frozen=True)
+class GroundResult:
+    """Ground segmentation of one cloud.
+
+    Attributes:
+        is_ground: ``(N,)`` bool, True for ground points.
+        height_above_ground_m: ``(N,)`` z minus the ground surface under each point, m.
+        surface: ``(nx, ny)`` ground height at the centres of ``cell_m`` cells
+            starting at ``origin_xy_m`` (holes filled from the nearest ground cell);
+            shape ``(0, 0)`` for an empty cloud.
+        origin_xy_m: lower-left corner of the surface grid, m.
+        cell_m: surface cell size, m.
+    """
+
+    is_ground: np.ndarray
+    height_above_ground_m: np.ndarray
+    surface: np.ndarray
+    origin_xy_m: tuple[float, float]
+    cell_m: float
+
+    def height_at(self, xy_m: np.ndarray) -> np.ndarray:
+        """Ground height (m) interpolated at world points ``(M, 2)``."""
+        xy = np.ascontiguousarray(np.asarray(xy_m, dtype=np.float64).reshape(-1, 2))
+        if self.surface.size == 0:
+            return np.full(len(xy), np.nan)
+        return bilinear(self.surface, self.origin_xy_m[0], self.origin_xy_m[1], self.cell_m,
+                        np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]))
+
+
+def _fill_nearest(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
+    if valid.all():
+        return a
+    idx = ndimage.distance_transform_edt(~valid, return_distances=False, return_indices=True)
+    return a[tuple(idx)]
+
+
+def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) -> GroundResult:
+    """Split ``points`` ``(N, 3)`` (finite, m) into ground and non-ground.
+
+    An empty cloud gives empty arrays and an empty surface.
+    """
+    n = len(points)
+    c = config.cell_m
+    if n == 0:
+        return GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
+    x = np.ascontiguousarray(points[:, 0])
+    y = np.ascontiguousarray(points[:, 1])
+    z = np.ascontiguousarray(points[:, 2])
+    x0 = math.floor(x.min() / c) * c
+    y0 = math.floor(y.min() / c) * c
+    ci = ((x - x0) / c).astype(np.int64)
+    cj = ((y - y0) / c).astype(np.int64)
+    nx = int(ci.max()) + 1
+    ny = int(cj.max()) + 1
+
+    zmin = bin_min(ci, cj, z, nx, ny)
+    observed = np.isfinite(zmin)
+    keep = observed.copy()
+    tan_s = math.tan(math.radians(config.max_slope_deg))
+    for w in config.windows_cells:
+        if w == 1:
+            continue
+        surf = np.where(keep, zmin, _BIG)
+        eroded = ndimage.minimum_filter(surf, size=w, mode="nearest")
+        eroded[eroded >= _BIG] = -_BIG
+        opened = ndimage.maximum_filter(eroded, size=w, mode="nearest")
+        keep &= ~(zmin - opened > config.dh0_m + tan_s * (w // 2) * c)
+    surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
+
+    # The cell minimum sits at the downhill edge: accept points up to the slope
+    # rise across a cell, then re-estimate the surface as their per-cell mean.
+    gx, gy = np.gradient(surface1, c)
+    rise = np.minimum(np.hypot(gx, gy), tan_s) * c
+    g1 = bilinear(surface1, x0, y0, c, x, y)
+    cand = (z - g1) <= config.tolerance_m + rise[ci, cj]
+    mean = bin_mean(ci, cj, z, cand & keep[ci, cj], nx, ny)
+    valid = np.isfinite(mean)
+    if valid.any():
+        surface = _fill_nearest(np.where(valid, mean, 0.0), valid)
+    else:
+        surface = surface1
+    g = bilinear(surface, x0, y0, c, x, y)
+    hag = z - g
+    is_ground = np.abs(hag) <= config.tolerance_m
+    # Points below the surface (pits, noise) are ground, not objects.
+    is_ground |= hag < -config.tolerance_m
+    return GroundResult(is_ground, hag, surface, (x0, y0), c)

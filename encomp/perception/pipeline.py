@@ -1,0 +1,96 @@
+"""One scan through the perception stage: ground, clusters, cover, cell statistics."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+from encomp.perception._kernels import accumulate
+from encomp.perception.cloud import clean_points
+from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
+from encomp.perception.config import PerceptionConfig
+from encomp.perception.ground import GroundResult, segment_ground
+from encomp.perception.layers import CellStats, build_layers
+
+__all__ = ["ScanResult", "process_scan", "scan_stats", "maps_from_points"]
+
+
+@dataclass(frozen=True)
+class ScanResult:
+    """Everything perception derived from one cloud.
+
+    Attributes:
+        points: ``(N, 3)`` the finite input points (world frame), m.
+        n_dropped: input rows dropped for NaN/inf coordinates.
+        ground: ground segmentation of ``points``.
+        clusters: clusters of the non-ground points (labels index ``points[~ground.is_ground]``).
+        cluster_stats: per-cluster ``h_j, v_j, d_j`` and the cover decision.
+        is_cover: ``(N,)`` bool, point belongs to a cover object.
+    """
+
+    points: np.ndarray
+    n_dropped: int
+    ground: GroundResult
+    clusters: Clusters
+    cluster_stats: ClusterStats
+    is_cover: np.ndarray
+
+    @property
+    def n_cover_objects(self) -> int:
+        return int(np.count_nonzero(self.cluster_stats.is_cover))
+
+
+def process_scan(points, config: PerceptionConfig = PerceptionConfig()) -> ScanResult:
+    """Ground removal, Euclidean clustering and cover identification of one cloud.
+
+    Args:
+        points: ``(N, 3)`` x, y, z in m (world frame for mapping). NaN/inf rows are
+            dropped and counted; an empty cloud gives an empty, valid result.
+    Raises:
+        InputError: ``points`` has the wrong shape or is not numeric.
+    """
+    cc = clean_points(points, "points")
+    p = cc.points
+    ground = segment_ground(p, config.ground)
+    ng = ~ground.is_ground
+    p_ng = p[ng]
+    clusters = cluster_points(p_ng, config.cluster)
+    cstats = cluster_stats(p_ng, ground.height_above_ground_m[ng], clusters, config.cover)
+    is_cover = np.zeros(len(p), bool)
+    lab = clusters.labels
+    cov_ng = np.zeros(len(p_ng), bool)
+    ok = lab >= 0
+    cov_ng[ok] = cstats.is_cover[lab[ok]]
+    is_cover[ng] = cov_ng
+    return ScanResult(p, cc.n_dropped, ground, clusters, cstats, is_cover)
+
+
+def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
+               into: CellStats | None = None) -> CellStats:
+    """Bin a processed scan into per-cell statistics on ``grid`` (points outside are skipped).
+
+    With ``into`` the statistics are added to that accumulator (same grid) and it is returned.
+    """
+    stats = CellStats.empty(grid) if into is None else into
+    p = result.points
+    if len(p) == 0:
+        return stats
+    ij = grid.world_to_cell(p)
+    inside = grid.in_bounds(ij)
+    ci = np.where(inside, ij[:, 0], -1)
+    cj = np.where(inside, ij[:, 1], -1)
+    t = config.traversability
+    accumulate(ci, cj, np.ascontiguousarray(p[:, 2]), result.ground.height_above_ground_m,
+               result.ground.is_ground, result.is_cover, float(config.cover.band_m),
+               0.0, float(t.robot_height_m + t.clearance_m),
+               stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max)
+    return stats
+
+
+def maps_from_points(points, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
+                     goal_xy_m=None) -> MultiMap:
+    """One cloud to a :class:`MultiMap` on ``grid`` (see :func:`build_layers` for the layers)."""
+    res = process_scan(points, config)
+    return build_layers(scan_stats(res, grid, config), config, goal_xy_m)
