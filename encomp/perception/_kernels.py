@@ -150,3 +150,241 @@ def voxel_components(keys_sorted, vi, vj, vk, ny, nz):
             m += 1
         labels[a] = remap[r]
     return labels
+
+
+@nb.njit(cache=True)
+def dense_voxel_labels(vi, vj, vk, nx, ny, nz):
+    """Per-point 26-connected voxel component labels using a dense voxel index.
+
+    Args:
+        vi, vj, vk: ``(N,)`` non-negative voxel coordinates of each point, below ``nx, ny, nz``.
+    Returns:
+        ``(N,)`` int64 labels ``0..M-1`` (numbered in order of first point).
+    """
+    n = vi.shape[0]
+    vid = np.full((nx, ny, nz), -1, dtype=np.int32)
+    occ_i = np.empty(n, dtype=np.int32)
+    occ_j = np.empty(n, dtype=np.int32)
+    occ_k = np.empty(n, dtype=np.int32)
+    pv = np.empty(n, dtype=np.int64)
+    V = 0
+    for p in range(n):
+        a = vid[vi[p], vj[p], vk[p]]
+        if a < 0:
+            a = V
+            vid[vi[p], vj[p], vk[p]] = a
+            occ_i[V] = vi[p]
+            occ_j[V] = vj[p]
+            occ_k[V] = vk[p]
+            V += 1
+        pv[p] = a
+    parent = np.arange(V)
+    for a in range(V):
+        i0 = occ_i[a]
+        j0 = occ_j[a]
+        k0 = occ_k[a]
+        for di in range(0, 2):
+            ni = i0 + di
+            if ni >= nx:
+                continue
+            for dj in range(-1, 2):
+                nj = j0 + dj
+                if nj < 0 or nj >= ny:
+                    continue
+                for dk in range(-1, 2):
+                    if di == 0 and (dj < 0 or (dj == 0 and dk <= 0)):
+                        continue
+                    nk = k0 + dk
+                    if nk < 0 or nk >= nz:
+                        continue
+                    b = vid[ni, nj, nk]
+                    if b >= 0:
+                        ra = _find(parent, a)
+                        rb = _find(parent, b)
+                        if ra != rb:
+                            if ra < rb:
+                                parent[rb] = ra
+                            else:
+                                parent[ra] = rb
+    remap = np.full(V, -1, dtype=np.int64)
+    m = 0
+    vlab = np.empty(V, dtype=np.int64)
+    for a in range(V):
+        r = _find(parent, a)
+        if remap[r] < 0:
+            remap[r] = m
+            m += 1
+        vlab[a] = remap[r]
+    out = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        out[p] = vlab[pv[p]]
+    return out
+
+
+@nb.njit(cache=True)
+def cell_index(x, y, x0, y0, c):
+    """Cell indices ``floor((x − x0)/c)`` of points and the grid size they need."""
+    n = x.shape[0]
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    mi = 0
+    mj = 0
+    for k in range(n):
+        i = int((x[k] - x0) / c)
+        j = int((y[k] - y0) / c)
+        ci[k] = i
+        cj[k] = j
+        if i > mi:
+            mi = i
+        if j > mj:
+            mj = j
+    return ci, cj, mi + 1, mj + 1
+
+
+@nb.njit(cache=True)
+def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
+    """Points within ``tol + rise`` of the first surface, in kept cells."""
+    g = bilinear(surface, x0, y0, c, x, y)
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    for k in range(x.shape[0]):
+        out[k] = keep[ci[k], cj[k]] and (z[k] - g[k]) <= tol + rise[ci[k], cj[k]]
+    return out
+
+
+@nb.njit(cache=True)
+def classify(surface, x0, y0, c, x, y, z, tol):
+    """Height above the surface and the ground flag (``hag ≤ tol``, pits included)."""
+    g = bilinear(surface, x0, y0, c, x, y)
+    n = x.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        h = z[k] - g[k]
+        hag[k] = h
+        isg[k] = h <= tol
+    return hag, isg
+
+
+@nb.njit(cache=True)
+def grid_cells(x, y, x0, y0, d, nx, ny, snap):
+    """Cell indices by the GridSpec rule ``floor((x − x0)/d + snap)``; ``-1`` (both) outside.
+
+    Returns ``ci, cj, n_outside``.
+    """
+    n = x.shape[0]
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    out = 0
+    for k in range(n):
+        i = int(np.floor((x[k] - x0) / d + snap))
+        j = int(np.floor((y[k] - y0) / d + snap))
+        if i < 0 or i >= nx or j < 0 or j >= ny:
+            ci[k] = -1
+            cj[k] = -1
+            out += 1
+        else:
+            ci[k] = i
+            cj[k] = j
+    return ci, cj, out
+
+
+@nb.njit(cache=True)
+def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate):
+    """Height, cover, ground and traversability layers from cell statistics.
+
+    ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
+    around blocked cells. See :func:`encomp.perception.layers.traversability`.
+    """
+    nx, ny = n_all.shape
+    height = np.full((nx, ny), np.nan)
+    cover = np.full((nx, ny), np.nan)
+    ground = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if n_all[i, j] > 0:
+                height[i, j] = zmax[i, j]
+            if n_band[i, j] > 0:
+                cover[i, j] = n_cover[i, j] / n_band[i, j]
+            if g_n[i, j] > 0:
+                ground[i, j] = g_sum[i, j] / g_n[i, j]
+    blocked = np.zeros((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            if obst_max[i, j] > step_max:
+                blocked[i, j] = True
+                continue
+            g = ground[i, j]
+            if np.isnan(g):
+                continue
+            s2 = 0.0
+            for axis in range(2):
+                if axis == 0:
+                    lo = ground[i - k, j] if i - k >= 0 else np.nan
+                    hi = ground[i + k, j] if i + k < nx else np.nan
+                else:
+                    lo = ground[i, j - k] if j - k >= 0 else np.nan
+                    hi = ground[i, j + k] if j + k < ny else np.nan
+                if not np.isnan(lo) and not np.isnan(hi):
+                    s = abs(hi - lo) / (2 * k * d)
+                elif not np.isnan(lo):
+                    s = abs(g - lo) / (k * d)
+                elif not np.isnan(hi):
+                    s = abs(hi - g) / (k * d)
+                else:
+                    s = 0.0
+                s2 += s * s
+            if s2 > tan_slope * tan_slope:
+                blocked[i, j] = True
+    trav = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if not np.isnan(ground[i, j]):
+                trav[i, j] = 1.0
+    r = inflate.shape[0] // 2
+    for i in range(nx):
+        for j in range(ny):
+            if blocked[i, j]:
+                for a in range(-r, r + 1):
+                    ii = i + a
+                    if ii < 0 or ii >= nx:
+                        continue
+                    for b in range(-r, r + 1):
+                        jj = j + b
+                        if jj < 0 or jj >= ny:
+                            continue
+                        if inflate[a + r, b + r]:
+                            trav[ii, jj] = 0.0
+    return height, cover, ground, trav
+
+
+@nb.njit(cache=True)
+def stamp_shelter(cover, n_all, cover_min, radius_cells):
+    """``max`` over cover cells within the radius of ``c_k · (1 − dist/radius)``;
+    NaN where unobserved and nothing stamped, 0 where observed and nothing near."""
+    nx, ny = cover.shape
+    out = np.zeros((nx, ny))
+    r = int(np.floor(radius_cells))
+    for i in range(nx):
+        for j in range(ny):
+            c = cover[i, j]
+            if not (c >= cover_min):  # NaN-safe
+                continue
+            for a in range(-r, r + 1):
+                ii = i + a
+                if ii < 0 or ii >= nx:
+                    continue
+                for b in range(-r, r + 1):
+                    jj = j + b
+                    if jj < 0 or jj >= ny:
+                        continue
+                    dist = np.sqrt(a * a + b * b)
+                    if dist > radius_cells:
+                        continue
+                    v = c * (1.0 - dist / radius_cells)
+                    if v > out[ii, jj]:
+                        out[ii, jj] = v
+    for i in range(nx):
+        for j in range(ny):
+            if n_all[i, j] == 0 and out[i, j] <= 0:
+                out[i, j] = np.nan
+    return out

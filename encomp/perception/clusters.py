@@ -5,7 +5,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encomp.perception._kernels import voxel_components
+from encomp.perception._kernels import dense_voxel_labels, voxel_components
+
+#: Largest dense voxel index (cells) before falling back to the sorted sparse index.
+_DENSE_MAX_VOXELS = 8_000_000
 from encomp.perception.config import ClusterConfig, CoverConfig
 
 __all__ = ["Clusters", "cluster_points", "cluster_stats", "ClusterStats", "cover_mask"]
@@ -55,6 +58,10 @@ def _voxel_clusters(points: np.ndarray, config: ClusterConfig) -> Clusters:
     v = ((points - lo) / vox).astype(np.int64)
     ny = int(v[:, 1].max()) + 2
     nz = int(v[:, 2].max()) + 2
+    nxv = int(v[:, 0].max()) + 1
+    if nxv * ny * nz <= _DENSE_MAX_VOXELS:
+        labels = dense_voxel_labels(v[:, 0], v[:, 1], v[:, 2], nxv, ny, nz)
+        return Clusters(labels, int(labels.max()) + 1)
     key = (v[:, 0] * ny + v[:, 1]) * nz + v[:, 2]
     keys, inverse = np.unique(key, return_inverse=True)
     vi = keys // (ny * nz)

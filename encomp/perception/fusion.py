@@ -50,7 +50,6 @@ class FusedMap:
         self.recenter_m = float(size_m) / 4 if recenter_m is None else float(recenter_m)
         self.stats = CellStats.empty(self._grid_at(center_xy_m))
         self.n_scans = 0
-        self.n_dropped_outside = 0
 
     @property
     def grid(self) -> GridSpec:
@@ -74,6 +73,7 @@ class FusedMap:
         di = int(round((new.x_min_m - g.x_min_m) / g.resolution_m))
         dj = int(round((new.y_min_m - g.y_min_m) / g.resolution_m))
         fresh = CellStats.empty(new)
+        fresh.n_outside = self.stats.n_outside
         n = self.n
         si0, si1 = max(di, 0), min(n + di, n)  # source rows kept
         sj0, sj1 = max(dj, 0), min(n + dj, n)
@@ -93,8 +93,6 @@ class FusedMap:
         res = scan if isinstance(scan, ScanResult) else process_scan(scan, self.config)
         self._recenter((pose.x_m, pose.y_m))
         if len(res.points):
-            inside = self.grid.contains(res.points)
-            self.n_dropped_outside += int(len(inside) - np.count_nonzero(inside))
             scan_stats(res, self.grid, self.config, into=self.stats)
         self.n_scans += 1
         return res

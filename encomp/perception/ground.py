@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from encomp.perception._kernels import bilinear, bin_mean, bin_min
+from encomp.perception._kernels import bilinear, bin_mean, bin_min, cell_index, classify, ground_candidates
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -70,10 +70,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
     z = np.ascontiguousarray(points[:, 2])
     x0 = math.floor(x.min() / c) * c
     y0 = math.floor(y.min() / c) * c
-    ci = ((x - x0) / c).astype(np.int64)
-    cj = ((y - y0) / c).astype(np.int64)
-    nx = int(ci.max()) + 1
-    ny = int(cj.max()) + 1
+    ci, cj, nx, ny = cell_index(x, y, x0, y0, c)
 
     zmin = bin_min(ci, cj, z, nx, ny)
     observed = np.isfinite(zmin)
@@ -93,17 +90,13 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
     # rise across a cell, then re-estimate the surface as their per-cell mean.
     gx, gy = np.gradient(surface1, c)
     rise = np.minimum(np.hypot(gx, gy), tan_s) * c
-    g1 = bilinear(surface1, x0, y0, c, x, y)
-    cand = (z - g1) <= config.tolerance_m + rise[ci, cj]
-    mean = bin_mean(ci, cj, z, cand & keep[ci, cj], nx, ny)
+    cand = ground_candidates(surface1, rise, x0, y0, c, x, y, z, ci, cj, keep, config.tolerance_m)
+    mean = bin_mean(ci, cj, z, cand, nx, ny)
     valid = np.isfinite(mean)
     if valid.any():
         surface = _fill_nearest(np.where(valid, mean, 0.0), valid)
     else:
         surface = surface1
-    g = bilinear(surface, x0, y0, c, x, y)
-    hag = z - g
-    is_ground = np.abs(hag) <= config.tolerance_m
-    # Points below the surface (pits, noise) are ground, not objects.
-    is_ground |= hag < -config.tolerance_m
+    # Points below the surface (pits, noise) count as ground, not objects.
+    hag, is_ground = classify(surface, x0, y0, c, x, y, z, config.tolerance_m)
     return GroundResult(is_ground, hag, surface, (x0, y0), c)

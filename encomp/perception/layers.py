@@ -10,11 +10,12 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
+from functools import lru_cache
 
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
+from encomp.perception._kernels import base_layers, stamp_shelter
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
 
 __all__ = ["CellStats", "build_layers", "goal_layers", "traversability", "shelter", "disk"]
@@ -31,6 +32,7 @@ class CellStats:
         zmax: max z, m (``-inf`` where empty).
         g_sum, g_n: sum of ground-point z (m) and their count.
         obst_max: max height above ground of body-height obstacle points, m (``-inf`` none).
+        n_outside: points that fell outside the grid and were skipped.
     """
 
     grid: GridSpec
@@ -41,6 +43,7 @@ class CellStats:
     g_sum: np.ndarray
     g_n: np.ndarray
     obst_max: np.ndarray
+    n_outside: int = 0
 
     @classmethod
     def empty(cls, grid: GridSpec) -> "CellStats":
@@ -59,9 +62,10 @@ class CellStats:
             getattr(self, k).__iadd__(getattr(other, k))
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
+        self.n_outside += other.n_outside
 
     def copy(self) -> "CellStats":
-        return CellStats(self.grid, *[a.copy() for a in self.arrays().values()])
+        return CellStats(self.grid, *[a.copy() for a in self.arrays().values()], n_outside=self.n_outside)
 
 
 def disk(radius_cells: float) -> np.ndarray:
@@ -71,54 +75,40 @@ def disk(radius_cells: float) -> np.ndarray:
     return (xx * xx + yy * yy) <= radius_cells * radius_cells + 1e-9
 
 
-def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray, observed: np.ndarray,
+def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
                    config: TraversabilityConfig = TraversabilityConfig()) -> np.ndarray:
     """1 traversable, 0 blocked, NaN unknown.
 
-    Blocked: a body-height obstacle above ``step_max_m`` in the cell, or a ground
-    slope steeper than ``max_slope_deg`` measured across the robot's diameter
-    (central difference over ``k = max(1, round(radius/δ))`` cells, so ground
-    steps show as steep slopes); blocked cells are inflated by the robot radius.
-    Unknown: cells without points, and cells whose only points are above the
-    robot (no ground seen, nothing to hit).
+    Blocked: a body-height obstacle (``obst_max_m``, height above ground of
+    non-ground points up to ``robot_height_m + clearance_m``) above ``step_max_m``
+    in the cell, or a ground slope steeper than ``max_slope_deg`` measured
+    across the robot's diameter (central difference over
+    ``k = max(1, round(radius/δ))`` cells, one-sided where one side is
+    unobserved, so ground steps show as steep slopes). Blocked cells are
+    inflated by the robot radius. Unknown (NaN): cells with no ground point and
+    no obstacle (unobserved, or seen only above the robot).
     """
     d = grid.resolution_m
-    blocked = obst_max_m > config.step_max_m
     k = max(1, int(round(config.robot_radius_m / d)))
-    g = ground_m
-    slope = np.full(g.shape, np.nan)
-    gp = np.pad(g, k, mode="constant", constant_values=np.nan)
-    sx = (gp[2 * k:, k:-k] - gp[:-2 * k, k:-k]) / (2 * k * d)
-    sy = (gp[k:-k, 2 * k:] - gp[k:-k, :-2 * k]) / (2 * k * d)
-    # One-sided neighbours are enough where the other side is unobserved.
-    sx = np.where(np.isnan(sx), np.fmax(np.abs(gp[2 * k:, k:-k] - g), np.abs(g - gp[:-2 * k, k:-k])) / (k * d), np.abs(sx))
-    sy = np.where(np.isnan(sy), np.fmax(np.abs(gp[k:-k, 2 * k:] - g), np.abs(g - gp[k:-k, :-2 * k])) / (k * d), np.abs(sy))
-    slope = np.hypot(np.nan_to_num(sx), np.nan_to_num(sy))
-    known_ground = np.isfinite(g)
-    steep = known_ground & (slope > math.tan(math.radians(config.max_slope_deg)))
-    blocked |= steep
-    if config.robot_radius_m > 0 and blocked.any():
-        blocked = ndimage.binary_dilation(blocked, structure=disk(config.robot_radius_m / d))
-    out = np.where(blocked, 0.0, np.where(known_ground, 1.0, np.nan))
-    return out
+    z = np.zeros(grid.shape, np.int64)
+    g = np.asarray(ground_m, dtype=np.float64)
+    ok = np.isfinite(g)
+    _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
+                                np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
+                                math.tan(math.radians(config.max_slope_deg)), disk(config.robot_radius_m / d))
+    return trav
 
 
 def shelter(grid: GridSpec, cover: np.ndarray, observed: np.ndarray, radius_m: float,
             cover_min: float) -> np.ndarray:
-    """Cover spread over ``radius_m``: ``c_nearest · max(0, 1 − d/radius)``.
+    """Cover spread over ``radius_m``: ``max_k c_k · max(0, 1 − d_k/radius)`` over
+    cover cells ``k`` (``c_k ≥ cover_min``) at centre distance ``d_k``.
 
-    ``d`` is the distance from the cell centre to the nearest cover cell
-    (``cover ≥ cover_min``), ``c_nearest`` that cell's density. NaN where the
-    cell is unobserved and no cover is within the radius (unknown); 0 where
-    observed and no cover near.
+    NaN where the cell is unobserved and no cover is within the radius
+    (unknown); 0 where observed and no cover near. In [0, 1].
     """
-    cov_cells = np.nan_to_num(cover, nan=0.0) >= cover_min
-    if not cov_cells.any():
-        return np.where(observed, 0.0, np.nan)
-    dist, idx = ndimage.distance_transform_edt(~cov_cells, return_indices=True)
-    c_near = np.nan_to_num(cover, nan=0.0)[tuple(idx)]
-    s = c_near * np.clip(1.0 - dist * grid.resolution_m / radius_m, 0.0, 1.0)
-    return np.where(observed | (s > 0), s, np.nan)
+    return stamp_shelter(np.asarray(cover, dtype=np.float64), np.asarray(observed).astype(np.int64),
+                         float(cover_min), float(radius_m) / grid.resolution_m)
 
 
 def goal_layers(grid: GridSpec, goal_xy_m) -> dict[str, np.ndarray]:
@@ -127,11 +117,22 @@ def goal_layers(grid: GridSpec, goal_xy_m) -> dict[str, np.ndarray]:
     g = np.asarray(goal_xy_m, dtype=np.float64).ravel()
     if g.shape != (2,) or not np.all(np.isfinite(g)):
         raise InputError(f"goal_xy_m must be two finite numbers, got {goal_xy_m!r}")
+    dist, ang = _goal_cached(grid, float(g[0]), float(g[1]))
+    return {"goal_dist": dist, "goal_angle": ang}
+
+
+@lru_cache(maxsize=8)
+def _goal_cached(grid: GridSpec, xg: float, yg: float):
+    g = (xg, yg)
     X, Y = grid.cell_centers()
     dx, dy = X - g[0], Y - g[1]
     dist = np.hypot(dx, dy)
     mx = dist.max()
-    return {"goal_dist": dist / mx if mx > 0 else np.zeros_like(dist), "goal_angle": np.arctan2(dy, dx)}
+    nd = dist / mx if mx > 0 else np.zeros_like(dist)
+    ang = np.arctan2(dy, dx)
+    nd.flags.writeable = False  # shared by the cache
+    ang.flags.writeable = False
+    return nd, ang
 
 
 def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig(),
@@ -143,13 +144,13 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     ``count`` (points per cell), and ``goal_dist``/``goal_angle`` when a goal is given.
     """
     grid = stats.grid
-    observed = stats.n_all > 0
-    height = np.where(observed, stats.zmax, np.nan)
-    with np.errstate(invalid="ignore", divide="ignore"):
-        cover = np.where(stats.n_band > 0, stats.n_cover / np.maximum(stats.n_band, 1), np.nan)
-        ground = np.where(stats.g_n > 0, stats.g_sum / np.maximum(stats.g_n, 1), np.nan)
-    trav = traversability(grid, ground, stats.obst_max, observed, config.traversability)
-    shel = shelter(grid, cover, observed, config.shelter_radius_m, config.shelter_cover_min)
+    t = config.traversability
+    d = grid.resolution_m
+    height, cover, ground, trav = base_layers(
+        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max, d,
+        max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
+        disk(t.robot_radius_m / d))
+    shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
               "count": stats.n_all.astype(np.float64)}
     if goal_xy_m is not None:

@@ -7,7 +7,8 @@ import numpy as np
 
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.perception._kernels import accumulate
+from encomp.grid import SNAP_CELLS
+from encomp.perception._kernels import accumulate, grid_cells
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
 from encomp.perception.config import PerceptionConfig
@@ -77,10 +78,9 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     p = result.points
     if len(p) == 0:
         return stats
-    ij = grid.world_to_cell(p)
-    inside = grid.in_bounds(ij)
-    ci = np.where(inside, ij[:, 0], -1)
-    cj = np.where(inside, ij[:, 1], -1)
+    ci, cj, n_out = grid_cells(p[:, 0], p[:, 1], grid.x_min_m, grid.y_min_m, grid.resolution_m,
+                               grid.nx, grid.ny, SNAP_CELLS)
+    stats.n_outside += n_out
     t = config.traversability
     accumulate(ci, cj, np.ascontiguousarray(p[:, 2]), result.ground.height_above_ground_m,
                result.ground.is_ground, result.is_cover, float(config.cover.band_m),
