@@ -36,26 +36,21 @@ def bin_mean(ci, cj, z, mask, nx, ny):
 
 @nb.njit(cache=True)
 def bilinear(surface, x0, y0, c, x, y):
-    """Bilinear interpolation of a cell-centred ``surface`` (no NaN) at points ``x, y``."""
+    """Bilinear interpolation (linear extrapolation at the rim) of a cell-centred ``surface``
+    (no NaN) at points ``x, y``."""
     nx, ny = surface.shape
     out = np.empty(x.shape[0])
     for k in range(x.shape[0]):
         u = (x[k] - x0) / c - 0.5
         v = (y[k] - y0) / c - 0.5
-        i0 = int(np.floor(u))
-        j0 = int(np.floor(v))
-        fu = u - i0
-        fv = v - j0
-        if i0 < 0:
-            i0, fu = 0, 0.0
-        if j0 < 0:
-            j0, fv = 0, 0.0
+        # Clamp the interval, not the weights: points in the outer half cells are
+        # extrapolated linearly, so a slope stays a slope up to the cloud's edge.
+        i0 = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
+        j0 = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
+        fu = u - i0 if nx > 1 else 0.0
+        fv = v - j0 if ny > 1 else 0.0
         i1 = min(i0 + 1, nx - 1)
         j1 = min(j0 + 1, ny - 1)
-        if i0 > nx - 1:
-            i0, fu = nx - 1, 0.0
-        if j0 > ny - 1:
-            j0, fv = ny - 1, 0.0
         out[k] = ((1 - fu) * (1 - fv) * surface[i0, j0] + fu * (1 - fv) * surface[i1, j0]
                   + (1 - fu) * fv * surface[i0, j1] + fu * fv * surface[i1, j1])
     return out

@@ -75,6 +75,12 @@ def disk(radius_cells: float) -> np.ndarray:
     return (xx * xx + yy * yy) <= radius_cells * radius_cells + 1e-9
 
 
+def _inflation(radius_m: float, d: float) -> np.ndarray:
+    # A cell is blocked when a blocked cell comes within the robot radius of its
+    # centre: the blocked cell reaches half a cell towards us, hence + 0.5.
+    return disk(radius_m / d + 0.5) if radius_m > 0 else np.ones((1, 1), bool)
+
+
 def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
                    config: TraversabilityConfig = TraversabilityConfig()) -> np.ndarray:
     """1 traversable, 0 blocked, NaN unknown.
@@ -85,7 +91,9 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
     across the robot's diameter (central difference over
     ``k = max(1, round(radius/δ))`` cells, one-sided where one side is
     unobserved, so ground steps show as steep slopes). Blocked cells are
-    inflated by the robot radius. Unknown (NaN): cells with no ground point and
+    inflated by the robot radius (every cell whose centre is within
+    ``robot_radius_m`` of a blocked cell's area, to the disk approximation
+    ``|Δ| ≤ r/δ + ½`` in cell-centre distance). Unknown (NaN): cells with no ground point and
     no obstacle (unobserved, or seen only above the robot).
     """
     d = grid.resolution_m
@@ -95,7 +103,7 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
     ok = np.isfinite(g)
     _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
                                 np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
-                                math.tan(math.radians(config.max_slope_deg)), disk(config.robot_radius_m / d))
+                                math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d))
     return trav
 
 
@@ -149,7 +157,7 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     height, cover, ground, trav = base_layers(
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
-        disk(t.robot_radius_m / d))
+        _inflation(t.robot_radius_m, d))
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
               "count": stats.n_all.astype(np.float64)}

@@ -172,3 +172,38 @@ def random_scene(rng: np.random.Generator, n_objects: int = 30, extent_m: float 
         else:
             objs.append(Box(cx, cy, rng.uniform(0.8, 2), rng.uniform(0.8, 2), rng.uniform(0.7, 1.5)))
     return SyntheticScene(terrain, objs, (-extent_m, -extent_m, extent_m, extent_m), grass_m=0.08)
+
+
+def lattice_ground(x0: float, x1: float, y0: float, y1: float, step_m: float, terrain: Terrain = Terrain(),
+                   exclude=()) -> np.ndarray:
+    """Ground points on a regular lattice ``[x0, x1) × [y0, y1)`` offset by half a step
+    (so no point sits on a cell boundary of a grid aligned to ``step_m``); points
+    inside any ``(xa, xb, ya, yb)`` rectangle of ``exclude`` are left out."""
+    xs = np.arange(x0 + step_m / 2, x1, step_m)
+    ys = np.arange(y0 + step_m / 2, y1, step_m)
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    X, Y = X.ravel(), Y.ravel()
+    keep = np.ones(len(X), bool)
+    for xa, xb, ya, yb in exclude:
+        keep &= ~((X >= xa) & (X <= xb) & (Y >= ya) & (Y <= yb))
+    X, Y = X[keep], Y[keep]
+    return np.column_stack([X, Y, terrain.height(X, Y)])
+
+
+def lattice_box(xa: float, xb: float, ya: float, yb: float, z0: float, height_m: float, step_m: float,
+                top: bool = True) -> np.ndarray:
+    """Points on the four side faces (and the top) of an axis-aligned box, on a lattice."""
+    zs = np.arange(z0 + step_m / 2, z0 + height_m, step_m)
+    xs = np.arange(xa, xb + 1e-9, step_m)
+    ys = np.arange(ya, yb + 1e-9, step_m)
+    parts = []
+    for x in (xa, xb):
+        Y, Z = np.meshgrid(ys, zs, indexing="ij")
+        parts.append(np.column_stack([np.full(Y.size, x), Y.ravel(), Z.ravel()]))
+    for y in (ya, yb):
+        X, Z = np.meshgrid(xs, zs, indexing="ij")
+        parts.append(np.column_stack([X.ravel(), np.full(X.size, y), Z.ravel()]))
+    if top:
+        X, Y = np.meshgrid(xs, ys, indexing="ij")
+        parts.append(np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, z0 + height_m)]))
+    return np.concatenate(parts)
