@@ -1,0 +1,385 @@
+"""numba kernels of the perception stage (per-point binning, voxel union-find)."""
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True)
+def bin_min(ci, cj, z, nx, ny):
+    """Per-cell minimum of ``z`` (``inf`` where empty); indices must be in range."""
+    out = np.full((nx, ny), np.inf)
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if z[k] < out[i, j]:
+            out[i, j] = z[k]
+    return out
+
+
+@nb.njit(cache=True)
+def bin_mean(ci, cj, z, mask, nx, ny):
+    """Per-cell mean of ``z[mask]`` (NaN where no masked point)."""
+    s = np.zeros((nx, ny))
+    n = np.zeros((nx, ny))
+    for k in range(z.shape[0]):
+        if mask[k]:
+            s[ci[k], cj[k]] += z[k]
+            n[ci[k], cj[k]] += 1.0
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if n[i, j] > 0:
+                out[i, j] = s[i, j] / n[i, j]
+    return out
+
+
+@nb.njit(cache=True)
+def bilinear(surface, x0, y0, c, x, y):
+    """Bilinear interpolation (linear extrapolation at the rim) of a cell-centred ``surface``
+    (no NaN) at points ``x, y``."""
+    nx, ny = surface.shape
+    out = np.empty(x.shape[0])
+    for k in range(x.shape[0]):
+        u = (x[k] - x0) / c - 0.5
+        v = (y[k] - y0) / c - 0.5
+        # Clamp the interval, not the weights: points in the outer half cells are
+        # extrapolated linearly, so a slope stays a slope up to the cloud's edge.
+        i0 = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
+        j0 = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
+        fu = u - i0 if nx > 1 else 0.0
+        fv = v - j0 if ny > 1 else 0.0
+        i1 = min(i0 + 1, nx - 1)
+        j1 = min(j0 + 1, ny - 1)
+        out[k] = ((1 - fu) * (1 - fv) * surface[i0, j0] + fu * (1 - fv) * surface[i1, j0]
+                  + (1 - fu) * fv * surface[i0, j1] + fu * fv * surface[i1, j1])
+    return out
+
+
+@nb.njit(cache=True)
+def accumulate(ci, cj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m,
+               n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
+    """Add one scan's points to the per-cell statistics (in place).
+
+    ``n_all``: points per cell; ``n_band``/``n_cover``: points (and cover points)
+    at most ``band_m`` above the ground; ``zmax``: max z (``-inf`` empty);
+    ``g_sum``/``g_n``: sum and count of ground z; ``obst_max``: max height
+    above ground of non-ground points in ``(obst_lo_m, obst_hi_m]`` (``-inf`` none).
+    Points with ``ci < 0`` are skipped (outside the grid).
+    """
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if i < 0:
+            continue
+        n_all[i, j] += 1
+        if z[k] > zmax[i, j]:
+            zmax[i, j] = z[k]
+        h = hag[k]
+        if h <= band_m:
+            n_band[i, j] += 1
+            if is_cover[k]:
+                n_cover[i, j] += 1
+        if is_ground[k]:
+            g_sum[i, j] += z[k]
+            g_n[i, j] += 1
+        elif h > obst_lo_m and h <= obst_hi_m:
+            if h > obst_max[i, j]:
+                obst_max[i, j] = h
+
+
+@nb.njit(cache=True)
+def _find(parent, a):
+    root = a
+    while parent[root] != root:
+        root = parent[root]
+    while parent[a] != root:
+        nxt = parent[a]
+        parent[a] = root
+        a = nxt
+    return root
+
+
+@nb.njit(cache=True)
+def voxel_components(keys_sorted, vi, vj, vk, ny, nz):
+    """Connected components (26-neighbourhood) of occupied voxels.
+
+    Args:
+        keys_sorted: ``(V,)`` int64 unique sorted voxel keys ``(i·ny + j)·nz + k``
+            with ``j < ny - 1`` and ``k < nz - 1`` (one spare stride so ``+1`` never wraps).
+        vi, vj, vk: ``(V,)`` voxel coordinates of those keys (non-negative).
+    Returns:
+        ``(V,)`` int64 component label per voxel, 0..M-1 in order of first voxel.
+    """
+    V = keys_sorted.shape[0]
+    parent = np.arange(V)
+    for a in range(V):
+        for di in range(0, 2):
+            for dj in range(-1, 2):
+                for dk in range(-1, 2):
+                    # visit each neighbour pair once: half of the 26-neighbourhood
+                    if di == 0 and (dj < 0 or (dj == 0 and dk <= 0)):
+                        continue
+                    ni = vi[a] + di
+                    nj = vj[a] + dj
+                    nk = vk[a] + dk
+                    if nj < 0 or nk < 0:
+                        continue
+                    key = (ni * ny + nj) * nz + nk
+                    b = np.searchsorted(keys_sorted, key)
+                    if b < V and keys_sorted[b] == key:
+                        ra = _find(parent, a)
+                        rb = _find(parent, b)
+                        if ra != rb:
+                            if ra < rb:
+                                parent[rb] = ra
+                            else:
+                                parent[ra] = rb
+    labels = np.empty(V, dtype=np.int64)
+    remap = np.full(V, -1, dtype=np.int64)
+    m = 0
+    for a in range(V):
+        r = _find(parent, a)
+        if remap[r] < 0:
+            remap[r] = m
+            m += 1
+        labels[a] = remap[r]
+    return labels
+
+
+@nb.njit(cache=True)
+def dense_voxel_labels(vi, vj, vk, nx, ny, nz):
+    """Per-point 26-connected voxel component labels using a dense voxel index.
+
+    Args:
+        vi, vj, vk: ``(N,)`` non-negative voxel coordinates of each point, below ``nx, ny, nz``.
+    Returns:
+        ``(N,)`` int64 labels ``0..M-1`` (numbered in order of first point).
+    """
+    n = vi.shape[0]
+    vid = np.full((nx, ny, nz), -1, dtype=np.int32)
+    occ_i = np.empty(n, dtype=np.int32)
+    occ_j = np.empty(n, dtype=np.int32)
+    occ_k = np.empty(n, dtype=np.int32)
+    pv = np.empty(n, dtype=np.int64)
+    V = 0
+    for p in range(n):
+        a = vid[vi[p], vj[p], vk[p]]
+        if a < 0:
+            a = V
+            vid[vi[p], vj[p], vk[p]] = a
+            occ_i[V] = vi[p]
+            occ_j[V] = vj[p]
+            occ_k[V] = vk[p]
+            V += 1
+        pv[p] = a
+    parent = np.arange(V)
+    for a in range(V):
+        i0 = occ_i[a]
+        j0 = occ_j[a]
+        k0 = occ_k[a]
+        for di in range(0, 2):
+            ni = i0 + di
+            if ni >= nx:
+                continue
+            for dj in range(-1, 2):
+                nj = j0 + dj
+                if nj < 0 or nj >= ny:
+                    continue
+                for dk in range(-1, 2):
+                    if di == 0 and (dj < 0 or (dj == 0 and dk <= 0)):
+                        continue
+                    nk = k0 + dk
+                    if nk < 0 or nk >= nz:
+                        continue
+                    b = vid[ni, nj, nk]
+                    if b >= 0:
+                        ra = _find(parent, a)
+                        rb = _find(parent, b)
+                        if ra != rb:
+                            if ra < rb:
+                                parent[rb] = ra
+                            else:
+                                parent[ra] = rb
+    remap = np.full(V, -1, dtype=np.int64)
+    m = 0
+    vlab = np.empty(V, dtype=np.int64)
+    for a in range(V):
+        r = _find(parent, a)
+        if remap[r] < 0:
+            remap[r] = m
+            m += 1
+        vlab[a] = remap[r]
+    out = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        out[p] = vlab[pv[p]]
+    return out
+
+
+@nb.njit(cache=True)
+def cell_index(x, y, x0, y0, c):
+    """Cell indices ``floor((x − x0)/c)`` of points and the grid size they need."""
+    n = x.shape[0]
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    mi = 0
+    mj = 0
+    for k in range(n):
+        i = int((x[k] - x0) / c)
+        j = int((y[k] - y0) / c)
+        ci[k] = i
+        cj[k] = j
+        if i > mi:
+            mi = i
+        if j > mj:
+            mj = j
+    return ci, cj, mi + 1, mj + 1
+
+
+@nb.njit(cache=True)
+def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
+    """Points within ``tol + rise`` of the first surface, in kept cells."""
+    g = bilinear(surface, x0, y0, c, x, y)
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    for k in range(x.shape[0]):
+        out[k] = keep[ci[k], cj[k]] and (z[k] - g[k]) <= tol + rise[ci[k], cj[k]]
+    return out
+
+
+@nb.njit(cache=True)
+def classify(surface, x0, y0, c, x, y, z, tol):
+    """Height above the surface and the ground flag (``hag ≤ tol``, pits included)."""
+    g = bilinear(surface, x0, y0, c, x, y)
+    n = x.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        h = z[k] - g[k]
+        hag[k] = h
+        isg[k] = h <= tol
+    return hag, isg
+
+
+@nb.njit(cache=True)
+def grid_cells(x, y, x0, y0, d, nx, ny, snap):
+    """Cell indices by the GridSpec rule ``floor((x − x0)/d + snap)``; ``-1`` (both) outside.
+
+    Returns ``ci, cj, n_outside``.
+    """
+    n = x.shape[0]
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    out = 0
+    for k in range(n):
+        i = int(np.floor((x[k] - x0) / d + snap))
+        j = int(np.floor((y[k] - y0) / d + snap))
+        if i < 0 or i >= nx or j < 0 or j >= ny:
+            ci[k] = -1
+            cj[k] = -1
+            out += 1
+        else:
+            ci[k] = i
+            cj[k] = j
+    return ci, cj, out
+
+
+@nb.njit(cache=True)
+def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate):
+    """Height, cover, ground and traversability layers from cell statistics.
+
+    ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
+    around blocked cells. See :func:`encomp.perception.layers.traversability`.
+    """
+    nx, ny = n_all.shape
+    height = np.full((nx, ny), np.nan)
+    cover = np.full((nx, ny), np.nan)
+    ground = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if n_all[i, j] > 0:
+                height[i, j] = zmax[i, j]
+            if n_band[i, j] > 0:
+                cover[i, j] = n_cover[i, j] / n_band[i, j]
+            if g_n[i, j] > 0:
+                ground[i, j] = g_sum[i, j] / g_n[i, j]
+    blocked = np.zeros((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            if obst_max[i, j] > step_max:
+                blocked[i, j] = True
+                continue
+            g = ground[i, j]
+            if np.isnan(g):
+                continue
+            s2 = 0.0
+            for axis in range(2):
+                if axis == 0:
+                    lo = ground[i - k, j] if i - k >= 0 else np.nan
+                    hi = ground[i + k, j] if i + k < nx else np.nan
+                else:
+                    lo = ground[i, j - k] if j - k >= 0 else np.nan
+                    hi = ground[i, j + k] if j + k < ny else np.nan
+                if not np.isnan(lo) and not np.isnan(hi):
+                    s = abs(hi - lo) / (2 * k * d)
+                elif not np.isnan(lo):
+                    s = abs(g - lo) / (k * d)
+                elif not np.isnan(hi):
+                    s = abs(hi - g) / (k * d)
+                else:
+                    s = 0.0
+                s2 += s * s
+            if s2 > tan_slope * tan_slope:
+                blocked[i, j] = True
+    trav = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if not np.isnan(ground[i, j]):
+                trav[i, j] = 1.0
+    r = inflate.shape[0] // 2
+    for i in range(nx):
+        for j in range(ny):
+            if blocked[i, j]:
+                for a in range(-r, r + 1):
+                    ii = i + a
+                    if ii < 0 or ii >= nx:
+                        continue
+                    for b in range(-r, r + 1):
+                        jj = j + b
+                        if jj < 0 or jj >= ny:
+                            continue
+                        if inflate[a + r, b + r]:
+                            trav[ii, jj] = 0.0
+    return height, cover, ground, trav
+
+
+@nb.njit(cache=True)
+def stamp_shelter(cover, n_all, cover_min, radius_cells):
+    """``max`` over cover cells within the radius of ``c_k · (1 − dist/radius)``;
+    NaN where unobserved and nothing stamped, 0 where observed and nothing near."""
+    nx, ny = cover.shape
+    out = np.zeros((nx, ny))
+    r = int(np.floor(radius_cells))
+    for i in range(nx):
+        for j in range(ny):
+            c = cover[i, j]
+            if not (c >= cover_min):  # NaN-safe
+                continue
+            for a in range(-r, r + 1):
+                ii = i + a
+                if ii < 0 or ii >= nx:
+                    continue
+                for b in range(-r, r + 1):
+                    jj = j + b
+                    if jj < 0 or jj >= ny:
+                        continue
+                    dist = np.sqrt(a * a + b * b)
+                    if dist > radius_cells:
+                        continue
+                    v = c * (1.0 - dist / radius_cells)
+                    if v > out[ii, jj]:
+                        out[ii, jj] = v
+    for i in range(nx):
+        for j in range(ny):
+            if n_all[i, j] == 0 and out[i, j] <= 0:
+                out[i, j] = np.nan
+    return out
