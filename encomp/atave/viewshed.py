@@ -1,0 +1,382 @@
+"""Line-of-sight visibility over a height map (stage layer: imports only the core).
+
+Geometry
+--------
+``height_m[i, j]`` is the surface height of cell ``(i, j)`` (m, the perception
+``height`` layer: max z per cell, NaN where unobserved). The observer stands at
+the **centre of the cell** that contains ``observer_xy``; its eye is
+``eye_height_m`` above that cell's surface. A target cell is seen when the
+straight segment from the eye to a point ``target_height_m`` above the target
+cell's surface (at the cell centre) passes above every cell between them.
+
+Sight lines are walked along their major axis (one sample per crossed row or
+column, the nearest cell on the minor axis, Bresenham-like); each sample is a
+possible occluder at its own cell height, so a one-cell wall blocks diagonal
+sight lines too. Cells are within range when the horizontal centre-to-centre
+distance is ``<= max_range_m``.
+
+Unknown cells (NaN height) — the documented rule
+-------------------------------------------------
+* An unknown cell **never occludes** (open ground is assumed: for a robot that
+  hides, assuming it can be seen is the safe error).
+* As a target, an unknown cell's surface is taken as the **last known surface
+  height met along the sight line** (the observer's own surface if none), i.e.
+  unknown terrain is assumed to continue at the level seen before it.
+* An observer on an unknown cell stands on the median known height within 3
+  cells of it (the median of the whole map if none); an all-NaN map is an error.
+
+Algorithms
+----------
+``method="sweep"`` (default, R2-style): one sight line from the observer to
+each cell on the border of the range box, each carrying a running maximum
+slope; every cell takes the verdict of the line that passes closest to its
+centre. ``O(n²)`` per observer. ``method="exact"`` (R3-style): one sight line
+per target cell with the same sampling rule; ``O(n³)``, the reference the sweep
+is measured against (see ``encomp bench`` / the ATAVE note).
+"""
+from __future__ import annotations
+
+import math
+
+import numba as nb
+import numpy as np
+
+from encomp.errors import GridError, InputError
+from encomp.grid import GridSpec
+
+__all__ = ["viewshed", "viewshed_many", "line_of_sight", "observer_cells", "observer_ground_m"]
+
+_METHODS = ("sweep", "exact")
+
+
+# ----------------------------------------------------------------------------- kernels
+@nb.njit(cache=True, inline="always")
+def _sample(h, ci, cj, last):
+    """(surface for target, occluder height or nan, updated last-known)."""
+    z = h[ci, cj]
+    if z != z:  # NaN: open ground at the last known level
+        return last, np.nan, last
+    return z, z, z
+
+
+@nb.njit(cache=True)
+def _sweep_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
+    """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` as scratch.
+
+    Only the range box of ``vis``/``off`` is written (reset first). Slopes are
+    kept per sight line as ``(z - z_eye) / s`` (s = step count): the step length
+    is constant along a line, so this orders samples exactly like the true slope.
+    """
+    nx, ny = h.shape
+    rc = int(math.floor(range_c))
+    i0 = max(0, oi - rc)
+    i1 = min(nx - 1, oi + rc)
+    j0 = max(0, oj - rc)
+    j1 = min(ny - 1, oj + rc)
+    r2 = range_c * range_c
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            vis[i, j] = 0
+            off[i, j] = 2.0
+    vis[oi, oj] = 1
+    off[oi, oj] = 0.0
+    nmax = max(i1 - i0, j1 - j0) + 2
+    inv_s = np.empty(nmax + 1)
+    inv_s[0] = 0.0
+    for s in range(1, nmax + 1):
+        inv_s[s] = 1.0 / s
+    ei = i1 - i0
+    ej = j1 - j0
+    nper = 2 * ei + 2 * ej
+    for p in range(max(nper, 1)):
+        if p < ei:
+            bi, bj = i0 + p, j0
+        elif p < ei + ej:
+            bi, bj = i1, j0 + (p - ei)
+        elif p < 2 * ei + ej:
+            bi, bj = i1 - (p - ei - ej), j1
+        else:
+            bi, bj = i0, j1 - (p - 2 * ei - ej)
+        di = bi - oi
+        dj = bj - oj
+        n = max(abs(di), abs(dj))
+        if n == 0:
+            continue
+        step_len = math.sqrt(di * di + dj * dj) / n
+        smax = min(n, int((range_c + 0.75) / step_len))
+        max_t = -np.inf
+        last = ground_o
+        if abs(di) >= abs(dj):
+            stp = 1 if di > 0 else -1
+            dfm = dj / n
+            fm = float(oj)
+            for s in range(1, smax + 1):
+                ci = oi + stp * s
+                fm += dfm
+                cj = int(fm + 0.5)
+                z = h[ci, cj]
+                known = z == z
+                last = z if known else last
+                t = (last + tgt_h - z_eye) * inv_s[s]
+                o = abs(fm - cj)
+                oo = off[ci, cj]
+                dcj = cj - oj
+                v = 1 if (t >= max_t and s * s + dcj * dcj <= r2) else 0
+                better = o < oo
+                off[ci, cj] = o if better else oo
+                vis[ci, cj] = v if better else vis[ci, cj]
+                t = (z - z_eye) * inv_s[s] if known else -np.inf
+                max_t = max(max_t, t)
+        else:
+            stp = 1 if dj > 0 else -1
+            dfm = di / n
+            fm = float(oi)
+            for s in range(1, smax + 1):
+                cj = oj + stp * s
+                fm += dfm
+                ci = int(fm + 0.5)
+                z = h[ci, cj]
+                known = z == z
+                last = z if known else last
+                t = (last + tgt_h - z_eye) * inv_s[s]
+                o = abs(fm - ci)
+                oo = off[ci, cj]
+                dci = ci - oi
+                v = 1 if (t >= max_t and s * s + dci * dci <= r2) else 0
+                better = o < oo
+                off[ci, cj] = o if better else oo
+                vis[ci, cj] = v if better else vis[ci, cj]
+                t = (z - z_eye) * inv_s[s] if known else -np.inf
+                max_t = max(max_t, t)
+    return i0, i1, j0, j1
+
+
+@nb.njit(cache=True)
+def _exact_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
+    """R3-style: one sight line per target cell (reference, O(n³))."""
+    nx, ny = h.shape
+    rc = int(math.floor(range_c))
+    r2 = range_c * range_c
+    i0 = max(0, oi - rc)
+    i1 = min(nx - 1, oi + rc)
+    j0 = max(0, oj - rc)
+    j1 = min(ny - 1, oj + rc)
+    for ti in range(i0, i1 + 1):
+        for tj in range(j0, j1 + 1):
+            di = ti - oi
+            dj = tj - oj
+            if di * di + dj * dj > r2:
+                vis[ti, tj] = 0
+                continue
+            n = max(abs(di), abs(dj))
+            if n == 0:
+                vis[ti, tj] = 1
+                continue
+            si = di / n
+            sj = dj / n
+            max_slope = -np.inf
+            last = ground_o
+            for s in range(1, n):
+                fi = oi + si * s
+                fj = oj + sj * s
+                ci = int(math.floor(fi + 0.5))
+                cj = int(math.floor(fj + 0.5))
+                _, occ, last = _sample(h, ci, cj, last)
+                if occ == occ:
+                    sl = (occ - z_eye) / math.sqrt((fi - oi) ** 2 + (fj - oj) ** 2)
+                    if sl > max_slope:
+                        max_slope = sl
+            surf, _, last = _sample(h, ti, tj, last)
+            vis[ti, tj] = 1 if (surf + tgt_h - z_eye) / math.sqrt(di * di + dj * dj) >= max_slope else 0
+
+
+@nb.njit(cache=True, parallel=True)
+def _many(h, oij, z_eye, ground, tgt_h, range_c, exact, out):
+    m = oij.shape[0]
+    nx, ny = h.shape
+    for k in nb.prange(m):
+        off = np.empty((nx, ny), np.float32)
+        if exact:
+            _exact_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+        else:
+            _sweep_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+
+
+@nb.njit(cache=True)
+def _los_pairs(h, a, b, za, zb):
+    """Sight line from point a (cell coords, z) to b, same sampling rule; (P,) bool."""
+    p = a.shape[0]
+    out = np.zeros(p, np.bool_)
+    for k in range(p):
+        oi, oj, ti, tj = a[k, 0], a[k, 1], b[k, 0], b[k, 1]
+        di = ti - oi
+        dj = tj - oj
+        n = max(abs(di), abs(dj))
+        ok = True
+        if n > 0:
+            for s in range(1, n):
+                fi = oi + di * s / n
+                fj = oj + dj * s / n
+                ci = int(math.floor(fi + 0.5))
+                cj = int(math.floor(fj + 0.5))
+                occ = h[ci, cj]
+                if occ == occ:
+                    t = s / n
+                    if occ > za[k] + (zb[k] - za[k]) * t:
+                        ok = False
+                        break
+        out[k] = ok
+    return out
+
+
+# ----------------------------------------------------------------------------- validation
+def _check_height(height_m, grid: GridSpec) -> np.ndarray:
+    if not isinstance(grid, GridSpec):
+        raise GridError(f"grid must be a GridSpec, got {type(grid).__name__}")
+    h = np.asarray(height_m, dtype=np.float64)
+    if h.shape != grid.shape:
+        raise GridError(f"height_m has shape {h.shape}, grid needs {grid.shape}")
+    if np.isinf(h).any():
+        i, j = np.argwhere(np.isinf(h))[0]
+        raise InputError(f"height_m must be finite or NaN (unknown), got {h[i, j]} at cell ({i}, {j})")
+    if np.isnan(h).all():
+        raise InputError("height_m is NaN (unknown) everywhere: no ground to stand on")
+    return np.ascontiguousarray(h)
+
+
+def _check_scalar(name: str, value, *, positive: bool = False, non_negative: bool = False) -> float:
+    try:
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(v):
+        raise InputError(f"{name} must be finite, got {value!r}")
+    if positive and v <= 0:
+        raise InputError(f"{name} must be > 0, got {value!r}")
+    if non_negative and v < 0:
+        raise InputError(f"{name} must be >= 0, got {value!r}")
+    return v
+
+
+def _per_observer(name: str, value, m: int, **kw) -> np.ndarray:
+    if np.ndim(value) == 0:
+        return np.full(m, _check_scalar(name, value, **kw))
+    a = np.asarray(value, dtype=np.float64).ravel()
+    if a.shape != (m,):
+        raise InputError(f"{name} must be a scalar or have shape ({m},), got shape {np.shape(value)}")
+    for k, v in enumerate(a):
+        _check_scalar(f"{name}[{k}]", v, **kw)
+    return a
+
+
+def observer_cells(grid: GridSpec, observers_xy) -> np.ndarray:
+    """``(M, 2)`` int64 cells of world points ``(M, 2)``; InputError if any is off the grid."""
+    xy = np.asarray(observers_xy, dtype=np.float64)
+    if xy.ndim == 1:
+        xy = xy[None, :]
+    if xy.ndim != 2 or xy.shape[1] != 2:
+        raise InputError(f"observer_xy must have shape (2,) or (M, 2), got {np.shape(observers_xy)}")
+    if not np.all(np.isfinite(xy)):
+        raise InputError(f"observer_xy must be finite, got {xy[~np.all(np.isfinite(xy), axis=1)][0].tolist()}")
+    ij = grid.world_to_cell(xy)
+    ok = grid.in_bounds(ij)
+    if not ok.all():
+        k = int(np.argmin(ok))
+        raise InputError(
+            f"observer_xy[{k}] = {xy[k].tolist()} is outside the grid "
+            f"x [{grid.x_min_m}, {grid.x_max_m}), y [{grid.y_min_m}, {grid.y_max_m})"
+        )
+    return ij
+
+
+def observer_ground_m(h: np.ndarray, ij: np.ndarray) -> np.ndarray:
+    """Surface height under each observer cell ``(M,)``, m (NaN rule in the module doc)."""
+    g = h[ij[:, 0], ij[:, 1]].copy()
+    bad = np.isnan(g)
+    if bad.any():
+        med_all = float(np.nanmedian(h))
+        for k in np.flatnonzero(bad):
+            i, j = ij[k]
+            win = h[max(0, i - 3): i + 4, max(0, j - 3): j + 4]
+            g[k] = float(np.nanmedian(win)) if np.isfinite(win).any() else med_all
+    return g
+
+
+# ----------------------------------------------------------------------------- public
+def viewshed_many(
+    height_m,
+    grid: GridSpec,
+    observers_xy,
+    eye_height_m,
+    target_height_m: float,
+    max_range_m,
+    method: str = "sweep",
+) -> np.ndarray:
+    """Visibility rasters of several observers.
+
+    Args:
+        height_m: ``(nx, ny)`` surface height per cell, m; NaN = unknown (module doc).
+        grid: the grid of ``height_m``.
+        observers_xy: ``(M, 2)`` observer positions in the grid's frame, m.
+        eye_height_m: eye above the observer cell's surface, m (scalar or ``(M,)``).
+        target_height_m: target point above each target cell's surface, m (>= 0).
+        max_range_m: horizontal range, m (> 0; scalar or ``(M,)``).
+        method: ``"sweep"`` (R2-style, default) or ``"exact"`` (R3-style reference).
+    Returns:
+        ``(M, nx, ny)`` bool: ``out[k, i, j]`` is True when cell ``(i, j)`` is seen by observer k.
+    Raises:
+        GridError on a shape/grid mismatch, InputError on an observer off the grid,
+        non-positive range, negative target height, infinite heights or unknown method.
+    """
+    h = _check_height(height_m, grid)
+    if method not in _METHODS:
+        raise InputError(f"method must be one of {_METHODS}, got {method!r}")
+    ij = observer_cells(grid, observers_xy)
+    m = len(ij)
+    eye = _per_observer("eye_height_m", eye_height_m, m)
+    rng = _per_observer("max_range_m", max_range_m, m, positive=True)
+    th = _check_scalar("target_height_m", target_height_m, non_negative=True)
+    ground = observer_ground_m(h, ij)
+    out = np.zeros((m,) + grid.shape, dtype=np.uint8)
+    _many(h, ij.astype(np.int64), ground + eye, ground, th, rng / grid.resolution_m, method == "exact", out)
+    return out.view(np.bool_)
+
+
+def viewshed(
+    height_m,
+    grid: GridSpec,
+    observer_xy,
+    eye_height_m: float,
+    target_height_m: float,
+    max_range_m: float,
+    method: str = "sweep",
+) -> np.ndarray:
+    """Visibility raster ``(nx, ny)`` bool of one observer at ``observer_xy`` (2,), m.
+
+    See :func:`viewshed_many` for the arguments and the module doc for the
+    geometry and the unknown-cell (NaN) rule.
+    """
+    xy = np.asarray(observer_xy, dtype=np.float64)
+    if xy.shape != (2,):
+        raise InputError(f"observer_xy must have shape (2,), got {xy.shape}")
+    return viewshed_many(height_m, grid, xy[None], eye_height_m, target_height_m, max_range_m, method)[0]
+
+
+def line_of_sight(height_m, grid: GridSpec, a_xyz, b_xyz) -> np.ndarray:
+    """Pairwise sight lines between 3-D points over the height map.
+
+    Args:
+        a_xyz, b_xyz: ``(P, 3)`` world points (z absolute, m); both ends must be on the grid.
+    Returns:
+        ``(P,)`` bool, True when no known cell strictly between the two end cells
+        rises above the segment (sampled like the viewshed; symmetric in a and b
+        up to the sampling of the major axis).
+    """
+    h = _check_height(height_m, grid)
+    a = np.asarray(a_xyz, dtype=np.float64).reshape(-1, 3)
+    b = np.asarray(b_xyz, dtype=np.float64).reshape(-1, 3)
+    if a.shape != b.shape:
+        raise InputError(f"a_xyz and b_xyz must have the same shape, got {a.shape} and {b.shape}")
+    ia = observer_cells(grid, a[:, :2])
+    ib = observer_cells(grid, b[:, :2])
+    return _los_pairs(h, ia, ib, a[:, 2].copy(), b[:, 2].copy())
