@@ -191,11 +191,25 @@ def _exact_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
 
 
 @nb.njit(cache=True, parallel=True)
-def _many(h, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many_par(h, oij, z_eye, ground, tgt_h, range_c, exact, out):
     m = oij.shape[0]
     nx, ny = h.shape
     for k in nb.prange(m):
         off = np.empty((nx, ny), np.float32)
+        if exact:
+            _exact_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+        else:
+            _sweep_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+
+
+@nb.njit(cache=True)
+def _many(h, oij, z_eye, ground, tgt_h, range_c, exact, out):
+    # Serial on purpose: on a loaded 2-core machine a parallel region waits for
+    # a descheduled thread (measured 4-8 ms for what takes 0.4 ms serially).
+    m = oij.shape[0]
+    nx, ny = h.shape
+    off = np.empty((nx, ny), np.float32)
+    for k in range(m):
         if exact:
             _exact_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
         else:
@@ -311,6 +325,7 @@ def viewshed_many(
     target_height_m: float,
     max_range_m,
     method: str = "sweep",
+    parallel: bool = False,
 ) -> np.ndarray:
     """Visibility rasters of several observers.
 
@@ -322,6 +337,8 @@ def viewshed_many(
         target_height_m: target point above each target cell's surface, m (>= 0).
         max_range_m: horizontal range, m (> 0; scalar or ``(M,)``).
         method: ``"sweep"`` (R2-style, default) or ``"exact"`` (R3-style reference).
+        parallel: one numba thread per observer (faster on an idle multi-core machine,
+            much slower on a loaded one: off by default).
     Returns:
         ``(M, nx, ny)`` bool: ``out[k, i, j]`` is True when cell ``(i, j)`` is seen by observer k.
     Raises:
@@ -338,7 +355,7 @@ def viewshed_many(
     th = _check_scalar("target_height_m", target_height_m, non_negative=True)
     ground = observer_ground_m(h, ij)
     out = np.zeros((m,) + grid.shape, dtype=np.uint8)
-    _many(h, ij.astype(np.int64), ground + eye, ground, th, rng / grid.resolution_m, method == "exact", out)
+    (_many_par if parallel else _many)(h, ij.astype(np.int64), ground + eye, ground, th, rng / grid.resolution_m, method == "exact", out)
     return out.view(np.bool_)
 
 

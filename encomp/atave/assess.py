@@ -1,0 +1,346 @@
+"""τ, ρ and φ: ATAVE's threat assessment (stage layer; paper Algorithm 1).
+
+* **Vantage points** (the paper's LLA* reference: prioritized, late
+  line-of-sight checks). The weight of a candidate vantage point ``v`` is the
+  probability that a threat stands within ``vantage_radius_m`` of it: the
+  belief summed over the square window of that half-side, clipped to 1
+  (``vantage_radius_m = 0``: the cell's own ``p_t``, the paper literally).
+  Candidates come lazily in descending weight; a candidate closer than
+  ``2 · vantage_radius_m`` to a chosen one is suppressed (else the top cells
+  of one belief blob would take every slot). Its viewshed is computed only
+  when it can still raise τ somewhere in its range box (some cell there has
+  ``τ < w``: the late check), and the loop stops when its weight is at most
+  ``min(τ)`` over the whole map, when the weight falls below
+  ``min_vantage_probability`` or after ``max_vantage_points`` viewsheds.
+  So the cost grows with the vantage points actually needed.
+* ``τ(c) = max_j v(c, v_j) · w_j`` (``combine="max"``, the paper) or
+  ``1 - Π_j (1 - v w_j)`` (``combine="noisy_or"``: independent threats).
+  ``v`` is the line of sight from the vantage point (eye ``eye_height_m``) to a
+  target ``target_height_m`` above cell ``c`` (the robot's height).
+* ``ρ(c, T) = max_k γ^k τ_k(c) · [c met at step k]`` — the reading of
+  DESIGN.md (``rho_reading="swept"``, default): ``T`` is the robot's predicted
+  positions ``r_k``; a cell is *met* at step ``k`` when its centre is within
+  ``meet_radius_m`` of ``r_k``; ``τ_k`` is τ under the belief predicted for
+  step k (equal to τ for static threats); cells never met get ρ = 0, so
+  ``Σ_c φ(c, T)`` is the discounted exposure cost of ``T`` (the paper's threat
+  reward sums ``T`` over the cells the robot occupies, the same shape).
+  ``rho_reading="field"``: ``ρ(c, T) = max_k γ^k τ_k(c)`` over every cell (T only
+  sets the time steps; equals τ for static threats): a cost field for a
+  planner. Without a trajectory both readings give ``ρ = τ`` (the ``k = 0``
+  term everywhere).
+* ``φ(c, T) = ρ · (1 - M_c(c)) · M_g(c)``: ``M_c`` is the ``cover`` layer (raw
+  cover density, the paper; ``cover_layer="shelter"``: cover spread around
+  objects); NaN cover counts as no cover. ``M_g`` (``goal_weighting``):
+  ``"distance"`` (default) ``floor + (1 - floor) · goal_dist`` — exposure costs
+  more far from the goal, so cost falls towards the goal (the paper: the goal
+  map "guides the robot's navigation"); ``"proximity"``
+  ``floor + (1 - floor)(1 - goal_dist)``; ``"uniform"`` 1. The floor
+  (``goal_weight_floor``, 0.5) keeps ``M_g > 0``, as Proposition V.1 assumes.
+* ``belief_form``: ``"multi"`` (default) uses ``p_t`` as the per-cell threat
+  probability of :mod:`encomp.atave.belief`; ``"single"`` first normalizes the
+  belief to sum 1 (the paper's single-threat distribution).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+from scipy.ndimage import uniform_filter
+
+from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
+from encomp.errors import ConfigError, GridError, InputError
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+from encomp.atave.viewshed import _check_height, _exact_one, _sweep_one, observer_ground_m
+
+__all__ = [
+    "AtaveConfig", "VantagePoints", "ThreatAssessment", "AtaveResult",
+    "vantage_weights", "threat_tau", "rho", "phi", "goal_weight", "assess",
+]
+
+_CHOICES = {
+    "rho_reading": ("swept", "field"),
+    "cover_layer": ("cover", "shelter"),
+    "goal_weighting": ("distance", "proximity", "uniform"),
+    "combine": ("max", "noisy_or"),
+    "belief_form": ("multi", "single"),
+    "method": ("sweep", "exact"),
+}
+
+
+@dataclass(frozen=True)
+class AtaveConfig:
+    """ATAVE parameters (module doc for the readings). Units in the names."""
+
+    eye_height_m: float = 1.7
+    target_height_m: float = 0.5
+    max_range_m: float = 50.0
+    max_vantage_points: int = 8
+    vantage_radius_m: float = 1.0
+    min_vantage_probability: float = 0.02
+    gamma: float = 0.98
+    meet_radius_m: float = 0.5
+    rho_reading: str = "swept"
+    cover_layer: str = "cover"
+    goal_weighting: str = "distance"
+    goal_weight_floor: float = 0.5
+    combine: str = "max"
+    belief_form: str = "multi"
+    method: str = "sweep"
+
+    def __post_init__(self) -> None:
+        check_fields(
+            self,
+            eye_height_m=non_negative,
+            target_height_m=non_negative,
+            max_range_m=positive,
+            max_vantage_points=positive_int,
+            vantage_radius_m=non_negative,
+            min_vantage_probability=(in_range, 0.0, 1.0),
+            gamma=(in_range, 0.0, 1.0),
+            meet_radius_m=non_negative,
+            goal_weight_floor=(in_range, 0.0, 1.0),
+        )
+        for name, allowed in _CHOICES.items():
+            v = getattr(self, name)
+            if v not in allowed:
+                raise ConfigError(f"AtaveConfig.{name} must be one of {allowed}, got {v!r}")
+
+
+@dataclass(frozen=True)
+class VantagePoints:
+    """Vantage points used for τ, in priority order.
+
+    Attributes:
+        ij: ``(M, 2)`` cells; xy_m: ``(M, 2)`` their centres, m; weight: ``(M,)`` w_j in [0, 1].
+        n_considered: candidates taken from the priority queue (computed + skipped).
+        n_skipped: candidates whose line-of-sight pass was skipped (could not raise τ).
+    """
+
+    ij: np.ndarray
+    xy_m: np.ndarray
+    weight: np.ndarray
+    n_considered: int
+    n_skipped: int
+
+
+@dataclass(frozen=True)
+class ThreatAssessment:
+    """τ ``(nx, ny)`` in [0, 1] and the vantage points behind it."""
+
+    tau: np.ndarray
+    vantage: VantagePoints
+
+
+@dataclass(frozen=True)
+class AtaveResult:
+    """All ATAVE layers ``(nx, ny)`` on ``grid``: belief p_t, τ, ρ, M_g and φ."""
+
+    grid: GridSpec
+    belief: np.ndarray
+    tau: np.ndarray
+    rho: np.ndarray
+    goal_weight: np.ndarray
+    phi: np.ndarray
+    vantage: VantagePoints
+
+    def as_multimap(self) -> MultiMap:
+        return MultiMap(self.grid, {"belief": self.belief, "tau": self.tau, "rho": self.rho, "phi": self.phi})
+
+
+# ----------------------------------------------------------------------------- helpers
+def _check_prob_layer(name: str, a, grid: GridSpec, allow_nan: bool = False) -> np.ndarray:
+    x = np.asarray(a, dtype=np.float64)
+    if x.shape != grid.shape:
+        raise GridError(f"{name} has shape {x.shape}, grid needs {grid.shape}")
+    ok = (x >= 0.0) & (x <= 1.0)
+    if allow_nan:
+        ok |= np.isnan(x)
+    if not ok.all():
+        i, j = np.argwhere(~ok)[0]
+        raise InputError(f"{name} must be in [0, 1]{' or NaN' if allow_nan else ''}, got {x[i, j]} at cell ({i}, {j})")
+    return x
+
+
+def vantage_weights(p: np.ndarray, grid: GridSpec, config: AtaveConfig) -> np.ndarray:
+    """Candidate weights ``w(c)`` ``(nx, ny)`` in [0, 1] (module doc)."""
+    x = _check_prob_layer("p", p, grid)
+    if config.belief_form == "single":
+        s = x.sum()
+        x = x / s if s > 0 else x
+    k = int(round(config.vantage_radius_m / grid.resolution_m))
+    if k > 0:
+        size = 2 * k + 1
+        x = uniform_filter(x, size=size, mode="constant", cval=0.0) * (size * size)
+    return np.clip(x, 0.0, 1.0)
+
+
+@nb.njit(cache=True)
+def _fold(tau, vis, w, i0, i1, j0, j1, noisy_or):
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            if vis[i, j]:
+                if noisy_or:
+                    tau[i, j] = 1.0 - (1.0 - tau[i, j]) * (1.0 - w)
+                elif w > tau[i, j]:
+                    tau[i, j] = w
+
+
+@nb.njit(cache=True)
+def _min_in_box(tau, i0, i1, j0, j1):
+    m = np.inf
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            if tau[i, j] < m:
+                m = tau[i, j]
+    return m
+
+
+def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig()) -> ThreatAssessment:
+    """τ over the map from belief ``p`` ``(nx, ny)`` (probabilities) and heights ``(nx, ny)``.
+
+    Lazy, prioritized vantage points (module doc): the priority queue is the
+    weight map itself, popped by argmax, so only the candidates actually
+    considered cost anything.
+    """
+    h = _check_height(height_m, grid)
+    w = vantage_weights(p, grid, config)
+    nx, ny = grid.shape
+    tau = np.zeros(grid.shape)
+    rc = config.max_range_m / grid.resolution_m
+    rb = int(math.floor(rc))
+    sup = int(math.ceil(2.0 * config.vantage_radius_m / grid.resolution_m))
+    queue = w.copy()
+    chosen: list[tuple[int, int, float]] = []
+    n_considered = n_skipped = 0
+    noisy = config.combine == "noisy_or"
+    vis = np.zeros(grid.shape, dtype=np.uint8)
+    off = np.empty(grid.shape, dtype=np.float32)
+    exact = config.method == "exact"
+    global_min = 0.0
+    while len(chosen) < config.max_vantage_points:
+        c = int(np.argmax(queue))
+        i, j = divmod(c, ny)
+        wc = float(queue[i, j])
+        if wc < config.min_vantage_probability or wc <= 0.0 or (not noisy and wc <= global_min):
+            break  # nothing left in the queue can raise τ anywhere
+        n_considered += 1
+        i0, i1, j0, j1 = max(0, i - rb), min(nx - 1, i + rb), max(0, j - rb), min(ny - 1, j + rb)
+        if not noisy and _min_in_box(tau, i0, i1, j0, j1) >= wc:
+            n_skipped += 1  # late check: this vantage point cannot raise τ in its range
+            queue[i, j] = -1.0
+            continue
+        queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
+        g = float(observer_ground_m(h, np.array([[i, j]]))[0])
+        if exact:
+            _exact_one(h, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis)
+        else:
+            _sweep_one(h, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off)
+        _fold(tau, vis, wc, i0, i1, j0, j1, noisy)
+        chosen.append((i, j, wc))
+        if not noisy:
+            global_min = float(tau.min())
+    ij = np.array([[a, b] for a, b, _ in chosen], dtype=np.int64).reshape(-1, 2)
+    vp = VantagePoints(ij=ij, xy_m=grid.cell_to_world(ij) if len(ij) else np.zeros((0, 2)),
+                       weight=np.array([c for _, _, c in chosen], dtype=np.float64),
+                       n_considered=n_considered, n_skipped=n_skipped)
+    return ThreatAssessment(tau=tau, vantage=vp)
+
+
+@nb.njit(cache=True)
+def _rho_swept(tau_k, kidx, rij, rad_c, gamma, out):
+    nx, ny = out.shape
+    r = int(math.ceil(rad_c))
+    r2 = rad_c * rad_c
+    for k in range(rij.shape[0]):
+        g = gamma ** k
+        t = tau_k[kidx[k]]
+        ci = rij[k, 0]
+        cj = rij[k, 1]
+        for i in range(max(0, ci - r), min(nx, ci + r + 1)):
+            for j in range(max(0, cj - r), min(ny, cj + r + 1)):
+                if (i - ci) ** 2 + (j - cj) ** 2 <= r2:
+                    v = g * t[i, j]
+                    if v > out[i, j]:
+                        out[i, j] = v
+
+
+def rho(tau, grid: GridSpec, trajectory_xy=None, config: AtaveConfig = AtaveConfig(),
+        tau_index=None) -> np.ndarray:
+    """ρ(c, T) ``(nx, ny)`` (module doc for the readings).
+
+    Args:
+        tau: ``(nx, ny)`` τ, or ``(S, nx, ny)`` τ under predicted beliefs.
+        trajectory_xy: ``(K, 2)`` predicted robot positions ``r_k``, m, one per step; None: ρ = τ.
+        tau_index: ``(K,)`` ints: which τ slice applies at step k (default: 0 for all).
+    """
+    t = np.asarray(tau, dtype=np.float64)
+    if t.ndim == 2:
+        t = t[None]
+    if t.ndim != 3 or t.shape[1:] != grid.shape:
+        raise GridError(f"tau has shape {np.shape(tau)}, grid needs {grid.shape} or (S, *{grid.shape})")
+    if trajectory_xy is None:
+        return t[0].copy()
+    xy = np.asarray(trajectory_xy, dtype=np.float64)
+    if xy.ndim != 2 or xy.shape[1] < 2 or len(xy) == 0 or not np.all(np.isfinite(xy[:, :2])):
+        raise InputError(f"trajectory_xy must be finite (K, 2) with K >= 1, got shape {xy.shape}")
+    kidx = np.zeros(len(xy), dtype=np.int64) if tau_index is None else np.asarray(tau_index, dtype=np.int64)
+    if kidx.shape != (len(xy),) or kidx.min() < 0 or kidx.max() >= len(t):
+        raise InputError(f"tau_index must have shape ({len(xy)},) with values in [0, {len(t)}), got {tau_index!r}")
+    if config.rho_reading == "field":
+        out = np.zeros(grid.shape)
+        for k in range(len(xy)):
+            np.maximum(out, (config.gamma ** k) * t[kidx[k]], out=out)
+        return out
+    out = np.zeros(grid.shape)
+    _rho_swept(t, kidx, grid.world_to_cell(xy[:, :2]), config.meet_radius_m / grid.resolution_m,
+               config.gamma, out)
+    return out
+
+
+def goal_weight(goal_dist, grid: GridSpec, config: AtaveConfig = AtaveConfig()) -> np.ndarray:
+    """``M_g`` ``(nx, ny)`` from the normalized goal distance layer (None: ones; NaN -> 1)."""
+    if config.goal_weighting == "uniform" or goal_dist is None:
+        return np.ones(grid.shape)
+    gd = _check_prob_layer("goal_dist", goal_dist, grid, allow_nan=True)
+    f = config.goal_weight_floor
+    x = gd if config.goal_weighting == "distance" else 1.0 - gd
+    return np.where(np.isnan(gd), 1.0, f + (1.0 - f) * x)
+
+
+def phi(rho_c, cover, m_g, grid: GridSpec) -> np.ndarray:
+    """``φ = ρ · (1 - M_c) · M_g`` ``(nx, ny)``; NaN cover counts as no cover."""
+    r = _check_prob_layer("rho", rho_c, grid)
+    c = np.zeros(grid.shape) if cover is None else _check_prob_layer("cover", cover, grid, allow_nan=True)
+    g = np.ones(grid.shape) if m_g is None else _check_prob_layer("m_g", m_g, grid)
+    return r * (1.0 - np.nan_to_num(c, nan=0.0)) * g
+
+
+def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = AtaveConfig(),
+           tau_steps=None, tau_index=None) -> AtaveResult:
+    """Algorithm 1 once: τ from ``maps['height']`` and ``belief_p``, then ρ along the trajectory and φ.
+
+    Args:
+        maps: MultiMap with ``height`` and, when present, ``cover``/``shelter`` and ``goal_dist``.
+        belief_p: ``(nx, ny)`` ``p_t`` on ``maps.grid`` (e.g. :attr:`ThreatBelief.p`).
+        trajectory_xy: ``(K, 2)`` predicted robot positions (None: ρ = τ).
+        tau_steps, tau_index: optional τ under predicted beliefs (see :func:`rho`).
+    """
+    if not isinstance(maps, MultiMap):
+        raise InputError(f"maps must be a MultiMap, got {type(maps).__name__}")
+    grid = maps.grid
+    if "height" not in maps:
+        raise InputError(f"maps needs a 'height' layer (has: {sorted(maps.layers)})")
+    p = _check_prob_layer("belief_p", belief_p, grid)
+    ta = threat_tau(maps["height"], grid, p, config)
+    taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)
+    r = rho(taus, grid, trajectory_xy, config, tau_index)
+    layer = config.cover_layer
+    if layer == "shelter" and "shelter" not in maps:
+        raise InputError(f"AtaveConfig.cover_layer='shelter' but maps has no 'shelter' layer (has: {sorted(maps.layers)})")
+    cover = maps.get(layer)
+    mg = goal_weight(maps.get("goal_dist"), grid, config)
+    return AtaveResult(grid=grid, belief=p, tau=ta.tau, rho=r, goal_weight=mg,
+                       phi=phi(r, cover, mg, grid), vantage=ta.vantage)
