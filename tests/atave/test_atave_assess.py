@@ -1,0 +1,150 @@
+"""τ, ρ, φ: Proposition V.1, monotonicity, lazy vantage points, readings, bad input."""
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from hypothesis.extra.numpy import arrays
+
+from encomp.atave import (
+    AtaveConfig, KnownThreat, ThreatBelief, assess, goal_weight, phi, rho, threat_tau, viewshed_many,
+)
+from encomp.errors import ConfigError, GridError, InputError
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+
+S = GridSpec(0.0, 0.0, 1.0, (7, 7))
+EXHAUSTIVE = AtaveConfig(max_range_m=20.0, vantage_radius_m=0.0, max_vantage_points=49,
+                         min_vantage_probability=0.0)
+
+probs = arrays(np.float64, S.shape, elements=st.floats(0.0, 1.0))
+heights = arrays(np.float64, S.shape, elements=st.floats(0.0, 3.0))
+
+
+def _brute_tau(h, p, cfg):
+    obs = S.cell_to_world(np.argwhere(np.ones(S.shape, bool)).astype(float))
+    v = viewshed_many(h, S, obs, cfg.eye_height_m, cfg.target_height_m, cfg.max_range_m)
+    return (v * p.ravel()[:, None, None]).max(axis=0)
+
+
+@settings(max_examples=30, deadline=None)
+@given(h=heights, p=probs)
+def test_lazy_tau_equals_max_over_all_vantage_points(h, p):
+    t = threat_tau(h, S, p, EXHAUSTIVE)
+    np.testing.assert_allclose(t.tau, _brute_tau(h, p, EXHAUSTIVE))
+    assert t.vantage.n_considered <= 49 and len(t.vantage.weight) <= 49
+
+
+@settings(max_examples=30, deadline=None)
+@given(h=heights, p=probs, dp=probs)
+def test_tau_non_decreasing_in_belief(h, p, dp):
+    p2 = np.clip(p + dp, 0.0, 1.0)
+    a = threat_tau(h, S, p, EXHAUSTIVE).tau
+    b = threat_tau(h, S, p2, EXHAUSTIVE).tau
+    assert (b >= a - 1e-12).all()
+
+
+@settings(max_examples=50, deadline=None)
+@given(r=probs, c=probs, gd=probs, floor=st.just(0.0) | st.floats(1e-6, 1.0),
+       mode=st.sampled_from(["distance", "proximity", "uniform"]))
+def test_proposition_v1(r, c, gd, floor, mode):
+    """High-threat, low-cover cells cost more than covered ones; φ = 0 under full cover."""
+    cfg = AtaveConfig(goal_weighting=mode, goal_weight_floor=floor)
+    mg = goal_weight(gd, S, cfg)
+    f = phi(r, c, mg, S)
+    assert (f >= 0).all() and (f <= 1).all()
+    full = c.copy()
+    full[::2] = 1.0
+    f_full = phi(r, full, mg, S)
+    assert (f_full[::2] == 0).all()  # φ = 0 where cover = 1
+    # φ is non-decreasing in ρ and non-increasing in cover, cell by cell
+    assert (phi(np.minimum(r + 0.1, 1), c, mg, S) >= f).all()
+    assert (phi(r, np.minimum(c + 0.1, 1), mg, S) <= f).all()
+    # the proposition: φ_max (ρ_max, no cover, M_g max) > φ_min = 0 (full cover), if ρ_max > 0 and M_g > 0
+    if r.max() > 1e-100 and mg.min() > 0:  # (tinier values underflow in the product)
+        k = np.unravel_index(np.argmax(r), S.shape)
+        f0 = phi(r, np.zeros(S.shape), mg, S)
+        assert f0[k] > phi(r, np.ones(S.shape), mg, S).max() == 0.0
+
+
+def test_lazy_vantage_points_only_as_many_as_needed():
+    g = GridSpec(0.0, 0.0, 0.5, (80, 80))
+    h = np.zeros(g.shape)
+    b = ThreatBelief.from_prior(g, [KnownThreat((20.0, 20.0), 0.3, 1.0)])
+    cfg = AtaveConfig(max_vantage_points=8)
+    t = threat_tau(h, g, b.p, cfg)
+    assert len(t.vantage.weight) == 1  # one sharp threat: one line-of-sight pass
+    assert t.vantage.weight[0] > 0.9
+    np.testing.assert_allclose(t.vantage.xy_m[0], [20.25, 20.25], atol=0.5)
+    # three threats, the bound caps the passes
+    b3 = ThreatBelief.from_prior(g, [KnownThreat(xy, 2.0, 1.0) for xy in ((5, 5), (20, 30), (35, 10))])
+    t3 = threat_tau(h, g, b3.p, AtaveConfig(max_vantage_points=5, min_vantage_probability=0.0))
+    assert len(t3.vantage.weight) <= 5
+    assert np.all(np.diff(t3.vantage.weight) <= 0)  # priority order
+
+
+def test_late_check_skips_vantage_points_that_cannot_raise_tau():
+    h = np.zeros(S.shape)
+    p = np.zeros(S.shape)
+    p[3, 3] = 0.9
+    p[3, 4] = 0.5  # sees the same (flat) map with a lower weight
+    t = threat_tau(h, S, p, EXHAUSTIVE)
+    assert len(t.vantage.weight) == 1
+    assert t.vantage.n_skipped == 0  # stopped globally: 0.5 <= min(τ) = 0.9
+    np.testing.assert_allclose(t.tau, 0.9)
+
+
+def test_rho_readings():
+    g = GridSpec(0.0, 0.0, 1.0, (20, 5))
+    tau = np.full(g.shape, 0.5)
+    traj = np.stack([np.arange(20) + 0.5, np.full(20, 2.5)], 1)
+    cfg = AtaveConfig(gamma=0.9, meet_radius_m=0.0)
+    r = rho(tau, g, traj, cfg)
+    np.testing.assert_allclose(r[:, 2], 0.5 * 0.9 ** np.arange(20))
+    assert (r[:, [0, 1, 3, 4]] == 0).all()
+    np.testing.assert_allclose(rho(tau, g, None, cfg), tau)
+    np.testing.assert_allclose(rho(tau, g, traj, AtaveConfig(rho_reading="field")), tau)
+    # predicted τ: steps 10.. use a doubled τ
+    taus = np.stack([tau, 2 * tau])
+    idx = (np.arange(20) >= 10).astype(int)
+    r2 = rho(taus, g, traj, cfg, tau_index=idx)
+    np.testing.assert_allclose(r2[12, 2], 1.0 * 0.9 ** 12)
+
+
+def test_assess_layers_and_cover_choice():
+    g = GridSpec(0.0, 0.0, 1.0, (30, 30))
+    h = np.zeros(g.shape)
+    h[15, 5:25] = 4.0
+    cover = np.zeros(g.shape)
+    cover[15, 5:25] = 1.0
+    shelter = np.zeros(g.shape)
+    shelter[14:17, 5:25] = 0.8
+    gd = np.linspace(0, 1, 30)[:, None] * np.ones((1, 30))
+    mm = MultiMap(g, {"height": h, "cover": cover, "shelter": shelter, "goal_dist": gd})
+    b = ThreatBelief.from_prior(g, [KnownThreat((5.0, 15.0), 0.3, 1.0)])
+    r = assess(mm, b.p)
+    assert r.tau[5, 15] > 0.9 and r.tau[25, 15] == 0.0  # behind the wall: hidden
+    assert (r.phi[15, 5:25] == 0).all()
+    rs = assess(mm, b.p, config=AtaveConfig(cover_layer="shelter"))
+    np.testing.assert_allclose(rs.phi[14, 10], r.phi[14, 10] * 0.2)
+    assert r.as_multimap()["phi"].shape == g.shape
+    with pytest.raises(InputError, match="'shelter' layer"):
+        assess(MultiMap(g, {"height": h}), b.p, config=AtaveConfig(cover_layer="shelter"))
+
+
+def test_bad_input():
+    h = np.zeros(S.shape)
+    with pytest.raises(InputError, match=r"p must be in \[0, 1\], got 1.2 at cell \(0, 0\)"):
+        threat_tau(h, S, np.full(S.shape, 1.2))
+    with pytest.raises(GridError, match=r"p has shape \(3, 3\)"):
+        threat_tau(h, S, np.zeros((3, 3)))
+    with pytest.raises(InputError, match=r"cover must be in \[0, 1\] or NaN, got -1"):
+        phi(np.zeros(S.shape), np.full(S.shape, -1.0), None, S)
+    with pytest.raises(ConfigError, match="max_range_m must be > 0, got 0"):
+        AtaveConfig(max_range_m=0)
+    with pytest.raises(ConfigError, match="rho_reading must be one of"):
+        AtaveConfig(rho_reading="sideways")
+    with pytest.raises(ConfigError, match="gamma must be in"):
+        AtaveConfig(gamma=1.5)
+    with pytest.raises(InputError, match="trajectory_xy"):
+        rho(np.zeros(S.shape), S, np.zeros((0, 2)))
+    with pytest.raises(InputError, match="'height' layer"):
+        assess(MultiMap(S, {}), np.zeros(S.shape))
