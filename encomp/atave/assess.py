@@ -198,14 +198,16 @@ def _min_in_box(tau, i0, i1, j0, j1):
     return m
 
 
-def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig()) -> ThreatAssessment:
+def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(), ground_m=None) -> ThreatAssessment:
     """τ over the map from belief ``p`` ``(nx, ny)`` (probabilities) and heights ``(nx, ny)``.
 
     Lazy, prioritized vantage points (module doc): the priority queue is the
     weight map itself, popped by argmax, so only the candidates actually
-    considered cost anything.
+    considered cost anything. ``ground_m``: optional surface threats and the
+    robot stand on (see :func:`~encomp.atave.viewshed.viewshed_many`).
     """
     h = _check_height(height_m, grid)
+    gnd = h if ground_m is None else _check_height(ground_m, grid, "ground_m")
     w = vantage_weights(p, grid, config)
     nx, ny = grid.shape
     tau = np.zeros(grid.shape)
@@ -233,11 +235,11 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig())
             queue[i, j] = -1.0
             continue
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
-        g = float(observer_ground_m(h, np.array([[i, j]]))[0])
+        g = float(observer_ground_m(gnd, np.array([[i, j]]))[0])
         if exact:
-            _exact_one(h, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis)
+            _exact_one(h, gnd, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis)
         else:
-            _sweep_one(h, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off)
+            _sweep_one(h, gnd, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off)
         _fold(tau, vis, wc, i0, i1, j0, j1, noisy)
         chosen.append((i, j, wc))
         if not noisy:
@@ -323,7 +325,8 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     """Algorithm 1 once: τ from ``maps['height']`` and ``belief_p``, then ρ along the trajectory and φ.
 
     Args:
-        maps: MultiMap with ``height`` and, when present, ``cover``/``shelter`` and ``goal_dist``.
+        maps: MultiMap with ``height`` and, when present, ``cover``/``shelter``, ``goal_dist``
+            and ``ground`` (bare terrain the threats and the robot stand on; default ``height``).
         belief_p: ``(nx, ny)`` ``p_t`` on ``maps.grid`` (e.g. :attr:`ThreatBelief.p`).
         trajectory_xy: ``(K, 2)`` predicted robot positions (None: ρ = τ).
         tau_steps, tau_index: optional τ under predicted beliefs (see :func:`rho`).
@@ -334,7 +337,7 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     if "height" not in maps:
         raise InputError(f"maps needs a 'height' layer (has: {sorted(maps.layers)})")
     p = _check_prob_layer("belief_p", belief_p, grid)
-    ta = threat_tau(maps["height"], grid, p, config)
+    ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"))
     taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)
     r = rho(taus, grid, trajectory_xy, config, tau_index)
     layer = config.cover_layer

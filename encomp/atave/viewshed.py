@@ -60,7 +60,7 @@ def _sample(h, ci, cj, last):
 
 
 @nb.njit(cache=True)
-def _sweep_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
+def _sweep_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
     """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` as scratch.
 
     Only the range box of ``vis``/``off`` is written (reset first). Slopes are
@@ -116,7 +116,8 @@ def _sweep_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
                 cj = int(fm + 0.5)
                 z = h[ci, cj]
                 known = z == z
-                last = z if known else last
+                zg = gnd[ci, cj]
+                last = zg if zg == zg else last
                 t = (last + tgt_h - z_eye) * inv_s[s]
                 o = abs(fm - cj)
                 oo = off[ci, cj]
@@ -137,7 +138,8 @@ def _sweep_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
                 ci = int(fm + 0.5)
                 z = h[ci, cj]
                 known = z == z
-                last = z if known else last
+                zg = gnd[ci, cj]
+                last = zg if zg == zg else last
                 t = (last + tgt_h - z_eye) * inv_s[s]
                 o = abs(fm - ci)
                 oo = off[ci, cj]
@@ -152,7 +154,7 @@ def _sweep_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
 
 
 @nb.njit(cache=True)
-def _exact_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
+def _exact_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
     """R3-style: one sight line per target cell (reference, O(n³))."""
     nx, ny = h.shape
     rc = int(math.floor(range_c))
@@ -181,29 +183,30 @@ def _exact_one(h, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
                 fj = oj + sj * s
                 ci = int(math.floor(fi + 0.5))
                 cj = int(math.floor(fj + 0.5))
-                _, occ, last = _sample(h, ci, cj, last)
+                occ = h[ci, cj]
+                _, _, last = _sample(gnd, ci, cj, last)
                 if occ == occ:
                     sl = (occ - z_eye) / math.sqrt((fi - oi) ** 2 + (fj - oj) ** 2)
                     if sl > max_slope:
                         max_slope = sl
-            surf, _, last = _sample(h, ti, tj, last)
+            surf, _, last = _sample(gnd, ti, tj, last)
             vis[ti, tj] = 1 if (surf + tgt_h - z_eye) / math.sqrt(di * di + dj * dj) >= max_slope else 0
 
 
 @nb.njit(cache=True, parallel=True)
-def _many_par(h, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many_par(h, gnd, oij, z_eye, ground, tgt_h, range_c, exact, out):
     m = oij.shape[0]
     nx, ny = h.shape
     for k in nb.prange(m):
         off = np.empty((nx, ny), np.float32)
         if exact:
-            _exact_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
         else:
-            _sweep_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
 
 
 @nb.njit(cache=True)
-def _many(h, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many(h, gnd, oij, z_eye, ground, tgt_h, range_c, exact, out):
     # Serial on purpose: on a loaded 2-core machine a parallel region waits for
     # a descheduled thread (measured 4-8 ms for what takes 0.4 ms serially).
     m = oij.shape[0]
@@ -211,9 +214,9 @@ def _many(h, oij, z_eye, ground, tgt_h, range_c, exact, out):
     off = np.empty((nx, ny), np.float32)
     for k in range(m):
         if exact:
-            _exact_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
         else:
-            _sweep_one(h, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
 
 
 @nb.njit(cache=True)
@@ -244,17 +247,17 @@ def _los_pairs(h, a, b, za, zb):
 
 
 # ----------------------------------------------------------------------------- validation
-def _check_height(height_m, grid: GridSpec) -> np.ndarray:
+def _check_height(height_m, grid: GridSpec, name: str = "height_m") -> np.ndarray:
     if not isinstance(grid, GridSpec):
         raise GridError(f"grid must be a GridSpec, got {type(grid).__name__}")
     h = np.asarray(height_m, dtype=np.float64)
     if h.shape != grid.shape:
-        raise GridError(f"height_m has shape {h.shape}, grid needs {grid.shape}")
+        raise GridError(f"{name} has shape {h.shape}, grid needs {grid.shape}")
     if np.isinf(h).any():
         i, j = np.argwhere(np.isinf(h))[0]
-        raise InputError(f"height_m must be finite or NaN (unknown), got {h[i, j]} at cell ({i}, {j})")
+        raise InputError(f"{name} must be finite or NaN (unknown), got {h[i, j]} at cell ({i}, {j})")
     if np.isnan(h).all():
-        raise InputError("height_m is NaN (unknown) everywhere: no ground to stand on")
+        raise InputError(f"{name} is NaN (unknown) everywhere: no ground to stand on")
     return np.ascontiguousarray(h)
 
 
@@ -326,6 +329,7 @@ def viewshed_many(
     max_range_m,
     method: str = "sweep",
     parallel: bool = False,
+    ground_m=None,
 ) -> np.ndarray:
     """Visibility rasters of several observers.
 
@@ -337,6 +341,9 @@ def viewshed_many(
         target_height_m: target point above each target cell's surface, m (>= 0).
         max_range_m: horizontal range, m (> 0; scalar or ``(M,)``).
         method: ``"sweep"`` (R2-style, default) or ``"exact"`` (R3-style reference).
+        ground_m: optional ``(nx, ny)`` surface the observers and targets stand on, m
+            (e.g. bare terrain under tree canopies); occluders are always ``height_m``.
+            Default: ``height_m``. NaN cells follow the unknown-cell rule.
         parallel: one numba thread per observer (faster on an idle multi-core machine,
             much slower on a loaded one: off by default).
     Returns:
@@ -353,9 +360,10 @@ def viewshed_many(
     eye = _per_observer("eye_height_m", eye_height_m, m)
     rng = _per_observer("max_range_m", max_range_m, m, positive=True)
     th = _check_scalar("target_height_m", target_height_m, non_negative=True)
-    ground = observer_ground_m(h, ij)
+    gnd = h if ground_m is None else _check_height(ground_m, grid, "ground_m")
+    ground = observer_ground_m(gnd, ij)
     out = np.zeros((m,) + grid.shape, dtype=np.uint8)
-    (_many_par if parallel else _many)(h, ij.astype(np.int64), ground + eye, ground, th, rng / grid.resolution_m, method == "exact", out)
+    (_many_par if parallel else _many)(h, gnd, ij.astype(np.int64), ground + eye, ground, th, rng / grid.resolution_m, method == "exact", out)
     return out.view(np.bool_)
 
 
@@ -367,6 +375,7 @@ def viewshed(
     target_height_m: float,
     max_range_m: float,
     method: str = "sweep",
+    ground_m=None,
 ) -> np.ndarray:
     """Visibility raster ``(nx, ny)`` bool of one observer at ``observer_xy`` (2,), m.
 
@@ -376,7 +385,8 @@ def viewshed(
     xy = np.asarray(observer_xy, dtype=np.float64)
     if xy.shape != (2,):
         raise InputError(f"observer_xy must have shape (2,), got {xy.shape}")
-    return viewshed_many(height_m, grid, xy[None], eye_height_m, target_height_m, max_range_m, method)[0]
+    return viewshed_many(height_m, grid, xy[None], eye_height_m, target_height_m, max_range_m, method,
+                         ground_m=ground_m)[0]
 
 
 def line_of_sight(height_m, grid: GridSpec, a_xyz, b_xyz) -> np.ndarray:
