@@ -53,7 +53,7 @@ from encomp._validate import check_fields, in_range, non_negative, positive, pos
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.atave.viewshed import _check_height, _exact_one, _sweep_one, observer_ground_m
+from encomp.atave.viewshed import _check_height, _check_underside, _exact_one, _sweep_one, observer_ground_m
 
 __all__ = [
     "AtaveConfig", "VantagePoints", "ThreatAssessment", "AtaveResult",
@@ -198,16 +198,21 @@ def _min_in_box(tau, i0, i1, j0, j1):
     return m
 
 
-def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(), ground_m=None) -> ThreatAssessment:
+def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(), ground_m=None,
+               underside_m=None) -> ThreatAssessment:
     """τ over the map from belief ``p`` ``(nx, ny)`` (probabilities) and heights ``(nx, ny)``.
 
     Lazy, prioritized vantage points (module doc): the priority queue is the
     weight map itself, popped by argmax, so only the candidates actually
-    considered cost anything. ``ground_m``: optional surface threats and the
-    robot stand on (see :func:`~encomp.atave.viewshed.viewshed_many`).
+    considered cost anything. ``ground_m``, ``underside_m``: optional surface threats
+    and the robot stand on, and overhang undersides (see
+    :func:`~encomp.atave.viewshed.viewshed_many`).
     """
     h = _check_height(height_m, grid)
     gnd = h if ground_m is None else _check_height(ground_m, grid, "ground_m")
+    under = _check_underside(underside_m, ground_m, grid)
+    has_under = under is not None
+    uarr = under if has_under else h
     w = vantage_weights(p, grid, config)
     nx, ny = grid.shape
     tau = np.zeros(grid.shape)
@@ -237,9 +242,9 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
         g = float(observer_ground_m(gnd, np.array([[i, j]]))[0])
         if exact:
-            _exact_one(h, gnd, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis)
+            _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis)
         else:
-            _sweep_one(h, gnd, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off)
+            _sweep_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off)
         _fold(tau, vis, wc, i0, i1, j0, j1, noisy)
         chosen.append((i, j, wc))
         if not noisy:
@@ -326,7 +331,8 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
 
     Args:
         maps: MultiMap with ``height`` and, when present, ``cover``/``shelter``, ``goal_dist``
-            and ``ground`` (bare terrain the threats and the robot stand on; default ``height``).
+            ``ground`` (bare terrain the threats and the robot stand on; default ``height``) and
+            ``underside`` (overhang undersides, NaN where solid; needs ``ground``).
         belief_p: ``(nx, ny)`` ``p_t`` on ``maps.grid`` (e.g. :attr:`ThreatBelief.p`).
         trajectory_xy: ``(K, 2)`` predicted robot positions (None: ρ = τ).
         tau_steps, tau_index: optional τ under predicted beliefs (see :func:`rho`).
@@ -337,7 +343,7 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     if "height" not in maps:
         raise InputError(f"maps needs a 'height' layer (has: {sorted(maps.layers)})")
     p = _check_prob_layer("belief_p", belief_p, grid)
-    ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"))
+    ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"), underside_m=maps.get("underside"))
     taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)
     r = rho(taus, grid, trajectory_xy, config, tau_index)
     layer = config.cover_layer

@@ -25,6 +25,18 @@ Unknown cells (NaN height) — the documented rule
 * An observer on an unknown cell stands on the median known height within 3
   cells of it (the median of the whole map if none); an all-NaN map is an error.
 
+Overhangs
+---------
+A 2.5-D height map makes a tree crown a solid column. With the optional
+``ground_m`` (bare terrain the observers and targets stand on) and
+``underside_m`` (lowest overhanging surface per cell, e.g. the canopy base; NaN
+where the column is solid from the ground, e.g. a trunk or a wall) an
+overhang cell blocks a sight line only where the line runs between its
+underside and its top (or below its ground). ``method="exact"`` checks that per
+line; the sweep keeps, per shared sight line, the hull of the blocked slope
+intervals (it can only over-block targets whose slope falls between two
+crowns' intervals).
+
 Algorithms
 ----------
 ``method="sweep"`` (default, R2-style): one sight line from the observer to
@@ -60,12 +72,14 @@ def _sample(h, ci, cj, last):
 
 
 @nb.njit(cache=True)
-def _sweep_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
+def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
     """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` as scratch.
 
     Only the range box of ``vis``/``off`` is written (reset first). Slopes are
     kept per sight line as ``(z - z_eye) / s`` (s = step count): the step length
     is constant along a line, so this orders samples exactly like the true slope.
+    Overhangs (``under`` finite) add to one floating interval of blocked slopes
+    per line (the hull of their [underside, top] slopes).
     """
     nx, ny = h.shape
     rc = int(math.floor(range_c))
@@ -105,6 +119,8 @@ def _sweep_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
         step_len = math.sqrt(di * di + dj * dj) / n
         smax = min(n, int((range_c + 0.75) / step_len))
         max_t = -np.inf
+        fl_lo = np.inf
+        fl_hi = -np.inf
         last = ground_o
         if abs(di) >= abs(dj):
             stp = 1 if di > 0 else -1
@@ -114,18 +130,25 @@ def _sweep_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
                 ci = oi + stp * s
                 fm += dfm
                 cj = int(fm + 0.5)
+                o = abs(fm - cj)
                 z = h[ci, cj]
                 known = z == z
                 zg = gnd[ci, cj]
                 last = zg if zg == zg else last
                 t = (last + tgt_h - z_eye) * inv_s[s]
-                o = abs(fm - cj)
                 oo = off[ci, cj]
-                dcj = cj - oj
-                v = 1 if (t >= max_t and s * s + dcj * dcj <= r2) else 0
+                dm = cj - oj
+                v = 1 if (t >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= t <= fl_hi)) else 0
                 better = o < oo
                 off[ci, cj] = o if better else oo
                 vis[ci, cj] = v if better else vis[ci, cj]
+                if has_under:
+                    u = under[ci, cj]
+                    if u == u:  # overhang: a floating slope interval, solid only at the ground
+                        fl_lo = min(fl_lo, (u - z_eye) * inv_s[s])
+                        fl_hi = max(fl_hi, (z - z_eye) * inv_s[s])
+                        z = zg
+                        known = zg == zg
                 t = (z - z_eye) * inv_s[s] if known else -np.inf
                 max_t = max(max_t, t)
         else:
@@ -136,26 +159,33 @@ def _sweep_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
                 cj = oj + stp * s
                 fm += dfm
                 ci = int(fm + 0.5)
+                o = abs(fm - ci)
                 z = h[ci, cj]
                 known = z == z
                 zg = gnd[ci, cj]
                 last = zg if zg == zg else last
                 t = (last + tgt_h - z_eye) * inv_s[s]
-                o = abs(fm - ci)
                 oo = off[ci, cj]
-                dci = ci - oi
-                v = 1 if (t >= max_t and s * s + dci * dci <= r2) else 0
+                dm = ci - oi
+                v = 1 if (t >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= t <= fl_hi)) else 0
                 better = o < oo
                 off[ci, cj] = o if better else oo
                 vis[ci, cj] = v if better else vis[ci, cj]
+                if has_under:
+                    u = under[ci, cj]
+                    if u == u:  # overhang: a floating slope interval, solid only at the ground
+                        fl_lo = min(fl_lo, (u - z_eye) * inv_s[s])
+                        fl_hi = max(fl_hi, (z - z_eye) * inv_s[s])
+                        z = zg
+                        known = zg == zg
                 t = (z - z_eye) * inv_s[s] if known else -np.inf
                 max_t = max(max_t, t)
     return i0, i1, j0, j1
 
 
 @nb.njit(cache=True)
-def _exact_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
-    """R3-style: one sight line per target cell (reference, O(n³))."""
+def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
+    """R3-style: one sight line per target cell (reference, O(n³)); overhangs exact."""
     nx, ny = h.shape
     rc = int(math.floor(range_c))
     r2 = range_c * range_c
@@ -174,39 +204,55 @@ def _exact_one(h, gnd, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
             if n == 0:
                 vis[ti, tj] = 1
                 continue
-            si = di / n
-            sj = dj / n
-            max_slope = -np.inf
+            # target surface: last known ground along the line
             last = ground_o
+            for s in range(1, n + 1):
+                ci = int(math.floor(oi + di * s / n + 0.5))
+                cj = int(math.floor(oj + dj * s / n + 0.5))
+                zg = gnd[ci, cj]
+                if zg == zg:
+                    last = zg
+            dt = math.sqrt(di * di + dj * dj)
+            t_slope = (last + tgt_h - z_eye) / dt
+            ok = True
             for s in range(1, n):
-                fi = oi + si * s
-                fj = oj + sj * s
+                fi = oi + di * s / n
+                fj = oj + dj * s / n
                 ci = int(math.floor(fi + 0.5))
                 cj = int(math.floor(fj + 0.5))
+                d = math.sqrt((fi - oi) ** 2 + (fj - oj) ** 2)
                 occ = h[ci, cj]
-                _, _, last = _sample(gnd, ci, cj, last)
-                if occ == occ:
-                    sl = (occ - z_eye) / math.sqrt((fi - oi) ** 2 + (fj - oj) ** 2)
-                    if sl > max_slope:
-                        max_slope = sl
-            surf, _, last = _sample(gnd, ti, tj, last)
-            vis[ti, tj] = 1 if (surf + tgt_h - z_eye) / math.sqrt(di * di + dj * dj) >= max_slope else 0
+                if occ != occ:
+                    continue
+                if has_under:
+                    u = under[ci, cj]
+                    if u == u:
+                        zl = z_eye + t_slope * d  # the sight line's height here
+                        g = gnd[ci, cj]
+                        if (u <= zl <= occ) or (g == g and zl < g):
+                            ok = False
+                            break
+                        continue
+                if (occ - z_eye) / d > t_slope:
+                    ok = False
+                    break
+            vis[ti, tj] = 1 if ok else 0
 
 
 @nb.njit(cache=True, parallel=True)
-def _many_par(h, gnd, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many_par(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out):
     m = oij.shape[0]
     nx, ny = h.shape
     for k in nb.prange(m):
         off = np.empty((nx, ny), np.float32)
         if exact:
-            _exact_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
         else:
-            _sweep_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
 
 
 @nb.njit(cache=True)
-def _many(h, gnd, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out):
     # Serial on purpose: on a loaded 2-core machine a parallel region waits for
     # a descheduled thread (measured 4-8 ms for what takes 0.4 ms serially).
     m = oij.shape[0]
@@ -214,9 +260,9 @@ def _many(h, gnd, oij, z_eye, ground, tgt_h, range_c, exact, out):
     off = np.empty((nx, ny), np.float32)
     for k in range(m):
         if exact:
-            _exact_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
         else:
-            _sweep_one(h, gnd, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
 
 
 @nb.njit(cache=True)
@@ -306,6 +352,20 @@ def observer_cells(grid: GridSpec, observers_xy) -> np.ndarray:
     return ij
 
 
+def _check_underside(underside_m, ground_m, grid: GridSpec) -> np.ndarray | None:
+    if underside_m is None:
+        return None
+    if ground_m is None:
+        raise InputError("underside_m needs ground_m (the free gap under an overhang reaches down to the ground)")
+    u = np.asarray(underside_m, dtype=np.float64)
+    if u.shape != grid.shape:
+        raise GridError(f"underside_m has shape {u.shape}, grid needs {grid.shape}")
+    if np.isinf(u).any():
+        i, j = np.argwhere(np.isinf(u))[0]
+        raise InputError(f"underside_m must be finite or NaN (solid column), got {u[i, j]} at cell ({i}, {j})")
+    return u
+
+
 def observer_ground_m(h: np.ndarray, ij: np.ndarray) -> np.ndarray:
     """Surface height under each observer cell ``(M,)``, m (NaN rule in the module doc)."""
     g = h[ij[:, 0], ij[:, 1]].copy()
@@ -330,6 +390,7 @@ def viewshed_many(
     method: str = "sweep",
     parallel: bool = False,
     ground_m=None,
+    underside_m=None,
 ) -> np.ndarray:
     """Visibility rasters of several observers.
 
@@ -344,6 +405,8 @@ def viewshed_many(
         ground_m: optional ``(nx, ny)`` surface the observers and targets stand on, m
             (e.g. bare terrain under tree canopies); occluders are always ``height_m``.
             Default: ``height_m``. NaN cells follow the unknown-cell rule.
+        underside_m: optional ``(nx, ny)`` lowest overhanging surface (canopy base), m;
+            NaN where the column is solid from the ground (needs ``ground_m``).
         parallel: one numba thread per observer (faster on an idle multi-core machine,
             much slower on a loaded one: off by default).
     Returns:
@@ -361,9 +424,13 @@ def viewshed_many(
     rng = _per_observer("max_range_m", max_range_m, m, positive=True)
     th = _check_scalar("target_height_m", target_height_m, non_negative=True)
     gnd = h if ground_m is None else _check_height(ground_m, grid, "ground_m")
+    under = _check_underside(underside_m, ground_m, grid)
     ground = observer_ground_m(gnd, ij)
     out = np.zeros((m,) + grid.shape, dtype=np.uint8)
-    (_many_par if parallel else _many)(h, gnd, ij.astype(np.int64), ground + eye, ground, th, rng / grid.resolution_m, method == "exact", out)
+    ij = ij.astype(np.int64)
+    has_under = under is not None
+    (_many_par if parallel else _many)(h, gnd, under if has_under else h, has_under, ij, ground + eye, ground, th,
+                                       rng / grid.resolution_m, method == "exact", out)
     return out.view(np.bool_)
 
 
@@ -376,6 +443,7 @@ def viewshed(
     max_range_m: float,
     method: str = "sweep",
     ground_m=None,
+    underside_m=None,
 ) -> np.ndarray:
     """Visibility raster ``(nx, ny)`` bool of one observer at ``observer_xy`` (2,), m.
 
@@ -386,7 +454,7 @@ def viewshed(
     if xy.shape != (2,):
         raise InputError(f"observer_xy must have shape (2,), got {xy.shape}")
     return viewshed_many(height_m, grid, xy[None], eye_height_m, target_height_m, max_range_m, method,
-                         ground_m=ground_m)[0]
+                         ground_m=ground_m, underside_m=underside_m)[0]
 
 
 def line_of_sight(height_m, grid: GridSpec, a_xyz, b_xyz) -> np.ndarray:

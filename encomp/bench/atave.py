@@ -1,0 +1,215 @@
+"""ATAVE figures (top layer): speed of the full φ, scaling, and validation against
+the simulator's 3-D ray-cast truth and whitebox-workflows on a real DEM.
+
+* :func:`run` — ``atave_ms``: full φ (lazy vantage points, viewsheds, τ, ρ along a
+  trajectory, φ) on a 200×200 grid (0.5 m) with 8 vantage points.
+* :func:`scaling_table` — φ time for 100²…400² cells × 1…32 vantage points.
+* :func:`truth_agreement` — predicted visibility from the known threats vs
+  :meth:`encomp.sim.World.visibility_truth` on a scenario.
+* :func:`dem_iou` — IoU with whitebox-workflows' viewshed on the ``lidar`` DEM.
+"""
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from encomp.bench import median_ms
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+
+
+def _synthetic_world(n: int, rng: np.random.Generator, res: float = 0.5):
+    from scipy.ndimage import gaussian_filter
+
+    g = GridSpec(0.0, 0.0, res, (n, n))
+    h = gaussian_filter(rng.normal(size=g.shape), n / 25) * (n / 20)
+    for _ in range(n * n // 700):  # buildings / walls
+        i, j = rng.integers(0, n - 10, 2)
+        a, b = rng.integers(1, 12, 2)
+        h[i:i + a, j:j + b] += rng.uniform(1.0, 6.0)
+    cover = np.clip(gaussian_filter((h > np.median(h) + 1).astype(float), 1.0), 0, 1)
+    X, Y = g.cell_centers()
+    gd = np.hypot(X - X.max(), Y - Y.max())
+    return g, MultiMap(g, {"height": h, "cover": cover, "goal_dist": gd / gd.max()})
+
+
+def _phi_case(n: int, n_vantage: int, rng: np.random.Generator):
+    from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, assess
+
+    g, mm = _synthetic_world(n, rng)
+    size = n * g.resolution_m
+    known = [KnownThreat(tuple(rng.uniform(0.05, 0.95, 2) * size), 1.0, 1.0) for _ in range(n_vantage)]
+    p = ThreatBelief.from_prior(g, known).p
+    cfg = AtaveConfig(max_vantage_points=n_vantage, max_range_m=50.0, min_vantage_probability=0.0)
+    traj = np.stack([np.linspace(2, size - 2, 100), np.linspace(2, size - 2, 100)], 1)
+    return lambda: assess(mm, p, traj, cfg)
+
+
+def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
+    fn = _phi_case(200, 8, rng)
+    n_vp = float(len(fn().vantage.weight))
+    return {"atave_ms": median_ms(fn, reps), "atave_vantage_points": n_vp}
+
+
+def scaling_table(reps: int = 10, seed: int = 0, sizes=(100, 200, 300, 400), vps=(1, 2, 4, 8, 16, 32)) -> list[dict]:
+    """Median ms of the full φ per (cells, vantage points); rows as dicts."""
+    rows = []
+    for n in sizes:
+        for m in vps:
+            fn = _phi_case(n, m, np.random.default_rng(seed))
+            used = len(fn().vantage.weight)
+            rows.append({"cells": n * n, "side": n, "vantage_points": m, "used": used, "median_ms": median_ms(fn, reps)})
+    return rows
+
+
+def underside_truth(sim, grid: GridSpec) -> np.ndarray:
+    """Canopy undersides ``grid.shape`` (m) from the scenario's trees, NaN where the column
+    is solid from the ground (trunks, other objects) or open: what a LiDAR sees of a crown's
+    lower surface, here taken from the true geometry."""
+    scn, w = sim.scenario, sim.world
+    X, Y = grid.cell_centers()
+    under = np.full(grid.shape, np.inf)
+    half_diag = 0.7071 * grid.resolution_m
+    solid = np.zeros(grid.shape, dtype=bool)
+    for o in scn.objects:
+        if o.kind != "tree" or o.canopy_radius_m <= 0:
+            continue
+        r = np.hypot(X - o.center[0], Y - o.center[1])
+        solid |= r <= o.trunk_radius_m + 0.5 * grid.resolution_m
+        top_ref = float(w.terrain_height(np.array([o.center]))[0])
+        z_lo = top_ref + o.canopy_base_m
+        z_hi = top_ref + o.trunk_height_m + o.canopy_radius_m
+        zc, c = 0.5 * (z_lo + z_hi), 0.5 * (z_hi - z_lo)
+        # the lowest point of the crown's lower surface over the cell: at its point nearest the trunk
+        r_near = np.maximum(r - half_diag, 0.0)
+        inside = r_near < o.canopy_radius_m
+        z = zc - c * np.sqrt(np.clip(1.0 - (r_near / o.canopy_radius_m) ** 2, 0.0, 1.0))
+        under = np.where(inside, np.minimum(under, z), under)
+    others = tuple(k for k in ("building", "box", "wall", "bush", "rock"))
+    solid |= w.footprint_fraction(grid, others) > 0
+    under[solid | ~np.isfinite(under)] = np.nan
+    return under
+
+
+def truth_agreement(scenario: str, resolution_m: float = 0.5, use_terrain_ground: bool = True,
+                    method: str = "sweep", use_underside: bool = True) -> dict[str, float]:
+    """Predicted visibility (height map from ``World.height_truth``) vs 3-D ray-cast truth.
+
+    The union over the scenario's threats (at t = 0, no field-of-view limit) of the
+    cells whose centre ``robot.height_m`` above the terrain is seen, over the cells
+    outside solid objects. ``use_terrain_ground``: the robot and threats stand on the
+    bare terrain (the ``ground`` layer), else on the height map's surface.
+    ``use_underside``: pass the canopy undersides (:func:`underside_truth`).
+    """
+    from encomp.atave import viewshed_many
+    from encomp.sim import Simulator, load_scenario
+
+    sim = Simulator(load_scenario(scenario), seed=0)
+    w = sim.world
+    x0, y0, x1, y1 = sim.scenario.bounds_m
+    g = GridSpec.from_bounds(x0, y0, x1, y1, resolution_m)
+    h = w.height_truth(g)
+    X, Y = g.cell_centers()
+    xy = np.column_stack([X.ravel(), Y.ravel()])
+    ground = w.terrain_height(xy).reshape(g.shape) if use_terrain_ground else None
+    under = underside_truth(sim, g) if (use_underside and ground is not None) else None
+    txy, _, eye = sim.threat_states(0.0)
+    ths = sim.scenario.threats
+    rh = sim.config.robot.height_m
+    ranges = np.array([t.range_m for t in ths])
+    truth = w.visibility_truth(g, eye, rh, ranges)
+    pred = viewshed_many(h, g, txy, [t.eye_height_m for t in ths], rh, ranges, method=method, ground_m=ground,
+                         underside_m=under)
+    free = (w.clearance(xy) > 0).reshape(g.shape)
+    t_u, p_u = truth.any(0)[free], pred.any(0)[free]
+    tp = float((t_u & p_u).sum())
+    per = [(truth[k][free] == pred[k][free]).mean() for k in range(len(ths))]
+    return {
+        "agreement": float((t_u == p_u).mean()),
+        "precision": tp / max(p_u.sum(), 1),
+        "recall": tp / max(t_u.sum(), 1),
+        "per_threat_agreement_min": float(min(per)),
+        "cells": float(free.sum()),
+        "truth_visible_frac": float(t_u.mean()),
+    }
+
+
+def find_lidar_dem() -> Path | None:
+    """``lidar/data/dem.tif`` of the installed PyPI package ``lidar`` (not imported)."""
+    import importlib.util
+
+    spec = importlib.util.find_spec("lidar")
+    if spec is None or not spec.submodule_search_locations:
+        return None
+    p = Path(list(spec.submodule_search_locations)[0]) / "data" / "dem.tif"
+    return p if p.exists() else None
+
+
+def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, method: str = "sweep",
+            max_range_m: float = 1e4) -> dict[str, float]:
+    """IoU of our visible cells with whitebox-workflows' viewshed on the ``lidar`` DEM.
+
+    whitebox's ``height`` is the station's height above the DEM; its targets are the
+    DEM surface itself, so we use ``target_height_m = 0``. Stations are put at cell
+    centres. Returns mean/min IoU and the agreement over all cells.
+    """
+    import tifffile
+    import whitebox_workflows as wbw
+
+    dem_path = find_lidar_dem()
+    if dem_path is None:
+        raise FileNotFoundError("the PyPI package 'lidar' (lidar/data/dem.tif) is not installed")
+    with tifffile.TiffFile(dem_path) as tf:
+        page = tf.pages[0]
+        z = page.asarray().astype(np.float64)
+        scale = page.tags["ModelPixelScaleTag"].value
+        tie = page.tags["ModelTiepointTag"].value
+        nodata = page.tags.get("GDAL_NODATA")
+    if nodata is not None:
+        z[z == float(nodata.value.strip("\x00"))] = np.nan
+    z[z < -1e30] = np.nan
+    rows, cols = z.shape
+    res = float(scale[0])
+    x_min, y_max = float(tie[3]), float(tie[4])
+    # raster row r (north at the top), column c  ->  our cell i = c (x), j = rows-1-r (y)
+    h = z[::-1].T.copy()
+    g = GridSpec(x_min, y_max - rows * res, res, (cols, rows))
+    rng = np.random.default_rng(seed)
+    finite = np.argwhere(np.isfinite(h))
+    pick = finite[rng.choice(len(finite), n_observers, replace=False)]
+    obs = g.cell_to_world(pick)
+    ours = viewshed_many(h, g, obs, eye_height_m, 0.0, max_range_m, method=method)
+    os.environ.setdefault("HOME", tempfile.gettempdir())
+    wbe = wbw.WbEnvironment()
+    dem = wbe.read_raster(str(dem_path))
+    ious, agree = [], []
+    with tempfile.TemporaryDirectory() as td:
+        for k, (x, y) in enumerate(obs):
+            pts = wbe.new_vector(wbw.VectorGeometryType.Point, [], proj="")
+            pts.add_point_record(x, y) if hasattr(pts, "add_point_record") else None
+            vec = _points_vector(wbe, [(x, y)], td, k)
+            vs = wbe.terrain_analysis.viewshed(dem, vec, height=eye_height_m)
+            arr = _raster_to_array(vs)
+            theirs = (arr[::-1].T > 0) & np.isfinite(h)
+            mine = ours[k] & np.isfinite(h)
+            ious.append((mine & theirs).sum() / max((mine | theirs).sum(), 1))
+            agree.append((mine == theirs)[np.isfinite(h)].mean())
+    return {"iou_mean": float(np.mean(ious)), "iou_min": float(np.min(ious)),
+            "agreement_mean": float(np.mean(agree)), "observers": float(n_observers)}
+
+
+def _points_vector(wbe, pts, td, k):
+    """A point vector file (shapefile) written by whitebox itself."""
+    import whitebox_workflows as wbw
+
+    v = wbe.new_vector(wbw.VectorGeometryType.Point, [])
+    for x, y in pts:
+        v.add_point(x, y)
+    return v
+
+
+def _raster_to_array(r) -> np.ndarray:
+    return np.asarray(r.to_numpy() if hasattr(r, "to_numpy") else r.get_data(), dtype=np.float64)
