@@ -1,0 +1,290 @@
+"""K diverse candidate paths over φ with an OMPL roadmap (layer 3).
+
+``CandidateGenerator.generate`` returns up to ``K`` collision-free polylines
+from the robot to the goal that minimise ``J = ∫ (length_weight +
+phi_weight·φ) ds`` (:mod:`planners.costs`) and differ from one another:
+
+1. the roadmap (:func:`planners.roadmap.grow_roadmap`, OMPL PRM) is grown once
+   per grid and kept (warm replans reuse it; ``cold`` in the timings means it
+   was grown in this call);
+2. every edge is costed on the current φ / obstacle field in numba (blocked
+   cells: obstacles inflated by the robot radius, infinite cost);
+3. start and goal are joined to their ``connect_k`` nearest milestones;
+4. penalised Dijkstra: after each search the edges within
+   ``penalty_radius_m`` of the path found are made ``penalty_factor`` times
+   dearer, so later searches leave the corridors already taken;
+5. each path is shortcut (greedy, on the true cost), checked again on the
+   inflated mask, and kept if its Hausdorff distance to every kept candidate
+   is at least ``min_separation_m``.
+
+Searches stop at ``K`` candidates, ``max_searches`` searches, or the time
+budget. Candidates come back sorted by cost (cheapest first).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from encomp._validate import check_fields, positive, positive_int
+from encomp.errors import ConfigError, GridError, InputError
+from encomp.grid import GridSpec
+
+from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
+from planners.grid_optimal import nearest_free_cell
+from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff,
+                              penalise_near, shortcut)
+from planners.types import Candidate, PlanStatus
+
+__all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator"]
+
+
+@dataclass(frozen=True)
+class CandidateConfig:
+    """Frozen configuration of the candidate generator (defaults: 200×200 cells of 0.5 m).
+
+    Attributes:
+        k: number of candidates wanted.
+        time_budget_s: wall-time budget of one ``generate`` call, s (> 0).
+        roadmap_nodes: OMPL PRM milestones.
+        roadmap_k: PRM k-nearest connection.
+        connect_k: milestones the start and the goal are joined to.
+        penalty_factor: cost multiplier of edges near a path already found (> 1).
+        penalty_radius_m: what "near" means, m.
+        min_separation_m: minimum Hausdorff distance between kept candidates, m.
+        max_searches: cap on penalised Dijkstra searches per call.
+        shortcut_window: how many vertices ahead the shortcutting tries.
+        cost: the objective and robot footprint (:class:`CostConfig`).
+    """
+
+    k: int = 16
+    time_budget_s: float = 0.1
+    roadmap_nodes: int = 1500
+    roadmap_k: int = 10
+    connect_k: int = 12
+    penalty_factor: float = 1.5
+    penalty_radius_m: float = 2.5
+    min_separation_m: float = 1.0
+    max_searches: int = 48
+    shortcut_window: int = 8
+    cost: CostConfig = field(default_factory=CostConfig)
+
+    def __post_init__(self) -> None:
+        check_fields(self, k=positive_int, time_budget_s=positive, roadmap_nodes=positive_int,
+                     roadmap_k=positive_int, connect_k=positive_int, penalty_factor=positive,
+                     penalty_radius_m=positive, min_separation_m=positive, max_searches=positive_int,
+                     shortcut_window=positive_int)
+        if self.penalty_factor <= 1.0:
+            raise ConfigError(f"CandidateConfig.penalty_factor must be > 1, got {self.penalty_factor!r}")
+        if self.max_searches < self.k:
+            raise ConfigError(f"CandidateConfig.max_searches must be >= k ({self.k}), got {self.max_searches!r}")
+        if not isinstance(self.cost, CostConfig):
+            raise ConfigError(f"CandidateConfig.cost must be a CostConfig, got {type(self.cost).__name__}")
+
+
+@dataclass(frozen=True)
+class CandidateSet:
+    """Result of :meth:`CandidateGenerator.generate`.
+
+    Attributes:
+        status: :class:`PlanStatus` (``OK``/``OK_SNAPPED`` when at least one candidate).
+        candidates: cheapest first.
+        start_used, goal_used: ``(2,)`` world points planned between (after snapping), m.
+        cold: whether the roadmap was grown in this call.
+        searches: penalised Dijkstra searches run.
+        timings_ms: ``roadmap``, ``edges``, ``search`` and ``total`` wall times, ms.
+        message: detail for non-OK statuses.
+    """
+
+    status: PlanStatus
+    candidates: tuple[Candidate, ...]
+    start_used: np.ndarray
+    goal_used: np.ndarray
+    cold: bool
+    searches: int
+    timings_ms: dict[str, float]
+    message: str = ""
+
+
+def _point(name: str, value) -> np.ndarray:
+    a = np.asarray(value, dtype=np.float64).ravel()
+    if a.shape[0] < 2 or not np.all(np.isfinite(a[:2])):
+        raise InputError(f"{name} must be a finite world point (x, y) in m, got {value!r}")
+    return a[:2].copy()
+
+
+class CandidateGenerator:
+    """Stateful generator: keeps the OMPL roadmap between calls (warm replans).
+
+    Args:
+        config: :class:`CandidateConfig`.
+        rng: generator for the roadmap's milestones (a fresh ``default_rng(0)`` if omitted).
+
+    Example:
+        >>> import numpy as np
+        >>> from encomp.grid import GridSpec
+        >>> g = GridSpec(0.0, 0.0, 0.5, (60, 60))
+        >>> gen = CandidateGenerator(CandidateConfig(k=4, roadmap_nodes=400))
+        >>> cs = gen.generate(g, np.zeros(g.shape), np.zeros(g.shape, bool), (2.0, 2.0), (27.0, 27.0))
+        >>> cs.status.value, len(cs.candidates) > 0
+        ('ok', True)
+    """
+
+    def __init__(self, config: CandidateConfig | None = None, rng: np.random.Generator | None = None):
+        self.config = config or CandidateConfig()
+        if not isinstance(self.config, CandidateConfig):
+            raise ConfigError(f"config must be a CandidateConfig, got {type(self.config).__name__}")
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.roadmap: Roadmap | None = None
+        self._tree: cKDTree | None = None
+
+    def reset(self) -> None:
+        """Forget the roadmap (the next call grows a new one)."""
+        self.roadmap = None
+        self._tree = None
+
+    def generate(self, grid: GridSpec, phi: np.ndarray | None, blocked: np.ndarray, start_xy, goal_xy,
+                 time_budget_s: float | None = None) -> CandidateSet:
+        """Up to ``k`` diverse candidates from ``start_xy`` to ``goal_xy``.
+
+        Args:
+            grid: grid of ``phi`` and ``blocked``.
+            phi: ``(nx, ny)`` φ >= 0 (NaN: ``cost.unknown_phi``; ``inf``: blocked); ``None``: 0.
+            blocked: ``(nx, ny)`` bool, obstacles already inflated by the robot radius
+                (:func:`planners.costs.inflate_blocked`).
+            start_xy, goal_xy: world points, m. A start in a blocked cell escapes to the
+                nearest free cell centre (the candidate starts at the robot, then that
+                point); a goal in a blocked cell is replaced by the nearest free cell
+                centre (status ``OK_SNAPPED``; ``goal_used`` says where).
+            time_budget_s: overrides ``config.time_budget_s`` for this call (>= 0;
+                0 returns ``NO_CANDIDATES_IN_BUDGET`` at once).
+        """
+        cfg = self.config
+        t0 = time.perf_counter()
+        budget = cfg.time_budget_s if time_budget_s is None else float(time_budget_s)
+        if not (budget >= 0 and math.isfinite(budget)):
+            raise InputError(f"time_budget_s must be finite and >= 0, got {time_budget_s!r}")
+        deadline = t0 + budget
+        start = _point("start_xy", start_xy)
+        goal = _point("goal_xy", goal_xy)
+        blocked = np.asarray(blocked, dtype=bool)
+        if blocked.shape != grid.shape:
+            raise GridError(f"blocked has shape {blocked.shape}, grid needs {grid.shape}")
+        rate = rate_field(phi, blocked, cfg.cost)
+        phi_f = np.zeros(grid.shape) if phi is None else np.nan_to_num(
+            np.asarray(phi, dtype=np.float64), nan=cfg.cost.unknown_phi, posinf=0.0)
+        timings: dict[str, float] = {}
+
+        def done(status, cands=(), s=start, g=goal, msg="", cold=False, searches=0):
+            timings["total"] = (time.perf_counter() - t0) * 1e3
+            return CandidateSet(status, tuple(cands), s, g, cold, searches, timings, msg)
+
+        if not grid.contains(start):
+            return done(PlanStatus.START_OUTSIDE_MAP, msg=f"start_xy {start.tolist()} is outside the map {grid.extent_m}")
+        if not grid.contains(goal):
+            return done(PlanStatus.GOAL_OUTSIDE_MAP, msg=f"goal_xy {goal.tolist()} is outside the map {grid.extent_m}")
+        if budget <= 0:
+            return done(PlanStatus.NO_CANDIDATES_IN_BUDGET, msg=f"time_budget_s={budget!r}")
+        free = np.isfinite(rate)
+        snapped = False
+        s_use, g_use = start.copy(), goal.copy()
+        sc = grid.world_to_cell(start)
+        if not free[sc[0], sc[1]]:
+            c = nearest_free_cell(free, sc)
+            if c is None:
+                return done(PlanStatus.START_BLOCKED, msg=f"no free cell near start_xy {start.tolist()}")
+            s_use, snapped = grid.cell_to_world(c), True
+        gc = grid.world_to_cell(goal)
+        if not free[gc[0], gc[1]]:
+            c = nearest_free_cell(free, gc)
+            if c is None:
+                return done(PlanStatus.GOAL_BLOCKED, msg=f"no free cell near goal_xy {goal.tolist()}")
+            g_use, snapped = grid.cell_to_world(c), True
+
+        # 1. roadmap (cold: grown now, warm: reused)
+        cold = self.roadmap is None or not self.roadmap.grid.same_as(grid)
+        ta = time.perf_counter()
+        if cold:
+            # growth may use at most half the budget; searches need the rest
+            self.roadmap = grow_roadmap(grid, cfg.roadmap_nodes, cfg.roadmap_k, self.rng, free=free,
+                                        deadline_s=t0 + 0.5 * budget)
+            self._tree = cKDTree(self.roadmap.nodes) if self.roadmap.n_nodes else None
+        rm = self.roadmap
+        timings["roadmap"] = (time.perf_counter() - ta) * 1e3
+
+        # 2. edge costs on the current field, 3. join start and goal
+        tb = time.perf_counter()
+        x0, y0, res, step = grid.x_min_m, grid.y_min_m, grid.resolution_m, cfg.cost.check_step_m
+        w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res, step) if len(rm.edges) else np.zeros(0)
+        n = rm.n_nodes
+        si, gi = n, n + 1
+        extra_u: list[int] = []
+        extra_v: list[int] = []
+        kq = min(cfg.connect_k, n)
+        for idx, p in ((si, s_use), (gi, g_use)):
+            if kq > 0 and self._tree is not None:
+                _, nn = self._tree.query(p, k=kq)
+                for v in np.atleast_1d(nn):
+                    extra_u.append(int(v))
+                    extra_v.append(idx)
+        extra_u.append(si)
+        extra_v.append(gi)
+        nodes2 = np.vstack([rm.nodes, s_use[None], g_use[None]])
+        extra = np.stack([np.minimum(extra_u, extra_v), np.maximum(extra_u, extra_v)], axis=1).astype(np.int64)
+        w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res, step)
+        edges2 = np.vstack([rm.edges, extra])
+        w2 = np.concatenate([w, w_extra])
+        indptr, nbr, eid = _csr(n + 2, edges2)
+        timings["edges"] = (time.perf_counter() - tb) * 1e3
+
+        # 4-5. penalised Dijkstra, shortcut, validate, dedupe
+        tc = time.perf_counter()
+        pen = w2.copy()
+        kept: list[Candidate] = []
+        dense: list[np.ndarray] = []
+        searches = 0
+        first_failed = False
+        while len(kept) < cfg.k and searches < cfg.max_searches:
+            if searches > 0 and time.perf_counter() > deadline:
+                break
+            path = dijkstra_path(indptr, nbr, eid, pen, si, gi)
+            searches += 1
+            if path.shape[0] == 0:
+                first_failed = searches == 1
+                break
+            raw = nodes2[path]
+            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, step, cfg.shortcut_window)
+            penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor, si, gi)
+            pc = polyline_cost(pts, grid, rate, phi_f, step)
+            if not pc.collision_free:
+                continue
+            d = _densify(pts, 1.0)
+            if any(hausdorff(d, o) < cfg.min_separation_m for o in dense):
+                continue
+            length = pc.length_m
+            if snapped and not np.allclose(s_use, start):
+                # escape segment out of the obstacle the robot stands in
+                pts = np.vstack([start[None], pts])
+                length += float(np.hypot(*(s_use - start)))
+            dense.append(d)
+            kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
+        timings["search"] = (time.perf_counter() - tc) * 1e3
+        kept.sort(key=lambda c: c.cost)
+        if kept:
+            return done(PlanStatus.OK_SNAPPED if snapped else PlanStatus.OK, kept, s_use, g_use, cold=cold,
+                        searches=searches)
+        if first_failed and _disconnected(free, grid.world_to_cell(s_use), grid.world_to_cell(g_use)):
+            return done(PlanStatus.GOAL_UNREACHABLE, (), s_use, g_use,
+                        msg="start and goal lie in different free regions", cold=cold, searches=searches)
+        return done(PlanStatus.NO_CANDIDATES_IN_BUDGET, (), s_use, g_use, cold=cold, searches=searches,
+                    msg=f"no collision-free candidate after {searches} searches in {budget:.3f} s")
+
+
+def _disconnected(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """True when cells ``a`` and ``b`` are in different 8-connected free components."""
+    lab, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=int))
+    return lab[a[0], a[1]] != lab[b[0], b[1]] or lab[a[0], a[1]] == 0

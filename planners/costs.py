@@ -1,0 +1,190 @@
+"""The planning objective on a grid, and the numba kernels that evaluate it (layer 3).
+
+Objective of a polyline ``ξ`` (what every planner here minimises or reports):
+
+    J(ξ) = ∫_ξ (length_weight + phi_weight · φ(x)) ds
+
+``φ`` is a per-cell field (ATAVE's cover-aware threat, or any non-negative
+cost layer), looked up at the cell that contains ``x`` (nearest cell, the
+paper's projection rule). The integral is a midpoint sum with samples at most
+``step_m`` apart. Blocked cells (obstacles inflated by the robot radius) have
+an infinite rate, so a polyline that touches one costs ``inf``.
+
+The grid reference (:func:`planners.grid_optimal`) uses the trapezoid rule of
+the same integrand on cell centres; :func:`polyline_cost` re-evaluates any
+path (grid or sampled) with the one integrator so ratios compare like with like.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+from scipy import ndimage
+
+from encomp._validate import check_fields, non_negative, positive
+from encomp.errors import InputError
+from encomp.grid import GridSpec
+
+__all__ = [
+    "CostConfig", "inflate_blocked", "rate_field", "polyline_cost", "PathCost",
+]
+
+
+@dataclass(frozen=True)
+class CostConfig:
+    """Weights of ``J = ∫ (length_weight + phi_weight·φ) ds`` and the robot footprint.
+
+    Attributes:
+        length_weight: cost per metre of travel (>= 0).
+        phi_weight: cost per metre per unit φ (>= 0). φ is in [0, 1] from ATAVE;
+            10 means one metre in full view costs as much as 10 m in cover.
+        robot_radius_m: obstacles are inflated by this radius (m, >= 0).
+        unknown_phi: φ used where the φ layer is NaN (unobserved), >= 0.
+            Pessimistic default: an unobserved cell is assumed fully exposed.
+        unknown_traversable_free: whether cells with NaN ``traversable`` count as free.
+        check_step_m: spacing of the samples of the cost integral and of the
+            collision checks along a path, m (> 0).
+    """
+
+    length_weight: float = 1.0
+    phi_weight: float = 10.0
+    robot_radius_m: float = 0.3
+    unknown_phi: float = 1.0
+    unknown_traversable_free: bool = True
+    check_step_m: float = 0.2
+
+    def __post_init__(self) -> None:
+        check_fields(self, length_weight=non_negative, phi_weight=non_negative,
+                     robot_radius_m=non_negative, unknown_phi=non_negative, check_step_m=positive)
+        if self.length_weight == 0 and self.phi_weight == 0:
+            from encomp.errors import ConfigError
+            raise ConfigError("CostConfig.length_weight and phi_weight are both 0")
+
+
+def inflate_blocked(obstacle: np.ndarray, resolution_m: float, radius_m: float) -> np.ndarray:
+    """Cells whose centre is closer than ``radius_m + resolution_m/2`` to an obstacle cell centre.
+
+    Args:
+        obstacle: ``(nx, ny)`` bool, True = obstacle.
+    Returns:
+        ``(nx, ny)`` bool blocked mask (obstacles grown by the robot radius). The
+        half-cell term accounts for the obstacle filling its whole cell.
+    """
+    obstacle = np.asarray(obstacle, dtype=bool)
+    if not obstacle.any() or radius_m <= 0:
+        return obstacle.copy()
+    d_cells = ndimage.distance_transform_edt(~obstacle)
+    return d_cells * resolution_m < radius_m + 0.5 * resolution_m
+
+
+def rate_field(phi: np.ndarray | None, blocked: np.ndarray, cfg: CostConfig, name: str = "phi") -> np.ndarray:
+    """Per-cell integrand ``length_weight + phi_weight·φ`` (float64), ``inf`` on blocked cells.
+
+    NaN φ becomes ``cfg.unknown_phi``; ``+inf`` φ blocks the cell.
+
+    Raises:
+        InputError: φ has negative values or ``-inf`` (names the layer and the value).
+    """
+    blocked = np.asarray(blocked, dtype=bool)
+    if phi is None:
+        p = np.zeros(blocked.shape)
+    else:
+        p = np.array(phi, dtype=np.float64, copy=True)
+        if p.shape != blocked.shape:
+            raise InputError(f"layer '{name}' has shape {p.shape}, expected {blocked.shape}")
+        fin = np.isfinite(p)
+        if np.any(p[fin] < 0) or np.any(np.isneginf(p)):
+            bad = float(np.nanmin(p))
+            raise InputError(f"layer '{name}' must be >= 0, min is {bad!r}")
+        p[np.isnan(p)] = cfg.unknown_phi
+    rate = cfg.length_weight + cfg.phi_weight * p
+    rate[blocked | np.isposinf(p)] = np.inf
+    return rate
+
+
+@nb.njit(cache=True)
+def _seg_integral(ax, ay, bx, by, rate, phi, x0, y0, res, step):
+    """Midpoint integral of rate and phi along segment a->b. Returns (J, ∫φ, length)."""
+    nx, ny = rate.shape
+    dx = bx - ax
+    dy = by - ay
+    L = math.sqrt(dx * dx + dy * dy)
+    if L == 0.0:
+        i = int(math.floor((ax - x0) / res))
+        j = int(math.floor((ay - y0) / res))
+        if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
+            return np.inf, np.inf, 0.0
+        return 0.0, 0.0, 0.0
+    m = int(math.ceil(L / step))
+    if m < 1:
+        m = 1
+    acc = 0.0
+    accp = 0.0
+    for k in range(m):
+        t = (k + 0.5) / m
+        i = int(math.floor((ax + t * dx - x0) / res))
+        j = int(math.floor((ay + t * dy - y0) / res))
+        if i < 0 or i >= nx or j < 0 or j >= ny:
+            return np.inf, np.inf, L
+        r = rate[i, j]
+        if not math.isfinite(r):
+            return np.inf, np.inf, L
+        acc += r
+        accp += phi[i, j]
+    # endpoints must be free too (midpoints can skip a blocked corner cell)
+    for (px, py) in ((ax, ay), (bx, by)):
+        i = int(math.floor((px - x0) / res))
+        j = int(math.floor((py - y0) / res))
+        if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
+            return np.inf, np.inf, L
+    return acc * L / m, accp * L / m, L
+
+
+@nb.njit(cache=True)
+def _polyline(pts, rate, phi, x0, y0, res, step):
+    J = 0.0
+    P = 0.0
+    L = 0.0
+    for k in range(pts.shape[0] - 1):
+        a, b, c = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res, step)
+        J += a
+        P += b
+        L += c
+    return J, P, L
+
+
+@nb.njit(cache=True)
+def edge_costs(nodes, edges, rate, phi, x0, y0, res, step):
+    """Objective of every roadmap edge ``(E, 2)`` -> ``(E,)`` (``inf`` where blocked)."""
+    E = edges.shape[0]
+    out = np.empty(E)
+    for e in range(E):
+        u = edges[e, 0]
+        v = edges[e, 1]
+        out[e] = _seg_integral(nodes[u, 0], nodes[u, 1], nodes[v, 0], nodes[v, 1], rate, phi, x0, y0, res, step)[0]
+    return out
+
+
+@dataclass(frozen=True)
+class PathCost:
+    """Objective of a polyline: ``cost`` (J), ``phi_cost`` (∫φ ds), ``length_m``, ``collision_free``."""
+
+    cost: float
+    phi_cost: float
+    length_m: float
+    collision_free: bool
+
+
+def polyline_cost(points_m: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray,
+                  step_m: float) -> PathCost:
+    """Evaluate ``J`` along a world polyline ``(N, 2)`` on ``rate`` (from :func:`rate_field`).
+
+    ``phi`` is the φ field with NaN already replaced (used for ``phi_cost``).
+    """
+    pts = np.ascontiguousarray(np.asarray(points_m, dtype=np.float64)[:, :2])
+    if pts.shape[0] == 0:
+        return PathCost(math.inf, math.inf, 0.0, False)
+    J, P, L = _polyline(pts, rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m, float(step_m))
+    return PathCost(float(J), float(P), float(L), bool(math.isfinite(J)))

@@ -1,0 +1,386 @@
+"""An OMPL-grown roadmap over the map, and numba searches on it (layer 3).
+
+Why this route (measured, see STACK-NOTES and the planners issue report):
+OMPL's Python bindings ignore a ``stateCost`` override, PRM* with a Python
+objective hangs, and Python callbacks dominate sampling planners. So OMPL's
+PRM grows the roadmap in C++ (``growRoadmapPtc`` with the C++ all-valid
+checker and k-nearest connection), drawing its milestones from a Python
+``ValidStateSampler`` fed by a ``numpy.random.Generator`` (deterministic, and
+only one callback per milestone). Validity and the φ objective are then
+evaluated per edge in numba on the current cost field, so the roadmap is
+reused across replans: a new φ or obstacle map only re-costs the edges.
+
+Searches: Dijkstra on a CSR graph in numba; diversity by penalised
+Dijkstra (edges near earlier candidates cost more).
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numba as nb
+import numpy as np
+
+from encomp.grid import GridSpec
+
+from planners.costs import _seg_integral
+
+__all__ = ["Roadmap", "grow_roadmap"]
+
+
+@dataclass(frozen=True)
+class Roadmap:
+    """Undirected roadmap in world coordinates.
+
+    Attributes:
+        grid: the grid whose bounds the roadmap spans.
+        nodes: ``(n, 2)`` world xy of the milestones, m.
+        edges: ``(E, 2)`` int64 node index pairs (``u < v``).
+        indptr, nbr, eid: CSR adjacency (both directions) with the edge id per entry.
+        build_ms: wall time of the OMPL growth and extraction, ms.
+    """
+
+    grid: GridSpec
+    nodes: np.ndarray
+    edges: np.ndarray
+    indptr: np.ndarray
+    nbr: np.ndarray
+    eid: np.ndarray
+    build_ms: float
+
+    @property
+    def n_nodes(self) -> int:
+        return int(self.nodes.shape[0])
+
+
+def _csr(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    E = edges.shape[0]
+    src = np.concatenate([edges[:, 0], edges[:, 1]])
+    dst = np.concatenate([edges[:, 1], edges[:, 0]])
+    ids = np.concatenate([np.arange(E), np.arange(E)])
+    order = np.argsort(src, kind="stable")
+    counts = np.bincount(src, minlength=n)
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(counts, out=indptr[1:])
+    return indptr, dst[order].astype(np.int64), ids[order].astype(np.int64)
+
+
+def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.Generator,
+                 free: np.ndarray | None = None, deadline_s: float | None = None) -> Roadmap:
+    """Grow a PRM roadmap with OMPL over ``grid``'s bounds.
+
+    Args:
+        grid: the map grid; the state space is its x/y bounds.
+        n_nodes: milestones to add.
+        k_neighbors: PRM's k-nearest connection (OMPL ``setMaxNearestNeighbors``).
+        rng: source of the milestone positions.
+        free: optional ``(nx, ny)`` bool; milestones are drawn uniformly inside free
+            cells (obstacle cells waste no samples). The roadmap stays usable when
+            the map changes: edges are re-checked per query.
+        deadline_s: ``time.perf_counter()`` value after which growth stops early.
+    """
+    import time
+
+    import ompl.base as ob
+    import ompl.geometric as og
+    import ompl.util as ou
+
+    t0 = time.perf_counter()
+    ou.setLogLevel(ou.LogLevel.LOG_NONE)
+    res = grid.resolution_m
+    if free is not None and np.any(free):
+        ii, jj = np.nonzero(free)
+        pick = rng.integers(0, len(ii), size=n_nodes)
+        pts = np.stack([grid.x_min_m + (ii[pick] + rng.random(n_nodes)) * res,
+                        grid.y_min_m + (jj[pick] + rng.random(n_nodes)) * res], axis=1)
+    else:
+        pts = np.stack([rng.uniform(grid.x_min_m, grid.x_max_m, n_nodes),
+                        rng.uniform(grid.y_min_m, grid.y_max_m, n_nodes)], axis=1)
+    # clamp inside the half-open upper bound
+    pts[:, 0] = np.minimum(pts[:, 0], grid.x_max_m - 1e-9)
+    pts[:, 1] = np.minimum(pts[:, 1], grid.y_max_m - 1e-9)
+    xs = pts[:, 0].tolist()
+    ys = pts[:, 1].tolist()
+    counter = [0]
+
+    space = ob.RealVectorStateSpace(2)
+    bounds = ob.RealVectorBounds(2)
+    bounds.setLow(0, grid.x_min_m)
+    bounds.setHigh(0, grid.x_max_m)
+    bounds.setLow(1, grid.y_min_m)
+    bounds.setHigh(1, grid.y_max_m)
+    space.setBounds(bounds)
+    si = ob.SpaceInformation(space)
+    si.setStateValidityChecker(ob.AllValidStateValidityChecker(si))
+
+    class _Sampler(ob.ValidStateSampler):
+        def sample(self, state):  # one Python callback per milestone
+            k = counter[0]
+            if k >= n_nodes:
+                k = n_nodes - 1
+            counter[0] += 1
+            state[0] = xs[k]
+            state[1] = ys[k]
+            return True
+
+        def sampleNear(self, state, near, distance):
+            return self.sample(state)
+
+    keep = []
+
+    def alloc(si_):
+        s = _Sampler(si_)
+        keep.append(s)
+        return s
+
+    si.setValidStateSamplerAllocator(alloc)
+    si.setup()
+    prm = og.PRM(si)
+    prm.setMaxNearestNeighbors(int(k_neighbors))
+    pdef = ob.ProblemDefinition(si)
+    prm.setProblemDefinition(pdef)
+    prm.setup()
+    if deadline_s is None:
+        ptc = ob.PlannerTerminationCondition(lambda: counter[0] >= n_nodes)
+    else:
+        ptc = ob.PlannerTerminationCondition(lambda: counter[0] >= n_nodes or time.perf_counter() > deadline_s)
+    prm.growRoadmapPtc(ptc)
+    pd = ob.PlannerData(si)
+    prm.getPlannerData(pd)
+    n = pd.numVertices()
+    nodes = np.empty((n, 2))
+    us: list[int] = []
+    vs: list[int] = []
+    for k in range(n):
+        s = pd.getVertex(k).getState()
+        nodes[k, 0] = s[0]
+        nodes[k, 1] = s[1]
+        for v in pd.getEdges(k):
+            if v > k:
+                us.append(k)
+                vs.append(v)
+    edges = np.stack([np.asarray(us, dtype=np.int64), np.asarray(vs, dtype=np.int64)], axis=1) if us \
+        else np.zeros((0, 2), dtype=np.int64)
+    indptr, nbr, eid = _csr(n, edges)
+    return Roadmap(grid, nodes, edges, indptr, nbr, eid, (time.perf_counter() - t0) * 1e3)
+
+
+# ---------------------------------------------------------------- numba kernels
+@nb.njit(cache=True)
+def _heap_push(hk, hv, n, key, val):
+    i = n
+    hk[i] = key
+    hv[i] = val
+    while i > 0:
+        p = (i - 1) >> 1
+        if hk[p] <= hk[i]:
+            break
+        hk[p], hk[i] = hk[i], hk[p]
+        hv[p], hv[i] = hv[i], hv[p]
+        i = p
+    return n + 1
+
+
+@nb.njit(cache=True)
+def _heap_pop(hk, hv, n):
+    key = hk[0]
+    val = hv[0]
+    n -= 1
+    hk[0] = hk[n]
+    hv[0] = hv[n]
+    i = 0
+    while True:
+        l = 2 * i + 1
+        if l >= n:
+            break
+        r = l + 1
+        c = l
+        if r < n and hk[r] < hk[l]:
+            c = r
+        if hk[i] <= hk[c]:
+            break
+        hk[c], hk[i] = hk[i], hk[c]
+        hv[c], hv[i] = hv[i], hv[c]
+        i = c
+    return key, val, n
+
+
+@nb.njit(cache=True)
+def dijkstra_path(indptr, nbr, eid, w, src, dst):
+    """Node sequence of the cheapest src->dst path under edge weights ``w`` (empty if none)."""
+    n = indptr.shape[0] - 1
+    dist = np.full(n, np.inf)
+    parent = np.full(n, -1, dtype=np.int64)
+    done = np.zeros(n, dtype=np.bool_)
+    cap = nbr.shape[0] + 8
+    hk = np.empty(cap)
+    hv = np.empty(cap, dtype=np.int64)
+    dist[src] = 0.0
+    h = _heap_push(hk, hv, 0, 0.0, src)
+    while h > 0:
+        _, u, h = _heap_pop(hk, hv, h)
+        if done[u]:
+            continue
+        done[u] = True
+        if u == dst:
+            break
+        du = dist[u]
+        for p in range(indptr[u], indptr[u + 1]):
+            v = nbr[p]
+            if done[v]:
+                continue
+            c = w[eid[p]]
+            if not math.isfinite(c):
+                continue
+            nd = du + c
+            if nd < dist[v]:
+                dist[v] = nd
+                parent[v] = u
+                h = _heap_push(hk, hv, h, nd, v)
+    if not math.isfinite(dist[dst]):
+        return np.zeros(0, dtype=np.int64)
+    m = 0
+    v = dst
+    while v >= 0:
+        m += 1
+        v = parent[v]
+    out = np.empty(m, dtype=np.int64)
+    v = dst
+    k = m - 1
+    while v >= 0:
+        out[k] = v
+        k -= 1
+        v = parent[v]
+    return out
+
+
+@nb.njit(cache=True)
+def _point_seg_d2(px, py, ax, ay, bx, by):
+    dx = bx - ax
+    dy = by - ay
+    L2 = dx * dx + dy * dy
+    t = 0.0
+    if L2 > 0:
+        t = ((px - ax) * dx + (py - ay) * dy) / L2
+        if t < 0:
+            t = 0.0
+        elif t > 1:
+            t = 1.0
+    ex = ax + t * dx - px
+    ey = ay + t * dy - py
+    return ex * ex + ey * ey
+
+
+@nb.njit(cache=True)
+def penalise_near(nodes, edges, w_pen, path_pts, radius, factor, exempt_a, exempt_b):
+    """Multiply ``w_pen`` of edges with both ends within ``radius`` of the polyline by ``factor``."""
+    n = nodes.shape[0]
+    near = np.zeros(n, dtype=np.bool_)
+    r2 = radius * radius
+    # bounding box prefilter
+    xmin = path_pts[:, 0].min() - radius
+    xmax = path_pts[:, 0].max() + radius
+    ymin = path_pts[:, 1].min() - radius
+    ymax = path_pts[:, 1].max() + radius
+    for u in range(n):
+        px = nodes[u, 0]
+        py = nodes[u, 1]
+        if px < xmin or px > xmax or py < ymin or py > ymax:
+            continue
+        for k in range(path_pts.shape[0] - 1):
+            if _point_seg_d2(px, py, path_pts[k, 0], path_pts[k, 1], path_pts[k + 1, 0], path_pts[k + 1, 1]) <= r2:
+                near[u] = True
+                break
+    for e in range(edges.shape[0]):
+        u = edges[e, 0]
+        v = edges[e, 1]
+        if u == exempt_a or u == exempt_b or v == exempt_a or v == exempt_b:
+            continue
+        if near[u] and near[v]:
+            w_pen[e] *= factor
+
+
+@nb.njit(cache=True)
+def shortcut(pts, rate, phi, x0, y0, res, step, window):
+    """Greedy shortcutting: from each kept vertex jump to the farthest vertex within
+    ``window`` whose straight segment is free and no costlier than the path between."""
+    m = pts.shape[0]
+    if m <= 2:
+        return pts.copy()
+    seg = np.empty(m - 1)
+    for k in range(m - 1):
+        seg[k] = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+    keep = np.zeros(m, dtype=np.bool_)
+    keep[0] = True
+    i = 0
+    while i < m - 1:
+        best = i + 1
+        acc = seg[i]
+        for j in range(i + 2, min(m, i + window + 1)):
+            acc += seg[j - 1]
+            c = _seg_integral(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], rate, phi, x0, y0, res, step)[0]
+            if math.isfinite(c) and c <= acc + 1e-12:
+                best = j
+        keep[best] = True
+        i = best
+    cnt = 0
+    for k in range(m):
+        if keep[k]:
+            cnt += 1
+    out = np.empty((cnt, 2))
+    c = 0
+    for k in range(m):
+        if keep[k]:
+            out[c, 0] = pts[k, 0]
+            out[c, 1] = pts[k, 1]
+            c += 1
+    return out
+
+
+@nb.njit(cache=True)
+def _densify(pts, spacing):
+    total = 0
+    for k in range(pts.shape[0] - 1):
+        L = math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
+        total += max(1, int(math.ceil(L / spacing)))
+    out = np.empty((total + 1, 2))
+    c = 0
+    for k in range(pts.shape[0] - 1):
+        L = math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
+        m = max(1, int(math.ceil(L / spacing)))
+        for s in range(m):
+            t = s / m
+            out[c, 0] = pts[k, 0] + t * (pts[k + 1, 0] - pts[k, 0])
+            out[c, 1] = pts[k, 1] + t * (pts[k + 1, 1] - pts[k, 1])
+            c += 1
+    out[c, 0] = pts[-1, 0]
+    out[c, 1] = pts[-1, 1]
+    return out
+
+
+@nb.njit(cache=True)
+def hausdorff(a, b):
+    """Symmetric discrete Hausdorff distance between point sets ``(n, 2)`` and ``(m, 2)``."""
+    h = 0.0
+    for s in range(2):
+        p = a if s == 0 else b
+        q = b if s == 0 else a
+        for i in range(p.shape[0]):
+            best = np.inf
+            for j in range(q.shape[0]):
+                dx = p[i, 0] - q[j, 0]
+                dy = p[i, 1] - q[j, 1]
+                d = dx * dx + dy * dy
+                if d < best:
+                    best = d
+                    if best <= h:
+                        break
+            if best > h:
+                h = best
+    return math.sqrt(h)
+
+
+def polyline_hausdorff(a: np.ndarray, b: np.ndarray, spacing_m: float = 0.5) -> float:
+    """Hausdorff distance between two polylines, densified every ``spacing_m`` (m)."""
+    return float(hausdorff(_densify(np.ascontiguousarray(a, dtype=np.float64), spacing_m),
+                           _densify(np.ascontiguousarray(b, dtype=np.float64), spacing_m)))
