@@ -36,7 +36,7 @@ from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
 from planners.grid_optimal import nearest_free_cell
-from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff,
+from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff_below,
                               penalise_near, shortcut)
 from planners.types import Candidate, PlanStatus
 
@@ -63,7 +63,7 @@ class CandidateConfig:
 
     k: int = 16
     time_budget_s: float = 0.1
-    roadmap_nodes: int = 1500
+    roadmap_nodes: int = 1000
     roadmap_k: int = 10
     connect_k: int = 12
     penalty_factor: float = 1.5
@@ -251,7 +251,7 @@ class CandidateGenerator:
         while len(kept) < cfg.k and searches < cfg.max_searches:
             if searches > 0 and time.perf_counter() > deadline:
                 break
-            path = dijkstra_path(indptr, nbr, eid, pen, si, gi)
+            path = dijkstra_path(indptr, nbr, eid, pen, si, gi, nodes2, cfg.cost.length_weight)
             searches += 1
             if path.shape[0] == 0:
                 first_failed = searches == 1
@@ -263,7 +263,7 @@ class CandidateGenerator:
             if not pc.collision_free:
                 continue
             d = _densify(pts, 1.0)
-            if any(hausdorff(d, o) < cfg.min_separation_m for o in dense):
+            if any(hausdorff_below(d, o, cfg.min_separation_m) for o in dense):
                 continue
             length = pc.length_m
             if snapped and not np.allclose(s_use, start):

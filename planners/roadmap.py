@@ -112,6 +112,9 @@ def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.
     space.setBounds(bounds)
     si = ob.SpaceInformation(space)
     si.setStateValidityChecker(ob.AllValidStateValidityChecker(si))
+    # every state is valid here (validity is re-checked per query in numba), so
+    # interpolating along PRM's motions would only burn time
+    si.setStateValidityCheckingResolution(0.5)
 
     class _Sampler(ob.ValidStateSampler):
         def sample(self, state):  # one Python callback per milestone
@@ -206,8 +209,12 @@ def _heap_pop(hk, hv, n):
 
 
 @nb.njit(cache=True)
-def dijkstra_path(indptr, nbr, eid, w, src, dst):
-    """Node sequence of the cheapest src->dst path under edge weights ``w`` (empty if none)."""
+def dijkstra_path(indptr, nbr, eid, w, src, dst, nodes, h_rate):
+    """Node sequence of the cheapest src->dst path under edge weights ``w`` (empty if none).
+
+    A* with heuristic ``h_rate · |x_v - x_dst|`` (admissible when every edge costs at
+    least ``h_rate`` per metre; ``h_rate = 0`` is plain Dijkstra).
+    """
     n = indptr.shape[0] - 1
     dist = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
@@ -216,6 +223,8 @@ def dijkstra_path(indptr, nbr, eid, w, src, dst):
     hk = np.empty(cap)
     hv = np.empty(cap, dtype=np.int64)
     dist[src] = 0.0
+    gx = nodes[dst, 0]
+    gy = nodes[dst, 1]
     h = _heap_push(hk, hv, 0, 0.0, src)
     while h > 0:
         _, u, h = _heap_pop(hk, hv, h)
@@ -236,7 +245,10 @@ def dijkstra_path(indptr, nbr, eid, w, src, dst):
             if nd < dist[v]:
                 dist[v] = nd
                 parent[v] = u
-                h = _heap_push(hk, hv, h, nd, v)
+                hh = 0.0
+                if h_rate > 0.0:
+                    hh = h_rate * math.hypot(nodes[v, 0] - gx, nodes[v, 1] - gy)
+                h = _heap_push(hk, hv, h, nd + hh, v)
     if not math.isfinite(dist[dst]):
         return np.zeros(0, dtype=np.int64)
     m = 0
@@ -384,3 +396,27 @@ def polyline_hausdorff(a: np.ndarray, b: np.ndarray, spacing_m: float = 0.5) -> 
     """Hausdorff distance between two polylines, densified every ``spacing_m`` (m)."""
     return float(hausdorff(_densify(np.ascontiguousarray(a, dtype=np.float64), spacing_m),
                            _densify(np.ascontiguousarray(b, dtype=np.float64), spacing_m)))
+
+
+@nb.njit(cache=True)
+def hausdorff_below(a, b, thr):
+    """Whether the symmetric discrete Hausdorff distance of ``a`` and ``b`` is < ``thr``.
+
+    Stops at the first point farther than ``thr`` from the other set (the usual
+    answer for distinct candidates), so it is much cheaper than :func:`hausdorff`.
+    """
+    t2 = thr * thr
+    for s in range(2):
+        p = a if s == 0 else b
+        q = b if s == 0 else a
+        for i in range(p.shape[0]):
+            ok = False
+            for j in range(q.shape[0]):
+                dx = p[i, 0] - q[j, 0]
+                dy = p[i, 1] - q[j, 1]
+                if dx * dx + dy * dy < t2:
+                    ok = True
+                    break
+            if not ok:
+                return False
+    return True
