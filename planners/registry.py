@@ -51,7 +51,7 @@ from planners.grid_optimal import grid_optimal
 from planners.types import Candidate, PlannerResult, PlanStatus
 
 __all__ = [
-    "PlannerConfig", "RankState", "Ranker", "Planner", "register", "get", "names",
+    "PlannerConfig", "RankState", "Ranker", "rank_scores", "Planner", "register", "get", "names",
     "ShortestPlanner", "CoverOnlyPlanner", "PhiGridPlanner", "EncompPlanner",
 ]
 
@@ -103,6 +103,28 @@ class Ranker(Protocol):
     """
 
     def rank(self, state: RankState, candidates: Sequence[Candidate]) -> np.ndarray: ...
+
+
+def rank_scores(ranker, maps: MultiMap, pose: Pose2, goal_xy: np.ndarray,
+                candidates: Sequence[Candidate]) -> np.ndarray:
+    """Scores (higher is better) of ``candidates`` from a ranker.
+
+    Accepts a :class:`Ranker` (``rank(RankState, candidates) -> scores``) or the
+    learning side's critic (``observe(maps, pose, goal_xy) -> state`` and
+    ``rank(state, paths) -> Ranking`` with ``q_min``): the critic gets the
+    candidate polylines and its ``q_min`` are the scores.
+    """
+    if hasattr(ranker, "observe"):
+        state = ranker.observe(maps, pose, goal_xy)
+        out = ranker.rank(state, [c.points_m for c in candidates])
+    else:
+        out = ranker.rank(RankState(maps, pose, np.asarray(goal_xy, dtype=np.float64)), candidates)
+    if hasattr(out, "q_min"):
+        out = out.q_min
+    scores = np.asarray(out, dtype=np.float64).ravel()
+    if scores.shape != (len(candidates),) or not np.all(np.isfinite(scores)):
+        raise InputError(f"ranker.rank must return {len(candidates)} finite scores, got shape {scores.shape}")
+    return scores
 
 
 class Planner(Protocol):
@@ -337,10 +359,7 @@ class EncompPlanner:
         cands = cs.candidates
         tr = time.perf_counter()
         if ranker is not None:
-            pose = _as_pose(start)
-            scores = np.asarray(ranker.rank(RankState(maps, pose, p.goal), cands), dtype=np.float64).ravel()
-            if scores.shape != (len(cands),) or not np.all(np.isfinite(scores)):
-                raise InputError(f"ranker.rank must return {len(cands)} finite scores, got shape {scores.shape}")
+            scores = rank_scores(ranker, maps, _as_pose(start), p.goal, cands)
         else:
             scores = -np.array([c.cost for c in cands])
         timings["rank"] = (time.perf_counter() - tr) * 1e3

@@ -89,6 +89,11 @@ class Candidate:
     length_m: float
     valid: bool
 
+    @property
+    def xy(self) -> np.ndarray:
+        """Alias of ``points_m`` (what the critic reads from a candidate)."""
+        return self.points_m
+
 
 @dataclass(frozen=True)
 class PlannerResult:

@@ -160,3 +160,23 @@ def test_registry_errors():
         registry.get("shortest", config="fast")
     with pytest.raises(ConfigError, match="cover_weight"):
         PlannerConfig(cover_weight=-1.0)
+
+
+class _CriticLike:
+    """Shape of learned.Critic: observe() -> state, rank(state, paths) -> Ranking(q_min, order)."""
+
+    def observe(self, maps, pose, goal_xy):
+        return ("state", pose.x_m)
+
+    def rank(self, state, paths):
+        from types import SimpleNamespace
+
+        assert state[0] == "state" and all(np.asarray(p).shape[1] == 2 for p in paths)
+        q = -np.array([len(p) for p in paths], dtype=float)  # prefer fewest vertices
+        return SimpleNamespace(q_min=q, order=np.argsort(-q))
+
+
+def test_encomp_accepts_a_critic_shaped_ranker():
+    r = registry.get("encomp", CFG).plan(_maps(), START, GOAL, ranker=_CriticLike())
+    assert r.ok and r.chosen == int(np.argmin([len(c.points_m) for c in r.candidates]))
+    assert np.array_equal(r.candidates[0].xy, r.candidates[0].points_m)
