@@ -50,7 +50,7 @@ class CostConfig:
 
     length_weight: float = 1.0
     phi_weight: float = 10.0
-    robot_radius_m: float = 0.3
+    robot_radius_m: float = 0.33
     unknown_phi: float = 1.0
     unknown_traversable_free: bool = True
     check_step_m: float = 0.2

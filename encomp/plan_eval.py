@@ -1,0 +1,136 @@
+"""Planner comparison on simulator scenarios (top layer: imports the simulator).
+
+:func:`truth_maps` builds the planner's inputs from the scenario's ground truth
+(a perfect-perception stand-in): ``height`` (true max surface height),
+``traversable`` (0 on any object footprint), ``cover`` (true cover-object
+footprint fraction), ``shelter`` (cover spread over ``shelter_radius_m``) and,
+unless ATAVE's φ is supplied, an **oracle φ**: the true sight region of the
+known threats at ``t_s`` (robot-height targets, line of sight, range, field of
+view), 1 where some threat sees the cell, 0 elsewhere. The oracle is the best
+case for a threat model; the pipeline replaces it with ATAVE's φ.
+
+:func:`compare_planners` runs registered planners on one scenario and
+measures each chosen path on the ground truth: length, ∫φ ds, and the
+exposed share of the route by the simulator's ray casting
+(:func:`encomp.sim.route_exposure`, threats at ``t_s`` or moving with the robot).
+"""
+from __future__ import annotations
+
+import itertools
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from encomp.geometry import Pose2
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+
+__all__ = ["truth_maps", "compare_planners", "PlannerRun", "Comparison"]
+
+
+def truth_maps(sim, resolution_m: float = 0.5, t_s: float = 0.0, shelter_radius_m: float = 3.0,
+               with_phi: bool = True) -> MultiMap:
+    """Ground-truth planner maps of a :class:`encomp.sim.Simulator`'s scenario (see module doc)."""
+    from encomp.sim import COVER_KINDS, OBJECT_KINDS
+
+    b = sim.scenario.bounds_m
+    grid = GridSpec.from_bounds(b[0], b[1], b[2], b[3], resolution_m)
+    world = sim.world
+    height = world.height_truth(grid, samples_per_cell=2)
+    occupied = world.footprint_fraction(grid, OBJECT_KINDS, samples_per_cell=2) > 0.0
+    cover = world.footprint_fraction(grid, COVER_KINDS, samples_per_cell=2)
+    d = ndimage.distance_transform_edt(cover <= 0.0) * resolution_m
+    shelter = np.clip(1.0 - d / shelter_radius_m, 0.0, 1.0)
+    layers = {"height": height, "traversable": (~occupied).astype(np.float64), "cover": cover, "shelter": shelter}
+    if with_phi:
+        sight = sim.sight_map(grid, t_s=t_s)
+        layers["phi"] = (sight.any(axis=0) & ~occupied).astype(np.float64)
+    return MultiMap(grid, layers)
+
+
+@dataclass(frozen=True)
+class PlannerRun:
+    """One planner on one scenario: status, chosen path, truth figures and timings."""
+
+    planner: str
+    status: str
+    path_m: np.ndarray
+    candidates: list
+    scores: list
+    length_m: float
+    phi_cost: float
+    exposure_pct: float      # ground truth: % of route samples in some threat's sight
+    collision_free: bool     # true geometry at the robot radius (World.collides)
+    total_ms: float
+    timings_ms: dict
+
+
+@dataclass(frozen=True)
+class Comparison:
+    scenario: str
+    maps: MultiMap
+    runs: dict
+    encomp_best_over_phi_grid: float
+    encomp_valid: int
+    encomp_hausdorff_m: float
+
+
+def compare_planners(scenario, planners=("shortest", "cover-only", "phi-grid", "encomp"), *,
+                     resolution_m: float = 0.5, seed: int = 0, maps: MultiMap | None = None,
+                     moving_threats: bool = False, config=None, repeats: int = 3) -> Comparison:
+    """Run ``planners`` from the scenario's start to its goal and measure them on the truth.
+
+    ``repeats``: each planner plans this many times (same planner instance, so the
+    ``encomp`` roadmap is warm after the first); timings are the median, the path
+    is the last one's.
+    """
+    from encomp.sim import Simulator, load_scenario, route_exposure
+    from planners import registry
+    from planners.roadmap import polyline_hausdorff
+
+    sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
+    sim = Simulator(sc, seed=seed)
+    mm = maps if maps is not None else truth_maps(sim, resolution_m)
+    start: Pose2 = sc.start
+    goal = np.asarray(sc.goal_xy, dtype=np.float64)
+    radius = sim.config.robot.radius_m
+    speed = 1.0 if moving_threats else None
+    runs = {}
+    for name in planners:
+        pl = registry.get(name, config) if config is not None else registry.get(name)
+        res, tot = None, []
+        for _ in range(max(1, repeats)):
+            res = pl.plan(mm, start, goal)
+            tot.append(res.timings_ms.get("total", math.nan))
+        if res.ok:
+            c = res.candidates[res.chosen]
+            exp = route_exposure(sim, res.path_m, spacing_m=0.5, t_s=0.0, speed_mps=speed)
+            dense = _densify(res.path_m, 0.25)
+            coll = bool(any(sim.world.collides(p, radius) for p in dense[1:]))
+            runs[name] = PlannerRun(name, res.status.value, res.path_m, [x.points_m for x in res.candidates],
+                                    res.scores.tolist(), c.length_m, c.phi_cost, 100.0 * float(exp.mean()),
+                                    not coll, float(np.median(tot)), res.timings_ms)
+        else:
+            runs[name] = PlannerRun(name, res.status.value, res.path_m, [], [], math.nan, math.nan, math.nan,
+                                    False, float(np.median(tot)), res.timings_ms)
+    ratio, valid, haus = math.nan, 0, math.nan
+    if "encomp" in runs and "phi-grid" in runs and runs["encomp"].candidates:
+        enc = registry.get("encomp", config) if config is not None else registry.get("encomp")
+        r = enc.plan(mm, start, goal)
+        pg = registry.get("phi-grid", config) if config is not None else registry.get("phi-grid")
+        g = pg.plan(mm, start, goal)
+        if r.ok and g.ok:
+            ratio = min(c.cost for c in r.candidates) / g.candidates[0].cost
+            valid = sum(c.valid for c in r.candidates)
+            hs = [polyline_hausdorff(a.points_m, b.points_m) for a, b in itertools.combinations(r.candidates, 2)]
+            haus = float(np.median(hs)) if hs else 0.0
+    return Comparison(sc.name, mm, runs, ratio, valid, haus)
+
+
+def _densify(xy: np.ndarray, spacing: float) -> np.ndarray:
+    seg = np.hypot(*np.diff(xy, axis=0).T)
+    s = np.concatenate([[0.0], np.cumsum(seg)])
+    q = np.linspace(0.0, s[-1], max(2, int(math.ceil(s[-1] / spacing)) + 1))
+    return np.column_stack([np.interp(q, s, xy[:, 0]), np.interp(q, s, xy[:, 1])])
