@@ -30,14 +30,14 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from encomp._validate import check_fields, positive, positive_int
+from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
 from planners.grid_optimal import nearest_free_cell
 from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff_below,
-                              penalise_near, shortcut)
+                              penalise_near, refine, shortcut)
 from planners.types import Candidate, PlanStatus
 
 __all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator"]
@@ -58,6 +58,12 @@ class CandidateConfig:
         min_separation_m: minimum Hausdorff distance between kept candidates, m.
         max_searches: cap on penalised Dijkstra searches per call.
         shortcut_window: how many vertices ahead the shortcutting tries.
+        refine_spacing_m, refine_scales_m, refine_passes, refine_top: local refinement
+            of the ``refine_top`` cheapest candidates (:func:`planners.roadmap.refine`): vertices every ``refine_spacing_m``
+            moved by each scale in turn while that lowers the cost; ``()`` disables it.
+        obstacle_band_m, obstacle_band_share: that share of the milestones is drawn
+            from free cells within ``obstacle_band_m`` of an obstacle (covert routes
+            hug cover; uniform sampling starves the narrow gaps between objects).
         cost: the objective and robot footprint (:class:`CostConfig`).
     """
 
@@ -71,13 +77,25 @@ class CandidateConfig:
     min_separation_m: float = 1.0
     max_searches: int = 48
     shortcut_window: int = 8
+    refine_spacing_m: float = 1.5
+    refine_scales_m: tuple[float, ...] = (1.0, 0.5, 0.25)
+    refine_passes: int = 2
+    refine_top: int = 4
+    obstacle_band_m: float = 2.0
+    obstacle_band_share: float = 0.4
     cost: CostConfig = field(default_factory=CostConfig)
 
     def __post_init__(self) -> None:
         check_fields(self, k=positive_int, time_budget_s=positive, roadmap_nodes=positive_int,
                      roadmap_k=positive_int, connect_k=positive_int, penalty_factor=positive,
                      penalty_radius_m=positive, min_separation_m=positive, max_searches=positive_int,
-                     shortcut_window=positive_int)
+                     shortcut_window=positive_int, refine_spacing_m=positive, refine_passes=positive_int,
+                     refine_top=non_negative,
+                     obstacle_band_m=positive, obstacle_band_share=(in_range, 0.0, 1.0))
+        sc = tuple(self.refine_scales_m)
+        if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in sc):
+            raise ConfigError(f"CandidateConfig.refine_scales_m must be non-negative numbers, got {self.refine_scales_m!r}")
+        object.__setattr__(self, "refine_scales_m", tuple(float(x) for x in sc))
         if self.penalty_factor <= 1.0:
             raise ConfigError(f"CandidateConfig.penalty_factor must be > 1, got {self.penalty_factor!r}")
         if self.max_searches < self.k:
@@ -141,6 +159,19 @@ class CandidateGenerator:
         self.rng = rng if rng is not None else np.random.default_rng(0)
         self.roadmap: Roadmap | None = None
         self._tree: cKDTree | None = None
+        _warm_kernels()
+
+    def _sample_weights(self, free: np.ndarray, grid: GridSpec) -> np.ndarray:
+        """Per-cell milestone weights: uniform over free cells plus the obstacle band."""
+        cfg = self.config
+        w = free.astype(np.float64)
+        if cfg.obstacle_band_share > 0 and not free.all():
+            d = ndimage.distance_transform_edt(free) * grid.resolution_m
+            band = free & (d <= cfg.obstacle_band_m)
+            if band.any():
+                share = cfg.obstacle_band_share
+                w = (1.0 - share) * w / w.sum() + share * band / band.sum()
+        return w
 
     def reset(self) -> None:
         """Forget the roadmap (the next call grows a new one)."""
@@ -211,10 +242,13 @@ class CandidateGenerator:
         if cold:
             # growth may use at most half the budget; searches need the rest
             self.roadmap = grow_roadmap(grid, cfg.roadmap_nodes, cfg.roadmap_k, self.rng, free=free,
-                                        deadline_s=t0 + 0.5 * budget)
+                                        deadline_s=t0 + 0.5 * budget, weights=self._sample_weights(free, grid))
             self._tree = cKDTree(self.roadmap.nodes) if self.roadmap.n_nodes else None
         rm = self.roadmap
         timings["roadmap"] = (time.perf_counter() - ta) * 1e3
+        if cold and rm.n_nodes < cfg.roadmap_nodes:
+            # growth was cut by the budget: use it now, grow a full one next call
+            self.roadmap = None
 
         # 2. edge costs on the current field, 3. join start and goal
         tb = time.perf_counter()
@@ -247,6 +281,9 @@ class CandidateGenerator:
         kept: list[Candidate] = []
         dense: list[np.ndarray] = []
         searches = 0
+        dup = 0
+        scales = np.asarray(cfg.refine_scales_m, dtype=np.float64)
+        escaped = not np.allclose(s_use, start)
         first_failed = False
         while len(kept) < cfg.k and searches < cfg.max_searches:
             if searches > 0 and time.perf_counter() > deadline:
@@ -258,22 +295,46 @@ class CandidateGenerator:
                 break
             raw = nodes2[path]
             pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, step, cfg.shortcut_window)
-            penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor, si, gi)
+            # a path found again gets a stronger push out of its corridor
+            penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor ** (1 + dup), si, gi)
+            d = _densify(pts, 1.0)
+            if any(hausdorff_below(d, o, cfg.min_separation_m) for o in dense):
+                dup += 1
+                continue
+            dup = 0
             pc = polyline_cost(pts, grid, rate, phi_f, step)
             if not pc.collision_free:
                 continue
             d = _densify(pts, 1.0)
-            if any(hausdorff_below(d, o, cfg.min_separation_m) for o in dense):
-                continue
             length = pc.length_m
-            if snapped and not np.allclose(s_use, start):
+            if escaped:
                 # escape segment out of the obstacle the robot stands in
                 pts = np.vstack([start[None], pts])
                 length += float(np.hypot(*(s_use - start)))
             dense.append(d)
             kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
         timings["search"] = (time.perf_counter() - tc) * 1e3
+        # 6. local refinement of the cheapest few (the ones a cost ranking picks)
+        td = time.perf_counter()
         kept.sort(key=lambda c: c.cost)
+        if scales.size and cfg.refine_top > 0:
+            for n_ref in range(min(cfg.refine_top, len(kept))):
+                if n_ref > 0 and time.perf_counter() > deadline:
+                    break
+                c = kept[n_ref]
+                body = c.points_m[1:] if escaped else c.points_m
+                pts = refine(np.ascontiguousarray(body), rate, phi_f, x0, y0, res, step, cfg.refine_spacing_m,
+                             scales, cfg.refine_passes)
+                pts = shortcut(pts, rate, phi_f, x0, y0, res, step, cfg.shortcut_window)
+                pc = polyline_cost(pts, grid, rate, phi_f, step)
+                if pc.collision_free and pc.cost <= c.cost:
+                    length = pc.length_m
+                    if escaped:
+                        pts = np.vstack([start[None], pts])
+                        length += float(np.hypot(*(s_use - start)))
+                    kept[n_ref] = Candidate(pts, pc.cost, pc.phi_cost, length, True)
+            kept.sort(key=lambda c: c.cost)
+        timings["refine"] = (time.perf_counter() - td) * 1e3
         if kept:
             return done(PlanStatus.OK_SNAPPED if snapped else PlanStatus.OK, kept, s_use, g_use, cold=cold,
                         searches=searches)
@@ -282,6 +343,32 @@ class CandidateGenerator:
                         msg="start and goal lie in different free regions", cold=cold, searches=searches)
         return done(PlanStatus.NO_CANDIDATES_IN_BUDGET, (), s_use, g_use, cold=cold, searches=searches,
                     msg=f"no collision-free candidate after {searches} searches in {budget:.3f} s")
+
+
+_WARM = [False]
+
+
+def _warm_kernels() -> None:
+    """Run every numba kernel once on a tiny problem, so that loading the compiled
+    code (hundreds of ms) is not charged to the first call's time budget."""
+    if _WARM[0]:
+        return
+    g = GridSpec(0.0, 0.0, 1.0, (4, 4))
+    rate = np.ones(g.shape)
+    phi = np.zeros(g.shape)
+    nodes = np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.5]])
+    edges = np.array([[0, 1], [1, 2], [0, 2]], dtype=np.int64)
+    w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0, 0.2)
+    indptr, nbr, eid = _csr(3, edges)
+    path = dijkstra_path(indptr, nbr, eid, w.copy(), 0, 2, nodes, 1.0)
+    pts = np.ascontiguousarray(nodes[path])
+    shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 0.2, 4)
+    penalise_near(nodes, edges, w, pts, 1.0, 2.0, 0, 2)
+    polyline_cost(pts, g, rate, phi, 0.2)
+    d = _densify(pts, 1.0)
+    hausdorff_below(d, d, 1.0)
+    refine(pts, rate, phi, 0.0, 0.0, 1.0, 0.2, 1.0, np.array([0.5]), 1)
+    _WARM[0] = True
 
 
 def _disconnected(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:

@@ -134,11 +134,14 @@ def _seg_integral(ax, ay, bx, by, rate, phi, x0, y0, res, step):
         acc += r
         accp += phi[i, j]
     # endpoints must be free too (midpoints can skip a blocked corner cell)
-    for (px, py) in ((ax, ay), (bx, by)):
-        i = int(math.floor((px - x0) / res))
-        j = int(math.floor((py - y0) / res))
-        if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
-            return np.inf, np.inf, L
+    i = int(math.floor((ax - x0) / res))
+    j = int(math.floor((ay - y0) / res))
+    if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
+        return np.inf, np.inf, L
+    i = int(math.floor((bx - x0) / res))
+    j = int(math.floor((by - y0) / res))
+    if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
+        return np.inf, np.inf, L
     return acc * L / m, accp * L / m, L
 
 

@@ -66,7 +66,8 @@ def _csr(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]
 
 
 def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.Generator,
-                 free: np.ndarray | None = None, deadline_s: float | None = None) -> Roadmap:
+                 free: np.ndarray | None = None, deadline_s: float | None = None,
+                 weights: np.ndarray | None = None) -> Roadmap:
     """Grow a PRM roadmap with OMPL over ``grid``'s bounds.
 
     Args:
@@ -78,6 +79,8 @@ def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.
             cells (obstacle cells waste no samples). The roadmap stays usable when
             the map changes: edges are re-checked per query.
         deadline_s: ``time.perf_counter()`` value after which growth stops early.
+        weights: optional ``(nx, ny)`` non-negative per-cell sampling weights (overrides
+            ``free``'s uniform choice); the position inside a cell is uniform.
     """
     import time
 
@@ -88,7 +91,15 @@ def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.
     t0 = time.perf_counter()
     ou.setLogLevel(ou.LogLevel.LOG_NONE)
     res = grid.resolution_m
-    if free is not None and np.any(free):
+    if weights is not None and np.sum(weights) > 0:
+        flat = np.asarray(weights, dtype=np.float64).ravel()
+        cdf = np.cumsum(flat)
+        cells = np.searchsorted(cdf, rng.random(n_nodes) * cdf[-1], side="right")
+        cells = np.minimum(cells, flat.size - 1)
+        ii, jj = np.unravel_index(cells, grid.shape)
+        pts = np.stack([grid.x_min_m + (ii + rng.random(n_nodes)) * res,
+                        grid.y_min_m + (jj + rng.random(n_nodes)) * res], axis=1)
+    elif free is not None and np.any(free):
         ii, jj = np.nonzero(free)
         pick = rng.integers(0, len(ii), size=n_nodes)
         pts = np.stack([grid.x_min_m + (ii[pick] + rng.random(n_nodes)) * res,
@@ -420,3 +431,58 @@ def hausdorff_below(a, b, thr):
             if not ok:
                 return False
     return True
+
+
+_DIRS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0],
+                  [0.7071, 0.7071], [0.7071, -0.7071], [-0.7071, 0.7071], [-0.7071, -0.7071]])
+
+
+@nb.njit(cache=True)
+def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
+    """Local refinement of a polyline: resample every ``spacing`` m, then coordinate
+    descent moving each interior vertex by ``±scale`` along x, y and the diagonals
+    when that lowers the cost of its two segments (and keeps them free).
+
+    Start and end points are fixed. Returns the refined polyline (never costlier).
+    """
+    d = _densify(pts, spacing)
+    m = d.shape[0]
+    if m <= 2:
+        return d
+    dirs = _DIRS
+    seg = np.empty(m - 1)
+    for k in range(m - 1):
+        seg[k] = _seg_integral(d[k, 0], d[k, 1], d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+    for s in range(scales.shape[0]):
+        sc = scales[s]
+        for _ in range(passes):
+            improved = False
+            for k in range(1, m - 1):
+                cur = seg[k - 1] + seg[k]
+                bx = d[k, 0]
+                by = d[k, 1]
+                best = cur
+                ba = seg[k - 1]
+                bb = seg[k]
+                for q in range(8):
+                    nx_ = d[k, 0] + sc * dirs[q, 0]
+                    ny_ = d[k, 1] + sc * dirs[q, 1]
+                    a = _seg_integral(d[k - 1, 0], d[k - 1, 1], nx_, ny_, rate, phi, x0, y0, res, step)[0]
+                    if not math.isfinite(a) or a >= best:
+                        continue
+                    b = _seg_integral(nx_, ny_, d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+                    if math.isfinite(b) and a + b < best - 1e-9:
+                        best = a + b
+                        bx = nx_
+                        by = ny_
+                        ba = a
+                        bb = b
+                if best < cur:
+                    d[k, 0] = bx
+                    d[k, 1] = by
+                    seg[k - 1] = ba
+                    seg[k] = bb
+                    improved = True
+            if not improved:
+                break
+    return d
