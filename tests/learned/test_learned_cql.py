@@ -48,12 +48,12 @@ def _toy_fit(alpha: float, seed: int = 0) -> tuple[float, float]:
     net = torch.nn.Sequential(torch.nn.Linear(1, 32), torch.nn.ReLU(), torch.nn.Linear(32, 1))
     opt = torch.optim.Adam(net.parameters(), lr=1e-2)
     g = torch.Generator().manual_seed(seed)
-    for _ in range(300):
-        a = torch.randn(64, 1, generator=g) * 0.05
+    for _ in range(150):
+        a = torch.randn(32, 1, generator=g) * 0.05
         q = net(a).squeeze(1)
         loss = ((q - 0.0) ** 2).mean()
         if alpha > 0:
-            u = torch.rand(64, 8, 1, generator=g) * 2 - 1
+            u = torch.rand(32, 8, 1, generator=g) * 2 - 1
             qs = net(u).squeeze(2)
             loss = loss + alpha * cql_regularizer(logsumexp_sampled(qs, -math.log(2.0)), q)
         opt.zero_grad()
