@@ -1,0 +1,276 @@
+"""The closed loop: :class:`Navigator` (top layer).
+
+Each control cycle (10 Hz in simulation)::
+
+    localize (GTSAM iSAM2: odometry, GPS)  ->  perceive and fuse (LiDAR -> MultiMap)
+    -> ATAVE (belief updated from the robot's own detections and its viewshed; τ, ρ, φ)
+    -> candidates (planner from the registry) -> critic ranking -> MPC (DWA fallback)
+
+Perception runs on every ``perceive_every``-th scan; ATAVE and the planner run
+every ``replan_period_s`` (and at once when the tracked path is lost); the
+supervisor (MPC + DWA) runs every cycle on the latest path. A stage that raises
+never stops the robot's loop: the Navigator keeps tracking the last good path, or
+brakes to a stop when there is none, and tries again on the next cycle (the
+``mode`` of the returned action says which).
+
+Works the same on a robot or logged data: it sees only odometry, GPS, LiDAR
+(sensor frame), its own threat detections and the mission (goal, known threats).
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from encomp import _validate as V
+from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation, assess, viewshed
+from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
+from encomp.errors import ConfigError
+from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
+from encomp.geometry import Pose2
+from encomp.localization import Localizer, LocalizerConfig
+from encomp.maps import MultiMap
+from encomp.perception import FusedMap, PerceptionConfig
+
+__all__ = ["NavigatorConfig", "Navigator"]
+
+
+@dataclass(frozen=True)
+class NavigatorConfig:
+    """Settings of the closed loop.
+
+    Attributes:
+        planner: registry name (``encomp``, ``phi-grid``, ``cover-only``, ``shortest``).
+        use_critic: rank ``encomp`` candidates with the shipped CQL critic (else by φ cost).
+        replan_period_s: ATAVE + planning period.
+        perceive_every: fuse every N-th scan (1 = every scan).
+        map_size_m: fused window edge; None = sized to hold start and goal (+ margin).
+        map_resolution_m: fused map cell size.
+        threat_prior_sigma_m: position uncertainty of the known threats' prior.
+        goal_tolerance_m: stop within this distance of the goal.
+        cruise_speed_mps: speed the critic assumes when turning paths into actions.
+    """
+
+    planner: str = "encomp"
+    use_critic: bool = True
+    replan_period_s: float = 1.0
+    perceive_every: int = 1
+    map_size_m: float | None = None
+    map_resolution_m: float = 0.5
+    threat_prior_sigma_m: float = 3.0
+    goal_tolerance_m: float = 1.0
+    cruise_speed_mps: float = 1.0
+    seen_range_m: float = 40.0
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    atave: AtaveConfig = field(default_factory=AtaveConfig)
+    belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
+    localization: LocalizerConfig = field(default_factory=LocalizerConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+
+    def __post_init__(self) -> None:
+        V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
+                       threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
+                       seen_range_m=V.positive)
+        if self.map_size_m is not None:
+            V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
+        if not isinstance(self.planner, str) or not self.planner:
+            raise ConfigError(f"NavigatorConfig.planner must be a planner name, got {self.planner!r}")
+
+
+class Navigator:
+    """Closed-loop covert navigation; implements the evaluation harness's policy protocol.
+
+    Example::
+
+        from encomp import Navigator
+        from encomp.evaluation import run_episode
+        from encomp.sim import load_scenario
+        rec = run_episode(load_scenario("urban"), Navigator(planner="encomp"), seed=0)
+        print(rec.metrics)
+    """
+
+    def __init__(self, config: NavigatorConfig | None = None, planner: str | None = None, critic=None, **overrides):
+        cfg = config or NavigatorConfig()
+        if planner is not None:
+            overrides["planner"] = planner
+        self.config = replace(cfg, **overrides) if overrides else cfg
+        from planners.registry import get as get_planner
+
+        self._get_planner = get_planner
+        self._planner = get_planner(self.config.planner)  # validates the name now
+        self.name = self.config.planner
+        self._critic = critic
+        self._critic_loaded = critic is not None
+
+    # ------------------------------------------------------------------ setup
+    def _critic_or_none(self):
+        if self.config.planner != "encomp" or not self.config.use_critic:
+            return None
+        if not self._critic_loaded:
+            self._critic_loaded = True
+            try:
+                from learned import load_default_critic
+
+                self._critic = load_default_critic()
+            except Exception as exc:  # no shipped critic: rank by φ cost, say so
+                self._critic = None
+                self.critic_error = f"{type(exc).__name__}: {exc}"
+        return self._critic
+
+    def reset(self, context: MissionContext) -> None:
+        cfg = self.config
+        self.ctx = context
+        self.goal = np.asarray(context.goal_xy, dtype=np.float64)
+        start = context.start
+        size = cfg.map_size_m
+        if size is None:
+            size = max(100.0, 1.25 * float(np.hypot(*(self.goal - start.xy))) + 30.0)
+        center = 0.5 * (start.xy + self.goal)
+        self.fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=0.5 * size - 15.0,
+                              center_xy_m=tuple(center))
+        self.localizer = Localizer(cfg.localization)
+        self.localizer.initialize(0.0, start)
+        self.est = start
+        known = [KnownThreat(tuple(xy), sigma_m=cfg.threat_prior_sigma_m) for xy in context.known_threats_xy]
+        self.known = known
+        self.belief = ThreatBelief.from_prior(self.fused.grid, known, cfg.belief)
+        self.supervisor = SafetySupervisor(cfg.supervisor)
+        self._planner = self._get_planner(cfg.planner)
+        self.critic = self._critic_or_none()
+        self.path = np.zeros((0, 2))
+        self.last_plan_t = -math.inf
+        self.last_belief_t = 0.0
+        self.cmd = (0.0, 0.0)
+        self.k = 0
+        self.maps: MultiMap | None = None
+        self.atave_result = None
+        self.last_error: str | None = None
+        self.n_errors = 0
+
+    # ------------------------------------------------------------------ stages
+    def _localize(self, obs: Observation) -> None:
+        if obs.t_s > 0:
+            self.localizer.add_odometry(obs.t_s, obs.odom.delta)
+        if obs.gps.available:
+            self.localizer.add_gps(obs.gps.xy_m, obs.gps.sigma_m)
+        self.est = self.localizer.update().pose
+
+    def _perceive(self, obs: Observation) -> None:
+        scan = obs.scan
+        ps = np.asarray(scan.points_sensor, dtype=np.float64)
+        c, s = math.cos(self.est.yaw_rad), math.sin(self.est.yaw_rad)
+        pw = np.empty_like(ps)
+        pw[:, 0] = self.est.x_m + c * ps[:, 0] - s * ps[:, 1]
+        pw[:, 1] = self.est.y_m + s * ps[:, 0] + c * ps[:, 1]
+        # altitude of the sensor: GPS/IMU altitude on a robot; the sensor origin in simulation
+        pw[:, 2] = ps[:, 2] + float(scan.origin_world[2])
+        self.fused.update(pw.astype(np.float32), self.est)
+
+    def _update_belief(self, obs: Observation, maps: MultiMap) -> None:
+        g = maps.grid
+        if not self.belief.grid.same_as(g):  # the fused window moved: rebuild the prior there
+            self.belief = ThreatBelief.from_prior(g, self.known, self.config.belief)
+        dt = obs.t_s - self.last_belief_t
+        if dt > 0:
+            self.belief = self.belief.predicted(dt)
+        self.last_belief_t = obs.t_s
+        h = maps["height"]
+        if g.contains(self.est.xy):
+            seen = viewshed(np.where(np.isfinite(h), h, np.nan), g, self.est.xy, self.config.atave.target_height_m + 0.1,
+                            self.config.atave.eye_height_m, self.config.seen_range_m)
+            seen = np.asarray(seen, dtype=np.float64)
+        else:
+            seen = np.zeros(g.shape)
+        det = np.asarray(obs.detections_xy, dtype=np.float64).reshape(-1, 2)
+        det = det[g.contains(det)] if len(det) else det
+        self.belief = self.belief.updated(ThreatObservation(np.clip(seen, 0, 1), det))
+
+    def _plan(self, obs: Observation, timings: dict) -> None:
+        t0 = time.perf_counter()
+        maps = self.fused.to_multimap(tuple(self.goal))
+        timings["maps_ms"] = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        self._update_belief(obs, maps)
+        traj = self.path if len(self.path) else None
+        res = assess(maps, self.belief.p, trajectory_xy=traj, config=self.config.atave)
+        maps = maps.with_layers(phi=res.phi, tau=res.tau, belief=res.belief)
+        timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
+        t0 = time.perf_counter()
+        pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)
+        timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
+        for k, v in pr.timings_ms.items():
+            timings[f"planner.{k}"] = v
+        self.maps, self.atave_result, self.last_plan = maps, res, pr
+        if pr.status.has_path and len(pr.path_m) >= 2:
+            self.path = np.asarray(pr.path_m, dtype=np.float64)
+        self.last_plan_t = obs.t_s
+
+    def _control(self) -> tuple[tuple[float, float], str, dict]:
+        if self.maps is None or len(self.path) < 2:
+            return (0.0, 0.0), "stop", {}
+        m = self.maps
+        g = m.grid
+        rel = m["height"] - m["ground"] if "ground" in m else m["height"]
+        thr = threat_level(m["tau"], g, self.est, path_xy_m=self.path)
+        dens = obstacle_density(rel, g, self.est, ground_z_m=0.0)
+        obst = obstacle_points(rel, g, self.est, ground_z_m=0.0)
+        dec = self.supervisor.step(self.est, self.path, threat=thr, density=dens, current_command=self.cmd,
+                                   obstacles_xy_m=obst)
+        return dec.command, dec.source, {"threat_level": thr, "v_max": dec.v_max_mps}
+
+    # ------------------------------------------------------------------ the cycle
+    def act(self, obs: Observation) -> Action:
+        timings: dict[str, float] = {}
+        mode = "track"
+        plan_snap = None
+        t_cycle = time.perf_counter()
+        try:
+            t0 = time.perf_counter()
+            self._localize(obs)
+            timings["localize_ms"] = (time.perf_counter() - t0) * 1e3
+        except Exception as exc:  # dead-reckon on odometry alone
+            self._error("localize", exc)
+            self.est = obs.odom.pose
+        if float(np.hypot(*(self.goal - self.est.xy))) <= self.config.goal_tolerance_m:
+            self.cmd = (0.0, 0.0)
+            return Action(0.0, 0.0, "stop", self.est, timings)
+        if obs.scan is not None and self.k % self.config.perceive_every == 0:
+            try:
+                t0 = time.perf_counter()
+                self._perceive(obs)
+                timings["perception_ms"] = (time.perf_counter() - t0) * 1e3
+            except Exception as exc:
+                self._error("perception", exc)
+        self.k += 1
+        if obs.t_s - self.last_plan_t >= self.config.replan_period_s - 1e-9 or len(self.path) < 2:
+            try:
+                self._plan(obs, timings)
+                mode = "replan"
+                plan_snap = self._snapshot(obs.t_s)
+            except Exception as exc:
+                self._error("plan", exc)
+                self.last_plan_t = obs.t_s  # back off one period
+        try:
+            t0 = time.perf_counter()
+            cmd, source, _ = self._control()
+            timings["control_ms"] = (time.perf_counter() - t0) * 1e3
+            mode = source if mode != "replan" else mode
+        except Exception as exc:
+            self._error("control", exc)
+            cmd, mode = (max(0.0, self.cmd[0] - 0.1), 0.0), "error"
+        self.cmd = (float(cmd[0]), float(cmd[1]))
+        timings["cycle_ms"] = (time.perf_counter() - t_cycle) * 1e3
+        return Action(self.cmd[0], self.cmd[1], mode, self.est, timings, plan_snap)
+
+    def _error(self, stage: str, exc: Exception) -> None:
+        self.n_errors += 1
+        self.last_error = f"{stage}: {type(exc).__name__}: {exc}"
+
+    def _snapshot(self, t_s: float) -> PlanSnapshot:
+        pr = self.last_plan
+        g = self.maps.grid
+        maps = {k: np.asarray(self.maps[k])[::2, ::2] for k in ("phi", "belief", "cover", "height") if k in self.maps}
+        return PlanSnapshot(t_s, self.path.copy(), tuple(np.asarray(c.points_m) for c in pr.candidates),
+                            maps, (g.x_min_m, g.y_min_m), 2 * g.resolution_m)
