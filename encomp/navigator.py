@@ -25,14 +25,15 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from encomp import _validate as V
-from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation, assess, viewshed
-from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
+from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation, viewshed
+from encomp.control import SafetySupervisor, SupervisorConfig
 from encomp.errors import ConfigError
 from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
 from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
+from encomp.pipeline import supervised_command, threat_layers
 
 __all__ = ["NavigatorConfig", "Navigator"]
 
@@ -194,8 +195,7 @@ class Navigator:
         t0 = time.perf_counter()
         self._update_belief(obs, maps)
         traj = self.path if len(self.path) else None
-        res = assess(maps, self.belief.p, trajectory_xy=traj, config=self.config.atave)
-        maps = maps.with_layers(phi=res.phi, tau=res.tau, belief=res.belief)
+        maps, res = threat_layers(maps, self.belief.p, traj, self.config.atave)
         timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)
@@ -210,14 +210,7 @@ class Navigator:
     def _control(self) -> tuple[tuple[float, float], str, dict]:
         if self.maps is None or len(self.path) < 2:
             return (0.0, 0.0), "stop", {}
-        m = self.maps
-        g = m.grid
-        rel = m["height"] - m["ground"] if "ground" in m else m["height"]
-        thr = threat_level(m["tau"], g, self.est, path_xy_m=self.path)
-        dens = obstacle_density(rel, g, self.est, ground_z_m=0.0)
-        obst = obstacle_points(rel, g, self.est, ground_z_m=0.0)
-        dec = self.supervisor.step(self.est, self.path, threat=thr, density=dens, current_command=self.cmd,
-                                   obstacles_xy_m=obst)
+        dec, thr, _ = supervised_command(self.supervisor, self.maps, self.est, self.path, self.cmd)
         return dec.command, dec.source, {"threat_level": thr, "v_max": dec.v_max_mps}
 
     # ------------------------------------------------------------------ the cycle

@@ -1,0 +1,264 @@
+"""``encomp.plan()``: one covert-navigation decision from one set of inputs (top layer).
+
+The same stage functions drive the closed loop (:class:`encomp.Navigator`), so a
+decision made here equals the one the Navigator makes from the same maps.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from encomp import _validate as V
+from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, assess
+from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
+from encomp.errors import ConfigError, InputError
+from encomp.geometry import Pose2
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+from encomp.perception import FusedMap, PerceptionConfig
+
+__all__ = ["PlanConfig", "Plan", "plan", "threat_layers", "control_inputs", "supervised_command"]
+
+
+@dataclass(frozen=True)
+class PlanConfig:
+    """Settings of one decision.
+
+    Attributes:
+        planner: registry name (``encomp``, ``phi-grid``, ``cover-only``, ``shortest``).
+        use_critic: rank ``encomp`` candidates with the shipped CQL critic (falls back
+            to φ-cost order, with a message, when no critic can be loaded).
+        map_size_m, map_resolution_m: the map built from a point cloud (centred between
+            the robot and the goal; None = sized to hold both).
+        threat_prior_sigma_m: position uncertainty of threats given as positions.
+    """
+
+    planner: str = "encomp"
+    use_critic: bool = True
+    map_size_m: float | None = None
+    map_resolution_m: float = 0.5
+    threat_prior_sigma_m: float = 3.0
+    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
+    atave: AtaveConfig = field(default_factory=AtaveConfig)
+    belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
+    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+
+    def __post_init__(self) -> None:
+        V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive)
+        if self.map_size_m is not None:
+            V.positive("PlanConfig", "map_size_m", self.map_size_m)
+        if not isinstance(self.planner, str) or not self.planner:
+            raise ConfigError(f"PlanConfig.planner must be a planner name, got {self.planner!r}")
+
+
+@dataclass(frozen=True)
+class Plan:
+    """One decision.
+
+    Attributes:
+        status: the planner's status value (``ok``, ``ok_snapped``, ``start_blocked``,
+            ``goal_blocked``, ``goal_unreachable``, ``no_candidates_in_budget``, ...).
+        path_m: ``(N, 2)`` chosen world path (empty without a path).
+        candidates: every candidate (``planners.Candidate``), ``scores`` higher is better,
+            ``chosen`` the index of ``path_m`` among them (-1 none).
+        ranked_by: ``"critic"`` or ``"phi-cost"``.
+        command: ``(v_mps, omega_radps)`` for the first control step; ``control_source``
+            ``mpc``, ``dwa`` or ``stop``.
+        v_max_mps, omega_max_radps: the threat-dependent limits of this decision.
+        threat_level, obstacle_density: the inputs of ``f_v``/``f_ω``, in [0, 1].
+        maps: the MultiMap used (perception layers + ``belief``, ``tau``, ``phi``).
+        atave: the full ATAVE result (τ, ρ, φ, vantage points).
+        timings_ms: per stage, ms.
+        message: detail for non-OK statuses and fallbacks.
+    """
+
+    status: str
+    path_m: np.ndarray
+    candidates: tuple
+    scores: np.ndarray
+    chosen: int
+    ranked_by: str
+    command: tuple[float, float]
+    control_source: str
+    v_max_mps: float
+    omega_max_radps: float
+    threat_level: float
+    obstacle_density: float
+    maps: MultiMap
+    atave: AtaveResult
+    timings_ms: dict
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return len(self.path_m) >= 2
+
+    @property
+    def phi(self) -> np.ndarray:
+        return self.maps["phi"]
+
+
+# ------------------------------------------------------------------ shared stages
+def threat_layers(maps: MultiMap, belief_p: np.ndarray, trajectory_xy, config: AtaveConfig) -> tuple[MultiMap, AtaveResult]:
+    """ATAVE on ``maps``: returns the maps with ``belief``, ``tau``, ``phi`` added, and the result."""
+    res = assess(maps, belief_p, trajectory_xy=trajectory_xy, config=config)
+    return maps.with_layers(phi=res.phi, tau=res.tau, belief=res.belief), res
+
+
+def control_inputs(maps: MultiMap, pose: Pose2, path_xy: np.ndarray) -> tuple[float, float, np.ndarray]:
+    """``(threat_level, obstacle_density, obstacle_points)`` for the supervisor: threat from
+    τ at and ahead of the robot along the path, obstacles from heights above the ground."""
+    g = maps.grid
+    rel = maps["height"] - maps["ground"] if "ground" in maps else maps["height"]
+    tl = threat_level(maps["tau"], g, pose, path_xy_m=path_xy if len(path_xy) >= 2 else None)
+    dens = obstacle_density(rel, g, pose, ground_z_m=0.0)
+    obst = obstacle_points(rel, g, pose, ground_z_m=0.0)
+    return tl, dens, obst
+
+
+def supervised_command(supervisor: SafetySupervisor, maps: MultiMap, pose: Pose2, path_xy: np.ndarray,
+                       current_command=(0.0, 0.0)):
+    """One supervised control step (MPC, DWA fallback) on ``path_xy``; returns
+    ``(ControlDecision, threat_level, obstacle_density)``."""
+    tl, dens, obst = control_inputs(maps, pose, path_xy)
+    dec = supervisor.step(pose, path_xy, threat=tl, density=dens, current_command=current_command, obstacles_xy_m=obst)
+    return dec, tl, dens
+
+
+def _load_critic(cfg_planner: str, use: bool):
+    if cfg_planner != "encomp" or not use:
+        return None, ""
+    try:
+        from learned import load_default_critic
+
+        return load_default_critic(), ""
+    except Exception as exc:
+        return None, f"critic unavailable ({type(exc).__name__}: {exc}); ranked by φ cost"
+
+
+_CRITIC_CACHE: dict = {}
+
+
+def _belief_from(belief, threats, grid: GridSpec, cfg: PlanConfig) -> np.ndarray:
+    if belief is not None and threats is not None:
+        raise InputError("give either belief or threats, not both")
+    if belief is None:
+        known = []
+        for k, t in enumerate(threats if threats is not None else ()):
+            if isinstance(t, KnownThreat):
+                known.append(t)
+            else:
+                a = np.asarray(t, dtype=np.float64).ravel()
+                if a.shape != (2,) or not np.all(np.isfinite(a)):
+                    raise InputError(f"threats[{k}] must be a KnownThreat or a finite (x, y), got {t!r}")
+                known.append(KnownThreat((a[0], a[1]), sigma_m=cfg.threat_prior_sigma_m))
+        return ThreatBelief.from_prior(grid, known, cfg.belief).p
+    if isinstance(belief, ThreatBelief):
+        if not belief.grid.same_as(grid):
+            raise InputError(f"belief grid {belief.grid} does not match the maps' grid {grid}")
+        return belief.p
+    p = np.asarray(belief, dtype=np.float64)
+    if p.shape != grid.shape:
+        raise InputError(f"belief has shape {p.shape}, the maps' grid needs {grid.shape}")
+    return p
+
+
+def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, pose, goal_xy,
+         belief=None, threats=None, config: PlanConfig | None = None, planner=None, critic=None,
+         trajectory_xy=None, current_command=(0.0, 0.0)) -> Plan:
+    """One decision: maps (from a world-frame point cloud or given), ATAVE, candidates,
+    ranking, and the first control command.
+
+    Args:
+        points_m: ``(N, 3)`` world-frame LiDAR points (or give ``maps``).
+        maps: a ready MultiMap with at least ``height`` and ``traversable`` (perception output).
+        pose: robot ``Pose2`` (or ``(x, y, yaw)``), world frame.
+        goal_xy: goal ``(x, y)``, m.
+        belief: a :class:`~encomp.atave.ThreatBelief` or ``(nx, ny)`` probabilities on the maps' grid,
+            or ``threats``: known threat positions ``[(x, y), ...]`` / ``KnownThreat`` priors.
+        planner: a planner instance (keeps its roadmap warm across calls) or None for ``config.planner``.
+        critic: a ranker / critic; None loads the shipped critic for ``encomp`` (``use_critic``).
+        trajectory_xy: the previously planned path (ρ's trajectory); None: ρ = τ.
+
+    Returns:
+        a :class:`Plan`; conditions the loop must survive come back as ``status``.
+
+    Example::
+
+        >>> import numpy as np, encomp
+        >>> from encomp.sim import Simulator, load_scenario
+        >>> sim = Simulator(load_scenario("urban"), seed=0)
+        >>> scan = sim.scan()
+        >>> p = encomp.plan(scan.points_world, pose=sim.pose, goal_xy=sim.scenario.goal_xy,
+        ...                 threats=[t.waypoints[0] for t in sim.scenario.threats])
+        >>> p.status in ("ok", "ok_snapped"), p.command[0] >= 0.0
+        (True, True)
+    """
+    cfg = config or PlanConfig()
+    if not isinstance(cfg, PlanConfig):
+        raise ConfigError(f"config must be a PlanConfig, got {type(cfg).__name__}")
+    pose = pose if isinstance(pose, Pose2) else Pose2.from_array(pose)
+    goal = np.asarray(goal_xy, dtype=np.float64).ravel()
+    if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+        raise InputError(f"goal_xy must be a finite (x, y), got {goal_xy!r}")
+    timings: dict[str, float] = {}
+    msg = []
+    t0 = time.perf_counter()
+    if maps is None:
+        if points_m is None:
+            raise InputError("give points_m (a world-frame point cloud) or maps")
+        size = cfg.map_size_m or max(100.0, 1.25 * float(np.hypot(*(goal - pose.xy))) + 30.0)
+        fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=size, center_xy_m=tuple(0.5 * (pose.xy + goal)))
+        fused.update(points_m, pose)
+        maps = fused.to_multimap(tuple(goal))
+        timings["perception_ms"] = (time.perf_counter() - t0) * 1e3
+    elif not isinstance(maps, MultiMap):
+        raise InputError(f"maps must be a MultiMap, got {type(maps).__name__}")
+    elif "goal_dist" not in maps:
+        from encomp.perception import goal_layers
+
+        maps = maps.with_layers(**goal_layers(maps.grid, tuple(goal)))
+    t0 = time.perf_counter()
+    p = _belief_from(belief, threats, maps.grid, cfg)
+    maps, ares = threat_layers(maps, p, trajectory_xy, cfg.atave)
+    timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
+    if planner is None:
+        from planners.registry import get
+
+        planner = get(cfg.planner)
+    if critic is None and cfg.use_critic and getattr(planner, "name", cfg.planner) == "encomp":
+        key = "default"
+        if key not in _CRITIC_CACHE:
+            _CRITIC_CACHE[key] = _load_critic("encomp", True)
+        critic, cmsg = _CRITIC_CACHE[key]
+        if cmsg:
+            msg.append(cmsg)
+    t0 = time.perf_counter()
+    pr = planner.plan(maps, pose, goal, ranker=critic)
+    timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
+    timings.update({f"planner.{k}": v for k, v in pr.timings_ms.items()})
+    if pr.message:
+        msg.append(pr.message)
+    t0 = time.perf_counter()
+    path = np.asarray(pr.path_m, dtype=np.float64).reshape(-1, 2)
+    sup = SafetySupervisor(cfg.supervisor)
+    if len(path) >= 2:
+        dec, tl, dens = supervised_command(sup, maps, pose, path, current_command)
+        cmd, src, vmax, wmax = dec.command, dec.source, dec.v_max_mps, dec.omega_max_radps
+        if dec.reason:
+            msg.append(f"control: {dec.reason}")
+    else:
+        tl, dens, _ = control_inputs(maps, pose, path)
+        from encomp.control import f_omega, f_v
+
+        cmd, src = (0.0, 0.0), "stop"
+        vmax, wmax = float(f_v(tl, dens, cfg.supervisor.limits)), float(f_omega(tl, dens, cfg.supervisor.limits))
+    timings["control_ms"] = (time.perf_counter() - t0) * 1e3
+    ranked = "critic" if critic is not None and pr.planner == "encomp" else "phi-cost"
+    return Plan(status=pr.status.value, path_m=path, candidates=tuple(pr.candidates), scores=np.asarray(pr.scores),
+                chosen=int(pr.chosen), ranked_by=ranked, command=(float(cmd[0]), float(cmd[1])), control_source=src,
+                v_max_mps=float(vmax), omega_max_radps=float(wmax), threat_level=float(tl), obstacle_density=float(dens),
+                maps=maps, atave=ares, timings_ms=timings, message="; ".join(msg))
