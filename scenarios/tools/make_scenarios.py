@@ -12,18 +12,20 @@ import math
 import numpy as np
 
 START, GOAL = (8.0, 58.0), (112.0, 58.0)
-# the belt's centre line: near the line at the ends, 12-14 m south of it in the middle
-BELT = [(2.0, 64.0), (16.0, 62.0), (34.0, 50.0), (60.0, 47.0), (86.0, 50.0), (104.0, 62.0), (118.0, 64.0)]
-# the hidden route along the belt's south side
-ROUTE = [(12.0, 54.0), (32.0, 44.0), (60.0, 41.5), (88.0, 44.0), (108.0, 54.0)]
+# the belt's centre line: 3 m south of the line at the ends, 13 m in the middle (never crossing it)
+BELT = [(13.0, 55.0), (34.0, 48.0), (60.0, 45.0), (86.0, 48.0), (107.0, 55.0)]
+# the hidden route along the belt's south side, round its ends
+ROUTE = [(10.0, 53.0), (32.0, 42.5), (60.0, 39.5), (88.0, 42.5), (110.0, 53.0)]
 
 
-def seg_points(poly, step):
+def seg_points(poly, step, centers=False):
+    """Points every ~``step`` along a polyline, with the heading (deg); ``centers``: the
+    midpoints of equal pieces (for walls that must join end to end)."""
     out = []
     for a, b in zip(poly[:-1], poly[1:]):
-        n = max(int(math.dist(a, b) / step), 1)
+        n = max(int(round(math.dist(a, b) / step)), 1)
         for k in range(n):
-            t = k / n
+            t = (k + 0.5) / n if centers else k / n
             out.append((a[0] + t * (b[0] - a[0]), a[1] + t * (b[1] - a[1]), math.degrees(math.atan2(b[1] - a[1], b[0] - a[0]))))
     return out
 
@@ -62,9 +64,10 @@ def scatter(rng, region, n, ok, gap):
     return pts
 
 
-def clear_of_route(p, w=2.2):
+def clear_of_route(p, w=2.6):
     return (dist_to_poly(p, [START] + ROUTE + [GOAL]) > w and dist_to_poly(p, [START, GOAL]) > w
-            and math.dist(p, START) > 4 and math.dist(p, GOAL) > 4)
+            and math.dist(p, START) > 4 and math.dist(p, GOAL) > 4
+            and not (abs(p[1] - 61.3) < 3.5 and (8 < p[0] < 18 or 102 < p[0] < 112)))
 
 
 def header(name, desc, seed, terrain, threats):
@@ -115,16 +118,22 @@ detection_time_s = 3.0
 '''
 
 
+def shelters(kind):
+    """Cover just north-east of the start and north-west of the goal, clear of the straight
+    line: the robot can start and finish hidden (the threats detect in 3 s)."""
+    if kind == "wall":
+        return [obj("wall", (12.5, 60.6), size=(6.0, 0.4, 2.4)), obj("wall", (107.5, 60.6), size=(6.0, 0.4, 2.4))]
+    return [obj("bush", (x, 61.3), radius_m=1.2, height_m=1.8) for x in (10.5, 12.8, 15.1, 104.9, 107.2, 109.5)]
+
+
 def urban():
-    body = []
+    body = shelters("wall")
     # the belt: buildings in the middle, walls on the diagonal wings, low walls closing alleys
     for cx, w in ((44.0, 16.0), (62.0, 14.0), (78.0, 12.0)):
-        yc = 47.0 + (abs(cx - 60.0) / 26.0) * 3.0 + 1.0
+        yc = 45.0 + (abs(cx - 60.0) / 26.0) * 3.0 + 0.5
         body.append(obj("building", (cx, yc + 2.5), size=(w, 9.0, 6.0 + (cx % 5))))
-    for x, y, yaw in seg_points(BELT[:3], 5.0) + seg_points(BELT[4:], 5.0):
-        body.append(obj("wall", (x, y), size=(5.2, 0.4, 2.4), yaw_deg=yaw))
-    body.append(obj("wall", (35.5, 47.5), size=(0.4, 5.0, 2.4)))
-    body.append(obj("wall", (84.5, 47.5), size=(0.4, 5.0, 2.4)))
+    for x, y, yaw in seg_points(BELT[:2], 5.0, True) + seg_points(BELT[3:], 5.0, True):
+        body.append(obj("wall", (x, y), size=(5.6, 0.4, 2.4), yaw_deg=yaw))
     # north: buildings around the observers, boxes and sparse trees on the plaza
     body.append(obj("building", (16.0, 96.0), size=(16.0, 14.0, 12.0)))
     body.append(obj("building", (104.0, 98.0), size=(18.0, 12.0, 10.0)))
@@ -140,11 +149,11 @@ def urban():
 
 def forest():
     rng = np.random.default_rng(2024)
-    ridge = [(x, y) for x, y, _ in seg_points(BELT, 10.0)][1:]
-    hills = ", ".join(f"[{x:.1f}, {y + 1.0:.1f}, 5.0, 3.0]" for x, y in ridge)
+    ridge = [(x, y) for x, y, _ in seg_points(BELT, 8.0, True)]
+    hills = ", ".join(f"[{x:.1f}, {y:.1f}, 4.0, 2.5]" for x, y in ridge)
     terrain = (f'[world.terrain]\nkind = "hills"\nn_hills = 5\nseed = 5\namplitude_m = 0.8\nsigma_m = [10.0, 25.0]\n'
                f'resolution_m = 1.0\nhills = [{hills}, [38.0, 104.0, 12.0, 2.0], [84.0, 104.0, 12.0, 2.0]]\n')
-    body = []
+    body = shelters("bush")
 
     def near_belt(p):
         return dist_to_poly(p, BELT) < 5.0 and clear_of_route(p)
@@ -176,19 +185,17 @@ def forest():
 def mixed():
     rng = np.random.default_rng(77)
     terrain = '[world.terrain]\nkind = "hills"\nn_hills = 5\nseed = 9\namplitude_m = 1.0\nsigma_m = [15.0, 30.0]\nresolution_m = 1.0\n'
-    body = []
+    body = shelters("wall")
     # west wing and middle: buildings and walls; east wing: a hedge of bushes and trees
-    for x, y, yaw in seg_points(BELT[:3], 5.0):
-        body.append(obj("wall", (x, y), size=(5.2, 0.4, 2.4), yaw_deg=yaw))
-    body.append(obj("building", (46.0, 51.0), size=(18.0, 8.0, 7.0)))
-    body.append(obj("building", (66.0, 50.5), size=(14.0, 8.0, 9.0)))
-    body.append(obj("wall", (35.5, 47.5), size=(0.4, 5.0, 2.4)))
-    body.append(obj("wall", (74.0, 46.0), size=(3.0, 0.4, 2.2)))
+    for x, y, yaw in seg_points(BELT[:2], 5.0, True):
+        body.append(obj("wall", (x, y), size=(5.6, 0.4, 2.4), yaw_deg=yaw))
+    body.append(obj("building", (45.0, 49.5), size=(22.0, 8.0, 7.0)))
+    body.append(obj("building", (66.0, 48.5), size=(14.0, 8.0, 9.0)))
 
     def east_hedge(p):
-        return p[0] > 74 and dist_to_poly(p, BELT[3:]) < 3.5 and clear_of_route(p)
+        return p[0] > 73.5 and dist_to_poly(p, BELT[2:]) < 3.5 and clear_of_route(p)
 
-    for p, r in scatter(rng, (72, 42, 118, 70), 45, east_hedge, 1.8):
+    for p, r in scatter(rng, (72, 40, 118, 70), 60, east_hedge, 1.8):
         body.append(obj("bush", p, radius_m=0.9 + 0.7 * r, height_m=1.2 + 0.8 * r))
     for p, r in scatter(rng, (72, 42, 118, 70), 14, east_hedge, 3.0):
         body.append(tree(p, r))

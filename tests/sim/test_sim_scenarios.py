@@ -70,8 +70,8 @@ def test_shipped_scenarios_meet_the_brief(name):
     sim = Simulator(s)
     direct = route_exposure(sim, np.vstack([s.start.xy, s.goal_xy]), speed_mps=1.0).mean()
     covert = route_exposure(sim, np.vstack([s.start.xy, s.covert_route, s.goal_xy]), speed_mps=1.0).mean()
-    # measured 2026-12-13 (direct / covert): urban 0.79 / 0.11, forest 0.78 / 0.00, mixed 0.75 / 0.10;
-    # covert route lengths 112 m vs 104 m direct (1.08x)
+    # measured 2026-12-13 (direct / covert): urban 0.89 / 0.07, forest 0.87 / 0.01, mixed 0.88 / 0.02;
+    # covert route lengths 116 m vs 104 m direct (1.12x)
     assert direct >= 0.65, f"{name}: direct route exposure {direct:.2f}"
     assert covert <= 0.30, f"{name}: covert route exposure {covert:.2f}"
     # the covert route is drivable: it never enters an object
@@ -88,3 +88,27 @@ def test_generate_is_deterministic_and_valid(kind):
     assert not sim.world.collides(a.start.xy, sim.config.robot.radius_m)
     assert not sim.world.collides(np.asarray(a.goal_xy), sim.config.robot.radius_m)
     assert math.dist(a.start.xy, a.goal_xy) >= 40 and len(a.threats) >= 2
+
+
+def follow(sim, waypoints, speed=1.0):
+    """Drive the true robot along waypoints (pure pursuit on the true pose, test only)."""
+    from encomp.geometry import wrap_angle
+
+    wps = [np.asarray(w, float) for w in waypoints]
+    k, step = 0, sim.last
+    while not step.done:
+        while k < len(wps) - 1 and np.hypot(*(wps[k] - sim.pose.xy)) < 1.0:
+            k += 1
+        d = wps[k] - sim.pose.xy
+        err = wrap_angle(math.atan2(d[1], d[0]) - sim.pose.yaw_rad)
+        step = sim.step(speed * max(0.0, math.cos(err)), 2.0 * err)
+    return step
+
+
+@pytest.mark.parametrize("name", ["urban", "forest", "mixed"])
+def test_covert_route_can_be_driven_undetected_and_direct_cannot(name):
+    s = load_scenario(name)
+    covert = follow(Simulator(s, seed=0), list(s.covert_route) + [s.goal_xy])
+    assert covert.goal_reached and not covert.collided and not covert.detected
+    direct = follow(Simulator(s, seed=0), [s.goal_xy])
+    assert direct.detected
