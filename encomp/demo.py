@@ -1,8 +1,6 @@
-"""The demo run (top layer): simulate a scenario and drive the robot to the goal.
-
-Until the full pipeline lands, the robot drives the straight line to the goal with
-a heading controller (this is the ``shortest``-style reference, not covert
-navigation). The summary is measured on the simulator's ground truth.
+"""The demo run (top layer): the :class:`~encomp.Navigator` drives the robot to the
+goal of a scenario in closed loop; the summary is measured on the simulator's
+ground truth. :func:`run_straight_line` is the straight-line reference.
 """
 from __future__ import annotations
 
@@ -74,13 +72,40 @@ def run_straight_line(scenario: str, seed: int | None = None, speed_mps: float =
     return res, xy_a, ex_a
 
 
-def run_demo(scenario: str, out_dir: Path, seed: int | None = None) -> Path:
+def run_demo(scenario: str, out_dir: Path, seed: int | None = None, planner: str = "encomp",
+             gif: bool = False, max_time_s: float | None = None) -> Path:
+    """Run the Navigator with ``planner`` on ``scenario``; write ``top_view.png``,
+    ``summary.json``, ``run.npz`` (replay log) and ``replay_summary.png`` (and
+    ``replay.gif`` with ``gif``) into ``out_dir``."""
+    from encomp.evaluation import run_episode
+    from encomp.evaluation.log import load_run_log, save_run_log
+    from encomp.navigator import Navigator
+    from encomp.plots.replay import render_replay
     from encomp.plots.scenario import save_scenario_figure
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    res, xy, ex = run_straight_line(scenario, seed)
-    sim = Simulator(load_scenario(scenario), seed=seed)
-    save_scenario_figure(sim, out_dir / "top_view.png", trajectories=[("robot (straight line)", xy, "black", ex)],
-                         title=f"{res.scenario}: exposure {res.exposure_pct:.1f} %, collisions {res.n_collisions}")
-    write_json_atomic(out_dir / "summary.json", asdict(res))
+    scn = load_scenario(scenario)
+    sim = Simulator(scn, seed=seed)
+    nav = Navigator(planner=planner, perceive_every=2)
+    rec = run_episode(scn, nav, sim.seed, sim=sim, scan_every=2, max_time_s=max_time_s)
+    m = rec.metrics
+    xy = np.asarray(rec.pose)[:, :2]
+    ex = np.asarray(rec.exposed, bool)
+    straight, sxy, sex = run_straight_line(scenario, seed)
+    save_scenario_figure(Simulator(scn, seed=seed), out_dir / "top_view.png",
+                         trajectories=[(f"Navigator ({planner})", xy, "black", ex), ("straight line", sxy, "#9e9e9e")],
+                         title=f"{scn.name}: exposure {m.exposure_pct:.1f} % (straight line {straight.exposure_pct:.1f} %), "
+                               f"{'success' if m.success else 'failure'}")
+    save_run_log(rec, out_dir / "run.npz")
+    summary = {"scenario": scn.name, "planner": planner, "seed": sim.seed, **m.as_dict(),
+               "n_collisions": int(m.collided), "navigator_errors": nav.n_errors, "last_error": nav.last_error,
+               "error": rec.error, "critic": "shipped CQL critic" if nav.critic is not None else "none (φ-cost ranking)",
+               "stage_ms_median": {k: float(np.median(v)) for k, v in rec.stage_ms.items()},
+               "straight_line": asdict(straight)}
+    write_json_atomic(out_dir / "summary.json", summary)
+    files = render_replay(load_run_log(out_dir / "run.npz"), out_dir, stride=10) if gif else None
+    if files is None:
+        from encomp.plots.replay import render_summary
+
+        render_summary(load_run_log(out_dir / "run.npz"), out_dir / "replay_summary.png")
     return out_dir

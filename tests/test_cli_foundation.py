@@ -12,13 +12,15 @@ def encomp(*args, cwd=None):
 
 def test_demo_writes_png_and_summary(tmp_path):
     out = tmp_path / "demo"
-    r = encomp("demo", "--scenario", "urban", "--out", str(out))
+    r = encomp("demo", "--scenario", "urban", "--out", str(out), "--max-time", "4")
     assert r.returncode == 0, r.stderr
     assert str(out.resolve()) in r.stdout
     s = json.loads((out / "summary.json").read_text())
     assert s["scenario"] == "urban" and 0.0 <= s["exposure_pct"] <= 100.0
-    assert {"n_collisions", "reached_goal", "time_s", "length_m"} <= set(s)
+    assert {"n_collisions", "reached_goal", "time_s", "length_m", "cover_pct", "straight_line"} <= set(s)
+    assert s["planner"] == "encomp" and s["error"] is None and s["time_s"] == pytest.approx(4.0)
     assert (out / "top_view.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (out / "run.npz").exists() and (out / "replay_summary.png").exists()
 
 
 def test_scenario_show(tmp_path):

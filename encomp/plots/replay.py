@@ -7,16 +7,16 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 
-__all__ = ["render_replay"]
+__all__ = ["render_replay", "render_summary"]
 
 
-def render_replay(log, out_dir: str | Path, fps: int = 10, stride: int = 5, max_frames: int = 300) -> dict[str, Path]:
-    """Write ``replay.gif`` and ``summary.png`` for ``log`` into ``out_dir``."""
+def render_summary(log, path: str | Path) -> Path:
+    """A summary figure of a run log: the trajectory over the truth sight map, and
+    exposure, cover clearance and speed over time."""
     from encomp.plots.scenario import draw_scenario
     from encomp.sim import Simulator, load_scenario
 
-    out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    path = Path(path)
     sim = Simulator(load_scenario(log.meta["scenario"]))
     pose, t, exposed = log["pose"], log["t_s"], log["exposed"]
     m = log.meta.get("metrics") or {}
@@ -36,9 +36,21 @@ def render_replay(log, out_dir: str | Path, fps: int = 10, stride: int = 5, max_
     ax.set_title(f"success {m.get('success')}, exposure {m.get('exposure_pct', float('nan')):.1f} %, "
                  f"cover {m.get('cover_pct', float('nan')):.1f} %", fontsize=9)
     fig.tight_layout()
-    summary = out / "summary.png"
-    fig.savefig(summary, dpi=110)
+    fig.savefig(path, dpi=110)
     plt.close(fig)
+    return path
+
+
+def render_replay(log, out_dir: str | Path, fps: int = 10, stride: int = 5, max_frames: int = 300) -> dict[str, Path]:
+    """Write ``replay.gif`` and ``summary.png`` for ``log`` into ``out_dir``."""
+    from encomp.plots.scenario import draw_scenario
+    from encomp.sim import Simulator, load_scenario
+
+    out = Path(out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    summary = render_summary(log, out / "summary.png")
+    sim = Simulator(load_scenario(log.meta["scenario"]))
+    pose, t, exposed = log["pose"], log["t_s"], log["exposed"]
 
     frames = list(range(0, len(t), max(stride, 1)))[:max_frames]
     fig, ax = plt.subplots(figsize=(6, 6))

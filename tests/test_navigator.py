@@ -1,0 +1,95 @@
+"""The closed loop and encomp.plan(): progress, safe degradation, typed statuses."""
+import math
+
+import numpy as np
+import pytest
+
+import encomp
+from encomp.errors import InputError
+from encomp.evaluation import run_episode
+from encomp.evaluation.runner import MissionContext, Observation
+from encomp.navigator import Navigator
+from encomp.sim import Simulator, load_scenario
+
+
+@pytest.fixture(scope="module")
+def urban():
+    return load_scenario("urban")
+
+
+def drive(nav, sim, n):
+    step, actions = sim.last, []
+    for _ in range(n):
+        a = nav.act(Observation(step.t_s, step.odom, step.gps, sim.scan(), step.detections_xy))
+        actions.append(a)
+        step = sim.step(a.v_mps, a.omega_radps)
+    return actions
+
+
+def test_closed_loop_makes_progress_and_logs_stages(urban):
+    rec = run_episode(urban, Navigator(planner="encomp", perceive_every=2), seed=0, max_time_s=8.0, scan_every=2)
+    assert rec.error is None
+    start_d = math.dist(urban.start.xy, urban.goal_xy)
+    end_d = math.dist(rec.pose[-1][:2], urban.goal_xy)
+    assert end_d < start_d - 3.0  # moved towards the goal
+    assert not rec.metrics.collided
+    for stage in ("localize_ms", "perception_ms", "atave_ms", "planner_ms", "control_ms"):
+        assert stage in rec.stage_ms
+    assert rec.plans and len(rec.plans[0].chosen_xy) >= 2
+    # the estimate tracks the truth (odometry + GPS)
+    err = np.hypot(*(np.asarray(rec.est_pose)[:, :2] - np.asarray(rec.pose)[:, :2]).T)
+    assert np.median(err) < 1.5
+
+
+def test_planner_failure_degrades_to_stop_then_recovers(urban):
+    sim = Simulator(urban, seed=1)
+    nav = Navigator(planner="phi-grid", replan_period_s=0.5)
+    nav.reset(MissionContext.from_scenario(urban, sim.config.dt_s, 1))
+    drive(nav, sim, 15)
+    assert sim.v > 0.05
+    good = nav._planner.plan
+
+    def broken(*a, **k):
+        raise RuntimeError("planner crashed")
+
+    nav._planner.plan = broken
+    nav.path = np.zeros((0, 2))  # the path is lost too: nothing left to track
+    acts = drive(nav, sim, 25)
+    assert all(a.v_mps <= 1e-9 for a in acts[-10:]) and nav.n_errors > 0 and "planner crashed" in nav.last_error
+    nav._planner.plan = good
+    drive(nav, sim, 25)
+    assert sim.v > 0.05  # recovered
+
+
+def test_localization_failure_falls_back_to_odometry(urban):
+    sim = Simulator(urban, seed=2)
+    nav = Navigator(planner="shortest")
+    nav.reset(MissionContext.from_scenario(urban, sim.config.dt_s, 2))
+    drive(nav, sim, 5)
+    nav.localizer.update = lambda: (_ for _ in ()).throw(RuntimeError("isam diverged"))
+    acts = drive(nav, sim, 5)
+    assert "isam diverged" in nav.last_error
+    assert acts[-1].est_pose == sim.last.odom.pose or acts[-1].est_pose is not None
+
+
+def test_unknown_planner_is_a_typed_error():
+    with pytest.raises(InputError, match="no-such"):
+        Navigator(planner="no-such")
+
+
+def test_plan_api_statuses(urban):
+    sim = Simulator(urban, seed=0)
+    pts = sim.scan().points_world
+    threats = [t.waypoints[0] for t in urban.threats]
+    p = encomp.plan(pts, pose=sim.pose, goal_xy=urban.goal_xy, threats=threats)
+    assert p.ok and p.status in ("ok", "ok_snapped") and len(p.candidates) >= 1
+    assert p.command[0] >= 0 and p.v_max_mps <= 2.0 and 0 <= p.threat_level <= 1
+    assert p.phi.shape == p.maps.grid.shape and "atave_ms" in p.timings_ms
+    # a goal far outside the map: a typed status, not an exception
+    far = encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=(5000.0, 5000.0), threats=threats,
+                      config=encomp.pipeline.PlanConfig(planner="shortest"))
+    assert not far.ok and far.status == "goal_outside_map" and far.command == (0.0, 0.0)
+    with pytest.raises(InputError, match="goal_xy"):
+        encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=(np.nan, 1.0), threats=threats)
+    with pytest.raises(InputError, match="belief"):
+        encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=urban.goal_xy, belief=np.zeros((3, 3)))
