@@ -121,17 +121,36 @@ detection_time_s = 3.0
 def shelters(kind):
     """Cover just north-east of the start and north-west of the goal, clear of the straight
     line: the robot can start and finish hidden (the threats detect in 3 s)."""
-    if kind == "wall":
-        return [obj("wall", (12.5, 60.6), size=(6.0, 0.4, 2.4)), obj("wall", (107.5, 60.6), size=(6.0, 0.4, 2.4))]
-    return [obj("bush", (x, 61.3), radius_m=1.2, height_m=1.8) for x in (10.5, 12.8, 15.1, 104.9, 107.2, 109.5)]
+    if kind == "wall":  # long enough to hide the last metres from a patrol in the north-west too
+        return [obj("wall", (15.5, 60.6), size=(13.0, 0.4, 2.4)), obj("wall", (104.5, 60.6), size=(13.0, 0.4, 2.4))]
+    return [obj("bush", (x, 61.3), radius_m=1.2, height_m=1.8) for x in (10.5, 12.8, 15.1, 17.4, 20.0,
+                                                                          100.0, 102.6, 104.9, 107.2, 109.5)]
+
+
+def alley_walls(buildings, wings=True):
+    """Low walls across the gaps between consecutive buildings ``(x_min, x_max, y_south)`` and
+    between the belt's wings and the end buildings, 1 m south of the south faces."""
+    out = []
+    for (a0, a1, ya), (b0, b1, yb) in zip(buildings[:-1], buildings[1:]):
+        y = min(ya, yb) - 1.0
+        out.append(obj("wall", (0.5 * (a1 + b0), y), size=(b0 - a1 + 2.0, 0.4, 2.4)))
+    if wings:
+        x0, _, y0 = buildings[0]
+        x1, _, y1 = buildings[-1][1], None, buildings[-1][2]
+        out.append(obj("wall", (x0 - 1.5, y0 + 1.5), size=(0.4, 5.0, 2.4)))
+        out.append(obj("wall", (x1 + 1.5, y1 + 1.5), size=(0.4, 5.0, 2.4)))
+    return out
 
 
 def urban():
     body = shelters("wall")
     # the belt: buildings in the middle, walls on the diagonal wings, low walls closing alleys
+    rows = []
     for cx, w in ((44.0, 16.0), (62.0, 14.0), (78.0, 12.0)):
         yc = 45.0 + (abs(cx - 60.0) / 26.0) * 3.0 + 0.5
         body.append(obj("building", (cx, yc + 2.5), size=(w, 9.0, 6.0 + (cx % 5))))
+        rows.append((cx - w / 2, cx + w / 2, yc + 2.5 - 4.5))
+    body += alley_walls(rows)
     for x, y, yaw in seg_points(BELT[:2], 5.0, True) + seg_points(BELT[3:], 5.0, True):
         body.append(obj("wall", (x, y), size=(5.6, 0.4, 2.4), yaw_deg=yaw))
     # north: buildings around the observers, boxes and sparse trees on the plaza
@@ -191,6 +210,7 @@ def mixed():
         body.append(obj("wall", (x, y), size=(5.6, 0.4, 2.4), yaw_deg=yaw))
     body.append(obj("building", (45.0, 49.5), size=(22.0, 8.0, 7.0)))
     body.append(obj("building", (66.0, 48.5), size=(14.0, 8.0, 9.0)))
+    body += alley_walls([(34.0, 56.0, 45.5), (59.0, 73.0, 44.5)], wings=False)
 
     def east_hedge(p):
         return p[0] > 73.5 and dist_to_poly(p, BELT[2:]) < 3.5 and clear_of_route(p)
