@@ -67,6 +67,7 @@ _CHOICES = {
     "combine": ("max", "noisy_or"),
     "belief_form": ("multi", "single"),
     "method": ("sweep", "exact"),
+    "sampling": ("nearest", "linear"),
 }
 
 
@@ -89,6 +90,8 @@ class AtaveConfig:
     combine: str = "max"
     belief_form: str = "multi"
     method: str = "sweep"
+    sampling: str = "nearest"
+    sweep_rays: int = 1
 
     def __post_init__(self) -> None:
         check_fields(
@@ -102,6 +105,7 @@ class AtaveConfig:
             gamma=(in_range, 0.0, 1.0),
             meet_radius_m=non_negative,
             goal_weight_floor=(in_range, 0.0, 1.0),
+            sweep_rays=positive_int,
         )
         for name, allowed in _CHOICES.items():
             v = getattr(self, name)
@@ -226,6 +230,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     vis = np.zeros(grid.shape, dtype=np.uint8)
     off = np.empty(grid.shape, dtype=np.float32)
     exact = config.method == "exact"
+    interp = config.sampling == "linear"
     global_min = 0.0
     while len(chosen) < config.max_vantage_points:
         c = int(np.argmax(queue))
@@ -242,9 +247,11 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
         g = float(observer_ground_m(gnd, np.array([[i, j]]))[0])
         if exact:
-            _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis)
+            _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis,
+                       interp)
         else:
-            _sweep_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off)
+            _sweep_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off,
+                       interp, config.sweep_rays)
         _fold(tau, vis, wc, i0, i1, j0, j1, noisy)
         chosen.append((i, j, wc))
         if not noisy:

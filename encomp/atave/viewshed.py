@@ -71,8 +71,30 @@ def _sample(h, ci, cj, last):
     return z, z, z
 
 
+@nb.njit(cache=True, inline="always")
+def _occ(h, ci, cj, fm, i_major, interp):
+    """Occluder height where a sight line crosses row/column ``ci``/``cj``: the nearest
+    cell, or (``interp``) linear between the two cells the line passes between."""
+    if not interp:
+        return h[ci, cj]
+    nx, ny = h.shape
+    m0 = int(math.floor(fm))
+    fr = fm - m0
+    if i_major:
+        a = h[ci, m0]
+        b = h[ci, min(m0 + 1, ny - 1)]
+    else:
+        a = h[m0, cj]
+        b = h[min(m0 + 1, nx - 1), cj]
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a + (b - a) * fr
+
+
 @nb.njit(cache=True)
-def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
+def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off, interp=False, rays=1):
     """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` as scratch.
 
     Only the range box of ``vis``/``off`` is written (reset first). Slopes are
@@ -102,21 +124,25 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
     ei = i1 - i0
     ej = j1 - j0
     nper = 2 * ei + 2 * ej
-    for p in range(max(nper, 1)):
+    # ``rays`` sight lines per border cell (endpoints spread along the border)
+    for q in range(max(nper, 1) * rays):
+        p = q // rays
+        fr = (q % rays) / rays
         if p < ei:
-            bi, bj = i0 + p, j0
+            bi, bj = i0 + p + fr, float(j0)
         elif p < ei + ej:
-            bi, bj = i1, j0 + (p - ei)
+            bi, bj = float(i1), j0 + (p - ei) + fr
         elif p < 2 * ei + ej:
-            bi, bj = i1 - (p - ei - ej), j1
+            bi, bj = i1 - (p - ei - ej) - fr, float(j1)
         else:
-            bi, bj = i0, j1 - (p - 2 * ei - ej)
+            bi, bj = float(i0), j1 - (p - 2 * ei - ej) - fr
         di = bi - oi
         dj = bj - oj
-        n = max(abs(di), abs(dj))
-        if n == 0:
+        nf = max(abs(di), abs(dj))
+        if nf < 0.5:
             continue
-        step_len = math.sqrt(di * di + dj * dj) / n
+        n = int(nf + 1e-9)
+        step_len = math.sqrt(di * di + dj * dj) / nf
         smax = min(n, int((range_c + 0.75) / step_len))
         max_t = -np.inf
         fl_lo = np.inf
@@ -124,14 +150,14 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
         last = ground_o
         if abs(di) >= abs(dj):
             stp = 1 if di > 0 else -1
-            dfm = dj / n
+            dfm = dj / nf
             fm = float(oj)
             for s in range(1, smax + 1):
                 ci = oi + stp * s
                 fm += dfm
                 cj = int(fm + 0.5)
                 o = abs(fm - cj)
-                z = h[ci, cj]
+                z = _occ(h, ci, cj, fm, True, interp)
                 known = z == z
                 zg = gnd[ci, cj]
                 last = zg if zg == zg else last
@@ -153,14 +179,14 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
                 max_t = max(max_t, t)
         else:
             stp = 1 if dj > 0 else -1
-            dfm = di / n
+            dfm = di / nf
             fm = float(oi)
             for s in range(1, smax + 1):
                 cj = oj + stp * s
                 fm += dfm
                 ci = int(fm + 0.5)
                 o = abs(fm - ci)
-                z = h[ci, cj]
+                z = _occ(h, ci, cj, fm, False, interp)
                 known = z == z
                 zg = gnd[ci, cj]
                 last = zg if zg == zg else last
@@ -184,7 +210,7 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
 
 
 @nb.njit(cache=True)
-def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
+def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, interp=False):
     """R3-style: one sight line per target cell (reference, O(n³)); overhangs exact."""
     nx, ny = h.shape
     rc = int(math.floor(range_c))
@@ -221,7 +247,10 @@ def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
                 ci = int(math.floor(fi + 0.5))
                 cj = int(math.floor(fj + 0.5))
                 d = math.sqrt((fi - oi) ** 2 + (fj - oj) ** 2)
-                occ = h[ci, cj]
+                if abs(di) >= abs(dj):
+                    occ = _occ(h, ci, cj, fj, True, interp)
+                else:
+                    occ = _occ(h, ci, cj, fi, False, interp)
                 if occ != occ:
                     continue
                 if has_under:
@@ -240,19 +269,19 @@ def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
 
 
 @nb.njit(cache=True, parallel=True)
-def _many_par(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many_par(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out, interp=False, rays=1):
     m = oij.shape[0]
     nx, ny = h.shape
     for k in nb.prange(m):
         off = np.empty((nx, ny), np.float32)
         if exact:
-            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], interp)
         else:
-            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off, interp, rays)
 
 
 @nb.njit(cache=True)
-def _many(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out, interp=False, rays=1):
     # Serial on purpose: on a loaded 2-core machine a parallel region waits for
     # a descheduled thread (measured 4-8 ms for what takes 0.4 ms serially).
     m = oij.shape[0]
@@ -260,9 +289,9 @@ def _many(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, o
     off = np.empty((nx, ny), np.float32)
     for k in range(m):
         if exact:
-            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], interp)
         else:
-            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off, interp, rays)
 
 
 @nb.njit(cache=True)
@@ -391,6 +420,8 @@ def viewshed_many(
     parallel: bool = False,
     ground_m=None,
     underside_m=None,
+    sampling: str = "nearest",
+    rays_per_cell: int = 1,
 ) -> np.ndarray:
     """Visibility rasters of several observers.
 
@@ -407,6 +438,11 @@ def viewshed_many(
             Default: ``height_m``. NaN cells follow the unknown-cell rule.
         underside_m: optional ``(nx, ny)`` lowest overhanging surface (canopy base), m;
             NaN where the column is solid from the ground (needs ``ground_m``).
+        sampling: occluder height where a sight line crosses a row/column: ``"nearest"``
+            cell (default: objects are cells, a one-cell wall blocks) or ``"linear"``
+            between the two cells it passes between (smooth terrain: DEMs).
+        rays_per_cell: sweep only: sight lines per border cell of the range box (2 halves
+            the sweep's disagreement with ``"exact"`` at twice the cost).
         parallel: one numba thread per observer (faster on an idle multi-core machine,
             much slower on a loaded one: off by default).
     Returns:
@@ -418,6 +454,11 @@ def viewshed_many(
     h = _check_height(height_m, grid)
     if method not in _METHODS:
         raise InputError(f"method must be one of {_METHODS}, got {method!r}")
+    if sampling not in ("nearest", "linear"):
+        raise InputError(f"sampling must be 'nearest' or 'linear', got {sampling!r}")
+    if isinstance(rays_per_cell, bool) or not isinstance(rays_per_cell, (int, np.integer)) or not 1 <= rays_per_cell <= 16:
+        raise InputError(f"rays_per_cell must be an int in [1, 16], got {rays_per_cell!r}")
+    rays = int(rays_per_cell)
     ij = observer_cells(grid, observers_xy)
     m = len(ij)
     eye = _per_observer("eye_height_m", eye_height_m, m)
@@ -430,7 +471,7 @@ def viewshed_many(
     ij = ij.astype(np.int64)
     has_under = under is not None
     (_many_par if parallel else _many)(h, gnd, under if has_under else h, has_under, ij, ground + eye, ground, th,
-                                       rng / grid.resolution_m, method == "exact", out)
+                                       rng / grid.resolution_m, method == "exact", out, sampling == "linear", rays)
     return out.view(np.bool_)
 
 
@@ -444,6 +485,8 @@ def viewshed(
     method: str = "sweep",
     ground_m=None,
     underside_m=None,
+    sampling: str = "nearest",
+    rays_per_cell: int = 1,
 ) -> np.ndarray:
     """Visibility raster ``(nx, ny)`` bool of one observer at ``observer_xy`` (2,), m.
 
@@ -454,7 +497,8 @@ def viewshed(
     if xy.shape != (2,):
         raise InputError(f"observer_xy must have shape (2,), got {xy.shape}")
     return viewshed_many(height_m, grid, xy[None], eye_height_m, target_height_m, max_range_m, method,
-                         ground_m=ground_m, underside_m=underside_m)[0]
+                         ground_m=ground_m, underside_m=underside_m, sampling=sampling,
+                         rays_per_cell=rays_per_cell)[0]
 
 
 def line_of_sight(height_m, grid: GridSpec, a_xyz, b_xyz) -> np.ndarray:

@@ -10,6 +10,7 @@ the simulator's 3-D ray-cast truth and whitebox-workflows on a real DEM.
 """
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -149,7 +150,8 @@ def find_lidar_dem() -> Path | None:
 
 
 def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, method: str = "sweep",
-            max_range_m: float = 1e4) -> dict[str, float]:
+            max_range_m: float = 1e4, target_height_m: float = 0.0, sampling: str = "linear",
+            rays_per_cell: int = 1) -> dict[str, float]:
     """IoU of our visible cells with whitebox-workflows' viewshed on the ``lidar`` DEM.
 
     whitebox's ``height`` is the station's height above the DEM; its targets are the
@@ -157,7 +159,8 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
     centres. Returns mean/min IoU and the agreement over all cells.
     """
     import tifffile
-    import whitebox_workflows as wbw
+
+    from encomp.atave import viewshed_many
 
     dem_path = find_lidar_dem()
     if dem_path is None:
@@ -167,10 +170,7 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
         z = page.asarray().astype(np.float64)
         scale = page.tags["ModelPixelScaleTag"].value
         tie = page.tags["ModelTiepointTag"].value
-        nodata = page.tags.get("GDAL_NODATA")
-    if nodata is not None:
-        z[z == float(nodata.value.strip("\x00"))] = np.nan
-    z[z < -1e30] = np.nan
+    z[~(z > -1e30)] = np.nan  # GDAL nodata is -3.4e38
     rows, cols = z.shape
     res = float(scale[0])
     x_min, y_max = float(tie[3]), float(tie[4])
@@ -181,35 +181,27 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
     finite = np.argwhere(np.isfinite(h))
     pick = finite[rng.choice(len(finite), n_observers, replace=False)]
     obs = g.cell_to_world(pick)
-    ours = viewshed_many(h, g, obs, eye_height_m, 0.0, max_range_m, method=method)
-    os.environ.setdefault("HOME", tempfile.gettempdir())
+    ours = viewshed_many(h, g, obs, eye_height_m, target_height_m, max_range_m, method=method, sampling=sampling,
+                         rays_per_cell=rays_per_cell)
+    if not os.access(os.path.expanduser("~"), os.W_OK):
+        os.environ["HOME"] = tempfile.mkdtemp(prefix="encomp-wbw-")  # whitebox writes its settings there
+    import whitebox_workflows as wbw
+
     wbe = wbw.WbEnvironment()
     dem = wbe.read_raster(str(dem_path))
     ious, agree = [], []
+    known = np.isfinite(h)
     with tempfile.TemporaryDirectory() as td:
         for k, (x, y) in enumerate(obs):
-            pts = wbe.new_vector(wbw.VectorGeometryType.Point, [], proj="")
-            pts.add_point_record(x, y) if hasattr(pts, "add_point_record") else None
-            vec = _points_vector(wbe, [(x, y)], td, k)
-            vs = wbe.terrain_analysis.viewshed(dem, vec, height=eye_height_m)
-            arr = _raster_to_array(vs)
-            theirs = (arr[::-1].T > 0) & np.isfinite(h)
-            mine = ours[k] & np.isfinite(h)
+            f = Path(td) / f"station{k}.geojson"
+            f.write_text(json.dumps({"type": "FeatureCollection", "features": [
+                {"type": "Feature", "properties": {"FID": k + 1},
+                 "geometry": {"type": "Point", "coordinates": [float(x), float(y)]}}]}))
+            vs = wbe.viewshed(dem, wbe.read_vector(str(f)), height=eye_height_m)
+            arr = np.asarray(vs.to_numpy(), dtype=np.float64)
+            theirs = (arr[::-1].T > 0) & known  # raster row 0 is the north edge
+            mine = ours[k] & known
             ious.append((mine & theirs).sum() / max((mine | theirs).sum(), 1))
-            agree.append((mine == theirs)[np.isfinite(h)].mean())
+            agree.append((mine == theirs)[known].mean())
     return {"iou_mean": float(np.mean(ious)), "iou_min": float(np.min(ious)),
             "agreement_mean": float(np.mean(agree)), "observers": float(n_observers)}
-
-
-def _points_vector(wbe, pts, td, k):
-    """A point vector file (shapefile) written by whitebox itself."""
-    import whitebox_workflows as wbw
-
-    v = wbe.new_vector(wbw.VectorGeometryType.Point, [])
-    for x, y in pts:
-        v.add_point(x, y)
-    return v
-
-
-def _raster_to_array(r) -> np.ndarray:
-    return np.asarray(r.to_numpy() if hasattr(r, "to_numpy") else r.get_data(), dtype=np.float64)
