@@ -205,3 +205,73 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
             agree.append((mine == theirs)[known].mean())
     return {"iou_mean": float(np.mean(ious)), "iou_min": float(np.min(ious)),
             "agreement_mean": float(np.mean(agree)), "observers": float(n_observers)}
+
+
+ALTERNATIVES = {
+    "default (cover, M_g distance, multi, max)": {},
+    "cover_layer=shelter": {"cover_layer": "shelter"},
+    "goal_weighting=uniform": {"goal_weighting": "uniform"},
+    "goal_weighting=proximity": {"goal_weighting": "proximity"},
+    "belief_form=single": {"belief_form": "single"},
+    "combine=noisy_or": {"combine": "noisy_or"},
+}
+
+
+def alternatives_table(scenarios=("urban", "forest", "mixed"), resolution_m: float = 1.0,
+                       weight: float = 50.0, normalize: bool = True) -> list[dict]:
+    """What each ambiguous reading makes a planner do: the grid-optimal path (8-connected
+    Dijkstra, step cost ``length · (1 + weight · φ / max φ)``, or ``weight · φ`` when not
+    ``normalize``: then the scale of φ matters) from start to goal on each φ,
+    scored by its true exposure (share of path points in ray-cast sight of a threat)."""
+    from dataclasses import replace
+
+    from scipy.ndimage import maximum_filter, uniform_filter
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from encomp.atave import AtaveConfig, assess
+    from encomp.cli.atave import scenario_inputs
+
+    rows = []
+    for name in scenarios:
+        sim, g, maps, belief, _ = scenario_inputs(name, resolution_m)
+        k = max(1, int(round(1.5 / resolution_m)))
+        shelter = np.clip(uniform_filter(maximum_filter(maps["cover"], size=2 * k + 1), size=2 * k + 1), 0, 1)
+        maps = maps.with_layers(shelter=shelter)
+        blocked = (maps["height"] - maps["ground"] > 0.3) & ~np.isfinite(maps["underside"])
+        blocked = maximum_filter(blocked, size=3)  # robot radius ≈ one cell
+        txy, _, eye = sim.threat_states(0.0)
+        ranges = np.array([t.range_m for t in sim.scenario.threats])
+        truth = sim.world.visibility_truth(g, eye, sim.config.robot.height_m, ranges).any(0)
+        nx, ny = g.shape
+        idx = np.arange(nx * ny).reshape(g.shape)
+        s = tuple(g.world_to_cell(sim.scenario.start.xy))
+        t = tuple(g.world_to_cell(np.asarray(sim.scenario.goal_xy)))
+        base = AtaveConfig(max_range_m=float(ranges.max()), target_height_m=sim.config.robot.height_m)
+        for label, change in ALTERNATIVES.items():
+            cfg = replace(base, **change)
+            phi = assess(maps, belief.p, None, cfg).phi
+            c = 1.0 + weight * (phi / max(phi.max(), 1e-12) if normalize else phi)
+            src, dst, w = [], [], []
+            for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+                a = idx[max(0, -di):nx - max(0, di), max(0, -dj):ny - max(0, dj)]
+                b = idx[max(0, di):nx - max(0, -di) or None, max(0, dj):ny - max(0, -dj) or None]
+                a, b = a.ravel(), b.ravel()
+                ok = ~blocked.ravel()[a] & ~blocked.ravel()[b]
+                step = np.hypot(di, dj) * resolution_m
+                wt = 0.5 * step * (c.ravel()[a] + c.ravel()[b])
+                src += [a[ok], b[ok]]
+                dst += [b[ok], a[ok]]
+                w += [wt[ok], wt[ok]]
+            G = coo_matrix((np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(nx * ny,) * 2).tocsr()
+            _, pred = dijkstra(G, indices=idx[s], return_predecessors=True)
+            path = [idx[t]]
+            while path[-1] != idx[s] and pred[path[-1]] >= 0:
+                path.append(pred[path[-1]])
+            ij = np.array(np.unravel_index(np.array(path[::-1]), g.shape)).T
+            xy = g.cell_to_world(ij)
+            rows.append({"scenario": name, "variant": label, "reached": bool(path[-1] == idx[s]),
+                         "phi_max": float(phi.max()),
+                         "length_m": float(np.sum(np.hypot(*np.diff(xy, axis=0).T))),
+                         "true_exposure_pct": 100.0 * float(truth[ij[:, 0], ij[:, 1]].mean())})
+    return rows
