@@ -8,7 +8,7 @@ arrays / :class:`~encomp.maps.MultiMap` layers as input, never the simulator.
 * :func:`threat_tau`, :func:`rho`, :func:`phi`, :func:`assess` — τ, ρ, φ (:mod:`encomp.atave.assess`).
 """
 from encomp.atave.assess import (
-    AtaveConfig, AtaveResult, ThreatAssessment, VantagePoints, assess, goal_weight, phi, rho, threat_tau,
+    AtaveConfig, AtaveResult, ThreatAssessment, VantagePoints, assess, assess_moving, goal_weight, phi, rho, threat_tau,
     vantage_weights,
 )
 from encomp.atave.belief import KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation
@@ -18,5 +18,5 @@ __all__ = [
     "viewshed", "viewshed_many", "line_of_sight",
     "ThreatBelief", "ThreatBeliefConfig", "KnownThreat", "ThreatObservation",
     "AtaveConfig", "AtaveResult", "ThreatAssessment", "VantagePoints",
-    "assess", "threat_tau", "rho", "phi", "goal_weight", "vantage_weights",
+    "assess", "assess_moving", "threat_tau", "rho", "phi", "goal_weight", "vantage_weights",
 ]

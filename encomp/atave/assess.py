@@ -57,7 +57,7 @@ from encomp.atave.viewshed import _check_height, _check_underside, _exact_one, _
 
 __all__ = [
     "AtaveConfig", "VantagePoints", "ThreatAssessment", "AtaveResult",
-    "vantage_weights", "threat_tau", "rho", "phi", "goal_weight", "assess",
+    "vantage_weights", "threat_tau", "rho", "phi", "goal_weight", "assess", "assess_moving",
 ]
 
 _CHOICES = {
@@ -360,3 +360,36 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     mg = goal_weight(maps.get("goal_dist"), grid, config)
     return AtaveResult(grid=grid, belief=p, tau=ta.tau, rho=r, goal_weight=mg,
                        phi=phi(r, cover, mg, grid), vantage=ta.vantage)
+
+
+def assess_moving(maps: MultiMap, belief, trajectory_xy, times_s, config: AtaveConfig = AtaveConfig(),
+                  prediction_step_s: float = 2.0, max_predictions: int = 4) -> AtaveResult:
+    """:func:`assess` for moving threats: ``τ_k`` under the belief predicted to each step's time.
+
+    The belief (:class:`~encomp.atave.belief.ThreatBelief`) is predicted every
+    ``prediction_step_s`` seconds after ``times_s[0]`` (at most ``max_predictions``
+    times beyond t0, so the cost stays bounded); step k uses the latest
+    prediction not after ``times_s[k]``.
+
+    Args:
+        trajectory_xy: ``(K, 2)`` predicted robot positions; times_s: ``(K,)`` non-decreasing times, s.
+    """
+    from encomp.atave.belief import ThreatBelief
+
+    if not isinstance(belief, ThreatBelief):
+        raise InputError(f"belief must be a ThreatBelief, got {type(belief).__name__}")
+    t = np.asarray(times_s, dtype=np.float64)
+    xy = np.asarray(trajectory_xy, dtype=np.float64)
+    if t.ndim != 1 or len(t) != len(xy) or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise InputError(f"times_s must be finite, non-decreasing, one per trajectory point ({len(xy)}), got shape {t.shape}")
+    if not prediction_step_s > 0:
+        raise InputError(f"prediction_step_s must be > 0, got {prediction_step_s!r}")
+    dt = t - t[0]
+    n_pred = int(min(max_predictions, np.floor(dt[-1] / prediction_step_s)))
+    steps = []
+    for m in range(1, n_pred + 1):
+        p_m = belief.predicted(m * prediction_step_s).p
+        steps.append(threat_tau(maps["height"], maps.grid, p_m, config, ground_m=maps.get("ground"),
+                                underside_m=maps.get("underside")).tau)
+    idx = np.minimum(np.floor(dt / prediction_step_s).astype(np.int64), n_pred)
+    return assess(maps, belief.p, xy, config, tau_steps=np.stack(steps) if steps else None, tau_index=idx)

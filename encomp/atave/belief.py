@@ -39,7 +39,8 @@ probability spread as a Gaussian of std ``sigma_m`` (the exact cell integral),
 on top of a low uniform ``background_density_per_m2`` for threats nobody knows
 about. :meth:`ThreatBelief.predicted` moves the belief forward by ``dt_s``:
 a Gaussian spread of std ``threat_speed_mps · dt_s`` (a threat that may walk at
-that speed in any direction; mass that walks off the map is lost) and a
+that speed in any direction, through walls too: the model knows no map; mass
+that walks off the map is lost) and a
 relaxation towards the background with time constant ``forget_time_s`` (cells
 cleared long ago may hold a threat again).
 """

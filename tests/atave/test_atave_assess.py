@@ -148,3 +148,24 @@ def test_bad_input():
         rho(np.zeros(S.shape), S, np.zeros((0, 2)))
     with pytest.raises(InputError, match="'height' layer"):
         assess(MultiMap(S, {}), np.zeros(S.shape))
+
+
+def test_moving_threat_spreads_exposure_along_the_trajectory():
+    from encomp.atave import ThreatBeliefConfig, assess_moving
+
+    g = GridSpec(0.0, 0.0, 1.0, (40, 20))
+    h = np.zeros(g.shape)
+    h[20, :] = 5.0  # wall; the threat starts on the west side of it
+    b = ThreatBelief.from_prior(g, [KnownThreat((15.0, 10.0), 0.5, 1.0)],
+                                ThreatBeliefConfig(threat_speed_mps=3.0, background_density_per_m2=0.0))
+    mm = MultiMap(g, {"height": h})
+    traj = np.stack([np.linspace(25.5, 38.5, 14), np.full(14, 10.5)], 1)  # east of the wall
+    times = np.linspace(0.0, 13.0, 14)
+    cfg = AtaveConfig(max_range_m=40.0, gamma=1.0, vantage_radius_m=0.0, min_vantage_probability=1e-4,
+                      max_vantage_points=800)
+    static = assess(mm, b.p, traj, cfg)
+    moving = assess_moving(mm, b, traj, times, cfg, prediction_step_s=2.0, max_predictions=4)
+    assert static.rho.max() == 0.0  # the wall hides the east side from the threat's start
+    assert moving.rho.max() > 0.0   # the predicted belief reaches the east side: exposure appears
+    with pytest.raises(InputError, match="times_s"):
+        assess_moving(mm, b, traj, times[::-1], cfg)
