@@ -159,3 +159,32 @@ def test_grid_mismatch_and_bad_values():
         viewshed_many(np.zeros(G.shape), G, [(5.0, 5.0), (6, 6)], [1.0, 2.0, 3.0], 0.5, 10.0)
     with pytest.raises(EncompError):
         viewshed(np.zeros(G.shape), "not a grid", (5.0, 5.0), 1.7, 0.5, 10.0)
+
+
+@settings(max_examples=40, deadline=None)
+@given(nx=st.integers(1, 40), ny=st.integers(1, 40), fo=st.tuples(st.floats(0, 0.999), st.floats(0, 0.999)),
+       rng_m=st.floats(0.3, 60.0), rays=st.integers(1, 3), method=st.sampled_from(["sweep", "exact"]))
+def test_flat_ground_any_grid_every_cell_in_range_is_reached(nx, ny, fo, rng_m, rays, method):
+    g = GridSpec(-3.0, 2.0, 0.5, (nx, ny))
+    obs = np.array([g.x_min_m + fo[0] * nx * 0.5, g.y_min_m + fo[1] * ny * 0.5])
+    v = viewshed(np.zeros(g.shape), g, obs, 1.7, 0.5, rng_m, method=method, rays_per_cell=rays)
+    c = g.cell_to_world(g.world_to_cell(obs))
+    X, Y = g.cell_centers()
+    assert np.array_equal(v, np.hypot(X - c[0], Y - c[1]) <= rng_m * (1 + 1e-12))
+
+
+def test_overhang_blocks_only_between_underside_and_top():
+    h = np.zeros(G.shape)
+    ground = np.zeros(G.shape)
+    under = np.full(G.shape, np.nan)
+    h[10, :] = 6.0        # a canopy strip from 3 m to 6 m, open below
+    under[10, :] = 3.0
+    for method in ("sweep", "exact"):
+        low = viewshed(h, G, _center((3, 10)), 1.7, 0.5, 100.0, method=method, ground_m=ground, underside_m=under)
+        assert low[11:].all()          # the sight lines pass under the crowns
+        solid = viewshed(h, G, _center((3, 10)), 1.7, 0.5, 100.0, method=method)
+        assert not solid[11:].any()    # without the underside layer the strip is a wall
+        high = viewshed(h, G, _center((3, 10)), 1.7, 4.0, 100.0, method=method, ground_m=ground, underside_m=under)
+        assert not high[11:14, 10].any()  # a 4 m target just behind: its line runs through the crown
+    with pytest.raises(InputError, match="underside_m needs ground_m"):
+        viewshed(h, G, _center((3, 10)), 1.7, 0.5, 100.0, underside_m=under)
