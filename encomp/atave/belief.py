@@ -143,6 +143,19 @@ class ThreatObservation:
         object.__setattr__(self, "seen", s)
         object.__setattr__(self, "detections_xy", d)
 
+    @classmethod
+    def from_robot_view(cls, height_m, grid: GridSpec, robot_xy, detections_xy=None, *,
+                        sensor_height_m: float = 0.6, threat_height_m: float = 1.7, range_m: float = 60.0,
+                        ground_m=None, underside_m=None) -> "ThreatObservation":
+        """An observation whose ``seen`` is the robot's own viewshed: the cells where a
+        threat's eye (``threat_height_m`` above the ground) would be in the line of sight
+        of the robot's sensor (``sensor_height_m``), within ``range_m``."""
+        from encomp.atave.viewshed import viewshed
+
+        seen = viewshed(height_m, grid, robot_xy, sensor_height_m, threat_height_m, range_m,
+                        ground_m=ground_m, underside_m=underside_m)
+        return cls(seen.astype(np.float64), np.zeros((0, 2)) if detections_xy is None else detections_xy)
+
 
 def _gauss_cell_mass(grid: GridSpec, mu: tuple[float, float], sigma: float) -> np.ndarray:
     """Exact probability mass of an isotropic Gaussian in every cell, ``(nx, ny)``."""

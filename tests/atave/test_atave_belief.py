@@ -139,3 +139,15 @@ def test_bad_input():
         ThreatBelief.from_prior(G).predicted(-1.0)
     with pytest.raises(InputError, match="exactly one detection"):
         ThreatBelief.from_prior(G).updated(ThreatObservation(np.ones(G.shape)), normalized=True)
+
+
+def test_observation_from_the_robots_own_viewshed():
+    g = GridSpec(0.0, 0.0, 1.0, (30, 10))
+    h = np.zeros(g.shape)
+    h[15, :] = 4.0  # a wall the robot cannot see past
+    obs = ThreatObservation.from_robot_view(h, g, (3.5, 5.5), sensor_height_m=0.6, threat_height_m=1.7)
+    assert obs.seen[:15].all() and not obs.seen[16:].any()
+    b = ThreatBelief.from_probabilities(g, np.full(g.shape, 0.2), ThreatBeliefConfig(detection_probability=0.9))
+    a = b.updated(obs)
+    np.testing.assert_allclose(a.p[:15], 0.02)
+    np.testing.assert_allclose(a.p[16:], 0.2)  # behind the wall: no information
