@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import json
 import os
+import shutil
 import tempfile
 from pathlib import Path
 
@@ -183,17 +184,18 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
     obs = g.cell_to_world(pick)
     ours = viewshed_many(h, g, obs, eye_height_m, target_height_m, max_range_m, method=method, sampling=sampling,
                          rays_per_cell=rays_per_cell)
-    if not os.access(os.path.expanduser("~"), os.W_OK):
-        os.environ["HOME"] = tempfile.mkdtemp(prefix="encomp-wbw-")  # whitebox writes its settings there
-    import whitebox_workflows as wbw
+    old_home = os.environ.get("HOME")
+    home = tempfile.mkdtemp(prefix="encomp-wbw-")
+    os.environ["HOME"] = home  # whitebox-workflows writes its settings under HOME: keep the user's clean
+    try:
+        import whitebox_workflows as wbw
 
-    wbe = wbw.WbEnvironment()
-    dem = wbe.read_raster(str(dem_path))
-    ious, agree = [], []
-    known = np.isfinite(h)
-    with tempfile.TemporaryDirectory() as td:
+        wbe = wbw.WbEnvironment()
+        dem = wbe.read_raster(str(dem_path))
+        ious, agree = [], []
+        known = np.isfinite(h)
         for k, (x, y) in enumerate(obs):
-            f = Path(td) / f"station{k}.geojson"
+            f = Path(home) / f"station{k}.geojson"
             f.write_text(json.dumps({"type": "FeatureCollection", "features": [
                 {"type": "Feature", "properties": {"FID": k + 1},
                  "geometry": {"type": "Point", "coordinates": [float(x), float(y)]}}]}))
@@ -203,6 +205,12 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
             mine = ours[k] & known
             ious.append((mine & theirs).sum() / max((mine | theirs).sum(), 1))
             agree.append((mine == theirs)[known].mean())
+    finally:
+        if old_home is None:
+            os.environ.pop("HOME", None)
+        else:
+            os.environ["HOME"] = old_home
+        shutil.rmtree(home, ignore_errors=True)
     return {"iou_mean": float(np.mean(ious)), "iou_min": float(np.min(ious)),
             "agreement_mean": float(np.mean(agree)), "observers": float(n_observers)}
 
