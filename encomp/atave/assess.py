@@ -340,7 +340,8 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
         maps: MultiMap with ``height`` and, when present, ``cover``/``shelter``, ``goal_dist``
             ``ground`` (bare terrain the threats and the robot stand on; default ``height``) and
             ``underside`` (overhang undersides, NaN where solid; needs ``ground``).
-        belief_p: ``(nx, ny)`` ``p_t`` on ``maps.grid`` (e.g. :attr:`ThreatBelief.p`).
+        belief_p: ``(nx, ny)`` ``p_t`` on ``maps.grid``, or a :class:`ThreatBelief` (its grid
+            must be ``maps.grid``: GridError otherwise).
         trajectory_xy: ``(K, 2)`` predicted robot positions (None: ρ = τ).
         tau_steps, tau_index: optional τ under predicted beliefs (see :func:`rho`).
     """
@@ -349,6 +350,12 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     grid = maps.grid
     if "height" not in maps:
         raise InputError(f"maps needs a 'height' layer (has: {sorted(maps.layers)})")
+    from encomp.atave.belief import ThreatBelief
+
+    if isinstance(belief_p, ThreatBelief):
+        if not belief_p.grid.same_as(grid):
+            raise GridError(f"belief grid {belief_p.grid} does not match maps grid {grid}")
+        belief_p = belief_p.p
     p = _check_prob_layer("belief_p", belief_p, grid)
     ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"), underside_m=maps.get("underside"))
     taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)

@@ -169,3 +169,13 @@ def test_moving_threat_spreads_exposure_along_the_trajectory():
     assert moving.rho.max() > 0.0   # the predicted belief reaches the east side: exposure appears
     with pytest.raises(InputError, match="times_s"):
         assess_moving(mm, b, traj, times[::-1], cfg)
+
+
+def test_belief_on_another_grid_is_a_grid_error():
+    g1 = GridSpec(0.0, 0.0, 1.0, (10, 10))
+    g2 = GridSpec(5.0, 0.0, 1.0, (10, 10))
+    b = ThreatBelief.from_prior(g2, [KnownThreat((7.0, 5.0), 1.0, 1.0)])
+    with pytest.raises(GridError, match="belief grid"):
+        assess(MultiMap(g1, {"height": np.zeros(g1.shape)}), b)
+    r = assess(MultiMap(g2, {"height": np.zeros(g2.shape)}), b)
+    np.testing.assert_allclose(r.belief, b.p)
