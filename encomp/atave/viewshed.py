@@ -94,28 +94,7 @@ def _occ(h, ci, cj, fm, i_major, interp):
 
 
 @nb.njit(cache=True)
-def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off, interp=False, rays=1):
-    """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` as scratch.
-
-    Only the range box of ``vis``/``off`` is written (reset first). Slopes are
-    kept per sight line as ``(z - z_eye) / s`` (s = step count): the step length
-    is constant along a line, so this orders samples exactly like the true slope.
-    Overhangs (``under`` finite) add to one floating interval of blocked slopes
-    per line (the hull of their [underside, top] slopes).
-    """
-    nx, ny = h.shape
-    rc = int(math.floor(range_c))
-    i0 = max(0, oi - rc)
-    i1 = min(nx - 1, oi + rc)
-    j0 = max(0, oj - rc)
-    j1 = min(ny - 1, oj + rc)
-    r2 = range_c * range_c
-    for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            vis[i, j] = 0
-            off[i, j] = 2.0
-    vis[oi, oj] = 1
-    off[oi, oj] = 0.0
+def _rays_general(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, off, interp, rays, i0, i1, j0, j1, r2, general):
     nmax = max(i1 - i0, j1 - j0) + 2
     inv_s = np.empty(nmax + 1)
     inv_s[0] = 0.0
@@ -158,25 +137,26 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
                 cj = int(fm + 0.5)
                 o = abs(fm - cj)
                 z = _occ(h, ci, cj, fm, True, interp)
-                known = z == z
-                zg = gnd[ci, cj]
-                last = zg if zg == zg else last
-                t = (last + tgt_h - z_eye) * inv_s[s]
-                oo = off[ci, cj]
+                inv = inv_s[s]
+                if general:
+                    zg = gnd[ci, cj]
+                    last = zg if zg == zg else last
+                    tt = (last + tgt_h - z_eye) * inv
+                else:
+                    tt = (z + tgt_h - z_eye) * inv
                 dm = cj - oj
-                v = 1 if (t >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= t <= fl_hi)) else 0
-                better = o < oo
-                off[ci, cj] = o if better else oo
-                vis[ci, cj] = v if better else vis[ci, cj]
+                hid = not (tt >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= tt <= fl_hi))
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
                 if has_under:
                     u = under[ci, cj]
                     if u == u:  # overhang: a floating slope interval, solid only at the ground
-                        fl_lo = min(fl_lo, (u - z_eye) * inv_s[s])
-                        fl_hi = max(fl_hi, (z - z_eye) * inv_s[s])
-                        z = zg
-                        known = zg == zg
-                t = (z - z_eye) * inv_s[s] if known else -np.inf
-                max_t = max(max_t, t)
+                        fl_lo = min(fl_lo, (u - z_eye) * inv)
+                        fl_hi = max(fl_hi, (z - z_eye) * inv)
+                        z = gnd[ci, cj]
+                if z == z:
+                    max_t = max(max_t, (z - z_eye) * inv)
         else:
             stp = 1 if dj > 0 else -1
             dfm = di / nf
@@ -187,25 +167,132 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
                 ci = int(fm + 0.5)
                 o = abs(fm - ci)
                 z = _occ(h, ci, cj, fm, False, interp)
-                known = z == z
-                zg = gnd[ci, cj]
-                last = zg if zg == zg else last
-                t = (last + tgt_h - z_eye) * inv_s[s]
-                oo = off[ci, cj]
+                inv = inv_s[s]
+                if general:
+                    zg = gnd[ci, cj]
+                    last = zg if zg == zg else last
+                    tt = (last + tgt_h - z_eye) * inv
+                else:
+                    tt = (z + tgt_h - z_eye) * inv
                 dm = ci - oi
-                v = 1 if (t >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= t <= fl_hi)) else 0
-                better = o < oo
-                off[ci, cj] = o if better else oo
-                vis[ci, cj] = v if better else vis[ci, cj]
+                hid = not (tt >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= tt <= fl_hi))
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
                 if has_under:
                     u = under[ci, cj]
                     if u == u:  # overhang: a floating slope interval, solid only at the ground
-                        fl_lo = min(fl_lo, (u - z_eye) * inv_s[s])
-                        fl_hi = max(fl_hi, (z - z_eye) * inv_s[s])
-                        z = zg
-                        known = zg == zg
-                t = (z - z_eye) * inv_s[s] if known else -np.inf
+                        fl_lo = min(fl_lo, (u - z_eye) * inv)
+                        fl_hi = max(fl_hi, (z - z_eye) * inv)
+                        z = gnd[ci, cj]
+                if z == z:
+                    max_t = max(max_t, (z - z_eye) * inv)
+
+
+@nb.njit(cache=True)
+def _rays_fast(h, oi, oj, z_eye, tgt_h, range_c, off, rays, i0, i1, j0, j1, r2):
+    """The sweep's sight lines on a plain map (no NaN, no ground/underside layers, nearest)."""
+    nmax = max(i1 - i0, j1 - j0) + 2
+    inv_s = np.empty(nmax + 1)
+    inv_s[0] = 0.0
+    for s in range(1, nmax + 1):
+        inv_s[s] = 1.0 / s
+    ei = i1 - i0
+    ej = j1 - j0
+    nper = 2 * ei + 2 * ej
+    # ``rays`` sight lines per border cell (endpoints spread along the border)
+    for q in range(max(nper, 1) * rays):
+        p = q // rays
+        fr = (q % rays) / rays
+        if p < ei:
+            bi, bj = i0 + p + fr, float(j0)
+        elif p < ei + ej:
+            bi, bj = float(i1), j0 + (p - ei) + fr
+        elif p < 2 * ei + ej:
+            bi, bj = i1 - (p - ei - ej) - fr, float(j1)
+        else:
+            bi, bj = float(i0), j1 - (p - 2 * ei - ej) - fr
+        di = bi - oi
+        dj = bj - oj
+        nf = max(abs(di), abs(dj))
+        if nf < 0.5:
+            continue
+        n = int(nf + 1e-9)
+        step_len = math.sqrt(di * di + dj * dj) / nf
+        smax = min(n, int((range_c + 0.75) / step_len))
+        max_t = -np.inf
+        if abs(di) >= abs(dj):
+            stp = 1 if di > 0 else -1
+            dfm = dj / nf
+            fm = float(oj)
+            for s in range(1, smax + 1):
+                ci = oi + stp * s
+                fm += dfm
+                cj = int(fm + 0.5)
+                o = abs(fm - cj)
+                z = h[ci, cj]
+                inv = inv_s[s]
+                t = (z - z_eye) * inv
+                tt = t + tgt_h * inv
+                dm = cj - oj
+                hid = not (tt >= max_t and s * s + dm * dm <= r2)
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
                 max_t = max(max_t, t)
+        else:
+            stp = 1 if dj > 0 else -1
+            dfm = di / nf
+            fm = float(oi)
+            for s in range(1, smax + 1):
+                cj = oj + stp * s
+                fm += dfm
+                ci = int(fm + 0.5)
+                o = abs(fm - ci)
+                z = h[ci, cj]
+                inv = inv_s[s]
+                t = (z - z_eye) * inv
+                tt = t + tgt_h * inv
+                dm = ci - oi
+                hid = not (tt >= max_t and s * s + dm * dm <= r2)
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
+                max_t = max(max_t, t)
+
+
+@nb.njit(cache=True)
+def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off, interp=False, rays=1):
+    """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` (float32) as scratch.
+
+    Only the range box of ``vis``/``off`` is written. Slopes are kept per sight
+    line as ``(z - z_eye) / s`` (s = step count): the step length is constant
+    along a line, so this orders samples exactly like the true slope. Overhangs
+    (``under`` finite) add to one floating interval of blocked slopes per line
+    (the hull of their [underside, top] slopes).
+    """
+    nx, ny = h.shape
+    rc = int(math.floor(range_c))
+    i0 = max(0, oi - rc)
+    i1 = min(nx - 1, oi + rc)
+    j0 = max(0, oj - rc)
+    j1 = min(ny - 1, oj + rc)
+    r2 = range_c * range_c
+    general = interp  # the fast path needs: no NaN, targets stand on ``h`` itself
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            off[i, j] = 7.9  # "hidden, offset 3.9": any sight line beats it
+            z = h[i, j]
+            if z != z or gnd[i, j] != z:
+                general = True
+    off[oi, oj] = 0.0
+    if general or has_under:
+        _rays_general(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, off, interp, rays, i0, i1, j0, j1, r2, general)
+    else:
+        _rays_fast(h, oi, oj, z_eye, tgt_h, range_c, off, rays, i0, i1, j0, j1, r2)
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            vis[i, j] = off[i, j] < 4.0
     return i0, i1, j0, j1
 
 
