@@ -327,9 +327,15 @@ def goal_weight(goal_dist, grid: GridSpec, config: AtaveConfig = AtaveConfig()) 
 def phi(rho_c, cover, m_g, grid: GridSpec) -> np.ndarray:
     """``φ = ρ · (1 - M_c) · M_g`` ``(nx, ny)``; NaN cover counts as no cover."""
     r = _check_prob_layer("rho", rho_c, grid)
-    c = np.zeros(grid.shape) if cover is None else _check_prob_layer("cover", cover, grid, allow_nan=True)
     g = np.ones(grid.shape) if m_g is None else _check_prob_layer("m_g", m_g, grid)
-    return r * (1.0 - np.nan_to_num(c, nan=0.0)) * g
+    return _phi(r, cover, g, grid)
+
+
+def _phi(r: np.ndarray, cover, g: np.ndarray, grid: GridSpec) -> np.ndarray:
+    if cover is None:
+        return r * g
+    c = _check_prob_layer("cover", cover, grid, allow_nan=True)
+    return r * np.where(np.isnan(c), 1.0, 1.0 - c) * g
 
 
 def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = AtaveConfig(),
@@ -356,7 +362,7 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
         if not belief_p.grid.same_as(grid):
             raise GridError(f"belief grid {belief_p.grid} does not match maps grid {grid}")
         belief_p = belief_p.p
-    p = _check_prob_layer("belief_p", belief_p, grid)
+    p = np.asarray(belief_p, dtype=np.float64)  # threat_tau checks it (named "p")
     ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"), underside_m=maps.get("underside"))
     taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)
     r = rho(taus, grid, trajectory_xy, config, tau_index)
@@ -366,7 +372,7 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     cover = maps.get(layer)
     mg = goal_weight(maps.get("goal_dist"), grid, config)
     return AtaveResult(grid=grid, belief=p, tau=ta.tau, rho=r, goal_weight=mg,
-                       phi=phi(r, cover, mg, grid), vantage=ta.vantage)
+                       phi=_phi(r, cover, mg, grid), vantage=ta.vantage)
 
 
 def assess_moving(maps: MultiMap, belief, trajectory_xy, times_s, config: AtaveConfig = AtaveConfig(),
