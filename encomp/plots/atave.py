@@ -35,10 +35,10 @@ def draw_atave(axes, grid: GridSpec, belief: np.ndarray, tau: np.ndarray, phi: n
         if height is not None and np.isfinite(height).any():
             X, Y = grid.cell_centers()
             ax.contour(X, Y, height, levels=[np.nanmin(height) + 1.0], colors="#3b7dd8", linewidths=0.4, alpha=0.7)
-        if threats_xy is not None and len(threats_xy):
-            ax.plot(threats_xy[:, 0], threats_xy[:, 1], "*", color="red", mec="k", ms=11, label="threat (truth)")
         if vantage_xy is not None and len(vantage_xy):
             ax.plot(vantage_xy[:, 0], vantage_xy[:, 1], "x", color="cyan", ms=7, mew=1.5, label="vantage points")
+        if threats_xy is not None and len(threats_xy):
+            ax.plot(threats_xy[:, 0], threats_xy[:, 1], "*", color="red", mec="k", ms=9, label="threat (truth)")
         for label, xy, color in routes or []:
             xy = np.asarray(xy)
             ax.plot(xy[:, 0], xy[:, 1], color=color, lw=1.6, label=label)
