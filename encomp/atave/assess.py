@@ -47,7 +47,6 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-from scipy.ndimage import uniform_filter
 
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
@@ -175,10 +174,36 @@ def vantage_weights(p: np.ndarray, grid: GridSpec, config: AtaveConfig) -> np.nd
         s = x.sum()
         x = x / s if s > 0 else x
     k = int(round(config.vantage_radius_m / grid.resolution_m))
-    if k > 0:
-        size = 2 * k + 1
-        x = uniform_filter(x, size=size, mode="constant", cval=0.0) * (size * size)
-    return np.clip(x, 0.0, 1.0)
+    out = np.empty(grid.shape)
+    _box_sum_clip(x, k, out)
+    return out
+
+
+@nb.njit(cache=True)
+def _box_sum_clip(x, k, out):
+    """Sum over the (2k+1)² window (zero outside the map), clipped to [0, 1]: two running-sum passes."""
+    nx, ny = x.shape
+    tmp = np.empty((nx, ny))
+    for i in range(nx):
+        acc = 0.0
+        for j in range(min(k, ny)):
+            acc += x[i, j]
+        for j in range(ny):
+            if j + k < ny:
+                acc += x[i, j + k]
+            if j - k - 1 >= 0:
+                acc -= x[i, j - k - 1]
+            tmp[i, j] = acc
+    for j in range(ny):
+        acc = 0.0
+        for i in range(min(k, nx)):
+            acc += tmp[i, j]
+        for i in range(nx):
+            if i + k < nx:
+                acc += tmp[i + k, j]
+            if i - k - 1 >= 0:
+                acc -= tmp[i - k - 1, j]
+            out[i, j] = min(max(acc, 0.0), 1.0)
 
 
 @nb.njit(cache=True)
@@ -338,6 +363,33 @@ def _phi(r: np.ndarray, cover, g: np.ndarray, grid: GridSpec) -> np.ndarray:
     return r * np.where(np.isnan(c), 1.0, 1.0 - c) * g
 
 
+@nb.njit(cache=True)
+def _phi_fused(r, cover, has_cover, gd, has_goal, mode, floor, mg, out):
+    """One pass: M_g from goal_dist and φ = ρ (1 - M_c) M_g. Returns the flat index of
+    the first cover / goal_dist value outside [0, 1] (NaN allowed), -1 if none, and which."""
+    nx, ny = r.shape
+    for i in range(nx):
+        for j in range(ny):
+            g = 1.0
+            if has_goal:
+                d = gd[i, j]
+                if d == d:
+                    if not (0.0 <= d <= 1.0):
+                        return i * ny + j, 1
+                    x = d if mode == 0 else 1.0 - d
+                    g = floor + (1.0 - floor) * x
+            c = 0.0
+            if has_cover:
+                c = cover[i, j]
+                if c != c:
+                    c = 0.0
+                elif not (0.0 <= c <= 1.0):
+                    return i * ny + j, 0
+            mg[i, j] = g
+            out[i, j] = r[i, j] * (1.0 - c) * g
+    return -1, -1
+
+
 def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = AtaveConfig(),
            tau_steps=None, tau_index=None) -> AtaveResult:
     """Algorithm 1 once: τ from ``maps['height']`` and ``belief_p``, then ρ along the trajectory and φ.
@@ -370,9 +422,19 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     if layer == "shelter" and "shelter" not in maps:
         raise InputError(f"AtaveConfig.cover_layer='shelter' but maps has no 'shelter' layer (has: {sorted(maps.layers)})")
     cover = maps.get(layer)
-    mg = goal_weight(maps.get("goal_dist"), grid, config)
-    return AtaveResult(grid=grid, belief=p, tau=ta.tau, rho=r, goal_weight=mg,
-                       phi=_phi(r, cover, mg, grid), vantage=ta.vantage)
+    gd = maps.get("goal_dist")
+    use_goal = gd is not None and config.goal_weighting != "uniform"
+    c_arr = np.asarray(cover, dtype=np.float64) if cover is not None else r
+    g_arr = np.asarray(gd, dtype=np.float64) if use_goal else r
+    mg = np.empty(grid.shape)
+    ph = np.empty(grid.shape)
+    bad, which = _phi_fused(r, c_arr, cover is not None, g_arr, use_goal,
+                            0 if config.goal_weighting == "distance" else 1, config.goal_weight_floor, mg, ph)
+    if bad >= 0:
+        i, j = divmod(int(bad), grid.ny)
+        name, arr = (layer, c_arr) if which == 0 else ("goal_dist", g_arr)
+        raise InputError(f"maps['{name}'] must be in [0, 1] or NaN, got {arr[i, j]} at cell ({i}, {j})")
+    return AtaveResult(grid=grid, belief=p, tau=ta.tau, rho=r, goal_weight=mg, phi=ph, vantage=ta.vantage)
 
 
 def assess_moving(maps: MultiMap, belief, trajectory_xy, times_s, config: AtaveConfig = AtaveConfig(),

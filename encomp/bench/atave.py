@@ -14,6 +14,7 @@ import json
 import os
 import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -57,13 +58,20 @@ def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
 
 
 def scaling_table(reps: int = 10, seed: int = 0, sizes=(100, 200, 300, 400), vps=(1, 2, 4, 8, 16, 32)) -> list[dict]:
-    """Median ms of the full φ per (cells, vantage points); rows as dicts."""
+    """Median and min ms of the full φ per (cells, vantage points); rows as dicts
+    (the min is the steadier figure on a loaded machine)."""
     rows = []
     for n in sizes:
         for m in vps:
             fn = _phi_case(n, m, np.random.default_rng(seed))
             used = len(fn().vantage.weight)
-            rows.append({"cells": n * n, "side": n, "vantage_points": m, "used": used, "median_ms": median_ms(fn, reps)})
+            times = []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                fn()
+                times.append((time.perf_counter() - t0) * 1e3)
+            rows.append({"cells": n * n, "side": n, "vantage_points": m, "used": used,
+                         "median_ms": float(np.median(times)), "min_ms": float(np.min(times))})
     return rows
 
 

@@ -113,10 +113,11 @@ def _scaling(args) -> int:
         raise InputError(f"--reps must be >= 1, got {args.reps}")
     rows = scaling_table(reps=args.reps)
     vps = sorted({r["vantage_points"] for r in rows})
+    print("full φ, ms: median / min over reps (0.5 m cells, 50 m range, 100-step trajectory); (n) = vantage points used")
     print("| cells | " + " | ".join(f"{m} vp" for m in vps) + " |")
     print("|---" * (len(vps) + 1) + "|")
     for n in sorted({r["side"] for r in rows}):
-        cells = [f"{r['median_ms']:.2f}" for r in rows if r["side"] == n]
+        cells = [f"{r['median_ms']:.1f} / {r['min_ms']:.1f} ({r['used']})" for r in rows if r["side"] == n]
         print(f"| {n}² | " + " | ".join(cells) + " |")
     return 0
 

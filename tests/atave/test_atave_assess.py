@@ -179,3 +179,39 @@ def test_belief_on_another_grid_is_a_grid_error():
         assess(MultiMap(g1, {"height": np.zeros(g1.shape)}), b)
     r = assess(MultiMap(g2, {"height": np.zeros(g2.shape)}), b)
     np.testing.assert_allclose(r.belief, b.p)
+
+
+def test_assess_phi_matches_the_public_functions_and_rejects_bad_layers():
+    g = GridSpec(0.0, 0.0, 1.0, (12, 9))
+    rng = np.random.default_rng(4)
+    cover = rng.random(g.shape)
+    cover[2, 3] = np.nan
+    gd = rng.random(g.shape)
+    gd[5, 5] = np.nan
+    mm = MultiMap(g, {"height": rng.random(g.shape), "cover": cover, "goal_dist": gd})
+    p = ThreatBelief.from_prior(g, [KnownThreat((4.0, 4.0), 1.0, 1.0)]).p
+    for mode in ("distance", "proximity", "uniform"):
+        cfg = AtaveConfig(goal_weighting=mode, goal_weight_floor=0.3)
+        r = assess(mm, p, config=cfg)
+        mg = goal_weight(gd, g, cfg)
+        np.testing.assert_allclose(r.goal_weight, mg)
+        np.testing.assert_allclose(r.phi, phi(r.rho, cover, mg, g))
+    bad = cover.copy()
+    bad[7, 1] = 1.5
+    with pytest.raises(InputError, match=r"maps\['cover'\] must be in \[0, 1\] or NaN, got 1.5 at cell \(7, 1\)"):
+        assess(mm.with_layers(cover=bad), p)
+    with pytest.raises(InputError, match=r"maps\['goal_dist'\].*-2.0"):
+        assess(mm.with_layers(goal_dist=np.full(g.shape, -2.0)), p)
+
+
+@settings(max_examples=25, deadline=None)
+@given(p=arrays(np.float64, (9, 6), elements=st.floats(0.0, 0.2)), r=st.floats(0.0, 3.0))
+def test_vantage_weights_are_clipped_window_sums(p, r):
+    from scipy.ndimage import uniform_filter
+
+    from encomp.atave import vantage_weights
+
+    g = GridSpec(0.0, 0.0, 1.0, (9, 6))
+    k = int(round(r))
+    ref = np.clip(uniform_filter(p, size=2 * k + 1, mode="constant") * (2 * k + 1) ** 2, 0, 1)
+    np.testing.assert_allclose(vantage_weights(p, g, AtaveConfig(vantage_radius_m=r)), ref, atol=1e-12)
