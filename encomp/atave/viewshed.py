@@ -10,10 +10,15 @@ straight segment from the eye to a point ``target_height_m`` above the target
 cell's surface (at the cell centre) passes above every cell between them.
 
 Sight lines are walked along their major axis (one sample per crossed row or
-column, the nearest cell on the minor axis, Bresenham-like); each sample is a
-possible occluder at its own cell height, so a one-cell wall blocks diagonal
-sight lines too. Cells are within range when the horizontal centre-to-centre
-distance is ``<= max_range_m``.
+column). ``sampling="nearest"`` (default) takes the nearest cell on the minor
+axis (Bresenham-like): each sample is an occluder at its own cell height, so a
+one-cell wall blocks diagonal sight lines too (maps of objects).
+``sampling="linear"`` interpolates between the two cells the line passes
+between (smooth terrain; this is what whitebox-workflows' viewshed does on a
+DEM: IoU 0.99999 with ``method="exact"``). A sight line grazing an occluder
+exactly counts as seen. Cells are within range when the horizontal
+centre-to-centre distance is ``<= max_range_m``. With ``ground_m`` given,
+observers and targets stand on it instead of on ``height_m``.
 
 Unknown cells (NaN height) — the documented rule
 -------------------------------------------------
@@ -39,12 +44,14 @@ crowns' intervals).
 
 Algorithms
 ----------
-``method="sweep"`` (default, R2-style): one sight line from the observer to
-each cell on the border of the range box, each carrying a running maximum
-slope; every cell takes the verdict of the line that passes closest to its
-centre. ``O(n²)`` per observer. ``method="exact"`` (R3-style): one sight line
-per target cell with the same sampling rule; ``O(n³)``, the reference the sweep
-is measured against (see ``encomp bench`` / the ATAVE note).
+``method="sweep"`` (default, R2-style): ``rays_per_cell`` sight lines from the
+observer to each cell on the border of the range box, each carrying a running
+maximum slope; every cell takes the verdict of the line that passes closest to
+its centre. ``O(n²)`` per observer (about 0.4 ms for a whole 200² map on one
+core). ``method="exact"`` (R3-style): one sight line per target cell with the
+same sampling rule; ``O(n³)``, the reference the sweep is measured against
+(agreement 0.985-0.99 with one ray per border cell on rough terrain with
+posts, 0.99+ with two).
 """
 from __future__ import annotations
 
