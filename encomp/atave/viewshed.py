@@ -50,8 +50,8 @@ maximum slope; every cell takes the verdict of the line that passes closest to
 its centre. ``O(n²)`` per observer (about 0.4 ms for a whole 200² map on one
 core). ``method="exact"`` (R3-style): one sight line per target cell with the
 same sampling rule; ``O(n³)``, the reference the sweep is measured against
-(agreement 0.985-0.99 with one ray per border cell on rough terrain with
-posts, 0.99+ with two).
+(agreement 0.98-0.99 with one ray per border cell on rough terrain with
+posts, 0.99 with two).
 """
 from __future__ import annotations
 
