@@ -47,7 +47,6 @@ from dataclasses import dataclass
 
 import numba as nb
 import numpy as np
-from scipy.ndimage import uniform_filter
 
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
@@ -57,7 +56,7 @@ from encomp.atave.viewshed import _check_height, _check_underside, _exact_one, _
 
 __all__ = [
     "AtaveConfig", "VantagePoints", "ThreatAssessment", "AtaveResult",
-    "vantage_weights", "threat_tau", "rho", "phi", "goal_weight", "assess",
+    "vantage_weights", "threat_tau", "rho", "phi", "goal_weight", "assess", "assess_moving",
 ]
 
 _CHOICES = {
@@ -67,6 +66,7 @@ _CHOICES = {
     "combine": ("max", "noisy_or"),
     "belief_form": ("multi", "single"),
     "method": ("sweep", "exact"),
+    "sampling": ("nearest", "linear"),
 }
 
 
@@ -89,6 +89,8 @@ class AtaveConfig:
     combine: str = "max"
     belief_form: str = "multi"
     method: str = "sweep"
+    sampling: str = "nearest"
+    sweep_rays: int = 1
 
     def __post_init__(self) -> None:
         check_fields(
@@ -102,6 +104,7 @@ class AtaveConfig:
             gamma=(in_range, 0.0, 1.0),
             meet_radius_m=non_negative,
             goal_weight_floor=(in_range, 0.0, 1.0),
+            sweep_rays=positive_int,
         )
         for name, allowed in _CHOICES.items():
             v = getattr(self, name)
@@ -171,10 +174,36 @@ def vantage_weights(p: np.ndarray, grid: GridSpec, config: AtaveConfig) -> np.nd
         s = x.sum()
         x = x / s if s > 0 else x
     k = int(round(config.vantage_radius_m / grid.resolution_m))
-    if k > 0:
-        size = 2 * k + 1
-        x = uniform_filter(x, size=size, mode="constant", cval=0.0) * (size * size)
-    return np.clip(x, 0.0, 1.0)
+    out = np.empty(grid.shape)
+    _box_sum_clip(x, k, out)
+    return out
+
+
+@nb.njit(cache=True)
+def _box_sum_clip(x, k, out):
+    """Sum over the (2k+1)² window (zero outside the map), clipped to [0, 1]: two running-sum passes."""
+    nx, ny = x.shape
+    tmp = np.empty((nx, ny))
+    for i in range(nx):
+        acc = 0.0
+        for j in range(min(k, ny)):
+            acc += x[i, j]
+        for j in range(ny):
+            if j + k < ny:
+                acc += x[i, j + k]
+            if j - k - 1 >= 0:
+                acc -= x[i, j - k - 1]
+            tmp[i, j] = acc
+    for j in range(ny):
+        acc = 0.0
+        for i in range(min(k, nx)):
+            acc += tmp[i, j]
+        for i in range(nx):
+            if i + k < nx:
+                acc += tmp[i + k, j]
+            if i - k - 1 >= 0:
+                acc -= tmp[i - k - 1, j]
+            out[i, j] = min(max(acc, 0.0), 1.0)
 
 
 @nb.njit(cache=True)
@@ -226,6 +255,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     vis = np.zeros(grid.shape, dtype=np.uint8)
     off = np.empty(grid.shape, dtype=np.float32)
     exact = config.method == "exact"
+    interp = config.sampling == "linear"
     global_min = 0.0
     while len(chosen) < config.max_vantage_points:
         c = int(np.argmax(queue))
@@ -242,9 +272,11 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
         g = float(observer_ground_m(gnd, np.array([[i, j]]))[0])
         if exact:
-            _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis)
+            _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis,
+                       interp)
         else:
-            _sweep_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off)
+            _sweep_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off,
+                       interp, config.sweep_rays)
         _fold(tau, vis, wc, i0, i1, j0, j1, noisy)
         chosen.append((i, j, wc))
         if not noisy:
@@ -320,9 +352,42 @@ def goal_weight(goal_dist, grid: GridSpec, config: AtaveConfig = AtaveConfig()) 
 def phi(rho_c, cover, m_g, grid: GridSpec) -> np.ndarray:
     """``φ = ρ · (1 - M_c) · M_g`` ``(nx, ny)``; NaN cover counts as no cover."""
     r = _check_prob_layer("rho", rho_c, grid)
-    c = np.zeros(grid.shape) if cover is None else _check_prob_layer("cover", cover, grid, allow_nan=True)
     g = np.ones(grid.shape) if m_g is None else _check_prob_layer("m_g", m_g, grid)
-    return r * (1.0 - np.nan_to_num(c, nan=0.0)) * g
+    return _phi(r, cover, g, grid)
+
+
+def _phi(r: np.ndarray, cover, g: np.ndarray, grid: GridSpec) -> np.ndarray:
+    if cover is None:
+        return r * g
+    c = _check_prob_layer("cover", cover, grid, allow_nan=True)
+    return r * np.where(np.isnan(c), 1.0, 1.0 - c) * g
+
+
+@nb.njit(cache=True)
+def _phi_fused(r, cover, has_cover, gd, has_goal, mode, floor, mg, out):
+    """One pass: M_g from goal_dist and φ = ρ (1 - M_c) M_g. Returns the flat index of
+    the first cover / goal_dist value outside [0, 1] (NaN allowed), -1 if none, and which."""
+    nx, ny = r.shape
+    for i in range(nx):
+        for j in range(ny):
+            g = 1.0
+            if has_goal:
+                d = gd[i, j]
+                if d == d:
+                    if not (0.0 <= d <= 1.0):
+                        return i * ny + j, 1
+                    x = d if mode == 0 else 1.0 - d
+                    g = floor + (1.0 - floor) * x
+            c = 0.0
+            if has_cover:
+                c = cover[i, j]
+                if c != c:
+                    c = 0.0
+                elif not (0.0 <= c <= 1.0):
+                    return i * ny + j, 0
+            mg[i, j] = g
+            out[i, j] = r[i, j] * (1.0 - c) * g
+    return -1, -1
 
 
 def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = AtaveConfig(),
@@ -333,7 +398,8 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
         maps: MultiMap with ``height`` and, when present, ``cover``/``shelter``, ``goal_dist``
             ``ground`` (bare terrain the threats and the robot stand on; default ``height``) and
             ``underside`` (overhang undersides, NaN where solid; needs ``ground``).
-        belief_p: ``(nx, ny)`` ``p_t`` on ``maps.grid`` (e.g. :attr:`ThreatBelief.p`).
+        belief_p: ``(nx, ny)`` ``p_t`` on ``maps.grid``, or a :class:`ThreatBelief` (its grid
+            must be ``maps.grid``: GridError otherwise).
         trajectory_xy: ``(K, 2)`` predicted robot positions (None: ρ = τ).
         tau_steps, tau_index: optional τ under predicted beliefs (see :func:`rho`).
     """
@@ -342,7 +408,13 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     grid = maps.grid
     if "height" not in maps:
         raise InputError(f"maps needs a 'height' layer (has: {sorted(maps.layers)})")
-    p = _check_prob_layer("belief_p", belief_p, grid)
+    from encomp.atave.belief import ThreatBelief
+
+    if isinstance(belief_p, ThreatBelief):
+        if not belief_p.grid.same_as(grid):
+            raise GridError(f"belief grid {belief_p.grid} does not match maps grid {grid}")
+        belief_p = belief_p.p
+    p = np.asarray(belief_p, dtype=np.float64)  # threat_tau checks it (named "p")
     ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"), underside_m=maps.get("underside"))
     taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)
     r = rho(taus, grid, trajectory_xy, config, tau_index)
@@ -350,6 +422,49 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     if layer == "shelter" and "shelter" not in maps:
         raise InputError(f"AtaveConfig.cover_layer='shelter' but maps has no 'shelter' layer (has: {sorted(maps.layers)})")
     cover = maps.get(layer)
-    mg = goal_weight(maps.get("goal_dist"), grid, config)
-    return AtaveResult(grid=grid, belief=p, tau=ta.tau, rho=r, goal_weight=mg,
-                       phi=phi(r, cover, mg, grid), vantage=ta.vantage)
+    gd = maps.get("goal_dist")
+    use_goal = gd is not None and config.goal_weighting != "uniform"
+    c_arr = np.asarray(cover, dtype=np.float64) if cover is not None else r
+    g_arr = np.asarray(gd, dtype=np.float64) if use_goal else r
+    mg = np.empty(grid.shape)
+    ph = np.empty(grid.shape)
+    bad, which = _phi_fused(r, c_arr, cover is not None, g_arr, use_goal,
+                            0 if config.goal_weighting == "distance" else 1, config.goal_weight_floor, mg, ph)
+    if bad >= 0:
+        i, j = divmod(int(bad), grid.ny)
+        name, arr = (layer, c_arr) if which == 0 else ("goal_dist", g_arr)
+        raise InputError(f"maps['{name}'] must be in [0, 1] or NaN, got {arr[i, j]} at cell ({i}, {j})")
+    return AtaveResult(grid=grid, belief=p, tau=ta.tau, rho=r, goal_weight=mg, phi=ph, vantage=ta.vantage)
+
+
+def assess_moving(maps: MultiMap, belief, trajectory_xy, times_s, config: AtaveConfig = AtaveConfig(),
+                  prediction_step_s: float = 2.0, max_predictions: int = 4) -> AtaveResult:
+    """:func:`assess` for moving threats: ``τ_k`` under the belief predicted to each step's time.
+
+    The belief (:class:`~encomp.atave.belief.ThreatBelief`) is predicted every
+    ``prediction_step_s`` seconds after ``times_s[0]`` (at most ``max_predictions``
+    times beyond t0, so the cost stays bounded); step k uses the latest
+    prediction not after ``times_s[k]``.
+
+    Args:
+        trajectory_xy: ``(K, 2)`` predicted robot positions; times_s: ``(K,)`` non-decreasing times, s.
+    """
+    from encomp.atave.belief import ThreatBelief
+
+    if not isinstance(belief, ThreatBelief):
+        raise InputError(f"belief must be a ThreatBelief, got {type(belief).__name__}")
+    t = np.asarray(times_s, dtype=np.float64)
+    xy = np.asarray(trajectory_xy, dtype=np.float64)
+    if t.ndim != 1 or len(t) != len(xy) or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
+        raise InputError(f"times_s must be finite, non-decreasing, one per trajectory point ({len(xy)}), got shape {t.shape}")
+    if not prediction_step_s > 0:
+        raise InputError(f"prediction_step_s must be > 0, got {prediction_step_s!r}")
+    dt = t - t[0]
+    n_pred = int(min(max_predictions, np.floor(dt[-1] / prediction_step_s)))
+    steps = []
+    for m in range(1, n_pred + 1):
+        p_m = belief.predicted(m * prediction_step_s).p
+        steps.append(threat_tau(maps["height"], maps.grid, p_m, config, ground_m=maps.get("ground"),
+                                underside_m=maps.get("underside")).tau)
+    idx = np.minimum(np.floor(dt / prediction_step_s).astype(np.int64), n_pred)
+    return assess(maps, belief.p, xy, config, tau_steps=np.stack(steps) if steps else None, tau_index=idx)

@@ -39,7 +39,8 @@ probability spread as a Gaussian of std ``sigma_m`` (the exact cell integral),
 on top of a low uniform ``background_density_per_m2`` for threats nobody knows
 about. :meth:`ThreatBelief.predicted` moves the belief forward by ``dt_s``:
 a Gaussian spread of std ``threat_speed_mps · dt_s`` (a threat that may walk at
-that speed in any direction; mass that walks off the map is lost) and a
+that speed in any direction, through walls too: the model knows no map; mass
+that walks off the map is lost) and a
 relaxation towards the background with time constant ``forget_time_s`` (cells
 cleared long ago may hold a threat again).
 """
@@ -141,6 +142,19 @@ class ThreatObservation:
             raise InputError(f"ThreatObservation.detections_xy must be finite (K, 2), got shape {d.shape}")
         object.__setattr__(self, "seen", s)
         object.__setattr__(self, "detections_xy", d)
+
+    @classmethod
+    def from_robot_view(cls, height_m, grid: GridSpec, robot_xy, detections_xy=None, *,
+                        sensor_height_m: float = 0.6, threat_height_m: float = 1.7, range_m: float = 60.0,
+                        ground_m=None, underside_m=None) -> "ThreatObservation":
+        """An observation whose ``seen`` is the robot's own viewshed: the cells where a
+        threat's eye (``threat_height_m`` above the ground) would be in the line of sight
+        of the robot's sensor (``sensor_height_m``), within ``range_m``."""
+        from encomp.atave.viewshed import viewshed
+
+        seen = viewshed(height_m, grid, robot_xy, sensor_height_m, threat_height_m, range_m,
+                        ground_m=ground_m, underside_m=underside_m)
+        return cls(seen.astype(np.float64), np.zeros((0, 2)) if detections_xy is None else detections_xy)
 
 
 def _gauss_cell_mass(grid: GridSpec, mu: tuple[float, float], sigma: float) -> np.ndarray:

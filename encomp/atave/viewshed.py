@@ -10,10 +10,15 @@ straight segment from the eye to a point ``target_height_m`` above the target
 cell's surface (at the cell centre) passes above every cell between them.
 
 Sight lines are walked along their major axis (one sample per crossed row or
-column, the nearest cell on the minor axis, Bresenham-like); each sample is a
-possible occluder at its own cell height, so a one-cell wall blocks diagonal
-sight lines too. Cells are within range when the horizontal centre-to-centre
-distance is ``<= max_range_m``.
+column). ``sampling="nearest"`` (default) takes the nearest cell on the minor
+axis (Bresenham-like): each sample is an occluder at its own cell height, so a
+one-cell wall blocks diagonal sight lines too (maps of objects).
+``sampling="linear"`` interpolates between the two cells the line passes
+between (smooth terrain; this is what whitebox-workflows' viewshed does on a
+DEM: IoU 0.99999 with ``method="exact"``). A sight line grazing an occluder
+exactly counts as seen. Cells are within range when the horizontal
+centre-to-centre distance is ``<= max_range_m``. With ``ground_m`` given,
+observers and targets stand on it instead of on ``height_m``.
 
 Unknown cells (NaN height) — the documented rule
 -------------------------------------------------
@@ -39,12 +44,14 @@ crowns' intervals).
 
 Algorithms
 ----------
-``method="sweep"`` (default, R2-style): one sight line from the observer to
-each cell on the border of the range box, each carrying a running maximum
-slope; every cell takes the verdict of the line that passes closest to its
-centre. ``O(n²)`` per observer. ``method="exact"`` (R3-style): one sight line
-per target cell with the same sampling rule; ``O(n³)``, the reference the sweep
-is measured against (see ``encomp bench`` / the ATAVE note).
+``method="sweep"`` (default, R2-style): ``rays_per_cell`` sight lines from the
+observer to each cell on the border of the range box, each carrying a running
+maximum slope; every cell takes the verdict of the line that passes closest to
+its centre. ``O(n²)`` per observer (about 0.4 ms for a whole 200² map on one
+core). ``method="exact"`` (R3-style): one sight line per target cell with the
+same sampling rule; ``O(n³)``, the reference the sweep is measured against
+(agreement 0.98-0.99 with one ray per border cell on rough terrain with
+posts, 0.99 with two).
 """
 from __future__ import annotations
 
@@ -71,29 +78,30 @@ def _sample(h, ci, cj, last):
     return z, z, z
 
 
-@nb.njit(cache=True)
-def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off):
-    """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` as scratch.
-
-    Only the range box of ``vis``/``off`` is written (reset first). Slopes are
-    kept per sight line as ``(z - z_eye) / s`` (s = step count): the step length
-    is constant along a line, so this orders samples exactly like the true slope.
-    Overhangs (``under`` finite) add to one floating interval of blocked slopes
-    per line (the hull of their [underside, top] slopes).
-    """
+@nb.njit(cache=True, inline="always")
+def _occ(h, ci, cj, fm, i_major, interp):
+    """Occluder height where a sight line crosses row/column ``ci``/``cj``: the nearest
+    cell, or (``interp``) linear between the two cells the line passes between."""
+    if not interp:
+        return h[ci, cj]
     nx, ny = h.shape
-    rc = int(math.floor(range_c))
-    i0 = max(0, oi - rc)
-    i1 = min(nx - 1, oi + rc)
-    j0 = max(0, oj - rc)
-    j1 = min(ny - 1, oj + rc)
-    r2 = range_c * range_c
-    for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            vis[i, j] = 0
-            off[i, j] = 2.0
-    vis[oi, oj] = 1
-    off[oi, oj] = 0.0
+    m0 = int(math.floor(fm))
+    fr = fm - m0
+    if i_major:
+        a = h[ci, m0]
+        b = h[ci, min(m0 + 1, ny - 1)]
+    else:
+        a = h[m0, cj]
+        b = h[min(m0 + 1, nx - 1), cj]
+    if a != a:
+        return b
+    if b != b:
+        return a
+    return a + (b - a) * fr
+
+
+@nb.njit(cache=True)
+def _rays_general(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, off, interp, rays, i0, i1, j0, j1, r2, general):
     nmax = max(i1 - i0, j1 - j0) + 2
     inv_s = np.empty(nmax + 1)
     inv_s[0] = 0.0
@@ -102,21 +110,25 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
     ei = i1 - i0
     ej = j1 - j0
     nper = 2 * ei + 2 * ej
-    for p in range(max(nper, 1)):
+    # ``rays`` sight lines per border cell (endpoints spread along the border)
+    for q in range(max(nper, 1) * rays):
+        p = q // rays
+        fr = (q % rays) / rays
         if p < ei:
-            bi, bj = i0 + p, j0
+            bi, bj = i0 + p + fr, float(j0)
         elif p < ei + ej:
-            bi, bj = i1, j0 + (p - ei)
+            bi, bj = float(i1), j0 + (p - ei) + fr
         elif p < 2 * ei + ej:
-            bi, bj = i1 - (p - ei - ej), j1
+            bi, bj = i1 - (p - ei - ej) - fr, float(j1)
         else:
-            bi, bj = i0, j1 - (p - 2 * ei - ej)
+            bi, bj = float(i0), j1 - (p - 2 * ei - ej) - fr
         di = bi - oi
         dj = bj - oj
-        n = max(abs(di), abs(dj))
-        if n == 0:
+        nf = max(abs(di), abs(dj))
+        if nf < 0.5:
             continue
-        step_len = math.sqrt(di * di + dj * dj) / n
+        n = int(nf + 1e-9)
+        step_len = math.sqrt(di * di + dj * dj) / nf
         smax = min(n, int((range_c + 0.75) / step_len))
         max_t = -np.inf
         fl_lo = np.inf
@@ -124,7 +136,101 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
         last = ground_o
         if abs(di) >= abs(dj):
             stp = 1 if di > 0 else -1
-            dfm = dj / n
+            dfm = dj / nf
+            fm = float(oj)
+            for s in range(1, smax + 1):
+                ci = oi + stp * s
+                fm += dfm
+                cj = int(fm + 0.5)
+                o = abs(fm - cj)
+                z = _occ(h, ci, cj, fm, True, interp)
+                inv = inv_s[s]
+                if general:
+                    zg = gnd[ci, cj]
+                    last = zg if zg == zg else last
+                    tt = (last + tgt_h - z_eye) * inv
+                else:
+                    tt = (z + tgt_h - z_eye) * inv
+                dm = cj - oj
+                hid = not (tt >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= tt <= fl_hi))
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
+                if has_under:
+                    u = under[ci, cj]
+                    if u == u:  # overhang: a floating slope interval, solid only at the ground
+                        fl_lo = min(fl_lo, (u - z_eye) * inv)
+                        fl_hi = max(fl_hi, (z - z_eye) * inv)
+                        z = gnd[ci, cj]
+                if z == z:
+                    max_t = max(max_t, (z - z_eye) * inv)
+        else:
+            stp = 1 if dj > 0 else -1
+            dfm = di / nf
+            fm = float(oi)
+            for s in range(1, smax + 1):
+                cj = oj + stp * s
+                fm += dfm
+                ci = int(fm + 0.5)
+                o = abs(fm - ci)
+                z = _occ(h, ci, cj, fm, False, interp)
+                inv = inv_s[s]
+                if general:
+                    zg = gnd[ci, cj]
+                    last = zg if zg == zg else last
+                    tt = (last + tgt_h - z_eye) * inv
+                else:
+                    tt = (z + tgt_h - z_eye) * inv
+                dm = ci - oi
+                hid = not (tt >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= tt <= fl_hi))
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
+                if has_under:
+                    u = under[ci, cj]
+                    if u == u:  # overhang: a floating slope interval, solid only at the ground
+                        fl_lo = min(fl_lo, (u - z_eye) * inv)
+                        fl_hi = max(fl_hi, (z - z_eye) * inv)
+                        z = gnd[ci, cj]
+                if z == z:
+                    max_t = max(max_t, (z - z_eye) * inv)
+
+
+@nb.njit(cache=True)
+def _rays_fast(h, oi, oj, z_eye, tgt_h, range_c, off, rays, i0, i1, j0, j1, r2):
+    """The sweep's sight lines on a plain map (no NaN, no ground/underside layers, nearest)."""
+    nmax = max(i1 - i0, j1 - j0) + 2
+    inv_s = np.empty(nmax + 1)
+    inv_s[0] = 0.0
+    for s in range(1, nmax + 1):
+        inv_s[s] = 1.0 / s
+    ei = i1 - i0
+    ej = j1 - j0
+    nper = 2 * ei + 2 * ej
+    # ``rays`` sight lines per border cell (endpoints spread along the border)
+    for q in range(max(nper, 1) * rays):
+        p = q // rays
+        fr = (q % rays) / rays
+        if p < ei:
+            bi, bj = i0 + p + fr, float(j0)
+        elif p < ei + ej:
+            bi, bj = float(i1), j0 + (p - ei) + fr
+        elif p < 2 * ei + ej:
+            bi, bj = i1 - (p - ei - ej) - fr, float(j1)
+        else:
+            bi, bj = float(i0), j1 - (p - 2 * ei - ej) - fr
+        di = bi - oi
+        dj = bj - oj
+        nf = max(abs(di), abs(dj))
+        if nf < 0.5:
+            continue
+        n = int(nf + 1e-9)
+        step_len = math.sqrt(di * di + dj * dj) / nf
+        smax = min(n, int((range_c + 0.75) / step_len))
+        max_t = -np.inf
+        if abs(di) >= abs(dj):
+            stp = 1 if di > 0 else -1
+            dfm = dj / nf
             fm = float(oj)
             for s in range(1, smax + 1):
                 ci = oi + stp * s
@@ -132,28 +238,18 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
                 cj = int(fm + 0.5)
                 o = abs(fm - cj)
                 z = h[ci, cj]
-                known = z == z
-                zg = gnd[ci, cj]
-                last = zg if zg == zg else last
-                t = (last + tgt_h - z_eye) * inv_s[s]
-                oo = off[ci, cj]
+                inv = inv_s[s]
+                t = (z - z_eye) * inv
+                tt = t + tgt_h * inv
                 dm = cj - oj
-                v = 1 if (t >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= t <= fl_hi)) else 0
-                better = o < oo
-                off[ci, cj] = o if better else oo
-                vis[ci, cj] = v if better else vis[ci, cj]
-                if has_under:
-                    u = under[ci, cj]
-                    if u == u:  # overhang: a floating slope interval, solid only at the ground
-                        fl_lo = min(fl_lo, (u - z_eye) * inv_s[s])
-                        fl_hi = max(fl_hi, (z - z_eye) * inv_s[s])
-                        z = zg
-                        known = zg == zg
-                t = (z - z_eye) * inv_s[s] if known else -np.inf
+                hid = not (tt >= max_t and s * s + dm * dm <= r2)
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
                 max_t = max(max_t, t)
         else:
             stp = 1 if dj > 0 else -1
-            dfm = di / n
+            dfm = di / nf
             fm = float(oi)
             for s in range(1, smax + 1):
                 cj = oj + stp * s
@@ -161,30 +257,54 @@ def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
                 ci = int(fm + 0.5)
                 o = abs(fm - ci)
                 z = h[ci, cj]
-                known = z == z
-                zg = gnd[ci, cj]
-                last = zg if zg == zg else last
-                t = (last + tgt_h - z_eye) * inv_s[s]
-                oo = off[ci, cj]
+                inv = inv_s[s]
+                t = (z - z_eye) * inv
+                tt = t + tgt_h * inv
                 dm = ci - oi
-                v = 1 if (t >= max_t and s * s + dm * dm <= r2 and not (fl_lo <= t <= fl_hi)) else 0
-                better = o < oo
-                off[ci, cj] = o if better else oo
-                vis[ci, cj] = v if better else vis[ci, cj]
-                if has_under:
-                    u = under[ci, cj]
-                    if u == u:  # overhang: a floating slope interval, solid only at the ground
-                        fl_lo = min(fl_lo, (u - z_eye) * inv_s[s])
-                        fl_hi = max(fl_hi, (z - z_eye) * inv_s[s])
-                        z = zg
-                        known = zg == zg
-                t = (z - z_eye) * inv_s[s] if known else -np.inf
+                hid = not (tt >= max_t and s * s + dm * dm <= r2)
+                old = off[ci, cj]
+                # one float per cell: offset of the closest line so far, +4 when it says hidden
+                off[ci, cj] = (o + 4.0 * hid) if o < (old - 4.0 * (old >= 4.0)) else old
                 max_t = max(max_t, t)
+
+
+@nb.njit(cache=True)
+def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off, interp=False, rays=1):
+    """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` (float32) as scratch.
+
+    Only the range box of ``vis``/``off`` is written. Slopes are kept per sight
+    line as ``(z - z_eye) / s`` (s = step count): the step length is constant
+    along a line, so this orders samples exactly like the true slope. Overhangs
+    (``under`` finite) add to one floating interval of blocked slopes per line
+    (the hull of their [underside, top] slopes).
+    """
+    nx, ny = h.shape
+    rc = int(math.floor(range_c))
+    i0 = max(0, oi - rc)
+    i1 = min(nx - 1, oi + rc)
+    j0 = max(0, oj - rc)
+    j1 = min(ny - 1, oj + rc)
+    r2 = range_c * range_c
+    general = interp  # the fast path needs: no NaN, targets stand on ``h`` itself
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            off[i, j] = 7.9  # "hidden, offset 3.9": any sight line beats it
+            z = h[i, j]
+            if z != z or gnd[i, j] != z:
+                general = True
+    off[oi, oj] = 0.0
+    if general or has_under:
+        _rays_general(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, off, interp, rays, i0, i1, j0, j1, r2, general)
+    else:
+        _rays_fast(h, oi, oj, z_eye, tgt_h, range_c, off, rays, i0, i1, j0, j1, r2)
+    for i in range(i0, i1 + 1):
+        for j in range(j0, j1 + 1):
+            vis[i, j] = off[i, j] < 4.0
     return i0, i1, j0, j1
 
 
 @nb.njit(cache=True)
-def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis):
+def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, interp=False):
     """R3-style: one sight line per target cell (reference, O(n³)); overhangs exact."""
     nx, ny = h.shape
     rc = int(math.floor(range_c))
@@ -221,7 +341,10 @@ def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
                 ci = int(math.floor(fi + 0.5))
                 cj = int(math.floor(fj + 0.5))
                 d = math.sqrt((fi - oi) ** 2 + (fj - oj) ** 2)
-                occ = h[ci, cj]
+                if abs(di) >= abs(dj):
+                    occ = _occ(h, ci, cj, fj, True, interp)
+                else:
+                    occ = _occ(h, ci, cj, fi, False, interp)
                 if occ != occ:
                     continue
                 if has_under:
@@ -240,19 +363,19 @@ def _exact_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c
 
 
 @nb.njit(cache=True, parallel=True)
-def _many_par(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many_par(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out, interp=False, rays=1):
     m = oij.shape[0]
     nx, ny = h.shape
     for k in nb.prange(m):
         off = np.empty((nx, ny), np.float32)
         if exact:
-            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], interp)
         else:
-            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off, interp, rays)
 
 
 @nb.njit(cache=True)
-def _many(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out):
+def _many(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, out, interp=False, rays=1):
     # Serial on purpose: on a loaded 2-core machine a parallel region waits for
     # a descheduled thread (measured 4-8 ms for what takes 0.4 ms serially).
     m = oij.shape[0]
@@ -260,9 +383,9 @@ def _many(h, gnd, under, has_under, oij, z_eye, ground, tgt_h, range_c, exact, o
     off = np.empty((nx, ny), np.float32)
     for k in range(m):
         if exact:
-            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k])
+            _exact_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], interp)
         else:
-            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off)
+            _sweep_one(h, gnd, under, has_under, oij[k, 0], oij[k, 1], z_eye[k], ground[k], tgt_h, range_c[k], out[k], off, interp, rays)
 
 
 @nb.njit(cache=True)
@@ -391,6 +514,8 @@ def viewshed_many(
     parallel: bool = False,
     ground_m=None,
     underside_m=None,
+    sampling: str = "nearest",
+    rays_per_cell: int = 1,
 ) -> np.ndarray:
     """Visibility rasters of several observers.
 
@@ -407,6 +532,11 @@ def viewshed_many(
             Default: ``height_m``. NaN cells follow the unknown-cell rule.
         underside_m: optional ``(nx, ny)`` lowest overhanging surface (canopy base), m;
             NaN where the column is solid from the ground (needs ``ground_m``).
+        sampling: occluder height where a sight line crosses a row/column: ``"nearest"``
+            cell (default: objects are cells, a one-cell wall blocks) or ``"linear"``
+            between the two cells it passes between (smooth terrain: DEMs).
+        rays_per_cell: sweep only: sight lines per border cell of the range box (2 halves
+            the sweep's disagreement with ``"exact"`` at twice the cost).
         parallel: one numba thread per observer (faster on an idle multi-core machine,
             much slower on a loaded one: off by default).
     Returns:
@@ -418,6 +548,11 @@ def viewshed_many(
     h = _check_height(height_m, grid)
     if method not in _METHODS:
         raise InputError(f"method must be one of {_METHODS}, got {method!r}")
+    if sampling not in ("nearest", "linear"):
+        raise InputError(f"sampling must be 'nearest' or 'linear', got {sampling!r}")
+    if isinstance(rays_per_cell, bool) or not isinstance(rays_per_cell, (int, np.integer)) or not 1 <= rays_per_cell <= 16:
+        raise InputError(f"rays_per_cell must be an int in [1, 16], got {rays_per_cell!r}")
+    rays = int(rays_per_cell)
     ij = observer_cells(grid, observers_xy)
     m = len(ij)
     eye = _per_observer("eye_height_m", eye_height_m, m)
@@ -430,7 +565,7 @@ def viewshed_many(
     ij = ij.astype(np.int64)
     has_under = under is not None
     (_many_par if parallel else _many)(h, gnd, under if has_under else h, has_under, ij, ground + eye, ground, th,
-                                       rng / grid.resolution_m, method == "exact", out)
+                                       rng / grid.resolution_m, method == "exact", out, sampling == "linear", rays)
     return out.view(np.bool_)
 
 
@@ -444,6 +579,8 @@ def viewshed(
     method: str = "sweep",
     ground_m=None,
     underside_m=None,
+    sampling: str = "nearest",
+    rays_per_cell: int = 1,
 ) -> np.ndarray:
     """Visibility raster ``(nx, ny)`` bool of one observer at ``observer_xy`` (2,), m.
 
@@ -454,7 +591,8 @@ def viewshed(
     if xy.shape != (2,):
         raise InputError(f"observer_xy must have shape (2,), got {xy.shape}")
     return viewshed_many(height_m, grid, xy[None], eye_height_m, target_height_m, max_range_m, method,
-                         ground_m=ground_m, underside_m=underside_m)[0]
+                         ground_m=ground_m, underside_m=underside_m, sampling=sampling,
+                         rays_per_cell=rays_per_cell)[0]
 
 
 def line_of_sight(height_m, grid: GridSpec, a_xyz, b_xyz) -> np.ndarray:

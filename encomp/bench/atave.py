@@ -10,8 +10,11 @@ the simulator's 3-D ray-cast truth and whitebox-workflows on a real DEM.
 """
 from __future__ import annotations
 
+import json
 import os
+import shutil
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -55,13 +58,20 @@ def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
 
 
 def scaling_table(reps: int = 10, seed: int = 0, sizes=(100, 200, 300, 400), vps=(1, 2, 4, 8, 16, 32)) -> list[dict]:
-    """Median ms of the full φ per (cells, vantage points); rows as dicts."""
+    """Median and min ms of the full φ per (cells, vantage points); rows as dicts
+    (the min is the steadier figure on a loaded machine)."""
     rows = []
     for n in sizes:
         for m in vps:
             fn = _phi_case(n, m, np.random.default_rng(seed))
             used = len(fn().vantage.weight)
-            rows.append({"cells": n * n, "side": n, "vantage_points": m, "used": used, "median_ms": median_ms(fn, reps)})
+            times = []
+            for _ in range(reps):
+                t0 = time.perf_counter()
+                fn()
+                times.append((time.perf_counter() - t0) * 1e3)
+            rows.append({"cells": n * n, "side": n, "vantage_points": m, "used": used,
+                         "median_ms": float(np.median(times)), "min_ms": float(np.min(times))})
     return rows
 
 
@@ -149,7 +159,8 @@ def find_lidar_dem() -> Path | None:
 
 
 def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, method: str = "sweep",
-            max_range_m: float = 1e4) -> dict[str, float]:
+            max_range_m: float = 1e4, target_height_m: float = 0.0, sampling: str = "linear",
+            rays_per_cell: int = 1) -> dict[str, float]:
     """IoU of our visible cells with whitebox-workflows' viewshed on the ``lidar`` DEM.
 
     whitebox's ``height`` is the station's height above the DEM; its targets are the
@@ -157,7 +168,8 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
     centres. Returns mean/min IoU and the agreement over all cells.
     """
     import tifffile
-    import whitebox_workflows as wbw
+
+    from encomp.atave import viewshed_many
 
     dem_path = find_lidar_dem()
     if dem_path is None:
@@ -167,10 +179,7 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
         z = page.asarray().astype(np.float64)
         scale = page.tags["ModelPixelScaleTag"].value
         tie = page.tags["ModelTiepointTag"].value
-        nodata = page.tags.get("GDAL_NODATA")
-    if nodata is not None:
-        z[z == float(nodata.value.strip("\x00"))] = np.nan
-    z[z < -1e30] = np.nan
+    z[~(z > -1e30)] = np.nan  # GDAL nodata is -3.4e38
     rows, cols = z.shape
     res = float(scale[0])
     x_min, y_max = float(tie[3]), float(tie[4])
@@ -181,35 +190,104 @@ def dem_iou(n_observers: int = 20, seed: int = 0, eye_height_m: float = 2.0, met
     finite = np.argwhere(np.isfinite(h))
     pick = finite[rng.choice(len(finite), n_observers, replace=False)]
     obs = g.cell_to_world(pick)
-    ours = viewshed_many(h, g, obs, eye_height_m, 0.0, max_range_m, method=method)
-    os.environ.setdefault("HOME", tempfile.gettempdir())
-    wbe = wbw.WbEnvironment()
-    dem = wbe.read_raster(str(dem_path))
-    ious, agree = [], []
-    with tempfile.TemporaryDirectory() as td:
+    ours = viewshed_many(h, g, obs, eye_height_m, target_height_m, max_range_m, method=method, sampling=sampling,
+                         rays_per_cell=rays_per_cell)
+    old_home = os.environ.get("HOME")
+    home = tempfile.mkdtemp(prefix="encomp-wbw-")
+    os.environ["HOME"] = home  # whitebox-workflows writes its settings under HOME: keep the user's clean
+    try:
+        import whitebox_workflows as wbw
+
+        wbe = wbw.WbEnvironment()
+        dem = wbe.read_raster(str(dem_path))
+        ious, agree = [], []
+        known = np.isfinite(h)
         for k, (x, y) in enumerate(obs):
-            pts = wbe.new_vector(wbw.VectorGeometryType.Point, [], proj="")
-            pts.add_point_record(x, y) if hasattr(pts, "add_point_record") else None
-            vec = _points_vector(wbe, [(x, y)], td, k)
-            vs = wbe.terrain_analysis.viewshed(dem, vec, height=eye_height_m)
-            arr = _raster_to_array(vs)
-            theirs = (arr[::-1].T > 0) & np.isfinite(h)
-            mine = ours[k] & np.isfinite(h)
+            f = Path(home) / f"station{k}.geojson"
+            f.write_text(json.dumps({"type": "FeatureCollection", "features": [
+                {"type": "Feature", "properties": {"FID": k + 1},
+                 "geometry": {"type": "Point", "coordinates": [float(x), float(y)]}}]}))
+            vs = wbe.viewshed(dem, wbe.read_vector(str(f)), height=eye_height_m)
+            arr = np.asarray(vs.to_numpy(), dtype=np.float64)
+            theirs = (arr[::-1].T > 0) & known  # raster row 0 is the north edge
+            mine = ours[k] & known
             ious.append((mine & theirs).sum() / max((mine | theirs).sum(), 1))
-            agree.append((mine == theirs)[np.isfinite(h)].mean())
+            agree.append((mine == theirs)[known].mean())
+    finally:
+        if old_home is None:
+            os.environ.pop("HOME", None)
+        else:
+            os.environ["HOME"] = old_home
+        shutil.rmtree(home, ignore_errors=True)
     return {"iou_mean": float(np.mean(ious)), "iou_min": float(np.min(ious)),
             "agreement_mean": float(np.mean(agree)), "observers": float(n_observers)}
 
 
-def _points_vector(wbe, pts, td, k):
-    """A point vector file (shapefile) written by whitebox itself."""
-    import whitebox_workflows as wbw
+ALTERNATIVES = {
+    "default (cover, M_g distance, multi, max)": {},
+    "cover_layer=shelter": {"cover_layer": "shelter"},
+    "goal_weighting=uniform": {"goal_weighting": "uniform"},
+    "goal_weighting=proximity": {"goal_weighting": "proximity"},
+    "belief_form=single": {"belief_form": "single"},
+    "combine=noisy_or": {"combine": "noisy_or"},
+}
 
-    v = wbe.new_vector(wbw.VectorGeometryType.Point, [])
-    for x, y in pts:
-        v.add_point(x, y)
-    return v
 
+def alternatives_table(scenarios=("urban", "forest", "mixed"), resolution_m: float = 1.0,
+                       weight: float = 50.0, normalize: bool = True) -> list[dict]:
+    """What each ambiguous reading makes a planner do: the grid-optimal path (8-connected
+    Dijkstra, step cost ``length · (1 + weight · φ / max φ)``, or ``weight · φ`` when not
+    ``normalize``: then the scale of φ matters) from start to goal on each φ,
+    scored by its true exposure (share of path points in ray-cast sight of a threat)."""
+    from dataclasses import replace
 
-def _raster_to_array(r) -> np.ndarray:
-    return np.asarray(r.to_numpy() if hasattr(r, "to_numpy") else r.get_data(), dtype=np.float64)
+    from scipy.ndimage import maximum_filter, uniform_filter
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import dijkstra
+
+    from encomp.atave import AtaveConfig, assess
+    from encomp.cli.atave import scenario_inputs
+
+    rows = []
+    for name in scenarios:
+        sim, g, maps, belief, _ = scenario_inputs(name, resolution_m)
+        k = max(1, int(round(1.5 / resolution_m)))
+        shelter = np.clip(uniform_filter(maximum_filter(maps["cover"], size=2 * k + 1), size=2 * k + 1), 0, 1)
+        maps = maps.with_layers(shelter=shelter)
+        blocked = (maps["height"] - maps["ground"] > 0.3) & ~np.isfinite(maps["underside"])
+        blocked = maximum_filter(blocked, size=3)  # robot radius ≈ one cell
+        txy, _, eye = sim.threat_states(0.0)
+        ranges = np.array([t.range_m for t in sim.scenario.threats])
+        truth = sim.world.visibility_truth(g, eye, sim.config.robot.height_m, ranges).any(0)
+        nx, ny = g.shape
+        idx = np.arange(nx * ny).reshape(g.shape)
+        s = tuple(g.world_to_cell(sim.scenario.start.xy))
+        t = tuple(g.world_to_cell(np.asarray(sim.scenario.goal_xy)))
+        base = AtaveConfig(max_range_m=float(ranges.max()), target_height_m=sim.config.robot.height_m)
+        for label, change in ALTERNATIVES.items():
+            cfg = replace(base, **change)
+            phi = assess(maps, belief.p, None, cfg).phi
+            c = 1.0 + weight * (phi / max(phi.max(), 1e-12) if normalize else phi)
+            src, dst, w = [], [], []
+            for di, dj in ((1, 0), (0, 1), (1, 1), (1, -1)):
+                a = idx[max(0, -di):nx - max(0, di), max(0, -dj):ny - max(0, dj)]
+                b = idx[max(0, di):nx - max(0, -di) or None, max(0, dj):ny - max(0, -dj) or None]
+                a, b = a.ravel(), b.ravel()
+                ok = ~blocked.ravel()[a] & ~blocked.ravel()[b]
+                step = np.hypot(di, dj) * resolution_m
+                wt = 0.5 * step * (c.ravel()[a] + c.ravel()[b])
+                src += [a[ok], b[ok]]
+                dst += [b[ok], a[ok]]
+                w += [wt[ok], wt[ok]]
+            G = coo_matrix((np.concatenate(w), (np.concatenate(src), np.concatenate(dst))), shape=(nx * ny,) * 2).tocsr()
+            _, pred = dijkstra(G, indices=idx[s], return_predecessors=True)
+            path = [idx[t]]
+            while path[-1] != idx[s] and pred[path[-1]] >= 0:
+                path.append(pred[path[-1]])
+            ij = np.array(np.unravel_index(np.array(path[::-1]), g.shape)).T
+            xy = g.cell_to_world(ij)
+            rows.append({"scenario": name, "variant": label, "reached": bool(path[-1] == idx[s]),
+                         "phi_max": float(phi.max()),
+                         "length_m": float(np.sum(np.hypot(*np.diff(xy, axis=0).T))),
+                         "true_exposure_pct": 100.0 * float(truth[ij[:, 0], ij[:, 1]].mean())})
+    return rows

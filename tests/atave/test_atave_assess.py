@@ -148,3 +148,70 @@ def test_bad_input():
         rho(np.zeros(S.shape), S, np.zeros((0, 2)))
     with pytest.raises(InputError, match="'height' layer"):
         assess(MultiMap(S, {}), np.zeros(S.shape))
+
+
+def test_moving_threat_spreads_exposure_along_the_trajectory():
+    from encomp.atave import ThreatBeliefConfig, assess_moving
+
+    g = GridSpec(0.0, 0.0, 1.0, (40, 20))
+    h = np.zeros(g.shape)
+    h[20, :] = 5.0  # wall; the threat starts on the west side of it
+    b = ThreatBelief.from_prior(g, [KnownThreat((15.0, 10.0), 0.5, 1.0)],
+                                ThreatBeliefConfig(threat_speed_mps=3.0, background_density_per_m2=0.0))
+    mm = MultiMap(g, {"height": h})
+    traj = np.stack([np.linspace(25.5, 38.5, 14), np.full(14, 10.5)], 1)  # east of the wall
+    times = np.linspace(0.0, 13.0, 14)
+    cfg = AtaveConfig(max_range_m=40.0, gamma=1.0, vantage_radius_m=0.0, min_vantage_probability=1e-4,
+                      max_vantage_points=800)
+    static = assess(mm, b.p, traj, cfg)
+    moving = assess_moving(mm, b, traj, times, cfg, prediction_step_s=2.0, max_predictions=4)
+    assert static.rho.max() == 0.0  # the wall hides the east side from the threat's start
+    assert moving.rho.max() > 0.0   # the predicted belief reaches the east side: exposure appears
+    with pytest.raises(InputError, match="times_s"):
+        assess_moving(mm, b, traj, times[::-1], cfg)
+
+
+def test_belief_on_another_grid_is_a_grid_error():
+    g1 = GridSpec(0.0, 0.0, 1.0, (10, 10))
+    g2 = GridSpec(5.0, 0.0, 1.0, (10, 10))
+    b = ThreatBelief.from_prior(g2, [KnownThreat((7.0, 5.0), 1.0, 1.0)])
+    with pytest.raises(GridError, match="belief grid"):
+        assess(MultiMap(g1, {"height": np.zeros(g1.shape)}), b)
+    r = assess(MultiMap(g2, {"height": np.zeros(g2.shape)}), b)
+    np.testing.assert_allclose(r.belief, b.p)
+
+
+def test_assess_phi_matches_the_public_functions_and_rejects_bad_layers():
+    g = GridSpec(0.0, 0.0, 1.0, (12, 9))
+    rng = np.random.default_rng(4)
+    cover = rng.random(g.shape)
+    cover[2, 3] = np.nan
+    gd = rng.random(g.shape)
+    gd[5, 5] = np.nan
+    mm = MultiMap(g, {"height": rng.random(g.shape), "cover": cover, "goal_dist": gd})
+    p = ThreatBelief.from_prior(g, [KnownThreat((4.0, 4.0), 1.0, 1.0)]).p
+    for mode in ("distance", "proximity", "uniform"):
+        cfg = AtaveConfig(goal_weighting=mode, goal_weight_floor=0.3)
+        r = assess(mm, p, config=cfg)
+        mg = goal_weight(gd, g, cfg)
+        np.testing.assert_allclose(r.goal_weight, mg)
+        np.testing.assert_allclose(r.phi, phi(r.rho, cover, mg, g))
+    bad = cover.copy()
+    bad[7, 1] = 1.5
+    with pytest.raises(InputError, match=r"maps\['cover'\] must be in \[0, 1\] or NaN, got 1.5 at cell \(7, 1\)"):
+        assess(mm.with_layers(cover=bad), p)
+    with pytest.raises(InputError, match=r"maps\['goal_dist'\].*-2.0"):
+        assess(mm.with_layers(goal_dist=np.full(g.shape, -2.0)), p)
+
+
+@settings(max_examples=25, deadline=None)
+@given(p=arrays(np.float64, (9, 6), elements=st.floats(0.0, 0.2)), r=st.floats(0.0, 3.0))
+def test_vantage_weights_are_clipped_window_sums(p, r):
+    from scipy.ndimage import uniform_filter
+
+    from encomp.atave import vantage_weights
+
+    g = GridSpec(0.0, 0.0, 1.0, (9, 6))
+    k = int(round(r))
+    ref = np.clip(uniform_filter(p, size=2 * k + 1, mode="constant") * (2 * k + 1) ** 2, 0, 1)
+    np.testing.assert_allclose(vantage_weights(p, g, AtaveConfig(vantage_radius_m=r)), ref, atol=1e-12)
