@@ -134,11 +134,9 @@ def alley_walls(buildings, wings=True):
     for (a0, a1, ya), (b0, b1, yb) in zip(buildings[:-1], buildings[1:]):
         y = min(ya, yb) - 1.0
         out.append(obj("wall", (0.5 * (a1 + b0), y), size=(b0 - a1 + 2.0, 0.4, 2.4)))
-    if wings:
-        x0, _, y0 = buildings[0]
-        x1, _, y1 = buildings[-1][1], None, buildings[-1][2]
-        out.append(obj("wall", (x0 - 1.5, y0 + 1.5), size=(0.4, 5.0, 2.4)))
-        out.append(obj("wall", (x1 + 1.5, y1 + 1.5), size=(0.4, 5.0, 2.4)))
+    if wings:  # join the wings' inner ends (BELT[1], BELT[3]) to the end buildings
+        for (bx, by) in (BELT[1], BELT[3]):
+            out.append(obj("wall", (bx + (1.0 if bx < 60 else -1.0), by), size=(3.4, 0.4, 2.4)))
     return out
 
 

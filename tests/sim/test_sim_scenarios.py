@@ -70,7 +70,7 @@ def test_shipped_scenarios_meet_the_brief(name):
     sim = Simulator(s)
     direct = route_exposure(sim, np.vstack([s.start.xy, s.goal_xy]), speed_mps=1.0).mean()
     covert = route_exposure(sim, np.vstack([s.start.xy, s.covert_route, s.goal_xy]), speed_mps=1.0).mean()
-    # measured 2026-12-13 (direct / covert): urban 0.80 / 0.04, forest 0.79 / 0.00, mixed 0.79 / 0.00;
+    # measured 2026-12-13 (direct / covert): urban 0.80 / 0.00, forest 0.79 / 0.00, mixed 0.79 / 0.00;
     # covert route lengths 116 m vs 104 m direct (1.12x)
     assert direct >= 0.65, f"{name}: direct route exposure {direct:.2f}"
     assert covert <= 0.30, f"{name}: covert route exposure {covert:.2f}"
