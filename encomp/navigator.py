@@ -60,12 +60,14 @@ class NavigatorConfig:
     perceive_every: int = 1
     map_size_m: float | None = None
     map_resolution_m: float = 0.5
-    threat_prior_sigma_m: float = 3.0
+    threat_prior_sigma_m: float = 1.5
     goal_tolerance_m: float = 1.0
     cruise_speed_mps: float = 1.0
     seen_range_m: float = 40.0
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
-    atave: AtaveConfig = field(default_factory=AtaveConfig)
+    # a cost field for the planner (rho_reading="field"), and vantage points that gather a
+    # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
+    atave: AtaveConfig = field(default_factory=lambda: AtaveConfig(rho_reading="field", vantage_radius_m=2.0))
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     localization: LocalizerConfig = field(default_factory=LocalizerConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
@@ -137,6 +139,11 @@ class Navigator:
         known = [KnownThreat(tuple(xy), sigma_m=cfg.threat_prior_sigma_m) for xy in context.known_threats_xy]
         self.known = known
         self.belief = ThreatBelief.from_prior(self.fused.grid, known, cfg.belief)
+        if len(context.known_threats_range_m):  # the threats' sensing range and eye height, when told
+            self._atave = replace(cfg.atave, max_range_m=float(np.max(context.known_threats_range_m)),
+                                  eye_height_m=float(np.mean(context.known_threats_eye_m)))
+        else:
+            self._atave = cfg.atave
         self.supervisor = SafetySupervisor(cfg.supervisor)
         self._planner = self._get_planner(cfg.planner)
         self.critic = self._critic_or_none()
@@ -179,8 +186,8 @@ class Navigator:
         self.last_belief_t = obs.t_s
         h = maps["height"]
         if g.contains(self.est.xy):
-            seen = viewshed(np.where(np.isfinite(h), h, np.nan), g, self.est.xy, self.config.atave.target_height_m + 0.1,
-                            self.config.atave.eye_height_m, self.config.seen_range_m)
+            seen = viewshed(np.where(np.isfinite(h), h, np.nan), g, self.est.xy, self._atave.target_height_m + 0.1,
+                            self._atave.eye_height_m, self.config.seen_range_m)
             seen = np.asarray(seen, dtype=np.float64)
         else:
             seen = np.zeros(g.shape)
@@ -195,7 +202,7 @@ class Navigator:
         t0 = time.perf_counter()
         self._update_belief(obs, maps)
         traj = self.path if len(self.path) else None
-        maps, res = threat_layers(maps, self.belief.p, traj, self.config.atave)
+        maps, res = threat_layers(maps, self.belief.p, traj, self._atave)
         timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)

@@ -40,9 +40,11 @@ class PlanConfig:
     use_critic: bool = True
     map_size_m: float | None = None
     map_resolution_m: float = 0.5
-    threat_prior_sigma_m: float = 3.0
+    threat_prior_sigma_m: float = 1.5
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
-    atave: AtaveConfig = field(default_factory=AtaveConfig)
+    # a cost field for the planner (rho_reading="field"), and vantage points that gather a
+    # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
+    atave: AtaveConfig = field(default_factory=lambda: AtaveConfig(rho_reading="field", vantage_radius_m=2.0))
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
 
