@@ -252,8 +252,8 @@ class CandidateGenerator:
 
         # 2. edge costs on the current field, 3. join start and goal
         tb = time.perf_counter()
-        x0, y0, res, step = grid.x_min_m, grid.y_min_m, grid.resolution_m, cfg.cost.check_step_m
-        w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res, step) if len(rm.edges) else np.zeros(0)
+        x0, y0, res = grid.x_min_m, grid.y_min_m, grid.resolution_m
+        w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res) if len(rm.edges) else np.zeros(0)
         n = rm.n_nodes
         si, gi = n, n + 1
         extra_u: list[int] = []
@@ -269,7 +269,7 @@ class CandidateGenerator:
         extra_v.append(gi)
         nodes2 = np.vstack([rm.nodes, s_use[None], g_use[None]])
         extra = np.stack([np.minimum(extra_u, extra_v), np.maximum(extra_u, extra_v)], axis=1).astype(np.int64)
-        w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res, step)
+        w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res)
         edges2 = np.vstack([rm.edges, extra])
         w2 = np.concatenate([w, w_extra])
         indptr, nbr, eid = _csr(n + 2, edges2)
@@ -294,7 +294,7 @@ class CandidateGenerator:
                 first_failed = searches == 1
                 break
             raw = nodes2[path]
-            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, step, cfg.shortcut_window)
+            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, cfg.shortcut_window)
             # a path found again gets a stronger push out of its corridor
             penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor ** (1 + dup), si, gi)
             d = _densify(pts, 1.0)
@@ -302,7 +302,7 @@ class CandidateGenerator:
                 dup += 1
                 continue
             dup = 0
-            pc = polyline_cost(pts, grid, rate, phi_f, step)
+            pc = polyline_cost(pts, grid, rate, phi_f)
             if not pc.collision_free:
                 continue
             d = _densify(pts, 1.0)
@@ -323,10 +323,10 @@ class CandidateGenerator:
                     break
                 c = kept[n_ref]
                 body = c.points_m[1:] if escaped else c.points_m
-                pts = refine(np.ascontiguousarray(body), rate, phi_f, x0, y0, res, step, cfg.refine_spacing_m,
+                pts = refine(np.ascontiguousarray(body), rate, phi_f, x0, y0, res, cfg.refine_spacing_m,
                              scales, cfg.refine_passes)
-                pts = shortcut(pts, rate, phi_f, x0, y0, res, step, cfg.shortcut_window)
-                pc = polyline_cost(pts, grid, rate, phi_f, step)
+                pts = shortcut(pts, rate, phi_f, x0, y0, res, cfg.shortcut_window)
+                pc = polyline_cost(pts, grid, rate, phi_f)
                 if pc.collision_free and pc.cost <= c.cost:
                     length = pc.length_m
                     if escaped:
@@ -358,16 +358,16 @@ def _warm_kernels() -> None:
     phi = np.zeros(g.shape)
     nodes = np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.5]])
     edges = np.array([[0, 1], [1, 2], [0, 2]], dtype=np.int64)
-    w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0, 0.2)
+    w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0)
     indptr, nbr, eid = _csr(3, edges)
     path = dijkstra_path(indptr, nbr, eid, w.copy(), 0, 2, nodes, 1.0)
     pts = np.ascontiguousarray(nodes[path])
-    shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 0.2, 4)
+    shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 4)
     penalise_near(nodes, edges, w, pts, 1.0, 2.0, 0, 2)
-    polyline_cost(pts, g, rate, phi, 0.2)
+    polyline_cost(pts, g, rate, phi)
     d = _densify(pts, 1.0)
     hausdorff_below(d, d, 1.0)
-    refine(pts, rate, phi, 0.0, 0.0, 1.0, 0.2, 1.0, np.array([0.5]), 1)
+    refine(pts, rate, phi, 0.0, 0.0, 1.0, 1.0, np.array([0.5]), 1)
     _WARM[0] = True
 
 

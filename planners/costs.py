@@ -5,10 +5,12 @@ Objective of a polyline ``ξ`` (what every planner here minimises or reports):
     J(ξ) = ∫_ξ (length_weight + phi_weight · φ(x)) ds
 
 ``φ`` is a per-cell field (ATAVE's cover-aware threat, or any non-negative
-cost layer), looked up at the cell that contains ``x`` (nearest cell, the
-paper's projection rule). The integral is a midpoint sum with samples at most
-``step_m`` apart. Blocked cells (obstacles inflated by the robot radius) have
-an infinite rate, so a polyline that touches one costs ``inf``.
+cost layer), constant over each cell (the paper's projection rule). The
+integral is exact: every cell a segment crosses contributes its rate times
+the length of the segment inside it (grid traversal). Blocked cells
+(obstacles inflated by the robot radius) have an infinite rate, so a polyline
+that touches one, or passes exactly through a blocked corner, costs ``inf``:
+collision checks are exact on the inflated grid, not sampled.
 
 The grid reference (:func:`planners.grid_optimal`) uses the trapezoid rule of
 the same integrand on cell centres; :func:`polyline_cost` re-evaluates any
@@ -44,8 +46,6 @@ class CostConfig:
         unknown_phi: φ used where the φ layer is NaN (unobserved), >= 0.
             Pessimistic default: an unobserved cell is assumed fully exposed.
         unknown_traversable_free: whether cells with NaN ``traversable`` count as free.
-        check_step_m: spacing of the samples of the cost integral and of the
-            collision checks along a path, m (> 0).
     """
 
     length_weight: float = 1.0
@@ -53,11 +53,10 @@ class CostConfig:
     robot_radius_m: float = 0.33
     unknown_phi: float = 1.0
     unknown_traversable_free: bool = True
-    check_step_m: float = 0.2
 
     def __post_init__(self) -> None:
         check_fields(self, length_weight=non_negative, phi_weight=non_negative,
-                     robot_radius_m=non_negative, unknown_phi=non_negative, check_step_m=positive)
+                     robot_radius_m=non_negative, unknown_phi=non_negative)
         if self.length_weight == 0 and self.phi_weight == 0:
             from encomp.errors import ConfigError
             raise ConfigError("CostConfig.length_weight and phi_weight are both 0")
@@ -105,53 +104,82 @@ def rate_field(phi: np.ndarray | None, blocked: np.ndarray, cfg: CostConfig, nam
 
 
 @nb.njit(cache=True)
-def _seg_integral(ax, ay, bx, by, rate, phi, x0, y0, res, step):
-    """Midpoint integral of rate and phi along segment a->b. Returns (J, ∫φ, length)."""
+def _seg_integral(ax, ay, bx, by, rate, phi, x0, y0, res):
+    """Exact integral of the cell-wise constant ``rate`` and ``phi`` along segment a->b.
+
+    Walks every cell the segment crosses (Amanatides-Woo traversal), so the
+    collision check is exact too: a segment that touches any blocked cell, or
+    passes exactly through the corner of one, costs ``inf``.
+    Returns ``(J, ∫φ ds, length)``.
+    """
     nx, ny = rate.shape
-    dx = bx - ax
-    dy = by - ay
-    L = math.sqrt(dx * dx + dy * dy)
+    fx = (ax - x0) / res
+    fy = (ay - y0) / res
+    gx = (bx - x0) / res
+    gy = (by - y0) / res
+    L = math.sqrt((bx - ax) ** 2 + (by - ay) ** 2)
+    i = int(math.floor(fx))
+    j = int(math.floor(fy))
+    ie = int(math.floor(gx))
+    je = int(math.floor(gy))
+    if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
+        return np.inf, np.inf, L
     if L == 0.0:
-        i = int(math.floor((ax - x0) / res))
-        j = int(math.floor((ay - y0) / res))
-        if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
-            return np.inf, np.inf, 0.0
         return 0.0, 0.0, 0.0
-    m = int(math.ceil(L / step))
-    if m < 1:
-        m = 1
+    dx = gx - fx
+    dy = gy - fy
+    si = 1 if dx > 0 else -1
+    sj = 1 if dy > 0 else -1
+    if dx != 0.0:
+        tmx = ((i + (1 if dx > 0 else 0)) - fx) / dx
+        tdx = 1.0 / abs(dx)
+    else:
+        tmx = np.inf
+        tdx = np.inf
+    if dy != 0.0:
+        tmy = ((j + (1 if dy > 0 else 0)) - fy) / dy
+        tdy = 1.0 / abs(dy)
+    else:
+        tmy = np.inf
+        tdy = np.inf
+    t = 0.0
     acc = 0.0
     accp = 0.0
-    for k in range(m):
-        t = (k + 0.5) / m
-        i = int(math.floor((ax + t * dx - x0) / res))
-        j = int(math.floor((ay + t * dy - y0) / res))
-        if i < 0 or i >= nx or j < 0 or j >= ny:
+    n_max = abs(ie - i) + abs(je - j) + 2
+    for _ in range(n_max):
+        tn = min(tmx, tmy, 1.0)
+        acc += rate[i, j] * (tn - t)
+        accp += phi[i, j] * (tn - t)
+        if tn >= 1.0 or (i == ie and j == je):
+            break
+        t = tn
+        if tmx < tmy:
+            i += si
+            tmx += tdx
+        elif tmy < tmx:
+            j += sj
+            tmy += tdy
+        else:  # exactly through a corner: both side cells must be free
+            if not (0 <= i + si < nx and 0 <= j < ny and math.isfinite(rate[i + si, j])):
+                return np.inf, np.inf, L
+            if not (0 <= i < nx and 0 <= j + sj < ny and math.isfinite(rate[i, j + sj])):
+                return np.inf, np.inf, L
+            i += si
+            j += sj
+            tmx += tdx
+            tmy += tdy
+        if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
             return np.inf, np.inf, L
-        r = rate[i, j]
-        if not math.isfinite(r):
-            return np.inf, np.inf, L
-        acc += r
-        accp += phi[i, j]
-    # endpoints must be free too (midpoints can skip a blocked corner cell)
-    i = int(math.floor((ax - x0) / res))
-    j = int(math.floor((ay - y0) / res))
-    if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
-        return np.inf, np.inf, L
-    i = int(math.floor((bx - x0) / res))
-    j = int(math.floor((by - y0) / res))
-    if i < 0 or i >= nx or j < 0 or j >= ny or not math.isfinite(rate[i, j]):
-        return np.inf, np.inf, L
-    return acc * L / m, accp * L / m, L
+    return acc * L, accp * L, L
 
 
 @nb.njit(cache=True)
-def _polyline(pts, rate, phi, x0, y0, res, step):
+def _polyline(pts, rate, phi, x0, y0, res):
     J = 0.0
     P = 0.0
     L = 0.0
     for k in range(pts.shape[0] - 1):
-        a, b, c = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res, step)
+        a, b, c = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res)
         J += a
         P += b
         L += c
@@ -159,14 +187,14 @@ def _polyline(pts, rate, phi, x0, y0, res, step):
 
 
 @nb.njit(cache=True)
-def edge_costs(nodes, edges, rate, phi, x0, y0, res, step):
+def edge_costs(nodes, edges, rate, phi, x0, y0, res):
     """Objective of every roadmap edge ``(E, 2)`` -> ``(E,)`` (``inf`` where blocked)."""
     E = edges.shape[0]
     out = np.empty(E)
     for e in range(E):
         u = edges[e, 0]
         v = edges[e, 1]
-        out[e] = _seg_integral(nodes[u, 0], nodes[u, 1], nodes[v, 0], nodes[v, 1], rate, phi, x0, y0, res, step)[0]
+        out[e] = _seg_integral(nodes[u, 0], nodes[u, 1], nodes[v, 0], nodes[v, 1], rate, phi, x0, y0, res)[0]
     return out
 
 
@@ -180,8 +208,7 @@ class PathCost:
     collision_free: bool
 
 
-def polyline_cost(points_m: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray,
-                  step_m: float) -> PathCost:
+def polyline_cost(points_m: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray) -> PathCost:
     """Evaluate ``J`` along a world polyline ``(N, 2)`` on ``rate`` (from :func:`rate_field`).
 
     ``phi`` is the φ field with NaN already replaced (used for ``phi_cost``).
@@ -189,5 +216,5 @@ def polyline_cost(points_m: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: n
     pts = np.ascontiguousarray(np.asarray(points_m, dtype=np.float64)[:, :2])
     if pts.shape[0] == 0:
         return PathCost(math.inf, math.inf, 0.0, False)
-    J, P, L = _polyline(pts, rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m, float(step_m))
+    J, P, L = _polyline(pts, rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m)
     return PathCost(float(J), float(P), float(L), bool(math.isfinite(J)))

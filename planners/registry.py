@@ -280,7 +280,7 @@ class _GridPlanner:
         if np.array_equal(r.goal_cell, g_cell):
             pts[-1] = p.goal
         body = pts[1:] if not np.array_equal(r.start_cell, s_cell) else pts
-        pc = polyline_cost(body, grid, p.rate, p.phi, cost.check_step_m)
+        pc = polyline_cost(body, grid, p.rate, p.phi)
         cand = Candidate(pts, pc.cost, pc.phi_cost, float(np.sum(np.hypot(*np.diff(pts, axis=0).T))),
                          pc.collision_free)
         return PlannerResult(self.name, r.status, pts, (cand,), np.array([-r.cost]), 0, start_used, goal_used,

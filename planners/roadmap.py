@@ -324,7 +324,7 @@ def penalise_near(nodes, edges, w_pen, path_pts, radius, factor, exempt_a, exemp
 
 
 @nb.njit(cache=True)
-def shortcut(pts, rate, phi, x0, y0, res, step, window):
+def shortcut(pts, rate, phi, x0, y0, res, window):
     """Greedy shortcutting: from each kept vertex jump to the farthest vertex within
     ``window`` whose straight segment is free and no costlier than the path between."""
     m = pts.shape[0]
@@ -332,7 +332,7 @@ def shortcut(pts, rate, phi, x0, y0, res, step, window):
         return pts.copy()
     seg = np.empty(m - 1)
     for k in range(m - 1):
-        seg[k] = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+        seg[k] = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res)[0]
     keep = np.zeros(m, dtype=np.bool_)
     keep[0] = True
     i = 0
@@ -341,7 +341,7 @@ def shortcut(pts, rate, phi, x0, y0, res, step, window):
         acc = seg[i]
         for j in range(i + 2, min(m, i + window + 1)):
             acc += seg[j - 1]
-            c = _seg_integral(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], rate, phi, x0, y0, res, step)[0]
+            c = _seg_integral(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], rate, phi, x0, y0, res)[0]
             if math.isfinite(c) and c <= acc + 1e-12:
                 best = j
         keep[best] = True
@@ -438,7 +438,7 @@ _DIRS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0],
 
 
 @nb.njit(cache=True)
-def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
+def refine(pts, rate, phi, x0, y0, res, spacing, scales, passes):
     """Local refinement of a polyline: resample every ``spacing`` m, then coordinate
     descent moving each interior vertex by ``±scale`` along x, y and the diagonals
     when that lowers the cost of its two segments (and keeps them free).
@@ -452,7 +452,7 @@ def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
     dirs = _DIRS
     seg = np.empty(m - 1)
     for k in range(m - 1):
-        seg[k] = _seg_integral(d[k, 0], d[k, 1], d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+        seg[k] = _seg_integral(d[k, 0], d[k, 1], d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res)[0]
     for s in range(scales.shape[0]):
         sc = scales[s]
         for _ in range(passes):
@@ -467,10 +467,10 @@ def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
                 for q in range(8):
                     nx_ = d[k, 0] + sc * dirs[q, 0]
                     ny_ = d[k, 1] + sc * dirs[q, 1]
-                    a = _seg_integral(d[k - 1, 0], d[k - 1, 1], nx_, ny_, rate, phi, x0, y0, res, step)[0]
+                    a = _seg_integral(d[k - 1, 0], d[k - 1, 1], nx_, ny_, rate, phi, x0, y0, res)[0]
                     if not math.isfinite(a) or a >= best:
                         continue
-                    b = _seg_integral(nx_, ny_, d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+                    b = _seg_integral(nx_, ny_, d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res)[0]
                     if math.isfinite(b) and a + b < best - 1e-9:
                         best = a + b
                         bx = nx_

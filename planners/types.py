@@ -79,8 +79,8 @@ class Candidate:
         cost: the objective ``∫ (length_weight + phi_weight·φ) ds`` along the polyline.
         phi_cost: ``∫ φ ds`` alone (m·φ units).
         length_m: polyline length, m.
-        valid: collision-free at the robot radius (checked on the inflated obstacle
-            mask every ``check_step_m``) and ending at the goal.
+        valid: collision-free at the robot radius (exact check of every cell the
+            polyline crosses on the obstacle mask inflated by the radius).
     """
 
     points_m: np.ndarray

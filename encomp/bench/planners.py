@@ -34,7 +34,7 @@ def quality(gen, fields, cc):
         rate = rate_field(f.phi, blocked, cc)
         ref = grid_optimal(cc.phi_weight * f.phi, f.start_xy, f.goal_xy, grid=f.grid, free_mask=~blocked,
                            length_weight=cc.length_weight)
-        ref_j = polyline_cost(ref.points_m, f.grid, rate, f.phi, cc.check_step_m).cost
+        ref_j = polyline_cost(ref.points_m, f.grid, rate, f.phi).cost
         best = cs.candidates[0].cost if cs.candidates else np.inf
         hs = [polyline_hausdorff(a.points_m, b.points_m) for a, b in itertools.combinations(cs.candidates, 2)]
         out.append((best / ref_j, sum(c.valid for c in cs.candidates), float(np.median(hs)) if hs else 0.0))

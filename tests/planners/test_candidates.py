@@ -39,7 +39,7 @@ def test_phi_changes_the_paths_ompl_returns():
     assert flat.candidates[0].length_m < 34.0 * 1.03
     cc = CostConfig()
     rate = rate_field(phi, _free(), cc)
-    assert polyline_cost(best_flat, G, rate, phi, 0.2).phi_cost > 1.0
+    assert polyline_cost(best_flat, G, rate, phi).phi_cost > 1.0
     # with φ the best candidate avoids the band by going through the gap
     best = band.candidates[0]
     assert best.phi_cost < 0.5
@@ -67,13 +67,13 @@ def test_candidates_valid_distinct_sorted_and_near_grid_optimum():
     for c in cs.candidates:
         assert c.valid
         assert np.allclose(c.points_m[0], START) and np.allclose(c.points_m[-1], GOAL)
-        pc = polyline_cost(c.points_m, G, rate, phi, 0.05)  # finer than the planner's own check
+        pc = polyline_cost(c.points_m, G, rate, phi)
         assert pc.collision_free
         assert pc.cost == pytest.approx(c.cost, rel=0.02)
     for a, b in itertools.combinations(cs.candidates, 2):
         assert polyline_hausdorff(a.points_m, b.points_m) >= 1.0 - 1e-9
     ref = grid_optimal(cc.phi_weight * phi, START, GOAL, grid=G, free_mask=~blocked)
-    ref_j = polyline_cost(ref.points_m, G, rate, phi, cc.check_step_m).cost
+    ref_j = polyline_cost(ref.points_m, G, rate, phi).cost
     assert cs.candidates[0].cost <= 1.10 * ref_j
 
 

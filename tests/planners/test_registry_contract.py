@@ -64,7 +64,7 @@ def test_contract_ok_path(name):
     trav = m["traversable"]
     blocked = inflate_blocked(trav < 0.5, G.resolution_m, CFG.cost.robot_radius_m)
     rate = rate_field(m["phi"], blocked, CFG.cost)
-    assert polyline_cost(r.path_m, G, rate, m["phi"], 0.05).collision_free
+    assert polyline_cost(r.path_m, G, rate, m["phi"]).collision_free
     assert "total" in r.timings_ms and r.timings_ms["total"] >= 0
 
 
