@@ -27,7 +27,7 @@ from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 
-__all__ = ["truth_maps", "compare_planners", "PlannerRun", "Comparison"]
+__all__ = ["truth_maps", "compare_planners", "comparison_json", "PlannerRun", "Comparison"]
 
 
 def truth_maps(sim, resolution_m: float = 0.5, t_s: float = 0.0, shelter_radius_m: float = 3.0,
@@ -79,7 +79,7 @@ class Comparison:
 
 def compare_planners(scenario, planners=("shortest", "cover-only", "phi-grid", "encomp"), *,
                      resolution_m: float = 0.5, seed: int = 0, maps: MultiMap | None = None,
-                     moving_threats: bool = False, config=None, repeats: int = 3) -> Comparison:
+                     moving_threats: bool = False, config=None, repeats: int = 3, sim=None) -> Comparison:
     """Run ``planners`` from the scenario's start to its goal and measure them on the truth.
 
     ``repeats``: each planner plans this many times (same planner instance, so the
@@ -90,8 +90,10 @@ def compare_planners(scenario, planners=("shortest", "cover-only", "phi-grid", "
     from planners import registry
     from planners.roadmap import polyline_hausdorff
 
-    sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
-    sim = Simulator(sc, seed=seed)
+    if sim is None:
+        sc = load_scenario(scenario) if isinstance(scenario, str) else scenario
+        sim = Simulator(sc, seed=seed)
+    sc = sim.scenario
     mm = maps if maps is not None else truth_maps(sim, resolution_m)
     start: Pose2 = sc.start
     goal = np.asarray(sc.goal_xy, dtype=np.float64)
@@ -134,3 +136,35 @@ def _densify(xy: np.ndarray, spacing: float) -> np.ndarray:
     s = np.concatenate([[0.0], np.cumsum(seg)])
     q = np.linspace(0.0, s[-1], max(2, int(math.ceil(s[-1] / spacing)) + 1))
     return np.column_stack([np.interp(q, s, xy[:, 0]), np.interp(q, s, xy[:, 1])])
+
+
+def comparison_json(c: Comparison, maps_source: str = "truth (oracle phi)") -> dict:
+    """JSON-ready summary of a :class:`Comparison` (paths as lists of [x, y] in m)."""
+    def num(v):
+        v = float(v)
+        return None if not math.isfinite(v) else round(v, 4)
+
+    out = {
+        "scenario": c.scenario,
+        "maps": maps_source,
+        "grid": {"shape": list(c.maps.grid.shape), "resolution_m": c.maps.grid.resolution_m},
+        "encomp_best_over_phi_grid": num(c.encomp_best_over_phi_grid),
+        "encomp_valid_candidates": int(c.encomp_valid),
+        "encomp_median_pairwise_hausdorff_m": num(c.encomp_hausdorff_m),
+        "planners": {},
+    }
+    for name, r in c.runs.items():
+        out["planners"][name] = {
+            "status": r.status,
+            "length_m": num(r.length_m),
+            "phi_cost": num(r.phi_cost),
+            "exposure_pct": num(r.exposure_pct),
+            "collision_free": bool(r.collision_free),
+            "total_ms_median": num(r.total_ms),
+            "timings_ms": {k: num(v) for k, v in r.timings_ms.items()},
+            "n_candidates": len(r.candidates),
+            "scores": [num(v) for v in r.scores],
+            "path_m": np.round(np.asarray(r.path_m), 3).tolist(),
+            "candidates_m": [np.round(np.asarray(p), 3).tolist() for p in r.candidates],
+        }
+    return out

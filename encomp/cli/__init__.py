@@ -12,7 +12,7 @@ import sys
 
 from encomp.errors import EncompError
 
-_COMMANDS = ["demo", "scenario", "bench"]
+_COMMANDS = ["demo", "scenario", "bench", "plan"]
 
 
 def build_parser() -> argparse.ArgumentParser:
