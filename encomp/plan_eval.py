@@ -2,8 +2,9 @@
 
 :func:`truth_maps` builds the planner's inputs from the scenario's ground truth
 (a perfect-perception stand-in): ``height`` (true max surface height),
-``traversable`` (0 on any object footprint), ``cover`` (true cover-object
-footprint fraction), ``shelter`` (cover spread over ``shelter_radius_m``) and,
+``traversable`` (0 where a solid object footprint reaches within half a cell
+diagonal of the cell centre), ``cover`` (1 on cells that cover objects reach
+the same way), ``shelter`` (cover spread over ``shelter_radius_m``) and,
 unless ATAVE's φ is supplied, an **oracle φ**: the true sight region of the
 known threats at ``t_s`` (robot-height targets, line of sight, range, field of
 view), 1 where some threat sees the cell, 0 elsewhere. The oracle is the best
@@ -33,14 +34,30 @@ __all__ = ["truth_maps", "compare_planners", "comparison_json", "PlannerRun", "C
 def truth_maps(sim, resolution_m: float = 0.5, t_s: float = 0.0, shelter_radius_m: float = 3.0,
                with_phi: bool = True) -> MultiMap:
     """Ground-truth planner maps of a :class:`encomp.sim.Simulator`'s scenario (see module doc)."""
-    from encomp.sim import COVER_KINDS, OBJECT_KINDS
+    from encomp.sim import COVER_KINDS
+
+    from encomp.sim.world import objects_clearance
 
     b = sim.scenario.bounds_m
     grid = GridSpec.from_bounds(b[0], b[1], b[2], b[3], resolution_m)
     world = sim.world
     height = world.height_truth(grid, samples_per_cell=2)
-    occupied = world.footprint_fraction(grid, OBJECT_KINDS, samples_per_cell=2) > 0.0
-    cover = world.footprint_fraction(grid, COVER_KINDS, samples_per_cell=2)
+    X, Y = grid.cell_centers()
+    xy = np.column_stack([X.ravel(), Y.ravel()])
+    # a cell is occupied when a solid footprint comes within half its diagonal of the
+    # centre (it may intersect the cell): conservative, and never misses a thin wall
+    reach = resolution_m / math.sqrt(2.0)
+    objs = sim.scenario.objects
+    cover_objs = tuple(o for o in objs if o.kind in COVER_KINDS)
+    clear = np.full(len(xy), np.inf)
+    clear_c = np.full(len(xy), np.inf)
+    for k in range(0, len(xy), 4096):
+        if objs:
+            clear[k:k + 4096] = objects_clearance(objs, xy[k:k + 4096])[0]
+        if cover_objs:
+            clear_c[k:k + 4096] = objects_clearance(cover_objs, xy[k:k + 4096])[0]
+    occupied = (clear < reach).reshape(grid.shape)
+    cover = (clear_c < reach).reshape(grid.shape).astype(np.float64)
     d = ndimage.distance_transform_edt(cover <= 0.0) * resolution_m
     shelter = np.clip(1.0 - d / shelter_radius_m, 0.0, 1.0)
     layers = {"height": height, "traversable": (~occupied).astype(np.float64), "cover": cover, "shelter": shelter}
