@@ -9,7 +9,9 @@ phi_weight·φ) ds`` (:mod:`planners.costs`) and differ from one another:
    was grown in this call);
 2. every edge is costed on the current φ / obstacle field in numba (blocked
    cells: obstacles inflated by the robot radius, infinite cost);
-3. start and goal are joined to their ``connect_k`` nearest milestones;
+3. ``query_nodes`` extra milestones are drawn in the cells the current φ leaves
+   safe and joined to their nearest neighbours; start and goal are joined to
+   their ``connect_k`` nearest milestones;
 4. penalised Dijkstra: after each search the edges within
    ``penalty_radius_m`` of the path found are made ``penalty_factor`` times
    dearer, so later searches leave the corridors already taken;
@@ -35,9 +37,9 @@ from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
-from planners.grid_optimal import nearest_free_cell
+from planners.grid_optimal import grid_optimal, nearest_free_cell
 from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff_below,
-                              penalise_near, refine, shortcut)
+                              corridor_mask, penalise_near, refine, shortcut)
 from planners.types import Candidate, PlanStatus
 
 __all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator"]
@@ -61,6 +63,15 @@ class CandidateConfig:
         refine_spacing_m, refine_scales_m, refine_passes, refine_top: local refinement
             of the ``refine_top`` cheapest candidates (:func:`planners.roadmap.refine`): vertices every ``refine_spacing_m``
             moved by each scale in turn while that lowers the cost; ``()`` disables it.
+        query_nodes, safe_phi: per call, this many extra milestones are drawn in free
+            cells with φ <= ``safe_phi`` (half of them next to exposed cells) and joined to their ``roadmap_k`` nearest
+            (numpy/KD-tree, not OMPL): φ changes every replan while the OMPL roadmap is
+            reused, and the safe regions (shadows behind cover) are often too thin for
+            the backbone's density. 0 disables it.
+        corridor_top, corridor_radius_m: the ``corridor_top`` cheapest candidates are
+            first replaced by the grid-optimal path inside a corridor of
+            ``corridor_radius_m`` around them (when cheaper): the roadmap chooses the
+            route, the corridor search follows thin safe strips along it.
         obstacle_band_m, obstacle_band_share: that share of the milestones is drawn
             from free cells within ``obstacle_band_m`` of an obstacle (covert routes
             hug cover; uniform sampling starves the narrow gaps between objects).
@@ -82,6 +93,10 @@ class CandidateConfig:
     refine_passes: int = 2
     refine_top: int = 4
     obstacle_band_m: float = 2.0
+    query_nodes: int = 300
+    corridor_top: int = 1
+    corridor_radius_m: float = 8.0
+    safe_phi: float = 0.5
     obstacle_band_share: float = 0.4
     cost: CostConfig = field(default_factory=CostConfig)
 
@@ -90,7 +105,8 @@ class CandidateConfig:
                      roadmap_k=positive_int, connect_k=positive_int, penalty_factor=positive,
                      penalty_radius_m=positive, min_separation_m=positive, max_searches=positive_int,
                      shortcut_window=positive_int, refine_spacing_m=positive, refine_passes=positive_int,
-                     refine_top=non_negative,
+                     refine_top=non_negative, query_nodes=non_negative, safe_phi=non_negative,
+                     corridor_top=non_negative, corridor_radius_m=positive,
                      obstacle_band_m=positive, obstacle_band_share=(in_range, 0.0, 1.0))
         sc = tuple(self.refine_scales_m)
         if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in sc):
@@ -173,6 +189,49 @@ class CandidateGenerator:
                 w = (1.0 - share) * w / w.sum() + share * band / band.sum()
         return w
 
+    def _corridor(self, pts: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
+                  radius_m: float) -> np.ndarray:
+        """The grid-optimal path inside a corridor of ``radius_m`` around ``pts`` (shortcut),
+        or ``pts`` when that is not cheaper. The roadmap picks the route; this snaps it
+        onto the thin safe strips the milestones missed."""
+        cfg = self.config.cost
+        mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
+        r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), pts[0], pts[-1], grid=grid,
+                         free_mask=mask & free, length_weight=cfg.length_weight, snap=False)
+        if not r.ok:
+            return pts
+        q = np.vstack([pts[0], r.points_m[1:-1], pts[-1]]) if len(r.points_m) > 2 else pts
+        q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
+                     self.config.shortcut_window)
+        if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
+            return q
+        return pts
+
+    def _query_nodes(self, free: np.ndarray, phi: np.ndarray, grid: GridSpec) -> np.ndarray:
+        """``(query_nodes, 2)`` world points in free cells with φ <= ``safe_phi``."""
+        cfg = self.config
+        if cfg.query_nodes == 0:
+            return np.zeros((0, 2))
+        safe = free & (phi <= cfg.safe_phi)
+        if not safe.any():
+            return np.zeros((0, 2))
+        # half uniform over the safe cells, half on the safe side of the φ edge
+        # (within ``obstacle_band_m`` of an exposed free cell): thin shadows are all edge
+        exposed = free & ~safe
+        w = safe / safe.sum()
+        if exposed.any():
+            d = ndimage.distance_transform_edt(~exposed) * grid.resolution_m
+            edge = safe & (d <= cfg.obstacle_band_m)
+            if edge.any():
+                w = 0.5 * w + 0.5 * edge / edge.sum()
+        cdf = np.cumsum(w.ravel())
+        cells = np.minimum(np.searchsorted(cdf, self.rng.random(cfg.query_nodes) * cdf[-1], side="right"),
+                           cdf.size - 1)
+        ii, jj = np.unravel_index(cells, grid.shape)
+        res = grid.resolution_m
+        return np.stack([grid.x_min_m + (ii + self.rng.random(cfg.query_nodes)) * res,
+                         grid.y_min_m + (jj + self.rng.random(cfg.query_nodes)) * res], axis=1)
+
     def reset(self) -> None:
         """Forget the roadmap (the next call grows a new one)."""
         self.roadmap = None
@@ -254,21 +313,38 @@ class CandidateGenerator:
         tb = time.perf_counter()
         x0, y0, res = grid.x_min_m, grid.y_min_m, grid.resolution_m
         w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res) if len(rm.edges) else np.zeros(0)
-        n = rm.n_nodes
+        n0 = rm.n_nodes
+        # per-query milestones in the cells φ leaves safe (shadows behind cover are
+        # often thin); the OMPL roadmap stays the reusable backbone
+        aug = self._query_nodes(free, phi_f, grid)
+        n = n0 + len(aug)
+        base = np.vstack([rm.nodes, aug]) if len(aug) else rm.nodes
+        tree = cKDTree(base) if len(aug) else self._tree
         si, gi = n, n + 1
-        extra_u: list[int] = []
-        extra_v: list[int] = []
+        extra_u: list[np.ndarray] = []
+        extra_v: list[np.ndarray] = []
+        if len(aug) and n > 1:
+            kk = min(cfg.roadmap_k + 1, n)
+            _, nn = tree.query(aug, k=kk)
+            nn = np.atleast_2d(nn)
+            src = np.repeat(np.arange(n0, n), nn.shape[1])
+            dst = nn.ravel()
+            keep = src != dst
+            extra_u.append(src[keep])
+            extra_v.append(dst[keep])
         kq = min(cfg.connect_k, n)
         for idx, p in ((si, s_use), (gi, g_use)):
-            if kq > 0 and self._tree is not None:
-                _, nn = self._tree.query(p, k=kq)
-                for v in np.atleast_1d(nn):
-                    extra_u.append(int(v))
-                    extra_v.append(idx)
-        extra_u.append(si)
-        extra_v.append(gi)
-        nodes2 = np.vstack([rm.nodes, s_use[None], g_use[None]])
-        extra = np.stack([np.minimum(extra_u, extra_v), np.maximum(extra_u, extra_v)], axis=1).astype(np.int64)
+            if kq > 0 and tree is not None:
+                _, nn = tree.query(p, k=kq)
+                nn = np.atleast_1d(nn).astype(np.int64)
+                extra_u.append(nn)
+                extra_v.append(np.full(len(nn), idx, dtype=np.int64))
+        extra_u.append(np.array([si]))
+        extra_v.append(np.array([gi]))
+        nodes2 = np.vstack([base, s_use[None], g_use[None]])
+        eu = np.concatenate(extra_u).astype(np.int64)
+        ev = np.concatenate(extra_v).astype(np.int64)
+        extra = np.unique(np.stack([np.minimum(eu, ev), np.maximum(eu, ev)], axis=1), axis=0)
         w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res)
         edges2 = np.vstack([rm.edges, extra])
         w2 = np.concatenate([w, w_extra])
@@ -322,8 +398,10 @@ class CandidateGenerator:
                 if n_ref > 0 and time.perf_counter() > deadline:
                     break
                 c = kept[n_ref]
-                body = c.points_m[1:] if escaped else c.points_m
-                pts = refine(np.ascontiguousarray(body), rate, phi_f, x0, y0, res, cfg.refine_spacing_m,
+                body = np.ascontiguousarray(c.points_m[1:] if escaped else c.points_m)
+                if n_ref < cfg.corridor_top:
+                    body = self._corridor(body, grid, rate, phi_f, free, cfg.corridor_radius_m)
+                pts = refine(body, rate, phi_f, x0, y0, res, cfg.refine_spacing_m,
                              scales, cfg.refine_passes)
                 pts = shortcut(pts, rate, phi_f, x0, y0, res, cfg.shortcut_window)
                 pc = polyline_cost(pts, grid, rate, phi_f)
@@ -368,6 +446,8 @@ def _warm_kernels() -> None:
     d = _densify(pts, 1.0)
     hausdorff_below(d, d, 1.0)
     refine(pts, rate, phi, 0.0, 0.0, 1.0, 1.0, np.array([0.5]), 1)
+    corridor_mask(pts, 4, 4, 0.0, 0.0, 1.0, 1.0)
+    grid_optimal(np.zeros((3, 3)), (0, 0), (2, 2))
     _WARM[0] = True
 
 

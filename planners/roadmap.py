@@ -486,3 +486,28 @@ def refine(pts, rate, phi, x0, y0, res, spacing, scales, passes):
             if not improved:
                 break
     return d
+
+
+@nb.njit(cache=True)
+def corridor_mask(pts, nx, ny, x0, y0, res, radius):
+    """``(nx, ny)`` bool: cells whose centre is within ``radius`` m of the polyline ``pts``."""
+    out = np.zeros((nx, ny), dtype=np.bool_)
+    r2 = radius * radius
+    for k in range(pts.shape[0] - 1):
+        ax = pts[k, 0]
+        ay = pts[k, 1]
+        bx = pts[k + 1, 0]
+        by = pts[k + 1, 1]
+        i0 = max(0, int(math.floor((min(ax, bx) - radius - x0) / res)))
+        i1 = min(nx - 1, int(math.floor((max(ax, bx) + radius - x0) / res)))
+        j0 = max(0, int(math.floor((min(ay, by) - radius - y0) / res)))
+        j1 = min(ny - 1, int(math.floor((max(ay, by) + radius - y0) / res)))
+        for i in range(i0, i1 + 1):
+            cx = x0 + (i + 0.5) * res
+            for j in range(j0, j1 + 1):
+                if out[i, j]:
+                    continue
+                cy = y0 + (j + 0.5) * res
+                if _point_seg_d2(cx, cy, ax, ay, bx, by) <= r2:
+                    out[i, j] = True
+    return out
