@@ -217,20 +217,23 @@ class CandidateGenerator:
             return np.zeros((0, 2))
         # half uniform over the safe cells, half on the safe side of the φ edge
         # (within ``obstacle_band_m`` of an exposed free cell): thin shadows are all edge
+        m = cfg.query_nodes
+        idx = np.flatnonzero(safe)
         exposed = free & ~safe
-        w = safe / safe.sum()
+        n_edge = 0
         if exposed.any():
-            d = ndimage.distance_transform_edt(~exposed) * grid.resolution_m
-            edge = safe & (d <= cfg.obstacle_band_m)
-            if edge.any():
-                w = 0.5 * w + 0.5 * edge / edge.sum()
-        cdf = np.cumsum(w.ravel())
-        cells = np.minimum(np.searchsorted(cdf, self.rng.random(cfg.query_nodes) * cdf[-1], side="right"),
-                           cdf.size - 1)
+            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+            near = ndimage.maximum_filter(exposed.view(np.uint8), size=2 * r + 1) > 0
+            edge_idx = np.flatnonzero(safe & near)
+            if len(edge_idx):
+                n_edge = m // 2
+        cells = idx[self.rng.integers(0, len(idx), size=m - n_edge)]
+        if n_edge:
+            cells = np.concatenate([cells, edge_idx[self.rng.integers(0, len(edge_idx), size=n_edge)]])
         ii, jj = np.unravel_index(cells, grid.shape)
         res = grid.resolution_m
-        return np.stack([grid.x_min_m + (ii + self.rng.random(cfg.query_nodes)) * res,
-                         grid.y_min_m + (jj + self.rng.random(cfg.query_nodes)) * res], axis=1)
+        return np.stack([grid.x_min_m + (ii + self.rng.random(m)) * res,
+                         grid.y_min_m + (jj + self.rng.random(m)) * res], axis=1)
 
     def reset(self) -> None:
         """Forget the roadmap (the next call grows a new one)."""
@@ -344,7 +347,8 @@ class CandidateGenerator:
         nodes2 = np.vstack([base, s_use[None], g_use[None]])
         eu = np.concatenate(extra_u).astype(np.int64)
         ev = np.concatenate(extra_v).astype(np.int64)
-        extra = np.unique(np.stack([np.minimum(eu, ev), np.maximum(eu, ev)], axis=1), axis=0)
+        # duplicate pairs (a query node among its neighbour's neighbours) are harmless
+        extra = np.stack([np.minimum(eu, ev), np.maximum(eu, ev)], axis=1)
         w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res)
         edges2 = np.vstack([rm.edges, extra])
         w2 = np.concatenate([w, w_extra])

@@ -433,10 +433,6 @@ def hausdorff_below(a, b, thr):
     return True
 
 
-_DIRS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0],
-                  [0.7071, 0.7071], [0.7071, -0.7071], [-0.7071, 0.7071], [-0.7071, -0.7071]])
-
-
 @nb.njit(cache=True)
 def refine(pts, rate, phi, x0, y0, res, spacing, scales, passes):
     """Local refinement of a polyline: resample every ``spacing`` m, then coordinate
@@ -449,7 +445,10 @@ def refine(pts, rate, phi, x0, y0, res, spacing, scales, passes):
     m = d.shape[0]
     if m <= 2:
         return d
-    dirs = _DIRS
+    dirs = np.empty((8, 2))
+    for q in range(8):
+        dirs[q, 0] = math.cos(q * math.pi / 4)
+        dirs[q, 1] = math.sin(q * math.pi / 4)
     seg = np.empty(m - 1)
     for k in range(m - 1):
         seg[k] = _seg_integral(d[k, 0], d[k, 1], d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res)[0]

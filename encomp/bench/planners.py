@@ -9,6 +9,8 @@ Keys:
                                (both evaluated with the same polyline integral)
     candidates_valid           median number of valid candidates (of 16)
     candidates_hausdorff_m     median pairwise Hausdorff distance between candidates, m
+    candidates_cpu_ms, candidates_cold_cpu_ms  the same calls in process CPU time (a
+                        steadier figure than wall time on a shared, loaded machine)
 """
 from __future__ import annotations
 
@@ -19,6 +21,19 @@ import numpy as np
 from encomp.bench import median_ms
 
 N_FIELDS = 4
+
+
+def _cpu_median_ms(fn, reps: int, warmup: int = 2) -> float:
+    import time
+
+    for _ in range(warmup):
+        fn()
+    t = []
+    for _ in range(reps):
+        c0 = time.process_time()
+        fn()
+        t.append((time.process_time() - c0) * 1e3)
+    return float(np.median(t))
 
 
 def quality(gen, fields, cc):
@@ -74,11 +89,15 @@ def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
     cold_ms = median_ms(cold, reps)
     warm_ms = median_ms(warm, reps)
     grid_ms = median_ms(grid_ref, reps)
+    cold_cpu = _cpu_median_ms(cold, reps)
+    warm_cpu = _cpu_median_ms(warm, reps)
     q = quality(gen, fields, cc)
     return {
         "candidates_ms": warm_ms,
         "candidates_cold_ms": cold_ms,
         "grid_optimal_ms": grid_ms,
+        "candidates_cpu_ms": warm_cpu,
+        "candidates_cold_cpu_ms": cold_cpu,
         "candidates_best_ratio": float(np.median([r for r, _, _ in q])),
         "candidates_valid": float(np.median([v for _, v, _ in q])),
         "candidates_hausdorff_m": float(np.median([h for _, _, h in q])),
