@@ -80,7 +80,7 @@ class CandidateConfig:
 
     k: int = 16
     time_budget_s: float = 0.1
-    roadmap_nodes: int = 1000
+    roadmap_nodes: int = 600
     roadmap_k: int = 10
     connect_k: int = 12
     penalty_factor: float = 1.5
@@ -182,8 +182,8 @@ class CandidateGenerator:
         cfg = self.config
         w = free.astype(np.float64)
         if cfg.obstacle_band_share > 0 and not free.all():
-            d = ndimage.distance_transform_edt(free) * grid.resolution_m
-            band = free & (d <= cfg.obstacle_band_m)
+            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+            band = free & (ndimage.maximum_filter((~free).view(np.uint8), size=2 * r + 1) > 0)
             if band.any():
                 share = cfg.obstacle_band_share
                 w = (1.0 - share) * w / w.sum() + share * band / band.sum()
