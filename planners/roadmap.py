@@ -296,7 +296,11 @@ def _point_seg_d2(px, py, ax, ay, bx, by):
 
 @nb.njit(cache=True)
 def penalise_near(nodes, edges, w_pen, path_pts, radius, factor, exempt_a, exempt_b):
-    """Multiply ``w_pen`` of edges with both ends within ``radius`` of the polyline by ``factor``."""
+    """Multiply ``w_pen`` of edges with both ends within ``radius`` of the polyline by ``factor``.
+
+    Edges touching ``exempt_a``/``exempt_b`` (start and goal) are left alone, except
+    the direct edge between them (else a free straight line would win every search).
+    """
     n = nodes.shape[0]
     near = np.zeros(n, dtype=np.bool_)
     r2 = radius * radius
@@ -317,7 +321,8 @@ def penalise_near(nodes, edges, w_pen, path_pts, radius, factor, exempt_a, exemp
     for e in range(edges.shape[0]):
         u = edges[e, 0]
         v = edges[e, 1]
-        if u == exempt_a or u == exempt_b or v == exempt_a or v == exempt_b:
+        direct = (u == exempt_a and v == exempt_b) or (u == exempt_b and v == exempt_a)
+        if not direct and (u == exempt_a or u == exempt_b or v == exempt_a or v == exempt_b):
             continue
         if near[u] and near[v]:
             w_pen[e] *= factor
