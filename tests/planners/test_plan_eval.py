@@ -8,6 +8,8 @@ import pytest
 
 from encomp.cli import main
 from encomp.plan_eval import compare_planners, truth_maps
+from planners.candidates import CandidateConfig
+from planners.registry import PlannerConfig
 
 
 @pytest.fixture(scope="module")
@@ -32,7 +34,9 @@ def test_truth_maps_layers(mixed):
 
 def test_phi_planners_have_lower_true_exposure_than_shortest(mixed):
     sim, m = mixed
-    c = compare_planners(sim.scenario, ("shortest", "phi-grid", "encomp"), maps=m, sim=sim, repeats=1)
+    # a budget that never binds: the figures must not depend on the machine's load
+    cfg = PlannerConfig(candidates=CandidateConfig(time_budget_s=5.0))
+    c = compare_planners(sim.scenario, ("shortest", "phi-grid", "encomp"), maps=m, sim=sim, repeats=1, config=cfg)
     for r in c.runs.values():
         assert r.status == "ok" and r.collision_free
     ex = {n: r.exposure_pct for n, r in c.runs.items()}
