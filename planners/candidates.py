@@ -12,15 +12,29 @@ phi_weight·φ) ds`` (:mod:`planners.costs`) and differ from one another:
 3. ``query_nodes`` extra milestones are drawn in the cells the current φ leaves
    safe and joined to their nearest neighbours; start and goal are joined to
    their ``connect_k`` nearest milestones;
-4. penalised Dijkstra: after each search the edges within
-   ``penalty_radius_m`` of the path found are made ``penalty_factor`` times
-   dearer, so later searches leave the corridors already taken;
-5. each path is shortcut (greedy, on the true cost), checked again on the
-   inflated mask, and kept if its Hausdorff distance to every kept candidate
-   is at least ``min_separation_m``.
+4. penalised Dijkstra (A* with a Euclidean heuristic): after each search the
+   edges within ``penalty_radius_m`` of the path found are made
+   ``penalty_factor`` times dearer (``penalty_factor**(1+n)`` after ``n``
+   duplicates in a row), so later searches leave the corridors already taken;
+5. each path is shortcut (greedy, on the true cost), checked on the inflated
+   mask (exact cell traversal), and kept if its Hausdorff distance to every
+   kept candidate is at least ``min_separation_m``;
+6. the ``refine_top`` cheapest are refined: the ``corridor_top`` cheapest are
+   replaced by the grid-optimal path inside a ``corridor_radius_m`` corridor
+   around them (when cheaper), then vertices are moved locally while that lowers
+   the cost (:func:`planners.roadmap.refine`).
 
 Searches stop at ``K`` candidates, ``max_searches`` searches, or the time
-budget. Candidates come back sorted by cost (cheapest first).
+budget (checked between searches and refinements; the first search always
+runs). Candidates come back sorted by cost (cheapest first).
+
+Why this route: measured on 200×200 synthetic fields and the shipped
+scenarios (see ``encomp bench --stages planners`` and ``encomp plan``), an OMPL
+PRM roadmap re-costed per query in numba beats repeated OMPL planning with
+Python objectives by an order of magnitude in time (STACK-NOTES: Python
+callbacks dominate, ``stateCost`` overrides are ignored, PRM* with a Python
+objective hangs) and, with the per-query safe-cell milestones and the
+refinement, matches or beats the 8-connected grid optimum's cost.
 """
 from __future__ import annotations
 
@@ -130,7 +144,7 @@ class CandidateSet:
         start_used, goal_used: ``(2,)`` world points planned between (after snapping), m.
         cold: whether the roadmap was grown in this call.
         searches: penalised Dijkstra searches run.
-        timings_ms: ``roadmap``, ``edges``, ``search`` and ``total`` wall times, ms.
+        timings_ms: ``roadmap``, ``edges``, ``search``, ``refine`` and ``total`` wall times, ms.
         message: detail for non-OK statuses.
     """
 

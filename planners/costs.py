@@ -25,7 +25,7 @@ import numba as nb
 import numpy as np
 from scipy import ndimage
 
-from encomp._validate import check_fields, non_negative, positive
+from encomp._validate import check_fields, non_negative
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 
