@@ -28,7 +28,7 @@ from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 
-__all__ = ["truth_maps", "compare_planners", "comparison_json", "PlannerRun", "Comparison"]
+__all__ = ["truth_maps", "atave_phi", "compare_planners", "comparison_json", "PlannerRun", "Comparison"]
 
 
 def truth_maps(sim, resolution_m: float = 0.5, t_s: float = 0.0, shelter_radius_m: float = 3.0,
@@ -65,6 +65,27 @@ def truth_maps(sim, resolution_m: float = 0.5, t_s: float = 0.0, shelter_radius_
         sight = sim.sight_map(grid, t_s=t_s)
         layers["phi"] = (sight.any(axis=0) & ~occupied).astype(np.float64)
     return MultiMap(grid, layers)
+
+
+def atave_phi(sim, maps: MultiMap, sigma_m: float = 2.0, t_s: float = 0.0) -> MultiMap:
+    """``maps`` with ATAVE's φ (:func:`encomp.atave.assess`) from a prior on the scenario's
+    threats: each threat's position at ``t_s`` known with ``sigma_m`` uncertainty.
+
+    Raises:
+        InputError: when :mod:`encomp.atave` is not installed in this build.
+    """
+    from encomp.errors import InputError
+
+    try:
+        from encomp.atave import KnownThreat, ThreatBelief, assess
+    except ImportError:
+        raise InputError("--phi atave needs encomp.atave, which is not installed in this build") from None
+    xy, _, _ = sim.threat_states(t_s)
+    belief = ThreatBelief.from_prior(maps.grid, [KnownThreat((float(p[0]), float(p[1])), sigma_m=sigma_m)
+                                                 for p in xy])
+    base = MultiMap(maps.grid, {k: v for k, v in maps.layers.items() if k != "phi"})
+    phi = np.asarray(assess(base, belief).as_multimap()["phi"], dtype=np.float64)
+    return base.with_layers(phi=phi)
 
 
 @dataclass(frozen=True)

@@ -15,6 +15,9 @@ def register(sub) -> None:
     p.add_argument("--out", default="plan_out", help="output folder (default: plan_out)")
     p.add_argument("--resolution", type=float, default=0.5, help="map cell size, m (default 0.5)")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--phi", choices=("oracle", "atave"), default="oracle",
+                   help="φ to plan on: oracle = true sight regions of the threats (default); "
+                        "atave = ATAVE's φ from a prior on the threats' positions (needs encomp.atave)")
     p.add_argument("--moving-threats", action="store_true",
                    help="measure exposure with patrols moving while the robot drives at 1 m/s")
     p.set_defaults(func=_run)
@@ -26,7 +29,7 @@ def _run(args) -> int:
     from pathlib import Path
 
     from encomp.errors import InputError
-    from encomp.plan_eval import compare_planners, comparison_json
+    from encomp.plan_eval import atave_phi, compare_planners, comparison_json, truth_maps
     from encomp.plots.plan import save_plan_figure
     from encomp.sim import Simulator, load_scenario
     from planners import registry
@@ -40,16 +43,21 @@ def _run(args) -> int:
     if not args.resolution > 0:
         raise InputError(f"--resolution must be > 0, got {args.resolution}")
     sim = Simulator(load_scenario(args.scenario), seed=args.seed)
+    maps = truth_maps(sim, args.resolution, with_phi=args.phi == "oracle")
+    if args.phi == "atave":
+        maps = atave_phi(sim, maps)
     comp = compare_planners(sim.scenario, names, resolution_m=args.resolution, seed=args.seed,
-                            moving_threats=args.moving_threats, sim=sim)
+                            moving_threats=args.moving_threats, sim=sim, maps=maps)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     png = save_plan_figure(comp, out / f"{comp.scenario}_plan.png", sim=sim)
     js = out / f"{comp.scenario}_plan.json"
     tmp = js.with_name(f".{js.name}.tmp")
-    tmp.write_text(json.dumps(comparison_json(comp), indent=1))
+    source = "truth maps, oracle phi (true sight regions)" if args.phi == "oracle" else \
+        "truth maps, ATAVE phi from known-threat priors (sigma 2 m)"
+    tmp.write_text(json.dumps(comparison_json(comp, maps_source=source), indent=1))
     os.replace(tmp, js)
-    print(f"{comp.scenario}: grid {comp.maps.grid.shape}, encomp best/phi-grid J = "
+    print(f"{comp.scenario} (phi: {args.phi}): grid {comp.maps.grid.shape}, encomp best/phi-grid J = "
           f"{comp.encomp_best_over_phi_grid:.3f}, valid {comp.encomp_valid}, median pairwise Hausdorff "
           f"{comp.encomp_hausdorff_m:.1f} m")
     for n, r in comp.runs.items():

@@ -58,3 +58,23 @@ def test_cli_plan_bad_input(tmp_path, capsys):
     assert main(["plan", "mixed", "--planners", "nope", "--out", str(tmp_path)]) == 2
     assert "unknown planner 'nope'" in capsys.readouterr().err
     assert main(["plan", "mixed", "--resolution", "0", "--out", str(tmp_path)]) == 2
+
+
+def test_cli_plan_with_atave_phi(tmp_path):
+    pytest.importorskip("encomp.atave", reason="ATAVE stage not installed in this build")
+    rc = main(["plan", "mixed", "--planners", "shortest,phi-grid", "--phi", "atave", "--out", str(tmp_path),
+               "--resolution", "1.0"])
+    assert rc == 0
+    js = json.loads((tmp_path / "mixed_plan.json").read_text())
+    assert "ATAVE" in js["maps"]
+    p = js["planners"]
+    assert p["phi-grid"]["exposure_pct"] < p["shortest"]["exposure_pct"]
+
+
+def test_cli_plan_atave_missing_is_a_typed_error(tmp_path, capsys):
+    import importlib.util
+
+    if importlib.util.find_spec("encomp.atave") is not None:
+        pytest.skip("encomp.atave is installed")
+    assert main(["plan", "mixed", "--phi", "atave", "--out", str(tmp_path), "--resolution", "2.0"]) == 2
+    assert "encomp.atave" in capsys.readouterr().err
