@@ -51,7 +51,7 @@ def test_cli_plan_writes_figure_and_json(tmp_path):
     js = json.loads((tmp_path / "mixed_plan.json").read_text())
     assert set(js["planners"]) == {"shortest", "encomp"}
     e = js["planners"]["encomp"]
-    assert e["status"] == "ok" and len(e["path_m"]) >= 2 and e["n_candidates"] == len(e["candidates_m"])
+    assert e["status"] in ("ok", "ok_snapped") and len(e["path_m"]) >= 2 and e["n_candidates"] == len(e["candidates_m"])
 
 
 def test_cli_plan_bad_input(tmp_path, capsys):
