@@ -85,3 +85,16 @@ def test_bad_input():
         PlanConfig(v_threat_ratio=2.0)
     with pytest.raises(ConfigError):
         encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), config="fast")
+
+
+def test_plan_computes_phi_with_atave_from_a_belief():
+    pytest.importorskip("encomp.atave", reason="ATAVE stage not installed in this build")
+    m = _maps()
+    base = MultiMap(G, {k: v for k, v in m.layers.items() if k != "phi"})
+    belief = np.zeros(G.shape)
+    belief[40, 70] = 0.9  # a likely threat at (20.25, 35.25)
+    p = encomp.plan(base, encomp.Pose2(2.0, 10.0), (38.0, 10.0), belief_p=belief, config=CFG)
+    assert p.ok and "phi" in p.maps and p.phi.shape == G.shape
+    assert np.nanmax(p.phi) > 0 and p.timings_ms["atave"] > 0
+    with pytest.raises(InputError, match="phi"):
+        registry.get("phi-grid").plan(base, encomp.Pose2(2.0, 10.0), (38.0, 10.0))
