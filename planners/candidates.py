@@ -94,7 +94,7 @@ class CandidateConfig:
 
     k: int = 16
     time_budget_s: float = 0.1
-    roadmap_nodes: int = 600
+    roadmap_nodes: int = 400
     roadmap_k: int = 10
     connect_k: int = 12
     penalty_factor: float = 1.5
@@ -222,11 +222,14 @@ class CandidateGenerator:
         return pts
 
     def _query_nodes(self, free: np.ndarray, phi: np.ndarray, grid: GridSpec) -> np.ndarray:
-        """``(query_nodes, 2)`` world points in free cells with φ <= ``safe_phi``."""
+        """``(query_nodes, 2)`` world points in free cells with φ <= ``safe_phi`` (any free
+        cell when none is that safe)."""
         cfg = self.config
         if cfg.query_nodes == 0:
             return np.zeros((0, 2))
         safe = free & (phi <= cfg.safe_phi)
+        if not safe.any():
+            safe = free  # everything exposed: densify the free space instead
         if not safe.any():
             return np.zeros((0, 2))
         # half uniform over the safe cells, half on the safe side of the φ edge
