@@ -47,6 +47,7 @@ class PlanConfig:
     atave: AtaveConfig = field(default_factory=lambda: AtaveConfig(rho_reading="field", vantage_radius_m=2.0))
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    planner_config: object = None  # a planners.registry.PlannerConfig, None = defaults
 
     def __post_init__(self) -> None:
         V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive)
@@ -61,6 +62,7 @@ class Plan:
     """One decision.
 
     Attributes:
+        planner: the registry name of the planner that decided.
         status: the planner's status value (``ok``, ``ok_snapped``, ``start_blocked``,
             ``goal_blocked``, ``goal_unreachable``, ``no_candidates_in_budget``, ...).
         path_m: ``(N, 2)`` chosen world path (empty without a path).
@@ -72,12 +74,13 @@ class Plan:
         v_max_mps, omega_max_radps: the threat-dependent limits of this decision.
         threat_level, obstacle_density: the inputs of ``f_v``/``f_ω``, in [0, 1].
         maps: the MultiMap used (perception layers + ``belief``, ``tau``, ``phi``).
-        atave: the full ATAVE result (τ, ρ, φ, vantage points).
+        atave: the full ATAVE result (τ, ρ, φ, vantage points); None when the maps brought φ.
         timings_ms: per stage, ms.
         message: detail for non-OK statuses and fallbacks.
     """
 
     status: str
+    planner: str
     path_m: np.ndarray
     candidates: tuple
     scores: np.ndarray
@@ -90,7 +93,7 @@ class Plan:
     threat_level: float
     obstacle_density: float
     maps: MultiMap
-    atave: AtaveResult
+    atave: AtaveResult | None
     timings_ms: dict
     message: str = ""
 
@@ -168,20 +171,23 @@ def _belief_from(belief, threats, grid: GridSpec, cfg: PlanConfig) -> np.ndarray
     return p
 
 
-def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, pose, goal_xy,
+def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.ndarray | None = None,
          belief=None, threats=None, config: PlanConfig | None = None, planner=None, critic=None,
-         trajectory_xy=None, current_command=(0.0, 0.0)) -> Plan:
-    """One decision: maps (from a world-frame point cloud or given), ATAVE, candidates,
+         trajectory_xy=None, current_command=(0.0, 0.0), time_budget_s: float | None = None) -> Plan:
+    """One decision: maps (given, or from a world-frame point cloud), ATAVE, candidates,
     ranking, and the first control command.
 
     Args:
-        points_m: ``(N, 3)`` world-frame LiDAR points (or give ``maps``).
-        maps: a ready MultiMap with at least ``height`` and ``traversable`` (perception output).
+        maps: a ready MultiMap with at least ``height`` and ``traversable`` (perception
+            output); when it already has a ``phi`` layer and neither ``belief`` nor
+            ``threats`` is given, that φ is used as is (ATAVE is skipped).
+        cloud: ``(N, 3)`` world-frame LiDAR points, instead of ``maps``.
         pose: robot ``Pose2`` (or ``(x, y, yaw)``), world frame.
         goal_xy: goal ``(x, y)``, m.
         belief: a :class:`~encomp.atave.ThreatBelief` or ``(nx, ny)`` probabilities on the maps' grid,
             or ``threats``: known threat positions ``[(x, y), ...]`` / ``KnownThreat`` priors.
-        planner: a planner instance (keeps its roadmap warm across calls) or None for ``config.planner``.
+        planner: a planner instance (keeps its roadmap warm across calls), a registry name,
+            or None for ``config.planner``.
         critic: a ranker / critic; None loads the shipped critic for ``encomp`` (``use_critic``).
         trajectory_xy: the previously planned path (ρ's trajectory); None: ρ = τ.
 
@@ -194,7 +200,7 @@ def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, po
         >>> from encomp.sim import Simulator, load_scenario
         >>> sim = Simulator(load_scenario("urban"), seed=0)
         >>> scan = sim.scan()
-        >>> p = encomp.plan(scan.points_world, pose=sim.pose, goal_xy=sim.scenario.goal_xy,
+        >>> p = encomp.plan(cloud=scan.points_world, pose=sim.pose, goal_xy=sim.scenario.goal_xy,
         ...                 threats=[t.waypoints[0] for t in sim.scenario.threats])
         >>> p.status in ("ok", "ok_snapped"), p.command[0] >= 0.0
         (True, True)
@@ -202,7 +208,13 @@ def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, po
     cfg = config or PlanConfig()
     if not isinstance(cfg, PlanConfig):
         raise ConfigError(f"config must be a PlanConfig, got {type(cfg).__name__}")
-    pose = pose if isinstance(pose, Pose2) else Pose2.from_array(pose)
+    if pose is None or goal_xy is None:
+        raise InputError(f"plan needs pose and goal_xy, got pose={pose!r}, goal_xy={goal_xy!r}")
+    if not isinstance(pose, Pose2):
+        try:
+            pose = Pose2.from_array(pose)
+        except (TypeError, ValueError):
+            raise InputError(f"pose must be a Pose2 or (x, y[, yaw]), got {pose!r}") from None
     goal = np.asarray(goal_xy, dtype=np.float64).ravel()
     if goal.shape != (2,) or not np.all(np.isfinite(goal)):
         raise InputError(f"goal_xy must be a finite (x, y), got {goal_xy!r}")
@@ -210,11 +222,11 @@ def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, po
     msg = []
     t0 = time.perf_counter()
     if maps is None:
-        if points_m is None:
-            raise InputError("give points_m (a world-frame point cloud) or maps")
+        if cloud is None:
+            raise InputError("give maps or cloud (a world-frame point cloud)")
         size = cfg.map_size_m or max(100.0, 1.25 * float(np.hypot(*(goal - pose.xy))) + 30.0)
         fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=size, center_xy_m=tuple(0.5 * (pose.xy + goal)))
-        fused.update(points_m, pose)
+        fused.update(cloud, pose)
         maps = fused.to_multimap(tuple(goal))
         timings["perception_ms"] = (time.perf_counter() - t0) * 1e3
     elif not isinstance(maps, MultiMap):
@@ -224,13 +236,18 @@ def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, po
 
         maps = maps.with_layers(**goal_layers(maps.grid, tuple(goal)))
     t0 = time.perf_counter()
-    p = _belief_from(belief, threats, maps.grid, cfg)
-    maps, ares = threat_layers(maps, p, trajectory_xy, cfg.atave)
+    if "phi" in maps and belief is None and threats is None:
+        ares = None  # the caller's φ
+        if "tau" not in maps:
+            maps = maps.with_layers(tau=np.nan_to_num(np.asarray(maps["phi"], dtype=np.float64)))
+    else:
+        p = _belief_from(belief, threats, maps.grid, cfg)
+        maps, ares = threat_layers(maps, p, trajectory_xy, cfg.atave)
     timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
-    if planner is None:
+    if planner is None or isinstance(planner, str):
         from planners.registry import get
 
-        planner = get(cfg.planner)
+        planner = get(planner or cfg.planner, cfg.planner_config)
     if critic is None and cfg.use_critic and getattr(planner, "name", cfg.planner) == "encomp":
         key = "default"
         if key not in _CRITIC_CACHE:
@@ -239,7 +256,7 @@ def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, po
         if cmsg:
             msg.append(cmsg)
     t0 = time.perf_counter()
-    pr = planner.plan(maps, pose, goal, ranker=critic)
+    pr = planner.plan(maps, pose, goal, ranker=critic, time_budget_s=time_budget_s)
     timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
     timings.update({f"planner.{k}": v for k, v in pr.timings_ms.items()})
     if pr.message:
@@ -260,7 +277,7 @@ def plan(points_m: np.ndarray | None = None, *, maps: MultiMap | None = None, po
         vmax, wmax = float(f_v(tl, dens, cfg.supervisor.limits)), float(f_omega(tl, dens, cfg.supervisor.limits))
     timings["control_ms"] = (time.perf_counter() - t0) * 1e3
     ranked = "critic" if critic is not None and pr.planner == "encomp" else "phi-cost"
-    return Plan(status=pr.status.value, path_m=path, candidates=tuple(pr.candidates), scores=np.asarray(pr.scores),
+    return Plan(status=pr.status.value, planner=pr.planner, path_m=path, candidates=tuple(pr.candidates), scores=np.asarray(pr.scores),
                 chosen=int(pr.chosen), ranked_by=ranked, command=(float(cmd[0]), float(cmd[1])), control_source=src,
                 v_max_mps=float(vmax), omega_max_radps=float(wmax), threat_level=float(tl), obstacle_density=float(dens),
                 maps=maps, atave=ares, timings_ms=timings, message="; ".join(msg))

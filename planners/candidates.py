@@ -9,16 +9,32 @@ phi_weight·φ) ds`` (:mod:`planners.costs`) and differ from one another:
    was grown in this call);
 2. every edge is costed on the current φ / obstacle field in numba (blocked
    cells: obstacles inflated by the robot radius, infinite cost);
-3. start and goal are joined to their ``connect_k`` nearest milestones;
-4. penalised Dijkstra: after each search the edges within
-   ``penalty_radius_m`` of the path found are made ``penalty_factor`` times
-   dearer, so later searches leave the corridors already taken;
-5. each path is shortcut (greedy, on the true cost), checked again on the
-   inflated mask, and kept if its Hausdorff distance to every kept candidate
-   is at least ``min_separation_m``.
+3. ``query_nodes`` extra milestones are drawn in the cells the current φ leaves
+   safe and joined to their nearest neighbours; start and goal are joined to
+   their ``connect_k`` nearest milestones;
+4. penalised Dijkstra (A* with a Euclidean heuristic): after each search the
+   edges within ``penalty_radius_m`` of the path found are made
+   ``penalty_factor`` times dearer (``penalty_factor**(1+n)`` after ``n``
+   duplicates in a row), so later searches leave the corridors already taken;
+5. each path is shortcut (greedy, on the true cost), checked on the inflated
+   mask (exact cell traversal), and kept if its Hausdorff distance to every
+   kept candidate is at least ``min_separation_m``;
+6. the ``refine_top`` cheapest are refined: the ``corridor_top`` cheapest are
+   replaced by the grid-optimal path inside a ``corridor_radius_m`` corridor
+   around them (when cheaper), then vertices are moved locally while that lowers
+   the cost (:func:`planners.roadmap.refine`).
 
 Searches stop at ``K`` candidates, ``max_searches`` searches, or the time
-budget. Candidates come back sorted by cost (cheapest first).
+budget (checked between searches and refinements; the first search always
+runs). Candidates come back sorted by cost (cheapest first).
+
+Why this route: measured on 200×200 synthetic fields and the shipped
+scenarios (see ``encomp bench --stages planners`` and ``encomp plan``), an OMPL
+PRM roadmap re-costed per query in numba beats repeated OMPL planning with
+Python objectives by an order of magnitude in time (STACK-NOTES: Python
+callbacks dominate, ``stateCost`` overrides are ignored, PRM* with a Python
+objective hangs) and, with the per-query safe-cell milestones and the
+refinement, matches or beats the 8-connected grid optimum's cost.
 """
 from __future__ import annotations
 
@@ -35,9 +51,9 @@ from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
-from planners.grid_optimal import nearest_free_cell
+from planners.grid_optimal import grid_optimal, nearest_free_cell
 from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff_below,
-                              penalise_near, refine, shortcut)
+                              corridor_mask, penalise_near, refine, shortcut)
 from planners.types import Candidate, PlanStatus
 
 __all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator"]
@@ -61,6 +77,15 @@ class CandidateConfig:
         refine_spacing_m, refine_scales_m, refine_passes, refine_top: local refinement
             of the ``refine_top`` cheapest candidates (:func:`planners.roadmap.refine`): vertices every ``refine_spacing_m``
             moved by each scale in turn while that lowers the cost; ``()`` disables it.
+        query_nodes, safe_phi: per call, this many extra milestones are drawn in free
+            cells with φ <= ``safe_phi`` (half of them next to exposed cells) and joined to their ``roadmap_k`` nearest
+            (numpy/KD-tree, not OMPL): φ changes every replan while the OMPL roadmap is
+            reused, and the safe regions (shadows behind cover) are often too thin for
+            the backbone's density. 0 disables it.
+        corridor_top, corridor_radius_m: the ``corridor_top`` cheapest candidates are
+            first replaced by the grid-optimal path inside a corridor of
+            ``corridor_radius_m`` around them (when cheaper): the roadmap chooses the
+            route, the corridor search follows thin safe strips along it.
         obstacle_band_m, obstacle_band_share: that share of the milestones is drawn
             from free cells within ``obstacle_band_m`` of an obstacle (covert routes
             hug cover; uniform sampling starves the narrow gaps between objects).
@@ -69,7 +94,7 @@ class CandidateConfig:
 
     k: int = 16
     time_budget_s: float = 0.1
-    roadmap_nodes: int = 1000
+    roadmap_nodes: int = 400
     roadmap_k: int = 10
     connect_k: int = 12
     penalty_factor: float = 1.5
@@ -82,6 +107,10 @@ class CandidateConfig:
     refine_passes: int = 2
     refine_top: int = 4
     obstacle_band_m: float = 2.0
+    query_nodes: int = 300
+    corridor_top: int = 1
+    corridor_radius_m: float = 8.0
+    safe_phi: float = 0.5
     obstacle_band_share: float = 0.4
     cost: CostConfig = field(default_factory=CostConfig)
 
@@ -90,7 +119,8 @@ class CandidateConfig:
                      roadmap_k=positive_int, connect_k=positive_int, penalty_factor=positive,
                      penalty_radius_m=positive, min_separation_m=positive, max_searches=positive_int,
                      shortcut_window=positive_int, refine_spacing_m=positive, refine_passes=positive_int,
-                     refine_top=non_negative,
+                     refine_top=non_negative, query_nodes=non_negative, safe_phi=non_negative,
+                     corridor_top=non_negative, corridor_radius_m=positive,
                      obstacle_band_m=positive, obstacle_band_share=(in_range, 0.0, 1.0))
         sc = tuple(self.refine_scales_m)
         if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in sc):
@@ -114,7 +144,7 @@ class CandidateSet:
         start_used, goal_used: ``(2,)`` world points planned between (after snapping), m.
         cold: whether the roadmap was grown in this call.
         searches: penalised Dijkstra searches run.
-        timings_ms: ``roadmap``, ``edges``, ``search`` and ``total`` wall times, ms.
+        timings_ms: ``roadmap``, ``edges``, ``search``, ``refine`` and ``total`` wall times, ms.
         message: detail for non-OK statuses.
     """
 
@@ -166,12 +196,61 @@ class CandidateGenerator:
         cfg = self.config
         w = free.astype(np.float64)
         if cfg.obstacle_band_share > 0 and not free.all():
-            d = ndimage.distance_transform_edt(free) * grid.resolution_m
-            band = free & (d <= cfg.obstacle_band_m)
+            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+            band = free & (ndimage.maximum_filter((~free).view(np.uint8), size=2 * r + 1) > 0)
             if band.any():
                 share = cfg.obstacle_band_share
                 w = (1.0 - share) * w / w.sum() + share * band / band.sum()
         return w
+
+    def _corridor(self, pts: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
+                  radius_m: float) -> np.ndarray:
+        """The grid-optimal path inside a corridor of ``radius_m`` around ``pts`` (shortcut),
+        or ``pts`` when that is not cheaper. The roadmap picks the route; this snaps it
+        onto the thin safe strips the milestones missed."""
+        cfg = self.config.cost
+        mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
+        r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), pts[0], pts[-1], grid=grid,
+                         free_mask=mask & free, length_weight=cfg.length_weight, snap=False)
+        if not r.ok:
+            return pts
+        q = np.vstack([pts[0], r.points_m[1:-1], pts[-1]]) if len(r.points_m) > 2 else pts
+        q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
+                     self.config.shortcut_window)
+        if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
+            return q
+        return pts
+
+    def _query_nodes(self, free: np.ndarray, phi: np.ndarray, grid: GridSpec) -> np.ndarray:
+        """``(query_nodes, 2)`` world points in free cells with φ <= ``safe_phi`` (any free
+        cell when none is that safe)."""
+        cfg = self.config
+        if cfg.query_nodes == 0:
+            return np.zeros((0, 2))
+        safe = free & (phi <= cfg.safe_phi)
+        if not safe.any():
+            safe = free  # everything exposed: densify the free space instead
+        if not safe.any():
+            return np.zeros((0, 2))
+        # half uniform over the safe cells, half on the safe side of the φ edge
+        # (within ``obstacle_band_m`` of an exposed free cell): thin shadows are all edge
+        m = cfg.query_nodes
+        idx = np.flatnonzero(safe)
+        exposed = free & ~safe
+        n_edge = 0
+        if exposed.any():
+            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+            near = ndimage.maximum_filter(exposed.view(np.uint8), size=2 * r + 1) > 0
+            edge_idx = np.flatnonzero(safe & near)
+            if len(edge_idx):
+                n_edge = m // 2
+        cells = idx[self.rng.integers(0, len(idx), size=m - n_edge)]
+        if n_edge:
+            cells = np.concatenate([cells, edge_idx[self.rng.integers(0, len(edge_idx), size=n_edge)]])
+        ii, jj = np.unravel_index(cells, grid.shape)
+        res = grid.resolution_m
+        return np.stack([grid.x_min_m + (ii + self.rng.random(m)) * res,
+                         grid.y_min_m + (jj + self.rng.random(m)) * res], axis=1)
 
     def reset(self) -> None:
         """Forget the roadmap (the next call grows a new one)."""
@@ -252,24 +331,42 @@ class CandidateGenerator:
 
         # 2. edge costs on the current field, 3. join start and goal
         tb = time.perf_counter()
-        x0, y0, res, step = grid.x_min_m, grid.y_min_m, grid.resolution_m, cfg.cost.check_step_m
-        w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res, step) if len(rm.edges) else np.zeros(0)
-        n = rm.n_nodes
+        x0, y0, res = grid.x_min_m, grid.y_min_m, grid.resolution_m
+        w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res) if len(rm.edges) else np.zeros(0)
+        n0 = rm.n_nodes
+        # per-query milestones in the cells φ leaves safe (shadows behind cover are
+        # often thin); the OMPL roadmap stays the reusable backbone
+        aug = self._query_nodes(free, phi_f, grid)
+        n = n0 + len(aug)
+        base = np.vstack([rm.nodes, aug]) if len(aug) else rm.nodes
+        tree = cKDTree(base) if len(aug) else self._tree
         si, gi = n, n + 1
-        extra_u: list[int] = []
-        extra_v: list[int] = []
+        extra_u: list[np.ndarray] = []
+        extra_v: list[np.ndarray] = []
+        if len(aug) and n > 1:
+            kk = min(cfg.roadmap_k + 1, n)
+            _, nn = tree.query(aug, k=kk)
+            nn = np.atleast_2d(nn)
+            src = np.repeat(np.arange(n0, n), nn.shape[1])
+            dst = nn.ravel()
+            keep = src != dst
+            extra_u.append(src[keep])
+            extra_v.append(dst[keep])
         kq = min(cfg.connect_k, n)
         for idx, p in ((si, s_use), (gi, g_use)):
-            if kq > 0 and self._tree is not None:
-                _, nn = self._tree.query(p, k=kq)
-                for v in np.atleast_1d(nn):
-                    extra_u.append(int(v))
-                    extra_v.append(idx)
-        extra_u.append(si)
-        extra_v.append(gi)
-        nodes2 = np.vstack([rm.nodes, s_use[None], g_use[None]])
-        extra = np.stack([np.minimum(extra_u, extra_v), np.maximum(extra_u, extra_v)], axis=1).astype(np.int64)
-        w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res, step)
+            if kq > 0 and tree is not None:
+                _, nn = tree.query(p, k=kq)
+                nn = np.atleast_1d(nn).astype(np.int64)
+                extra_u.append(nn)
+                extra_v.append(np.full(len(nn), idx, dtype=np.int64))
+        extra_u.append(np.array([si]))
+        extra_v.append(np.array([gi]))
+        nodes2 = np.vstack([base, s_use[None], g_use[None]])
+        eu = np.concatenate(extra_u).astype(np.int64)
+        ev = np.concatenate(extra_v).astype(np.int64)
+        # duplicate pairs (a query node among its neighbour's neighbours) are harmless
+        extra = np.stack([np.minimum(eu, ev), np.maximum(eu, ev)], axis=1)
+        w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res)
         edges2 = np.vstack([rm.edges, extra])
         w2 = np.concatenate([w, w_extra])
         indptr, nbr, eid = _csr(n + 2, edges2)
@@ -294,7 +391,7 @@ class CandidateGenerator:
                 first_failed = searches == 1
                 break
             raw = nodes2[path]
-            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, step, cfg.shortcut_window)
+            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, cfg.shortcut_window)
             # a path found again gets a stronger push out of its corridor
             penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor ** (1 + dup), si, gi)
             d = _densify(pts, 1.0)
@@ -302,7 +399,7 @@ class CandidateGenerator:
                 dup += 1
                 continue
             dup = 0
-            pc = polyline_cost(pts, grid, rate, phi_f, step)
+            pc = polyline_cost(pts, grid, rate, phi_f)
             if not pc.collision_free:
                 continue
             d = _densify(pts, 1.0)
@@ -322,11 +419,13 @@ class CandidateGenerator:
                 if n_ref > 0 and time.perf_counter() > deadline:
                     break
                 c = kept[n_ref]
-                body = c.points_m[1:] if escaped else c.points_m
-                pts = refine(np.ascontiguousarray(body), rate, phi_f, x0, y0, res, step, cfg.refine_spacing_m,
+                body = np.ascontiguousarray(c.points_m[1:] if escaped else c.points_m)
+                if n_ref < cfg.corridor_top:
+                    body = self._corridor(body, grid, rate, phi_f, free, cfg.corridor_radius_m)
+                pts = refine(body, rate, phi_f, x0, y0, res, cfg.refine_spacing_m,
                              scales, cfg.refine_passes)
-                pts = shortcut(pts, rate, phi_f, x0, y0, res, step, cfg.shortcut_window)
-                pc = polyline_cost(pts, grid, rate, phi_f, step)
+                pts = shortcut(pts, rate, phi_f, x0, y0, res, cfg.shortcut_window)
+                pc = polyline_cost(pts, grid, rate, phi_f)
                 if pc.collision_free and pc.cost <= c.cost:
                     length = pc.length_m
                     if escaped:
@@ -358,16 +457,18 @@ def _warm_kernels() -> None:
     phi = np.zeros(g.shape)
     nodes = np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.5]])
     edges = np.array([[0, 1], [1, 2], [0, 2]], dtype=np.int64)
-    w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0, 0.2)
+    w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0)
     indptr, nbr, eid = _csr(3, edges)
     path = dijkstra_path(indptr, nbr, eid, w.copy(), 0, 2, nodes, 1.0)
     pts = np.ascontiguousarray(nodes[path])
-    shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 0.2, 4)
+    shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 4)
     penalise_near(nodes, edges, w, pts, 1.0, 2.0, 0, 2)
-    polyline_cost(pts, g, rate, phi, 0.2)
+    polyline_cost(pts, g, rate, phi)
     d = _densify(pts, 1.0)
     hausdorff_below(d, d, 1.0)
-    refine(pts, rate, phi, 0.0, 0.0, 1.0, 0.2, 1.0, np.array([0.5]), 1)
+    refine(pts, rate, phi, 0.0, 0.0, 1.0, 1.0, np.array([0.5]), 1)
+    corridor_mask(pts, 4, 4, 0.0, 0.0, 1.0, 1.0)
+    grid_optimal(np.zeros((3, 3)), (0, 0), (2, 2))
     _WARM[0] = True
 
 

@@ -296,7 +296,11 @@ def _point_seg_d2(px, py, ax, ay, bx, by):
 
 @nb.njit(cache=True)
 def penalise_near(nodes, edges, w_pen, path_pts, radius, factor, exempt_a, exempt_b):
-    """Multiply ``w_pen`` of edges with both ends within ``radius`` of the polyline by ``factor``."""
+    """Multiply ``w_pen`` of edges with both ends within ``radius`` of the polyline by ``factor``.
+
+    Edges touching ``exempt_a``/``exempt_b`` (start and goal) are left alone, except
+    the direct edge between them (else a free straight line would win every search).
+    """
     n = nodes.shape[0]
     near = np.zeros(n, dtype=np.bool_)
     r2 = radius * radius
@@ -317,14 +321,15 @@ def penalise_near(nodes, edges, w_pen, path_pts, radius, factor, exempt_a, exemp
     for e in range(edges.shape[0]):
         u = edges[e, 0]
         v = edges[e, 1]
-        if u == exempt_a or u == exempt_b or v == exempt_a or v == exempt_b:
+        direct = (u == exempt_a and v == exempt_b) or (u == exempt_b and v == exempt_a)
+        if not direct and (u == exempt_a or u == exempt_b or v == exempt_a or v == exempt_b):
             continue
         if near[u] and near[v]:
             w_pen[e] *= factor
 
 
 @nb.njit(cache=True)
-def shortcut(pts, rate, phi, x0, y0, res, step, window):
+def shortcut(pts, rate, phi, x0, y0, res, window):
     """Greedy shortcutting: from each kept vertex jump to the farthest vertex within
     ``window`` whose straight segment is free and no costlier than the path between."""
     m = pts.shape[0]
@@ -332,7 +337,7 @@ def shortcut(pts, rate, phi, x0, y0, res, step, window):
         return pts.copy()
     seg = np.empty(m - 1)
     for k in range(m - 1):
-        seg[k] = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+        seg[k] = _seg_integral(pts[k, 0], pts[k, 1], pts[k + 1, 0], pts[k + 1, 1], rate, phi, x0, y0, res)[0]
     keep = np.zeros(m, dtype=np.bool_)
     keep[0] = True
     i = 0
@@ -341,7 +346,7 @@ def shortcut(pts, rate, phi, x0, y0, res, step, window):
         acc = seg[i]
         for j in range(i + 2, min(m, i + window + 1)):
             acc += seg[j - 1]
-            c = _seg_integral(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], rate, phi, x0, y0, res, step)[0]
+            c = _seg_integral(pts[i, 0], pts[i, 1], pts[j, 0], pts[j, 1], rate, phi, x0, y0, res)[0]
             if math.isfinite(c) and c <= acc + 1e-12:
                 best = j
         keep[best] = True
@@ -433,12 +438,8 @@ def hausdorff_below(a, b, thr):
     return True
 
 
-_DIRS = np.array([[1.0, 0.0], [-1.0, 0.0], [0.0, 1.0], [0.0, -1.0],
-                  [0.7071, 0.7071], [0.7071, -0.7071], [-0.7071, 0.7071], [-0.7071, -0.7071]])
-
-
 @nb.njit(cache=True)
-def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
+def refine(pts, rate, phi, x0, y0, res, spacing, scales, passes):
     """Local refinement of a polyline: resample every ``spacing`` m, then coordinate
     descent moving each interior vertex by ``±scale`` along x, y and the diagonals
     when that lowers the cost of its two segments (and keeps them free).
@@ -449,10 +450,13 @@ def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
     m = d.shape[0]
     if m <= 2:
         return d
-    dirs = _DIRS
+    dirs = np.empty((8, 2))
+    for q in range(8):
+        dirs[q, 0] = math.cos(q * math.pi / 4)
+        dirs[q, 1] = math.sin(q * math.pi / 4)
     seg = np.empty(m - 1)
     for k in range(m - 1):
-        seg[k] = _seg_integral(d[k, 0], d[k, 1], d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+        seg[k] = _seg_integral(d[k, 0], d[k, 1], d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res)[0]
     for s in range(scales.shape[0]):
         sc = scales[s]
         for _ in range(passes):
@@ -467,10 +471,10 @@ def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
                 for q in range(8):
                     nx_ = d[k, 0] + sc * dirs[q, 0]
                     ny_ = d[k, 1] + sc * dirs[q, 1]
-                    a = _seg_integral(d[k - 1, 0], d[k - 1, 1], nx_, ny_, rate, phi, x0, y0, res, step)[0]
+                    a = _seg_integral(d[k - 1, 0], d[k - 1, 1], nx_, ny_, rate, phi, x0, y0, res)[0]
                     if not math.isfinite(a) or a >= best:
                         continue
-                    b = _seg_integral(nx_, ny_, d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res, step)[0]
+                    b = _seg_integral(nx_, ny_, d[k + 1, 0], d[k + 1, 1], rate, phi, x0, y0, res)[0]
                     if math.isfinite(b) and a + b < best - 1e-9:
                         best = a + b
                         bx = nx_
@@ -486,3 +490,28 @@ def refine(pts, rate, phi, x0, y0, res, step, spacing, scales, passes):
             if not improved:
                 break
     return d
+
+
+@nb.njit(cache=True)
+def corridor_mask(pts, nx, ny, x0, y0, res, radius):
+    """``(nx, ny)`` bool: cells whose centre is within ``radius`` m of the polyline ``pts``."""
+    out = np.zeros((nx, ny), dtype=np.bool_)
+    r2 = radius * radius
+    for k in range(pts.shape[0] - 1):
+        ax = pts[k, 0]
+        ay = pts[k, 1]
+        bx = pts[k + 1, 0]
+        by = pts[k + 1, 1]
+        i0 = max(0, int(math.floor((min(ax, bx) - radius - x0) / res)))
+        i1 = min(nx - 1, int(math.floor((max(ax, bx) + radius - x0) / res)))
+        j0 = max(0, int(math.floor((min(ay, by) - radius - y0) / res)))
+        j1 = min(ny - 1, int(math.floor((max(ay, by) + radius - y0) / res)))
+        for i in range(i0, i1 + 1):
+            cx = x0 + (i + 0.5) * res
+            for j in range(j0, j1 + 1):
+                if out[i, j]:
+                    continue
+                cy = y0 + (j + 0.5) * res
+                if _point_seg_d2(cx, cy, ax, ay, bx, by) <= r2:
+                    out[i, j] = True
+    return out

@@ -81,7 +81,7 @@ def test_plan_api_statuses(urban):
     sim = Simulator(urban, seed=0)
     pts = sim.scan().points_world
     threats = [t.waypoints[0] for t in urban.threats]
-    p = encomp.plan(pts, pose=sim.pose, goal_xy=urban.goal_xy, threats=threats)
+    p = encomp.plan(cloud=pts, pose=sim.pose, goal_xy=urban.goal_xy, threats=threats)
     assert p.ok and p.status in ("ok", "ok_snapped") and len(p.candidates) >= 1
     assert p.command[0] >= 0 and p.v_max_mps <= 2.0 and 0 <= p.threat_level <= 1
     assert p.phi.shape == p.maps.grid.shape and "atave_ms" in p.timings_ms
