@@ -58,6 +58,8 @@ def run_maps(file: str, out: str, resolution_m: float = 0.5, goal=None, png: boo
     lo = res.points[:, :2].min(axis=0)
     hi = res.points[:, :2].max(axis=0)
     hi = np.maximum(hi, lo + resolution_m)
+    # Snap the origin to whole cells so maps of overlapping files line up.
+    lo = np.floor(lo / resolution_m) * resolution_m
     grid = GridSpec.from_bounds(float(lo[0]), float(lo[1]), float(hi[0]) + 1e-6, float(hi[1]) + 1e-6, resolution_m)
     mm = build_layers(scan_stats(res, grid, cfg), cfg, goal)
     os.makedirs(out, exist_ok=True)

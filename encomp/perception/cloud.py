@@ -68,17 +68,64 @@ def _read_las(path: str) -> np.ndarray:
     return xyz
 
 
+_PLY_SIZES = {"char": 1, "uchar": 1, "int8": 1, "uint8": 1, "short": 2, "ushort": 2, "int16": 2, "uint16": 2,
+              "int": 4, "uint": 4, "int32": 4, "uint32": 4, "float": 4, "float32": 4, "double": 8, "float64": 8}
+
+
+def _header_check(path: str, suffix: str) -> None:
+    """Reject files Open3D would misread silently: wrong magic, or a body shorter
+    than the header declares (Open3D pads a truncated ASCII PCD with zeros)."""
+    with open(path, "rb") as fh:
+        data = fh.read()
+    bad = InputError
+    if suffix == ".ply":
+        if not data.startswith(b"ply"):
+            raise bad(f"path {path!r}: not a PLY file (header {data[:16]!r})")
+        end = data.find(b"end_header")
+        if end < 0:
+            raise bad(f"path {path!r}: PLY header has no end_header (truncated or malformed)")
+        header = data[:end].decode("ascii", "replace").splitlines()
+        body = data[data.index(b"\n", end) + 1:] if b"\n" in data[end:] else b""
+        fmt = next((ln.split()[1] for ln in header if ln.startswith("format")), "ascii")
+        n_vert, vsize, in_vertex = 0, 0, False
+        for ln in header:
+            parts = ln.split()
+            if parts[:1] == ["element"]:
+                in_vertex = len(parts) == 3 and parts[1] == "vertex"
+                if in_vertex:
+                    n_vert = int(parts[2])
+            elif parts[:1] == ["property"] and in_vertex and len(parts) == 3:
+                vsize += _PLY_SIZES.get(parts[1], 4)
+        have = len(body.split(b"\n")) if fmt == "ascii" else len(body) // max(vsize, 1)
+        if have < n_vert:
+            raise bad(f"path {path!r}: PLY declares {n_vert} vertices but holds only {have} (truncated)")
+        return
+    # PCD
+    end = data.find(b"\nDATA ")
+    if end < 0 or b"FIELDS" not in data[:end]:
+        raise bad(f"path {path!r}: not a PCD file (no FIELDS/DATA header; starts {data[:16]!r})")
+    header = data[:end].decode("ascii", "replace").splitlines()
+    line_end = data.find(b"\n", end + 1)
+    kind = data[end + 6:line_end if line_end >= 0 else None].strip().decode("ascii", "replace")
+    body = data[line_end + 1:] if line_end >= 0 else b""
+    fields = {ln.split()[0]: ln.split()[1:] for ln in header if ln.split()}
+    n = int(fields.get("POINTS", ["0"])[0])
+    if kind == "ascii":
+        have = sum(1 for ln in body.split(b"\n") if ln.strip())
+    elif kind == "binary":
+        size = sum(int(a) * int(b) for a, b in zip(fields.get("SIZE", []), fields.get("COUNT", ["1"] * 99)))
+        have = len(body) // max(size, 1)
+    else:  # binary_compressed: Open3D checks the compressed sizes itself
+        have = n
+    if have < n:
+        raise bad(f"path {path!r}: PCD declares {n} points but holds only {have} (truncated)")
+
+
 def _read_o3d(path: str) -> np.ndarray:
     import open3d as o3d
 
     suffix = os.path.splitext(path)[1].lower()
-    with open(path, "rb") as fh:
-        head = fh.read(64)
-    magic = {".ply": b"ply", ".pcd": None}[suffix]
-    if magic is not None and not head.startswith(magic):
-        raise InputError(f"path {path!r}: not a PLY file (header {head[:16]!r})")
-    if suffix == ".pcd" and b"VERSION" not in head and b"FIELDS" not in head and not head.startswith(b"#"):
-        raise InputError(f"path {path!r}: not a PCD file (header {head[:16]!r})")
+    _header_check(path, suffix)
     pcd = o3d.io.read_point_cloud(path, format=suffix[1:], print_progress=False)
     xyz = np.asarray(pcd.points, dtype=np.float64)
     declared = _declared_points(path, suffix)

@@ -31,6 +31,10 @@ class GroundConfig:
         dh0_m: height an object cell must exceed the opened surface by, m.
         max_slope_deg: steepest terrain slope the filter keeps as ground, deg.
         tolerance_m: a point within this height of the surface is ground, m.
+        max_extent_m: largest span (x, y or z) of one cloud, m; a wider cloud is
+            an input error unless the caller crops it (``process_scan(bounds_xy_m=...)``,
+            which :class:`~encomp.perception.FusedMap` and ``maps_from_points`` do).
+        margin_m: how far beyond a map's bounds points are kept for ground estimation, m.
     """
 
     cell_m: float = 1.0
@@ -38,9 +42,12 @@ class GroundConfig:
     dh0_m: float = 0.3
     max_slope_deg: float = 35.0
     tolerance_m: float = 0.2
+    max_extent_m: float = 2000.0
+    margin_m: float = 5.0
 
     def __post_init__(self) -> None:
-        check_fields(self, cell_m=positive, dh0_m=non_negative, tolerance_m=positive,
+        check_fields(self, cell_m=positive, dh0_m=non_negative, tolerance_m=positive, max_extent_m=positive,
+                     margin_m=non_negative,
                      max_slope_deg=(in_range, 0.0, 80.0))
         w = self.windows_cells
         if (not isinstance(w, tuple) or not w

@@ -85,13 +85,19 @@ class FusedMap:
     def update(self, scan, pose: Pose2) -> ScanResult:
         """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud or a :class:`ScanResult`.
 
-        The window is recentred on ``pose`` first. An empty or all-invalid scan
+        The window is recentred on ``pose`` first; points beyond the window (plus
+        ``config.ground.margin_m``) are dropped before processing. An empty or all-invalid scan
         leaves the map unchanged (and is still counted in ``n_scans``).
         """
         if not isinstance(pose, Pose2):
             raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")
-        res = scan if isinstance(scan, ScanResult) else process_scan(scan, self.config)
         self._recenter((pose.x_m, pose.y_m))
+        if isinstance(scan, ScanResult):
+            res = scan
+        else:
+            g, m = self.grid, self.config.ground.margin_m
+            res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m))
+            self.stats.n_outside += res.n_cropped
         if len(res.points):
             scan_stats(res, self.grid, self.config, into=self.stats)
         self.n_scans += 1

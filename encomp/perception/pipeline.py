@@ -5,6 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
@@ -25,6 +26,7 @@ class ScanResult:
     Attributes:
         points: ``(N, 3)`` the finite input points (world frame), m.
         n_dropped: input rows dropped for NaN/inf coordinates.
+        n_cropped: finite rows dropped for lying outside ``bounds_xy_m``.
         ground: ground segmentation of ``points``.
         clusters: clusters of the non-ground points (labels index ``points[~ground.is_ground]``).
         cluster_stats: per-cluster ``h_j, v_j, d_j`` and the cover decision.
@@ -33,6 +35,7 @@ class ScanResult:
 
     points: np.ndarray
     n_dropped: int
+    n_cropped: int
     ground: GroundResult
     clusters: Clusters
     cluster_stats: ClusterStats
@@ -43,17 +46,33 @@ class ScanResult:
         return int(np.count_nonzero(self.cluster_stats.is_cover))
 
 
-def process_scan(points, config: PerceptionConfig = PerceptionConfig()) -> ScanResult:
+def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None) -> ScanResult:
     """Ground removal, Euclidean clustering and cover identification of one cloud.
 
     Args:
         points: ``(N, 3)`` x, y, z in m (world frame for mapping). NaN/inf rows are
             dropped and counted; an empty cloud gives an empty, valid result.
+        bounds_xy_m: optional ``(x_min, y_min, x_max, y_max)``: points outside are
+            dropped and counted in ``n_cropped`` before anything else.
     Raises:
-        InputError: ``points`` has the wrong shape or is not numeric.
+        InputError: ``points`` has the wrong shape or is not numeric, or (without
+            bounds) spans more than ``config.ground.max_extent_m``.
     """
     cc = clean_points(points, "points")
     p = cc.points
+    n_cropped = 0
+    if bounds_xy_m is not None and len(p):
+        x0, y0, x1, y1 = (float(b) for b in bounds_xy_m)
+        keep = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
+        keep &= np.abs(p[:, 2]) <= config.ground.max_extent_m
+        n_cropped = int(len(p) - np.count_nonzero(keep))
+        if n_cropped:
+            p = p[keep]
+    if len(p):
+        span = p.max(axis=0) - p.min(axis=0)
+        if float(span.max()) > config.ground.max_extent_m:
+            raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
+                             f"GroundConfig.max_extent_m={config.ground.max_extent_m}; pass bounds_xy_m to crop")
     ground = segment_ground(p, config.ground)
     ng = ~ground.is_ground
     p_ng = p[ng]
@@ -65,7 +84,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig()) -> ScanR
     ok = lab >= 0
     cov_ng[ok] = cstats.is_cover[lab[ok]]
     is_cover[ng] = cov_ng
-    return ScanResult(p, cc.n_dropped, ground, clusters, cstats, is_cover)
+    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover)
 
 
 def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
@@ -92,5 +111,6 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
 def maps_from_points(points, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
                      goal_xy_m=None) -> MultiMap:
     """One cloud to a :class:`MultiMap` on ``grid`` (see :func:`build_layers` for the layers)."""
-    res = process_scan(points, config)
+    m = config.ground.margin_m
+    res = process_scan(points, config, (grid.x_min_m - m, grid.y_min_m - m, grid.x_max_m + m, grid.y_max_m + m))
     return build_layers(scan_stats(res, grid, config), config, goal_xy_m)
