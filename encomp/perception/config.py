@@ -21,7 +21,7 @@ class GroundConfig:
     The cloud is binned on a ``cell_m`` grid; the per-cell minimum z is opened
     (grey erosion then dilation) with growing windows as in a progressive
     morphological filter, cells that stand above the opened surface by more
-    than ``dh0_m + tan(max_slope) · half_window`` are dropped as object cells,
+    than ``min(dh0_m + tan(max_slope) · half_window, dh_max_m)`` are dropped as object cells,
     holes are filled from the nearest ground cell, and a point is ground when
     it lies within ``tolerance_m`` of the bilinear surface.
 
@@ -30,6 +30,9 @@ class GroundConfig:
         windows_cells: opening window sizes (odd cells), increasing.
         dh0_m: height an object cell must exceed the opened surface by, m.
         max_slope_deg: steepest terrain slope the filter keeps as ground, deg.
+        dh_max_m: cap of the threshold (PMF's ``dh_max``): anything standing this
+            high above the opened surface is an object at every window size, so a
+            canopy seen from afar with the ground under it shadowed is not ground.
         tolerance_m: a point within this height of the surface is ground, m.
         max_extent_m: largest span (x, y or z) of one cloud, m; a wider cloud is
             an input error unless the caller crops it (``process_scan(bounds_xy_m=...)``,
@@ -41,12 +44,13 @@ class GroundConfig:
     windows_cells: tuple[int, ...] = (3, 5, 9, 17)
     dh0_m: float = 0.3
     max_slope_deg: float = 35.0
+    dh_max_m: float = 2.0
     tolerance_m: float = 0.2
     max_extent_m: float = 2000.0
     margin_m: float = 5.0
 
     def __post_init__(self) -> None:
-        check_fields(self, cell_m=positive, dh0_m=non_negative, tolerance_m=positive, max_extent_m=positive,
+        check_fields(self, cell_m=positive, dh0_m=non_negative, dh_max_m=positive, tolerance_m=positive, max_extent_m=positive,
                      margin_m=non_negative,
                      max_slope_deg=(in_range, 0.0, 80.0))
         w = self.windows_cells

@@ -83,7 +83,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
         eroded = ndimage.minimum_filter(surf, size=w, mode="nearest")
         eroded[eroded >= _BIG] = -_BIG
         opened = ndimage.maximum_filter(eroded, size=w, mode="nearest")
-        keep &= ~(zmin - opened > config.dh0_m + tan_s * (w // 2) * c)
+        keep &= ~(zmin - opened > min(config.dh0_m + tan_s * (w // 2) * c, config.dh_max_m))
     surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope

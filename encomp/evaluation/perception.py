@@ -1,0 +1,154 @@
+"""Perception against the simulator's ground truth (top layer; issue 3 figures).
+
+Drives a LiDAR along the scenario's reference route (``covert_route``, else the
+straight start→goal line), fuses the scans into a world map covering the
+scenario and compares with :class:`encomp.sim.World`'s truth:
+
+* cover-footprint IoU: cells labelled cover (``cover ≥ shelter_cover_min``)
+  against ``World.footprint_mask(grid)`` (cover kinds, trunks for trees, cells at
+  least 25 % inside a footprint), over the cells the LiDAR saw (``cover`` not NaN:
+  some point within the cover band);
+* height error: median ``|h − h_true|`` over cells with a LiDAR point, ``h_true``
+  from ``World.height_truth(grid)``;
+* false cover: cells labelled cover outside every true footprint (and outside
+  rocks and tree canopies' trunks are still "open"), as a share of the observed
+  open cells.
+
+Run ``python -m encomp.evaluation.perception [--out DIR]`` for all three scenarios.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import time
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+from encomp.geometry import Pose2
+from encomp.maps import MultiMap
+from encomp.perception import FusedMap, PerceptionConfig, process_scan
+
+__all__ = ["PerceptionScore", "route_poses", "evaluate_perception", "main"]
+
+
+@dataclass(frozen=True)
+class PerceptionScore:
+    """Figures of one scenario (see the module docstring for the definitions)."""
+
+    scenario: str
+    n_scans: int
+    n_points_mean: float
+    cover_iou: float
+    height_median_abs_err_m: float
+    false_cover_rate: float
+    n_observed_cells: int
+    n_true_cover_cells_observed: int
+    n_labelled_cover_cells: int
+    scan_ms_median: float
+
+
+def route_poses(scenario, n_scans: int) -> list[Pose2]:
+    """``n_scans`` poses evenly spaced by arc length along the reference route, heading along it."""
+    pts = [tuple(scenario.start.xy)] + [tuple(p) for p in scenario.covert_route] + [tuple(scenario.goal_xy)]
+    xy = np.array(pts, dtype=float)
+    seg = np.hypot(*np.diff(xy, axis=0).T)
+    keep = np.concatenate([[True], seg > 1e-9])
+    xy = xy[keep]
+    s = np.concatenate([[0.0], np.cumsum(np.hypot(*np.diff(xy, axis=0).T))])
+    out = []
+    for t in np.linspace(0.0, s[-1], n_scans):
+        k = min(int(np.searchsorted(s, t, side="right")) - 1, len(xy) - 2)
+        f = (t - s[k]) / max(s[k + 1] - s[k], 1e-9)
+        p = xy[k] + f * (xy[k + 1] - xy[k])
+        d = xy[k + 1] - xy[k]
+        out.append(Pose2(float(p[0]), float(p[1]), math.atan2(d[1], d[0])))
+    return out
+
+
+def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, seed: int = 0,
+                        config: PerceptionConfig = PerceptionConfig()) -> tuple[PerceptionScore, MultiMap, dict]:
+    """Score perception on scenario ``name``; returns the score, the fused map and truth layers."""
+    from encomp.sim import Lidar, World, load_scenario
+
+    sc = load_scenario(name)
+    world = World(sc)
+    lidar = Lidar()
+    rng = np.random.default_rng(seed)
+    x0, y0, x1, y1 = sc.bounds_m
+    size = max(x1 - x0, y1 - y0)
+    fused = FusedMap(size_m=size, resolution_m=resolution_m, config=config, recenter_m=1e9,
+                     center_xy_m=(0.5 * (x0 + x1), 0.5 * (y0 + y1)))
+    times, npts = [], []
+    for pose in route_poses(sc, n_scans):
+        scan = lidar.scan(world, pose, rng)
+        pts = np.asarray(scan.points_world, dtype=np.float64)
+        npts.append(len(pts))
+        t0 = time.perf_counter()
+        res = process_scan(pts, config)
+        fused.update(res, pose)
+        times.append((time.perf_counter() - t0) * 1e3)
+    mm = fused.to_multimap(goal_xy_m=sc.goal_xy)
+    grid = mm.grid
+    truth_fp = world.footprint_mask(grid)
+    h_true = world.height_truth(grid)
+    cover = mm["cover"]
+    seen = np.isfinite(cover)
+    lab = np.nan_to_num(cover, nan=0.0) >= config.shelter_cover_min
+    inter = np.count_nonzero(lab & truth_fp & seen)
+    union = np.count_nonzero((lab | truth_fp) & seen)
+    open_seen = seen & ~truth_fp
+    h = mm["height"]
+    hs = np.isfinite(h) & np.isfinite(h_true)
+    score = PerceptionScore(
+        scenario=sc.name, n_scans=n_scans, n_points_mean=float(np.mean(npts)),
+        cover_iou=inter / union if union else float("nan"),
+        height_median_abs_err_m=float(np.median(np.abs(h[hs] - h_true[hs]))) if hs.any() else float("nan"),
+        false_cover_rate=float(np.count_nonzero(lab & open_seen) / max(np.count_nonzero(open_seen), 1)),
+        n_observed_cells=int(np.count_nonzero(seen)),
+        n_true_cover_cells_observed=int(np.count_nonzero(truth_fp & seen)),
+        n_labelled_cover_cells=int(np.count_nonzero(lab & seen)),
+        scan_ms_median=float(np.median(times)),
+    )
+    return score, mm, {"footprint": truth_fp, "height_truth": h_true}
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description="perception vs simulator ground truth")
+    ap.add_argument("--scenarios", default="urban,forest,mixed")
+    ap.add_argument("--scans", type=int, default=8)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default=None, help="folder for figures and scores.json")
+    a = ap.parse_args(argv)
+    scores = []
+    for name in a.scenarios.split(","):
+        s, mm, truth = evaluate_perception(name, a.scans, seed=a.seed)
+        scores.append(asdict(s))
+        print(json.dumps(asdict(s)))
+        if a.out:
+            import os
+
+            from encomp.plots.maps import save_comparison_png
+
+            os.makedirs(a.out, exist_ok=True)
+            err = np.abs(mm["height"] - truth["height_truth"])
+            lab = np.where(np.isfinite(mm["cover"]), (np.nan_to_num(mm["cover"]) >= 0.5).astype(float), np.nan)
+            save_comparison_png(
+                [("cover (LiDAR)", mm["cover"], (0, 1, "viridis")),
+                 ("labelled cover vs truth", lab + 2 * truth["footprint"], (0, 3, "tab10")),
+                 ("|h - h_true| (m)", err, (0, 1, "magma")),
+                 ("traversable", mm["traversable"], (0, 1, "RdYlGn"))],
+                mm.grid.extent_m, os.path.join(a.out, f"perception_{name}.png"),
+                suptitle=f"{name}: IoU {s.cover_iou:.3f}, median |dh| {s.height_median_abs_err_m:.3f} m, "
+                         f"false cover {100 * s.false_cover_rate:.2f} %")
+    if a.out:
+        import os
+
+        with open(os.path.join(a.out, "scores.json"), "w") as fh:
+            json.dump(scores, fh, indent=2)
+    return 0
+
+
+if __name__ == "__main__":  # pragma: no cover
+    raise SystemExit(main())
