@@ -18,6 +18,21 @@ def bin_min(ci, cj, z, nx, ny):
 
 
 @nb.njit(cache=True)
+def bin_min_max(ci, cj, z, nx, ny):
+    """Per-cell minimum and maximum of ``z`` (``inf`` / ``-inf`` where empty)."""
+    lo = np.full((nx, ny), np.inf)
+    hi = np.full((nx, ny), -np.inf)
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if z[k] < lo[i, j]:
+            lo[i, j] = z[k]
+        if z[k] > hi[i, j]:
+            hi[i, j] = z[k]
+    return lo, hi
+
+
+@nb.njit(cache=True)
 def bin_mean(ci, cj, z, mask, nx, ny):
     """Per-cell mean of ``z[mask]`` (NaN where no masked point)."""
     s = np.zeros((nx, ny))
@@ -57,7 +72,7 @@ def bilinear(surface, x0, y0, c, x, y):
 
 
 @nb.njit(cache=True)
-def accumulate(ci, cj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m,
+def accumulate(ci, cj, bi, bj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m,
                n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
     """Add one scan's points to the per-cell statistics (in place).
 
@@ -65,21 +80,27 @@ def accumulate(ci, cj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m
     at most ``band_m`` above the ground; ``zmax``: max z (``-inf`` empty);
     ``g_sum``/``g_n``: sum and count of ground z; ``obst_max``: max height
     above ground of non-ground points in ``(obst_lo_m, obst_hi_m]`` (``-inf`` none).
+    ``bi, bj``: the cells the point counts in for ``n_band``/``n_cover`` (cover
+    points pushed into the object, see ``CoverConfig.push_m``; ``-1`` outside).
     Points with ``ci < 0`` are skipped (outside the grid).
     """
     for k in range(z.shape[0]):
         i = ci[k]
         j = cj[k]
         if i < 0:
+            if bi[k] >= 0 and hag[k] <= band_m:  # pushed in from just outside
+                n_band[bi[k], bj[k]] += 1
+                if is_cover[k]:
+                    n_cover[bi[k], bj[k]] += 1
             continue
         n_all[i, j] += 1
         if z[k] > zmax[i, j]:
             zmax[i, j] = z[k]
         h = hag[k]
-        if h <= band_m:
-            n_band[i, j] += 1
+        if h <= band_m and bi[k] >= 0:
+            n_band[bi[k], bj[k]] += 1
             if is_cover[k]:
-                n_cover[i, j] += 1
+                n_cover[bi[k], bj[k]] += 1
         if is_ground[k]:
             g_sum[i, j] += z[k]
             g_n[i, j] += 1
@@ -247,8 +268,8 @@ def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
 
 
 @nb.njit(cache=True)
-def classify(surface, x0, y0, c, x, y, z, tol):
-    """Height above the surface and the ground flag (``hag ≤ tol``, pits included)."""
+def classify(surface, x0, y0, c, x, y, z, tol, below):
+    """Height above the surface and the ground flag (``-below ≤ hag ≤ tol``)."""
     g = bilinear(surface, x0, y0, c, x, y)
     n = x.shape[0]
     hag = np.empty(n)
@@ -256,7 +277,7 @@ def classify(surface, x0, y0, c, x, y, z, tol):
     for k in range(n):
         h = z[k] - g[k]
         hag[k] = h
-        isg[k] = h <= tol
+        isg[k] = h <= tol and h >= -below
     return hag, isg
 
 

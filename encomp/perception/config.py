@@ -21,7 +21,7 @@ class GroundConfig:
     The cloud is binned on a ``cell_m`` grid; the per-cell minimum z is opened
     (grey erosion then dilation) with growing windows as in a progressive
     morphological filter, cells that stand above the opened surface by more
-    than ``min(dh0_m + tan(max_slope) · half_window, dh_max_m)`` are dropped as object cells,
+    than ``dh0_m + tan(max_slope) · half_window`` (capped at ``dh_max_m``) are dropped as object cells,
     holes are filled from the nearest ground cell, and a point is ground when
     it lies within ``tolerance_m`` of the bilinear surface.
 
@@ -29,11 +29,22 @@ class GroundConfig:
         cell_m: ground-surface cell size, m.
         windows_cells: opening window sizes (odd cells), increasing.
         dh0_m: height an object cell must exceed the opened surface by, m.
-        max_slope_deg: steepest terrain slope the filter keeps as ground, deg.
+        max_slope_deg: terrain slope the filter assumes between a cell and the
+            ground around it, deg (a plane of any slope is kept exactly: the
+            opening of a linear surface is itself; this bounds curvature).
+        max_cell_spread_m: a cell whose points span more than this in z (a
+            facade whose base is shadowed, a trunk, foliage) never defines the
+            surface; its ground is filled from the nearest flat ground cell, m.
         dh_max_m: cap of the threshold (PMF's ``dh_max``): anything standing this
             high above the opened surface is an object at every window size, so a
             canopy seen from afar with the ground under it shadowed is not ground.
-        tolerance_m: a point within this height of the surface is ground, m.
+        dh_max_window_cells: the cap applies to windows up to this size only;
+            larger windows (which find ground far from a facade seen over an
+            obstacle) use the slope threshold alone, so they do not cut hilltops.
+        tolerance_m: a point within this height above the surface is ground, m.
+        max_below_m: a point up to this far below the surface is ground (pits,
+            noise); farther below, the surface estimate is wrong there (a facade
+            seen over an obstacle, its base shadowed) and the point is not ground, m.
         max_extent_m: largest span (x, y or z) of one cloud, m; a wider cloud is
             an input error unless the caller crops it (``process_scan(bounds_xy_m=...)``,
             which :class:`~encomp.perception.FusedMap` and ``maps_from_points`` do).
@@ -41,18 +52,23 @@ class GroundConfig:
     """
 
     cell_m: float = 1.0
-    windows_cells: tuple[int, ...] = (3, 5, 9, 17)
+    windows_cells: tuple[int, ...] = (3, 5, 9, 17, 33)
     dh0_m: float = 0.3
-    max_slope_deg: float = 35.0
+    max_slope_deg: float = 20.0
     dh_max_m: float = 2.0
+    dh_max_window_cells: int = 17
+    max_cell_spread_m: float = 1.0
     tolerance_m: float = 0.2
+    max_below_m: float = 1.0
     max_extent_m: float = 2000.0
     margin_m: float = 5.0
 
     def __post_init__(self) -> None:
-        check_fields(self, cell_m=positive, dh0_m=non_negative, dh_max_m=positive, tolerance_m=positive, max_extent_m=positive,
+        check_fields(self, cell_m=positive, dh0_m=non_negative, dh_max_m=positive, max_cell_spread_m=positive, tolerance_m=positive,
+                     max_below_m=non_negative, max_extent_m=positive,
                      margin_m=non_negative,
-                     max_slope_deg=(in_range, 0.0, 80.0))
+                     max_slope_deg=(in_range, 0.0, 80.0),
+                     dh_max_window_cells=positive_int)
         w = self.windows_cells
         if (not isinstance(w, tuple) or not w
                 or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 or k % 2 == 0 for k in w)
@@ -113,6 +129,11 @@ class CoverConfig:
             not enter the cover density ``c_ij`` (numerator nor denominator),
             so a cell under a canopy is not cover, and a wall cell is 1.
             ``inf`` gives the paper's literal ``c_ij`` over all points.
+        push_m: when the sensor position is known (fusion), cover points count
+            in the cover map ``push_m`` further along their ray (away from the
+            sensor): a LiDAR return lies on the object's surface and the solid is
+            behind it, so range noise does not smear a face lying on a cell
+            boundary into the free cell in front of it. 0 disables it.
     """
 
     h_min_m: float = 0.5
@@ -121,10 +142,11 @@ class CoverConfig:
     min_points: int = 3
     max_base_height_m: float = 1.0
     band_m: float = 2.5
+    push_m: float = 0.08
 
     def __post_init__(self) -> None:
         check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
-                     min_points=positive_int)
+                     min_points=positive_int, push_m=non_negative)
         for name in ("max_base_height_m", "band_m"):
             v = getattr(self, name)
             try:

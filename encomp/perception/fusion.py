@@ -83,7 +83,8 @@ class FusedMap:
         self.stats = fresh
 
     def update(self, scan, pose: Pose2) -> ScanResult:
-        """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud or a :class:`ScanResult`.
+        """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud or a :class:`ScanResult`
+        taken with the sensor above ``pose`` (its position orients ``CoverConfig.push_m``).
 
         The window is recentred on ``pose`` first; points beyond the window (plus
         ``config.ground.margin_m``) are dropped before processing. An empty or all-invalid scan
@@ -99,7 +100,7 @@ class FusedMap:
             res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m))
             self.stats.n_outside += res.n_cropped
         if len(res.points):
-            scan_stats(res, self.grid, self.config, into=self.stats)
+            scan_stats(res, self.grid, self.config, into=self.stats, origin_xy_m=(pose.x_m, pose.y_m))
         self.n_scans += 1
         return res
 

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from encomp.perception._kernels import bilinear, bin_mean, bin_min, cell_index, classify, ground_candidates
+from encomp.perception._kernels import bilinear, bin_mean, bin_min_max, cell_index, classify, ground_candidates
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -72,9 +72,12 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
     y0 = math.floor(y.min() / c) * c
     ci, cj, nx, ny = cell_index(x, y, x0, y0, c)
 
-    zmin = bin_min(ci, cj, z, nx, ny)
+    zmin, zmax = bin_min_max(ci, cj, z, nx, ny)
     observed = np.isfinite(zmin)
-    keep = observed.copy()
+    # Cells with a tall column of points (a facade seen over an obstacle, a
+    # trunk, foliage) do not define the surface; their ground comes from the fill.
+    flat = observed & (zmax - zmin <= config.max_cell_spread_m)
+    keep = flat if flat.any() else observed.copy()
     tan_s = math.tan(math.radians(config.max_slope_deg))
     for w in config.windows_cells:
         if w == 1:
@@ -83,7 +86,10 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
         eroded = ndimage.minimum_filter(surf, size=w, mode="nearest")
         eroded[eroded >= _BIG] = -_BIG
         opened = ndimage.maximum_filter(eroded, size=w, mode="nearest")
-        keep &= ~(zmin - opened > min(config.dh0_m + tan_s * (w // 2) * c, config.dh_max_m))
+        thr = config.dh0_m + tan_s * (w // 2) * c
+        if w <= config.dh_max_window_cells:
+            thr = min(thr, config.dh_max_m)
+        keep &= ~(zmin - opened > thr)
     surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope
@@ -98,6 +104,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
         surface = _fill_nearest(np.where(valid, mean, 0.0), valid)
     else:
         surface = surface1
-    # Points below the surface (pits, noise) count as ground, not objects.
-    hag, is_ground = classify(surface, x0, y0, c, x, y, z, config.tolerance_m)
+    # Points a little below the surface (pits, noise) are ground; far below, the
+    # surface there is wrong (a facade whose base was shadowed): not ground.
+    hag, is_ground = classify(surface, x0, y0, c, x, y, z, config.tolerance_m, config.max_below_m)
     return GroundResult(is_ground, hag, surface, (x0, y0), c)

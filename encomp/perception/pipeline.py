@@ -88,20 +88,33 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
 
 
 def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
-               into: CellStats | None = None) -> CellStats:
+               into: CellStats | None = None, origin_xy_m=None) -> CellStats:
     """Bin a processed scan into per-cell statistics on ``grid`` (points outside are skipped).
 
-    With ``into`` the statistics are added to that accumulator (same grid) and it is returned.
+    Args:
+        into: add to this accumulator (same grid) and return it.
+        origin_xy_m: sensor position; when given, cover points count in the cover
+            map ``config.cover.push_m`` further along their ray (see :class:`CoverConfig`).
     """
     stats = CellStats.empty(grid) if into is None else into
     p = result.points
     if len(p) == 0:
         return stats
-    ci, cj, n_out = grid_cells(p[:, 0], p[:, 1], grid.x_min_m, grid.y_min_m, grid.resolution_m,
-                               grid.nx, grid.ny, SNAP_CELLS)
+    x, y = p[:, 0], p[:, 1]
+    args = (grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS)
+    ci, cj, n_out = grid_cells(x, y, *args)
     stats.n_outside += n_out
+    push = float(config.cover.push_m)
+    if origin_xy_m is not None and push > 0 and result.is_cover.any():
+        dx = x - float(origin_xy_m[0])
+        dy = y - float(origin_xy_m[1])
+        r = np.maximum(np.hypot(dx, dy), 1e-9)
+        f = np.where(result.is_cover, push / r, 0.0)
+        bi, bj, _ = grid_cells(x + f * dx, y + f * dy, *args)
+    else:
+        bi, bj = ci, cj
     t = config.traversability
-    accumulate(ci, cj, np.ascontiguousarray(p[:, 2]), result.ground.height_above_ground_m,
+    accumulate(ci, cj, bi, bj, np.ascontiguousarray(p[:, 2]), result.ground.height_above_ground_m,
                result.ground.is_ground, result.is_cover, float(config.cover.band_m),
                0.0, float(t.robot_height_m + t.clearance_m),
                stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max)
