@@ -114,6 +114,11 @@ def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, 
     return score, mm, {"footprint": truth_fp, "height_truth": h_true}
 
 
+def _relabel(code):
+    # code = labelled + 2·truth: 0 open, 1 false cover, 2 missed, 3 hit
+    return code
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="perception vs simulator ground truth")
     ap.add_argument("--scenarios", default="urban,forest,mixed")
@@ -133,10 +138,13 @@ def main(argv: list[str] | None = None) -> int:
 
             os.makedirs(a.out, exist_ok=True)
             err = np.abs(mm["height"] - truth["height_truth"])
-            lab = np.where(np.isfinite(mm["cover"]), (np.nan_to_num(mm["cover"]) >= 0.5).astype(float), np.nan)
+            lab_b = np.nan_to_num(mm["cover"]) >= 0.5
+            # 0 open (right), 1 false cover, 2 missed cover, 3 cover (right); NaN unseen
+            lab = np.where(np.isfinite(mm["cover"]), lab_b.astype(float) + 2 * truth["footprint"] - (
+                lab_b & truth["footprint"]) * 0, np.nan)
             save_comparison_png(
                 [("cover (LiDAR)", mm["cover"], (0, 1, "viridis")),
-                 ("labelled cover vs truth", lab + 2 * truth["footprint"], (0, 3, "tab10")),
+                 ("0 open 1 false 2 missed 3 hit", _relabel(lab), (-0.5, 3.5, "tab10_4")),
                  ("|h - h_true| (m)", err, (0, 1, "magma")),
                  ("traversable", mm["traversable"], (0, 1, "RdYlGn"))],
                 mm.grid.extent_m, os.path.join(a.out, f"perception_{name}.png"),

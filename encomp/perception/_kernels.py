@@ -404,3 +404,91 @@ def stamp_shelter(cover, n_all, cover_min, radius_cells):
             if n_all[i, j] == 0 and out[i, j] <= 0:
                 out[i, j] = np.nan
     return out
+
+
+@nb.njit(cache=True)
+def cone_envelope(z, rise_per_cell):
+    """``ref[c] = min over cells c' of z[c'] + rise · chamfer_dist(c, c')`` (two raster passes).
+
+    ``z`` holds ``inf`` where unobserved. Chamfer weights 1 and √2 (8-neighbour),
+    which overestimates Euclidean distance by at most ~8 %, so the test it feeds is
+    conservative (flags less).
+    """
+    nx, ny = z.shape
+    ref = z.copy()
+    a = rise_per_cell
+    b = rise_per_cell * 1.4142135623730951
+    for i in range(nx):
+        for j in range(ny):
+            v = ref[i, j]
+            if i > 0:
+                v = min(v, ref[i - 1, j] + a)
+                if j > 0:
+                    v = min(v, ref[i - 1, j - 1] + b)
+                if j < ny - 1:
+                    v = min(v, ref[i - 1, j + 1] + b)
+            if j > 0:
+                v = min(v, ref[i, j - 1] + a)
+            ref[i, j] = v
+    for i in range(nx - 1, -1, -1):
+        for j in range(ny - 1, -1, -1):
+            v = ref[i, j]
+            if i < nx - 1:
+                v = min(v, ref[i + 1, j] + a)
+                if j > 0:
+                    v = min(v, ref[i + 1, j - 1] + b)
+                if j < ny - 1:
+                    v = min(v, ref[i + 1, j + 1] + b)
+            if j < ny - 1:
+                v = min(v, ref[i, j + 1] + a)
+            ref[i, j] = v
+    return ref
+
+
+@nb.njit(cache=True)
+def chamfer_fill(values, valid):
+    """Fill invalid cells with the value of the (chamfer-)nearest valid cell (two raster passes)."""
+    nx, ny = values.shape
+    big = 1e18
+    dist = np.where(valid, 0.0, big)
+    out = values.copy()
+    b = 1.4142135623730951
+    for i in range(nx):
+        for j in range(ny):
+            d = dist[i, j]
+            v = out[i, j]
+            if i > 0:
+                if dist[i - 1, j] + 1.0 < d:
+                    d = dist[i - 1, j] + 1.0
+                    v = out[i - 1, j]
+                if j > 0 and dist[i - 1, j - 1] + b < d:
+                    d = dist[i - 1, j - 1] + b
+                    v = out[i - 1, j - 1]
+                if j < ny - 1 and dist[i - 1, j + 1] + b < d:
+                    d = dist[i - 1, j + 1] + b
+                    v = out[i - 1, j + 1]
+            if j > 0 and dist[i, j - 1] + 1.0 < d:
+                d = dist[i, j - 1] + 1.0
+                v = out[i, j - 1]
+            dist[i, j] = d
+            out[i, j] = v
+    for i in range(nx - 1, -1, -1):
+        for j in range(ny - 1, -1, -1):
+            d = dist[i, j]
+            v = out[i, j]
+            if i < nx - 1:
+                if dist[i + 1, j] + 1.0 < d:
+                    d = dist[i + 1, j] + 1.0
+                    v = out[i + 1, j]
+                if j > 0 and dist[i + 1, j - 1] + b < d:
+                    d = dist[i + 1, j - 1] + b
+                    v = out[i + 1, j - 1]
+                if j < ny - 1 and dist[i + 1, j + 1] + b < d:
+                    d = dist[i + 1, j + 1] + b
+                    v = out[i + 1, j + 1]
+            if j < ny - 1 and dist[i, j + 1] + 1.0 < d:
+                d = dist[i, j + 1] + 1.0
+                v = out[i, j + 1]
+            dist[i, j] = d
+            out[i, j] = v
+    return out

@@ -18,12 +18,19 @@ __all__ = ["GroundConfig", "ClusterConfig", "CoverConfig", "TraversabilityConfig
 class GroundConfig:
     """Ground segmentation: a local lowest-point surface, not a global plane.
 
-    The cloud is binned on a ``cell_m`` grid; the per-cell minimum z is opened
-    (grey erosion then dilation) with growing windows as in a progressive
-    morphological filter, cells that stand above the opened surface by more
-    than ``dh0_m + tan(max_slope) · half_window`` (capped at ``dh_max_m``) are dropped as object cells,
-    holes are filled from the nearest ground cell, and a point is ground when
-    it lies within ``tolerance_m`` of the bilinear surface.
+    The cloud is binned on a ``cell_m`` grid of per-cell minima. A cell may
+    define the surface when (1) its points span at most ``max_cell_spread_m``
+    in z, (2) it passes a slope-cone test (no observed cell lower by more than
+    ``dh0_m + tan(cone_slope)·distance``, Vosselman 2000), and (3) it survives
+    a progressive morphological opening (Zhang et al. 2003) with
+    ``windows_cells`` (threshold ``dh0_m + tan(max_slope)·half_window``). The
+    other cells are filled from the nearest surviving cell, the surface is
+    re-estimated as the mean of the points near it, and a point is ground when
+    ``−max_below_m ≤ z − surface ≤ tolerance_m`` (bilinear surface).
+
+    Limitation: terrain steeper than ``cone_slope_deg`` over several metres is
+    partly cut (its upper part reads as objects); raise it for steep terrain
+    at the cost of missing canopies and facades whose base is shadowed.
 
     Attributes:
         cell_m: ground-surface cell size, m.
@@ -32,15 +39,12 @@ class GroundConfig:
         max_slope_deg: terrain slope the filter assumes between a cell and the
             ground around it, deg (a plane of any slope is kept exactly: the
             opening of a linear surface is itself; this bounds curvature).
+        cone_slope_deg: slope-cone test: a cell lying above some observed cell by
+            more than ``dh0_m + tan(cone_slope)·distance`` is not ground; must
+            exceed the steepest terrain slope (steeper terrain is cut), deg. 90 disables.
         max_cell_spread_m: a cell whose points span more than this in z (a
             facade whose base is shadowed, a trunk, foliage) never defines the
             surface; its ground is filled from the nearest flat ground cell, m.
-        dh_max_m: cap of the threshold (PMF's ``dh_max``): anything standing this
-            high above the opened surface is an object at every window size, so a
-            canopy seen from afar with the ground under it shadowed is not ground.
-        dh_max_window_cells: the cap applies to windows up to this size only;
-            larger windows (which find ground far from a facade seen over an
-            obstacle) use the slope threshold alone, so they do not cut hilltops.
         tolerance_m: a point within this height above the surface is ground, m.
         max_below_m: a point up to this far below the surface is ground (pits,
             noise); farther below, the surface estimate is wrong there (a facade
@@ -52,11 +56,10 @@ class GroundConfig:
     """
 
     cell_m: float = 1.0
-    windows_cells: tuple[int, ...] = (3, 5, 9, 17, 33)
+    windows_cells: tuple[int, ...] = (5, 17)
     dh0_m: float = 0.3
-    max_slope_deg: float = 20.0
-    dh_max_m: float = 2.0
-    dh_max_window_cells: int = 17
+    max_slope_deg: float = 35.0
+    cone_slope_deg: float = 20.0
     max_cell_spread_m: float = 1.0
     tolerance_m: float = 0.2
     max_below_m: float = 1.0
@@ -64,16 +67,15 @@ class GroundConfig:
     margin_m: float = 5.0
 
     def __post_init__(self) -> None:
-        check_fields(self, cell_m=positive, dh0_m=non_negative, dh_max_m=positive, max_cell_spread_m=positive, tolerance_m=positive,
+        check_fields(self, cell_m=positive, dh0_m=non_negative, max_cell_spread_m=positive, tolerance_m=positive,
                      max_below_m=non_negative, max_extent_m=positive,
                      margin_m=non_negative,
-                     max_slope_deg=(in_range, 0.0, 80.0),
-                     dh_max_window_cells=positive_int)
+                     max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0))
         w = self.windows_cells
-        if (not isinstance(w, tuple) or not w
+        if (not isinstance(w, tuple)
                 or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 or k % 2 == 0 for k in w)
                 or list(w) != sorted(w)):
-            raise ConfigError(f"GroundConfig.windows_cells must be increasing odd positive ints, got {w!r}")
+            raise ConfigError(f"GroundConfig.windows_cells must be a tuple of increasing odd positive ints (may be empty), got {w!r}")
 
 
 @dataclass(frozen=True)
@@ -141,7 +143,7 @@ class CoverConfig:
     v_min_m3: float = 0.03
     min_points: int = 3
     max_base_height_m: float = 1.0
-    band_m: float = 2.5
+    band_m: float = 2.0
     push_m: float = 0.08
 
     def __post_init__(self) -> None:

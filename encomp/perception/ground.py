@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from encomp.perception._kernels import bilinear, bin_mean, bin_min_max, cell_index, classify, ground_candidates
+from encomp.perception._kernels import bilinear, bin_mean, bin_min_max, cell_index, chamfer_fill, cone_envelope, classify, ground_candidates
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -52,8 +52,7 @@ class GroundResult:
 def _fill_nearest(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
     if valid.all():
         return a
-    idx = ndimage.distance_transform_edt(~valid, return_distances=False, return_indices=True)
-    return a[tuple(idx)]
+    return chamfer_fill(a, valid)
 
 
 def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) -> GroundResult:
@@ -86,10 +85,14 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
         eroded = ndimage.minimum_filter(surf, size=w, mode="nearest")
         eroded[eroded >= _BIG] = -_BIG
         opened = ndimage.maximum_filter(eroded, size=w, mode="nearest")
-        thr = config.dh0_m + tan_s * (w // 2) * c
-        if w <= config.dh_max_window_cells:
-            thr = min(thr, config.dh_max_m)
-        keep &= ~(zmin - opened > thr)
+        keep &= ~(zmin - opened > config.dh0_m + tan_s * (w // 2) * c)
+    # Slope-cone test (Vosselman 2000): a cell is not ground when some observed
+    # cell is lower by more than dh0 + tan(cone_slope)·distance. Unlike the opening
+    # it needs no ground all around, so a canopy or facade amid shadowed cells
+    # is caught as long as some ground was seen within reach of the cone.
+    if config.cone_slope_deg < 90.0:
+        ref = cone_envelope(np.where(observed, zmin, np.inf), math.tan(math.radians(config.cone_slope_deg)) * c)
+        keep &= ~(zmin - ref > config.dh0_m)
     surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope

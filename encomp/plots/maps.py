@@ -61,8 +61,13 @@ def save_comparison_png(panels: list[tuple[str, np.ndarray, tuple]], extent, pat
     """Side-by-side panels ``(title, layer[i, j], (vmin, vmax, cmap))`` on one extent."""
     fig, axes = plt.subplots(1, len(panels), figsize=(5 * len(panels), 4.6))
     for ax, (title, a, (vmin, vmax, cm)) in zip(np.atleast_1d(axes), panels):
-        cmap = plt.get_cmap(cm).copy()
-        cmap.set_bad("0.75")
+        if cm == "tab10_4":  # four categories: open, false, missed, hit
+            from matplotlib.colors import ListedColormap
+
+            cmap = ListedColormap(["#dddddd", "#d62728", "#1f77b4", "#2ca02c"])
+        else:
+            cmap = plt.get_cmap(cm).copy()
+        cmap.set_bad("white")
         im = ax.imshow(np.ma.masked_invalid(np.asarray(a, dtype=float)).T, origin="lower", extent=extent,
                        cmap=cmap, vmin=vmin, vmax=vmax, interpolation="nearest")
         ax.set_title(title)
