@@ -492,3 +492,124 @@ def chamfer_fill(values, valid):
             dist[i, j] = d
             out[i, j] = v
     return out
+
+
+@nb.njit(cache=True)
+def finite_rows(a):
+    """Boolean mask of the rows of ``(N, 3)`` ``a`` whose three entries are finite."""
+    n = a.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = np.isfinite(a[k, 0]) and np.isfinite(a[k, 1]) and np.isfinite(a[k, 2])
+    return out
+
+
+@nb.njit(cache=True)
+def cluster_reduce(points, hag, labels, m):
+    """Per-cluster count, bounding box and lowest height above ground (labels ``-1`` skipped)."""
+    cnt = np.zeros(m, dtype=np.int64)
+    bmin = np.full((m, 3), np.inf)
+    bmax = np.full((m, 3), -np.inf)
+    base = np.full(m, np.inf)
+    for k in range(points.shape[0]):
+        l = labels[k]
+        if l < 0:
+            continue
+        cnt[l] += 1
+        for d in range(3):
+            v = points[k, d]
+            if v < bmin[l, d]:
+                bmin[l, d] = v
+            if v > bmax[l, d]:
+                bmax[l, d] = v
+        if hag[k] < base[l]:
+            base[l] = hag[k]
+    return cnt, bmin, bmax, base
+
+
+@nb.njit(cache=True)
+def accumulate_scan(points, hag, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
+                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
+    """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
+    along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
+    and the statistics of :func:`accumulate`. Returns the number of points outside."""
+    n_out = 0
+    for k in range(points.shape[0]):
+        x = points[k, 0]
+        y = points[k, 1]
+        z = points[k, 2]
+        i = int(np.floor((x - x0) / d + snap))
+        j = int(np.floor((y - y0) / d + snap))
+        inside = i >= 0 and i < nx and j >= 0 and j < ny
+        h = hag[k]
+        if inside:
+            n_all[i, j] += 1
+            if z > zmax[i, j]:
+                zmax[i, j] = z
+            if is_ground[k]:
+                g_sum[i, j] += z
+                g_n[i, j] += 1
+            elif h > 0.0 and h <= obst_hi_m:
+                if h > obst_max[i, j]:
+                    obst_max[i, j] = h
+        else:
+            n_out += 1
+        if h <= band_m:
+            bi = i
+            bj = j
+            if is_cover[k] and push > 0.0:
+                dx = x - ox
+                dy = y - oy
+                r = np.sqrt(dx * dx + dy * dy)
+                if r > 1e-9:
+                    bi = int(np.floor((x + push * dx / r - x0) / d + snap))
+                    bj = int(np.floor((y + push * dy / r - y0) / d + snap))
+            if bi >= 0 and bi < nx and bj >= 0 and bj < ny:
+                n_band[bi, bj] += 1
+                if is_cover[k]:
+                    n_cover[bi, bj] += 1
+    return n_out
+
+
+@nb.njit(cache=True)
+def bbox3(points):
+    """``(lo (3,), hi (3,))`` of ``(N ≥ 1, 3)`` points (numpy's axis-0 reductions are slow here)."""
+    lo = points[0].copy()
+    hi = points[0].copy()
+    for k in range(1, points.shape[0]):
+        for d in range(3):
+            v = points[k, d]
+            if v < lo[d]:
+                lo[d] = v
+            if v > hi[d]:
+                hi[d] = v
+    return lo, hi
+
+
+@nb.njit(cache=True)
+def crop_xy(points, x0, y0, x1, y1, zabs):
+    """Mask of points inside ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``."""
+    n = points.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = (points[k, 0] >= x0 and points[k, 0] <= x1 and points[k, 1] >= y0 and points[k, 1] <= y1
+                  and abs(points[k, 2]) <= zabs)
+    return out
+
+
+@nb.njit(cache=True)
+def voxelize(points, vx, vy, vz):
+    """Voxel coordinates ``(vi, vj, vk)`` from the cloud's lower corner and the grid dims."""
+    lo, hi = bbox3(points)
+    n = points.shape[0]
+    vi = np.empty(n, dtype=np.int64)
+    vj = np.empty(n, dtype=np.int64)
+    vk = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        vi[k] = int((points[k, 0] - lo[0]) / vx)
+        vj[k] = int((points[k, 1] - lo[1]) / vy)
+        vk[k] = int((points[k, 2] - lo[2]) / vz)
+    nx = int((hi[0] - lo[0]) / vx) + 1
+    ny = int((hi[1] - lo[1]) / vy) + 2
+    nz = int((hi[2] - lo[2]) / vz) + 2
+    return vi, vj, vk, nx, ny, nz

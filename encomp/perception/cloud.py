@@ -13,6 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.errors import InputError
+from encomp.perception._kernels import finite_rows
 
 __all__ = ["CleanCloud", "clean_points", "read_point_cloud", "SUPPORTED_SUFFIXES"]
 
@@ -47,12 +48,12 @@ def clean_points(points, name: str = "points") -> CleanCloud:
         a = a.reshape(0, 3)
     if a.ndim != 2 or a.shape[1] < 3:
         raise InputError(f"{name} must have shape (N, 3), got {a.shape}")
-    a = a[:, :3]
-    ok = np.isfinite(a).all(axis=1)
+    a = np.ascontiguousarray(a[:, :3])
+    ok = finite_rows(a)
     n_bad = int(a.shape[0] - np.count_nonzero(ok))
     if n_bad:
         a = a[ok]
-    return CleanCloud(np.ascontiguousarray(a), n_bad)
+    return CleanCloud(a, n_bad)
 
 
 def _read_las(path: str) -> np.ndarray:

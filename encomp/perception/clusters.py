@@ -5,7 +5,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encomp.perception._kernels import dense_voxel_labels, voxel_components
+from encomp.perception._kernels import cluster_reduce, dense_voxel_labels, voxel_components, voxelize
 
 #: Largest dense voxel index (cells) before falling back to the sorted sparse index.
 _DENSE_MAX_VOXELS = 8_000_000
@@ -53,15 +53,12 @@ class ClusterStats:
 
 def _voxel_clusters(points: np.ndarray, config: ClusterConfig) -> Clusters:
     n = len(points)
-    lo = points.min(axis=0)
-    vox = np.array([config.voxel_xy_m, config.voxel_xy_m, config.voxel_z_m])
-    v = ((points - lo) / vox).astype(np.int64)
-    ny = int(v[:, 1].max()) + 2
-    nz = int(v[:, 2].max()) + 2
-    nxv = int(v[:, 0].max()) + 1
+    vi, vj, vk, nxv, ny, nz = voxelize(np.ascontiguousarray(points, dtype=np.float64), config.voxel_xy_m,
+                                       config.voxel_xy_m, config.voxel_z_m)
     if nxv * ny * nz <= _DENSE_MAX_VOXELS:
-        labels = dense_voxel_labels(v[:, 0], v[:, 1], v[:, 2], nxv, ny, nz)
+        labels = dense_voxel_labels(vi, vj, vk, nxv, ny, nz)
         return Clusters(labels, int(labels.max()) + 1)
+    v = np.column_stack([vi, vj, vk])
     key = (v[:, 0] * ny + v[:, 1]) * nz + v[:, 2]
     keys, inverse = np.unique(key, return_inverse=True)
     vi = keys // (ny * nz)
@@ -107,18 +104,9 @@ def cluster_stats(points: np.ndarray, height_above_ground_m: np.ndarray, cluster
         clusters: labels of ``points``.
     """
     m = clusters.n_clusters
-    lab = clusters.labels
-    ok = lab >= 0
-    lab_ok = lab[ok]
-    p = points[ok]
-    cnt = np.bincount(lab_ok, minlength=m).astype(np.int64)
-    bmin = np.full((m, 3), np.inf)
-    bmax = np.full((m, 3), -np.inf)
-    for d in range(3):
-        np.minimum.at(bmin[:, d], lab_ok, p[:, d])
-        np.maximum.at(bmax[:, d], lab_ok, p[:, d])
-    base = np.full(m, np.inf)
-    np.minimum.at(base, lab_ok, height_above_ground_m[ok])
+    cnt, bmin, bmax, base = cluster_reduce(np.ascontiguousarray(points, dtype=np.float64),
+                                           np.ascontiguousarray(height_above_ground_m, dtype=np.float64),
+                                           clusters.labels, m)
     h = bmax[:, 2] - bmin[:, 2]
     vol = (bmax[:, 0] - bmin[:, 0]) * (bmax[:, 1] - bmin[:, 1]) * h
     with np.errstate(divide="ignore", invalid="ignore"):

@@ -9,7 +9,7 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import accumulate, grid_cells
+from encomp.perception._kernels import accumulate_scan, bbox3, crop_xy
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
 from encomp.perception.config import PerceptionConfig
@@ -63,13 +63,13 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     n_cropped = 0
     if bounds_xy_m is not None and len(p):
         x0, y0, x1, y1 = (float(b) for b in bounds_xy_m)
-        keep = (p[:, 0] >= x0) & (p[:, 0] <= x1) & (p[:, 1] >= y0) & (p[:, 1] <= y1)
-        keep &= np.abs(p[:, 2]) <= config.ground.max_extent_m
+        keep = crop_xy(p, x0, y0, x1, y1, config.ground.max_extent_m)
         n_cropped = int(len(p) - np.count_nonzero(keep))
         if n_cropped:
             p = p[keep]
     if len(p):
-        span = p.max(axis=0) - p.min(axis=0)
+        lo, hi = bbox3(p)
+        span = hi - lo
         if float(span.max()) > config.ground.max_extent_m:
             raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
                              f"GroundConfig.max_extent_m={config.ground.max_extent_m}; pass bounds_xy_m to crop")
@@ -100,24 +100,14 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     p = result.points
     if len(p) == 0:
         return stats
-    x, y = p[:, 0], p[:, 1]
-    args = (grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS)
-    ci, cj, n_out = grid_cells(x, y, *args)
-    stats.n_outside += n_out
-    push = float(config.cover.push_m)
-    if origin_xy_m is not None and push > 0 and result.is_cover.any():
-        dx = x - float(origin_xy_m[0])
-        dy = y - float(origin_xy_m[1])
-        r = np.maximum(np.hypot(dx, dy), 1e-9)
-        f = np.where(result.is_cover, push / r, 0.0)
-        bi, bj, _ = grid_cells(x + f * dx, y + f * dy, *args)
-    else:
-        bi, bj = ci, cj
+    push = float(config.cover.push_m) if origin_xy_m is not None else 0.0
+    ox, oy = (float(origin_xy_m[0]), float(origin_xy_m[1])) if origin_xy_m is not None else (0.0, 0.0)
     t = config.traversability
-    accumulate(ci, cj, bi, bj, np.ascontiguousarray(p[:, 2]), result.ground.height_above_ground_m,
-               result.ground.is_ground, result.is_cover, float(config.cover.band_m),
-               0.0, float(t.robot_height_m + t.clearance_m),
-               stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max)
+    stats.n_outside += accumulate_scan(
+        p, result.ground.height_above_ground_m, result.ground.is_ground, result.is_cover,
+        grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
+        float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
+        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max)
     return stats
 
 

@@ -125,3 +125,17 @@ def test_bad_cover_config_is_typed_error_naming_field(kw):
     field = next(iter(kw))
     with pytest.raises(ConfigError, match=field):
         CoverConfig(**kw)
+
+
+def test_sparse_voxel_fallback_gives_the_same_partition(monkeypatch):
+    import encomp.perception.clusters as C
+
+    rng = np.random.default_rng(7)
+    pts = np.concatenate([rng.normal([0, 0, 1], 0.3, (200, 3)), rng.normal([5, 5, 1], 0.3, (200, 3)),
+                          rng.uniform(-20, 20, (50, 3))])
+    a = cluster_points(pts).labels
+    monkeypatch.setattr(C, "_DENSE_MAX_VOXELS", 0)
+    b = cluster_points(pts).labels
+    # same partition: a one-to-one map between label sets
+    pairs = set(zip(a.tolist(), b.tolist()))
+    assert len(pairs) == len(set(a.tolist())) == len(set(b.tolist()))
