@@ -34,7 +34,9 @@ class GroundConfig:
 
     Attributes:
         cell_m: ground-surface cell size, m.
-        windows_cells: opening window sizes (odd cells), increasing.
+        windows_cells: opening window sizes (odd cells), increasing; empty (default)
+            skips the opening: on the simulated scenes it changed the cover IoU by
+            under 0.01 once the cone test was in, at about 1.4 ms per scan.
         dh0_m: height an object cell must exceed the opened surface by, m.
         max_slope_deg: terrain slope the filter assumes between a cell and the
             ground around it, deg (a plane of any slope is kept exactly: the
@@ -56,7 +58,7 @@ class GroundConfig:
     """
 
     cell_m: float = 1.0
-    windows_cells: tuple[int, ...] = (5, 17)
+    windows_cells: tuple[int, ...] = ()
     dh0_m: float = 0.3
     max_slope_deg: float = 35.0
     cone_slope_deg: float = 20.0
