@@ -10,8 +10,10 @@ scenario and compares with :class:`encomp.sim.World`'s truth:
   some point within the cover band);
 * height error: median ``|h − h_true|`` over cells with a LiDAR point, ``h_true``
   from ``World.height_truth(grid)``;
-* false cover: cells labelled cover outside every true footprint (and outside
-  rocks and tree canopies' trunks are still "open"), as a share of the observed
+  (``height_median_abs_err_open_sky_m``: the same over cells outside every tree
+  canopy, where the truth is not a canopy top a ground LiDAR cannot see);
+* false cover: cells labelled cover outside every true cover footprint (rocks
+  and the ground under canopies count as open), as a share of the observed
   open cells.
 
 Run ``python -m encomp.evaluation.perception [--out DIR]`` for all three scenarios.
@@ -42,6 +44,7 @@ class PerceptionScore:
     n_points_mean: float
     cover_iou: float
     height_median_abs_err_m: float
+    height_median_abs_err_open_sky_m: float
     false_cover_rate: float
     n_observed_cells: int
     n_true_cover_cells_observed: int
@@ -101,10 +104,14 @@ def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, 
     open_seen = seen & ~truth_fp
     h = mm["height"]
     hs = np.isfinite(h) & np.isfinite(h_true)
+    canopy = world.footprint_mask(grid, kinds=("tree",), include_canopy=True, min_fraction=1e-9)
+    hs_open = hs & ~canopy
     score = PerceptionScore(
         scenario=sc.name, n_scans=n_scans, n_points_mean=float(np.mean(npts)),
         cover_iou=inter / union if union else float("nan"),
         height_median_abs_err_m=float(np.median(np.abs(h[hs] - h_true[hs]))) if hs.any() else float("nan"),
+        height_median_abs_err_open_sky_m=(float(np.median(np.abs(h[hs_open] - h_true[hs_open])))
+                                          if hs_open.any() else float("nan")),
         false_cover_rate=float(np.count_nonzero(lab & open_seen) / max(np.count_nonzero(open_seen), 1)),
         n_observed_cells=int(np.count_nonzero(seen)),
         n_true_cover_cells_observed=int(np.count_nonzero(truth_fp & seen)),

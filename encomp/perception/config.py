@@ -137,7 +137,10 @@ class CoverConfig:
             in the cover map ``push_m`` further along their ray (away from the
             sensor): a LiDAR return lies on the object's surface and the solid is
             behind it, so range noise does not smear a face lying on a cell
-            boundary into the free cell in front of it. 0 disables it.
+            boundary into the free cell in front of it. 0 disables it. Default
+            0.15 m: half a thin wall (0.3 m), inside a 0.15 m-radius trunk;
+            measured on the simulated scenes (0.08 / 0.15 / 0.25 m: urban IoU
+            0.86 / 0.87 / 0.83, forest 0.48 / 0.52 / 0.53).
     """
 
     h_min_m: float = 0.5
@@ -146,7 +149,7 @@ class CoverConfig:
     min_points: int = 3
     max_base_height_m: float = 1.0
     band_m: float = 2.0
-    push_m: float = 0.08
+    push_m: float = 0.15
 
     def __post_init__(self) -> None:
         check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
