@@ -28,11 +28,13 @@ def _eq_nan(a, b):
 
 def test_fusion_of_two_scans_equals_one_scan_of_the_union():
     left, right = _two_scans()
+    # the sensor position orients CoverConfig.push_m, so both scans are taken from
+    # the same spot (headings differ); the window does not move (recenter_m)
     fused = FusedMap(size_m=20.0, resolution_m=0.5)
-    fused.update(left, Pose2(-2, 0, 0))
-    fused.update(right, Pose2(2, 0, 1.0))
+    fused.update(left, Pose2(0.5, 0, 0))
+    fused.update(right, Pose2(0.5, 0, 1.0))
     union = FusedMap(size_m=20.0, resolution_m=0.5)
-    union.update(np.concatenate([left, right]), Pose2(0, 0, 0))
+    union.update(np.concatenate([left, right]), Pose2(0.5, 0, 2.0))
     assert fused.grid.same_as(union.grid)
     for name, a in fused.stats.arrays().items():
         _eq_nan(a, getattr(union.stats, name))
