@@ -528,11 +528,12 @@ def cluster_reduce(points, hag, labels, m):
 
 
 @nb.njit(cache=True)
-def accumulate_scan(points, hag, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
+def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
                     obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
-    and the statistics of :func:`accumulate`. Returns the number of points outside."""
+    and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
+    Returns the number of points outside."""
     n_out = 0
     for k in range(points.shape[0]):
         x = points[k, 0]
@@ -554,7 +555,7 @@ def accumulate_scan(points, hag, is_ground, is_cover, x0, y0, d, nx, ny, snap, o
                     obst_max[i, j] = h
         else:
             n_out += 1
-        if h <= band_m:
+        if band_h[k] <= band_m:
             bi = i
             bj = j
             if is_cover[k] and push > 0.0:

@@ -31,6 +31,11 @@ class ScanResult:
         clusters: clusters of the non-ground points (labels index ``points[~ground.is_ground]``).
         cluster_stats: per-cluster ``h_j, v_j, d_j`` and the cover decision.
         is_cover: ``(N,)`` bool, point belongs to a cover object.
+        band_height_m: ``(N,)`` height tested against ``CoverConfig.band_m``: above
+            the local ground for non-cover points; for cover points above their
+            object's lowest point (plus that point's height above ground when
+            positive), so a wrong ground estimate under a canopy seen from afar
+            does not pull the canopy into the band.
     """
 
     points: np.ndarray
@@ -40,6 +45,7 @@ class ScanResult:
     clusters: Clusters
     cluster_stats: ClusterStats
     is_cover: np.ndarray
+    band_height_m: np.ndarray
 
     @property
     def n_cover_objects(self) -> int:
@@ -84,7 +90,14 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     ok = lab >= 0
     cov_ng[ok] = cstats.is_cover[lab[ok]]
     is_cover[ng] = cov_ng
-    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover)
+    band_h = ground.height_above_ground_m.copy()
+    if cov_ng.any():
+        lab_c = lab[cov_ng]
+        zc = p_ng[cov_ng, 2]
+        band_h_ng = band_h[ng]
+        band_h_ng[cov_ng] = (zc - cstats.bbox_min[lab_c, 2]) + np.maximum(cstats.base_height_m[lab_c], 0.0)
+        band_h[ng] = band_h_ng
+    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h)
 
 
 def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
@@ -104,7 +117,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     ox, oy = (float(origin_xy_m[0]), float(origin_xy_m[1])) if origin_xy_m is not None else (0.0, 0.0)
     t = config.traversability
     stats.n_outside += accumulate_scan(
-        p, result.ground.height_above_ground_m, result.ground.is_ground, result.is_cover,
+        p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, result.is_cover,
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
         float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max)
