@@ -614,3 +614,24 @@ def voxelize(points, vx, vy, vz):
     ny = int((hi[1] - lo[1]) / vy) + 2
     nz = int((hi[2] - lo[2]) / vz) + 2
     return vi, vj, vk, nx, ny, nz
+
+
+@nb.njit(cache=True)
+def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, z):
+    """Per-point cover flag and cover-band height (see ``ScanResult.band_height_m``).
+
+    ``labels_ng`` labels the non-ground points in their order within the cloud.
+    """
+    n = is_ground.shape[0]
+    is_cover = np.zeros(n, dtype=np.bool_)
+    band_h = hag.copy()
+    q = 0
+    for k in range(n):
+        if is_ground[k]:
+            continue
+        l = labels_ng[q]
+        q += 1
+        if l >= 0 and cluster_cover[l]:
+            is_cover[k] = True
+            band_h[k] = (z[k] - cluster_zmin[l]) + max(cluster_base[l], 0.0)
+    return is_cover, band_h

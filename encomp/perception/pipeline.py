@@ -9,7 +9,7 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import accumulate_scan, bbox3, crop_xy
+from encomp.perception._kernels import accumulate_scan, bbox3, crop_xy, point_cover_band
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
 from encomp.perception.config import PerceptionConfig
@@ -80,23 +80,12 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
                              f"GroundConfig.max_extent_m={config.ground.max_extent_m}; pass bounds_xy_m to crop")
     ground = segment_ground(p, config.ground)
-    ng = ~ground.is_ground
-    p_ng = p[ng]
+    p_ng = p[np.flatnonzero(~ground.is_ground)]
     clusters = cluster_points(p_ng, config.cluster)
-    cstats = cluster_stats(p_ng, ground.height_above_ground_m[ng], clusters, config.cover)
-    is_cover = np.zeros(len(p), bool)
-    lab = clusters.labels
-    cov_ng = np.zeros(len(p_ng), bool)
-    ok = lab >= 0
-    cov_ng[ok] = cstats.is_cover[lab[ok]]
-    is_cover[ng] = cov_ng
-    band_h = ground.height_above_ground_m.copy()
-    if cov_ng.any():
-        lab_c = lab[cov_ng]
-        zc = p_ng[cov_ng, 2]
-        band_h_ng = band_h[ng]
-        band_h_ng[cov_ng] = (zc - cstats.bbox_min[lab_c, 2]) + np.maximum(cstats.base_height_m[lab_c], 0.0)
-        band_h[ng] = band_h_ng
+    cstats = cluster_stats(p_ng, ground.height_above_ground_m[~ground.is_ground], clusters, config.cover)
+    is_cover, band_h = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
+                                        np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
+                                        ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
     return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h)
 
 
