@@ -71,7 +71,8 @@ def route_poses(scenario, n_scans: int) -> list[Pose2]:
 
 
 def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, seed: int = 0,
-                        config: PerceptionConfig = PerceptionConfig()) -> tuple[PerceptionScore, MultiMap, dict]:
+                        config: PerceptionConfig = PerceptionConfig(),
+                        ground_prior: bool = True) -> tuple[PerceptionScore, MultiMap, dict]:
     """Score perception on scenario ``name``; returns the score, the fused map and truth layers."""
     from encomp.sim import Lidar, World, load_scenario
 
@@ -82,15 +83,14 @@ def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, 
     x0, y0, x1, y1 = sc.bounds_m
     size = max(x1 - x0, y1 - y0)
     fused = FusedMap(size_m=size, resolution_m=resolution_m, config=config, recenter_m=1e9,
-                     center_xy_m=(0.5 * (x0 + x1), 0.5 * (y0 + y1)))
+                     center_xy_m=(0.5 * (x0 + x1), 0.5 * (y0 + y1)), ground_prior=ground_prior)
     times, npts = [], []
     for pose in route_poses(sc, n_scans):
         scan = lidar.scan(world, pose, rng)
         pts = np.asarray(scan.points_world, dtype=np.float64)
         npts.append(len(pts))
         t0 = time.perf_counter()
-        res = process_scan(pts, config)
-        fused.update(res, pose)
+        fused.update(pts, pose)
         times.append((time.perf_counter() - t0) * 1e3)
     mm = fused.to_multimap(goal_xy_m=sc.goal_xy)
     grid = mm.grid

@@ -635,3 +635,23 @@ def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_
             is_cover[k] = True
             band_h[k] = (z[k] - cluster_zmin[l]) + max(cluster_base[l], 0.0)
     return is_cover, band_h
+
+
+@nb.njit(cache=True)
+def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
+    """Mean ground height of a fused map (``g_sum/g_n``, grid ``px0, py0, pd``) at the
+    centres of an ``nx × ny`` grid of ``c`` cells from ``(x0, y0)``; NaN unknown."""
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        x = x0 + (i + 0.5) * c
+        pi = int(np.floor((x - px0) / pd + snap))
+        if pi < 0 or pi >= pnx:
+            continue
+        for j in range(ny):
+            y = y0 + (j + 0.5) * c
+            pj = int(np.floor((y - py0) / pd + snap))
+            if pj < 0 or pj >= pny:
+                continue
+            if g_n[pi, pj] > 0:
+                out[i, j] = g_sum[pi, pj] / g_n[pi, pj]
+    return out

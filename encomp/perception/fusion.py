@@ -34,11 +34,16 @@ class FusedMap:
         resolution_m: cell size, m.
         config: perception settings.
         recenter_m: distance from the centre that triggers a shift (default size/4).
+        center_xy_m: initial window centre, m.
+        ground_prior: give each new raw scan the fused ground seen so far as a
+            prior for its ground segmentation (see ``segment_ground``). Then the
+            order of scans matters; with ``False`` fusing scans equals
+            processing their union.
     """
 
     def __init__(self, size_m: float = 100.0, resolution_m: float = 0.5,
                  config: PerceptionConfig = PerceptionConfig(), recenter_m: float | None = None,
-                 center_xy_m=(0.0, 0.0)) -> None:
+                 center_xy_m=(0.0, 0.0), ground_prior: bool = True) -> None:
         for name, v in (("size_m", size_m), ("resolution_m", resolution_m)):
             if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be a positive finite number, got {v!r}")
@@ -48,6 +53,7 @@ class FusedMap:
         if self.n < 1:
             raise InputError(f"size_m={size_m!r} is smaller than one cell of {resolution_m!r} m")
         self.recenter_m = float(size_m) / 4 if recenter_m is None else float(recenter_m)
+        self.ground_prior = bool(ground_prior)
         self.stats = CellStats.empty(self._grid_at(center_xy_m))
         self.n_scans = 0
 
@@ -97,7 +103,11 @@ class FusedMap:
             res = scan
         else:
             g, m = self.grid, self.config.ground.margin_m
-            res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m))
+            prior = None
+            if self.ground_prior and self.n_scans > 0:
+                prior = (g, self.stats.g_sum, self.stats.g_n)
+            res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m),
+                               ground_prior=prior)
             self.stats.n_outside += res.n_cropped
         if len(res.points):
             scan_stats(res, self.grid, self.config, into=self.stats, origin_xy_m=(pose.x_m, pose.y_m))

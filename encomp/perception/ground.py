@@ -10,9 +10,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
-from encomp.perception._kernels import bilinear, bin_mean, bin_min_max, cell_index, chamfer_fill, cone_envelope, classify, ground_candidates
+from encomp.grid import SNAP_CELLS
+from encomp.perception._kernels import (bilinear, bin_mean, bin_min_max, cell_index, chamfer_fill,
+                                         classify, cone_envelope, ground_candidates, sample_prior)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -55,9 +56,15 @@ def _fill_nearest(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return chamfer_fill(a, valid)
 
 
-def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) -> GroundResult:
+def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), prior=None) -> GroundResult:
     """Split ``points`` ``(N, 3)`` (finite, m) into ground and non-ground.
 
+    Args:
+        prior: optional ``(GridSpec, g_sum, g_n)``: sums and counts of ground-point
+            z per cell from earlier scans (a fused map's ``CellStats``): their means
+            join the cone test as observed ground and fill cells this scan
+            could not tell, so a canopy seen over shadowed ground is not taken
+            for ground where the ground was seen before.
     An empty cloud gives empty arrays and an empty surface.
     """
     n = len(points)
@@ -90,10 +97,25 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
     # cell is lower by more than dh0 + tan(cone_slope)·distance. Unlike the opening
     # it needs no ground all around, so a canopy or facade amid shadowed cells
     # is caught as long as some ground was seen within reach of the cone.
+    prior_z = None
+    if prior is not None:
+        pgrid, g_sum, g_n = prior
+        prior_z = sample_prior(x0, y0, c, nx, ny, pgrid.x_min_m, pgrid.y_min_m, pgrid.resolution_m,
+                               pgrid.nx, pgrid.ny, SNAP_CELLS, g_sum, g_n)
+        if not np.isfinite(prior_z).any():
+            prior_z = None
     if config.cone_slope_deg < 90.0:
-        ref = cone_envelope(np.where(observed, zmin, np.inf), math.tan(math.radians(config.cone_slope_deg)) * c)
+        zc = np.where(observed, zmin, np.inf)
+        if prior_z is not None:
+            zc = np.fmin(zc, np.where(np.isfinite(prior_z), prior_z, np.inf))
+        ref = cone_envelope(zc, math.tan(math.radians(config.cone_slope_deg)) * c)
         keep &= ~(zmin - ref > config.dh0_m)
-    surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
+    if prior_z is not None:
+        use_prior = ~keep & np.isfinite(prior_z)
+        base = np.where(keep, zmin, np.where(use_prior, prior_z, 0.0))
+        surface1 = _fill_nearest(base, keep | use_prior)
+    else:
+        surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope
     # rise across a cell, then re-estimate the surface as their per-cell mean.

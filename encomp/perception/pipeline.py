@@ -52,7 +52,8 @@ class ScanResult:
         return int(np.count_nonzero(self.cluster_stats.is_cover))
 
 
-def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None) -> ScanResult:
+def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None,
+                 ground_prior=None) -> ScanResult:
     """Ground removal, Euclidean clustering and cover identification of one cloud.
 
     Args:
@@ -60,6 +61,8 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             dropped and counted; an empty cloud gives an empty, valid result.
         bounds_xy_m: optional ``(x_min, y_min, x_max, y_max)``: points outside are
             dropped and counted in ``n_cropped`` before anything else.
+        ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
+            :func:`~encomp.perception.ground.segment_ground`).
     Raises:
         InputError: ``points`` has the wrong shape or is not numeric, or (without
             bounds) spans more than ``config.ground.max_extent_m``.
@@ -79,7 +82,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         if float(span.max()) > config.ground.max_extent_m:
             raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
                              f"GroundConfig.max_extent_m={config.ground.max_extent_m}; pass bounds_xy_m to crop")
-    ground = segment_ground(p, config.ground)
+    ground = segment_ground(p, config.ground, ground_prior)
     p_ng = p[np.flatnonzero(~ground.is_ground)]
     clusters = cluster_points(p_ng, config.cluster)
     cstats = cluster_stats(p_ng, ground.height_above_ground_m[~ground.is_ground], clusters, config.cover)

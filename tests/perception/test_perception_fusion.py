@@ -30,10 +30,11 @@ def test_fusion_of_two_scans_equals_one_scan_of_the_union():
     left, right = _two_scans()
     # the sensor position orients CoverConfig.push_m, so both scans are taken from
     # the same spot (headings differ); the window does not move (recenter_m)
-    fused = FusedMap(size_m=20.0, resolution_m=0.5)
+    # and the ground prior (which makes the order of scans matter) is off
+    fused = FusedMap(size_m=20.0, resolution_m=0.5, ground_prior=False)
     fused.update(left, Pose2(0.5, 0, 0))
     fused.update(right, Pose2(0.5, 0, 1.0))
-    union = FusedMap(size_m=20.0, resolution_m=0.5)
+    union = FusedMap(size_m=20.0, resolution_m=0.5, ground_prior=False)
     union.update(np.concatenate([left, right]), Pose2(0.5, 0, 2.0))
     assert fused.grid.same_as(union.grid)
     for name, a in fused.stats.arrays().items():
@@ -145,3 +146,14 @@ def test_property_cover_in_unit_interval_and_height_is_cell_max(seed, n, spread)
     np.maximum.at(expect, (ij[ok, 0], ij[ok, 1]), pts[ok, 2])
     expect[np.isinf(expect)] = np.nan
     _eq_nan(mm["height"], expect)
+
+
+@pytest.mark.parametrize("prior", [True, False])
+def test_ground_prior_from_earlier_scans(prior):
+    """A patch floating 3 m up, seen alone (its ground shadowed), is ground for a lone
+    scan but not once the ground under it was fused from an earlier scan."""
+    fused = FusedMap(size_m=30.0, resolution_m=0.5, ground_prior=prior)
+    fused.update(lattice_ground(-15, 15, -15, 15, 0.25), Pose2(0, 0, 0))
+    patch = lattice_ground(2, 6, 2, 6, 0.2) + [0.0, 0.0, 3.0]
+    res = fused.update(patch, Pose2(0, 0, 0))
+    assert res.ground.is_ground.any() != prior
