@@ -29,9 +29,10 @@ def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
     pose = Pose2(0.0, 0.0, 0.3)
     fused = FusedMap(size_m=100.0, resolution_m=0.5, config=cfg)
 
+    fused.update(pts, pose)  # the next scans get the fused ground prior, as in the loop
+
     def full():
-        res = process_scan(pts, cfg)
-        fused.update(res, pose)
+        fused.update(pts, pose)  # crop, ground (with prior), clusters, cover, fusion
         return fused.to_multimap(goal_xy_m=(40.0, 10.0))
 
     out = {"perception_ms": median_ms(full, reps)}
