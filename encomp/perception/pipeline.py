@@ -1,0 +1,124 @@
+"""One scan through the perception stage: ground, clusters, cover, cell statistics."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from encomp.errors import InputError
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+from encomp.grid import SNAP_CELLS
+from encomp.perception._kernels import accumulate_scan, bbox3, crop_xy, point_cover_band
+from encomp.perception.cloud import clean_points
+from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
+from encomp.perception.config import PerceptionConfig
+from encomp.perception.ground import GroundResult, segment_ground
+from encomp.perception.layers import CellStats, build_layers
+
+__all__ = ["ScanResult", "process_scan", "scan_stats", "maps_from_points"]
+
+
+@dataclass(frozen=True)
+class ScanResult:
+    """Everything perception derived from one cloud.
+
+    Attributes:
+        points: ``(N, 3)`` the finite input points (world frame), m.
+        n_dropped: input rows dropped for NaN/inf coordinates.
+        n_cropped: finite rows dropped for lying outside ``bounds_xy_m``.
+        ground: ground segmentation of ``points``.
+        clusters: clusters of the non-ground points (labels index ``points[~ground.is_ground]``).
+        cluster_stats: per-cluster ``h_j, v_j, d_j`` and the cover decision.
+        is_cover: ``(N,)`` bool, point belongs to a cover object.
+        band_height_m: ``(N,)`` height tested against ``CoverConfig.band_m``: above
+            the local ground for non-cover points; for cover points above their
+            object's lowest point (plus that point's height above ground when
+            positive), so a wrong ground estimate under a canopy seen from afar
+            does not pull the canopy into the band.
+    """
+
+    points: np.ndarray
+    n_dropped: int
+    n_cropped: int
+    ground: GroundResult
+    clusters: Clusters
+    cluster_stats: ClusterStats
+    is_cover: np.ndarray
+    band_height_m: np.ndarray
+
+    @property
+    def n_cover_objects(self) -> int:
+        return int(np.count_nonzero(self.cluster_stats.is_cover))
+
+
+def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None,
+                 ground_prior=None) -> ScanResult:
+    """Ground removal, Euclidean clustering and cover identification of one cloud.
+
+    Args:
+        points: ``(N, 3)`` x, y, z in m (world frame for mapping). NaN/inf rows are
+            dropped and counted; an empty cloud gives an empty, valid result.
+        bounds_xy_m: optional ``(x_min, y_min, x_max, y_max)``: points outside are
+            dropped and counted in ``n_cropped`` before anything else.
+        ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
+            :func:`~encomp.perception.ground.segment_ground`).
+    Raises:
+        InputError: ``points`` has the wrong shape or is not numeric, or (without
+            bounds) spans more than ``config.ground.max_extent_m``.
+    """
+    cc = clean_points(points, "points")
+    p = cc.points
+    n_cropped = 0
+    if bounds_xy_m is not None and len(p):
+        x0, y0, x1, y1 = (float(b) for b in bounds_xy_m)
+        keep = crop_xy(p, x0, y0, x1, y1, config.ground.max_extent_m)
+        n_cropped = int(len(p) - np.count_nonzero(keep))
+        if n_cropped:
+            p = p[keep]
+    if len(p):
+        lo, hi = bbox3(p)
+        span = hi - lo
+        if float(span.max()) > config.ground.max_extent_m:
+            raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
+                             f"GroundConfig.max_extent_m={config.ground.max_extent_m}; pass bounds_xy_m to crop")
+    ground = segment_ground(p, config.ground, ground_prior)
+    p_ng = p[np.flatnonzero(~ground.is_ground)]
+    clusters = cluster_points(p_ng, config.cluster)
+    cstats = cluster_stats(p_ng, ground.height_above_ground_m[~ground.is_ground], clusters, config.cover)
+    is_cover, band_h = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
+                                        np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
+                                        ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
+    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h)
+
+
+def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
+               into: CellStats | None = None, origin_xy_m=None) -> CellStats:
+    """Bin a processed scan into per-cell statistics on ``grid`` (points outside are skipped).
+
+    Args:
+        into: add to this accumulator (same grid) and return it.
+        origin_xy_m: sensor position; when given, cover points count in the cover
+            map ``config.cover.push_m`` further along their ray (see :class:`CoverConfig`).
+    """
+    stats = CellStats.empty(grid) if into is None else into
+    p = result.points
+    if len(p) == 0:
+        return stats
+    push = float(config.cover.push_m) if origin_xy_m is not None else 0.0
+    ox, oy = (float(origin_xy_m[0]), float(origin_xy_m[1])) if origin_xy_m is not None else (0.0, 0.0)
+    t = config.traversability
+    stats.n_outside += accumulate_scan(
+        p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, result.is_cover,
+        grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
+        float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
+        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max)
+    return stats
+
+
+def maps_from_points(points, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
+                     goal_xy_m=None) -> MultiMap:
+    """One cloud to a :class:`MultiMap` on ``grid`` (see :func:`build_layers` for the layers)."""
+    m = config.ground.margin_m
+    res = process_scan(points, config, (grid.x_min_m - m, grid.y_min_m - m, grid.x_max_m + m, grid.y_max_m + m))
+    return build_layers(scan_stats(res, grid, config), config, goal_xy_m)
