@@ -18,6 +18,21 @@ def bin_min(ci, cj, z, nx, ny):
 
 
 @nb.njit(cache=True)
+def bin_min_max(ci, cj, z, nx, ny):
+    """Per-cell minimum and maximum of ``z`` (``inf`` / ``-inf`` where empty)."""
+    lo = np.full((nx, ny), np.inf)
+    hi = np.full((nx, ny), -np.inf)
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if z[k] < lo[i, j]:
+            lo[i, j] = z[k]
+        if z[k] > hi[i, j]:
+            hi[i, j] = z[k]
+    return lo, hi
+
+
+@nb.njit(cache=True)
 def bin_mean(ci, cj, z, mask, nx, ny):
     """Per-cell mean of ``z[mask]`` (NaN where no masked point)."""
     s = np.zeros((nx, ny))
@@ -57,7 +72,7 @@ def bilinear(surface, x0, y0, c, x, y):
 
 
 @nb.njit(cache=True)
-def accumulate(ci, cj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m,
+def accumulate(ci, cj, bi, bj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m,
                n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
     """Add one scan's points to the per-cell statistics (in place).
 
@@ -65,21 +80,27 @@ def accumulate(ci, cj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m
     at most ``band_m`` above the ground; ``zmax``: max z (``-inf`` empty);
     ``g_sum``/``g_n``: sum and count of ground z; ``obst_max``: max height
     above ground of non-ground points in ``(obst_lo_m, obst_hi_m]`` (``-inf`` none).
+    ``bi, bj``: the cells the point counts in for ``n_band``/``n_cover`` (cover
+    points pushed into the object, see ``CoverConfig.push_m``; ``-1`` outside).
     Points with ``ci < 0`` are skipped (outside the grid).
     """
     for k in range(z.shape[0]):
         i = ci[k]
         j = cj[k]
         if i < 0:
+            if bi[k] >= 0 and hag[k] <= band_m:  # pushed in from just outside
+                n_band[bi[k], bj[k]] += 1
+                if is_cover[k]:
+                    n_cover[bi[k], bj[k]] += 1
             continue
         n_all[i, j] += 1
         if z[k] > zmax[i, j]:
             zmax[i, j] = z[k]
         h = hag[k]
-        if h <= band_m:
-            n_band[i, j] += 1
+        if h <= band_m and bi[k] >= 0:
+            n_band[bi[k], bj[k]] += 1
             if is_cover[k]:
-                n_cover[i, j] += 1
+                n_cover[bi[k], bj[k]] += 1
         if is_ground[k]:
             g_sum[i, j] += z[k]
             g_n[i, j] += 1
@@ -247,8 +268,8 @@ def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
 
 
 @nb.njit(cache=True)
-def classify(surface, x0, y0, c, x, y, z, tol):
-    """Height above the surface and the ground flag (``hag ≤ tol``, pits included)."""
+def classify(surface, x0, y0, c, x, y, z, tol, below):
+    """Height above the surface and the ground flag (``-below ≤ hag ≤ tol``)."""
     g = bilinear(surface, x0, y0, c, x, y)
     n = x.shape[0]
     hag = np.empty(n)
@@ -256,7 +277,7 @@ def classify(surface, x0, y0, c, x, y, z, tol):
     for k in range(n):
         h = z[k] - g[k]
         hag[k] = h
-        isg[k] = h <= tol
+        isg[k] = h <= tol and h >= -below
     return hag, isg
 
 
@@ -382,4 +403,255 @@ def stamp_shelter(cover, n_all, cover_min, radius_cells):
         for j in range(ny):
             if n_all[i, j] == 0 and out[i, j] <= 0:
                 out[i, j] = np.nan
+    return out
+
+
+@nb.njit(cache=True)
+def cone_envelope(z, rise_per_cell):
+    """``ref[c] = min over cells c' of z[c'] + rise · chamfer_dist(c, c')`` (two raster passes).
+
+    ``z`` holds ``inf`` where unobserved. Chamfer weights 1 and √2 (8-neighbour),
+    which overestimates Euclidean distance by at most ~8 %, so the test it feeds is
+    conservative (flags less).
+    """
+    nx, ny = z.shape
+    ref = z.copy()
+    a = rise_per_cell
+    b = rise_per_cell * 1.4142135623730951
+    for i in range(nx):
+        for j in range(ny):
+            v = ref[i, j]
+            if i > 0:
+                v = min(v, ref[i - 1, j] + a)
+                if j > 0:
+                    v = min(v, ref[i - 1, j - 1] + b)
+                if j < ny - 1:
+                    v = min(v, ref[i - 1, j + 1] + b)
+            if j > 0:
+                v = min(v, ref[i, j - 1] + a)
+            ref[i, j] = v
+    for i in range(nx - 1, -1, -1):
+        for j in range(ny - 1, -1, -1):
+            v = ref[i, j]
+            if i < nx - 1:
+                v = min(v, ref[i + 1, j] + a)
+                if j > 0:
+                    v = min(v, ref[i + 1, j - 1] + b)
+                if j < ny - 1:
+                    v = min(v, ref[i + 1, j + 1] + b)
+            if j < ny - 1:
+                v = min(v, ref[i, j + 1] + a)
+            ref[i, j] = v
+    return ref
+
+
+@nb.njit(cache=True)
+def chamfer_fill(values, valid):
+    """Fill invalid cells with the value of the (chamfer-)nearest valid cell (two raster passes)."""
+    nx, ny = values.shape
+    big = 1e18
+    dist = np.where(valid, 0.0, big)
+    out = values.copy()
+    b = 1.4142135623730951
+    for i in range(nx):
+        for j in range(ny):
+            d = dist[i, j]
+            v = out[i, j]
+            if i > 0:
+                if dist[i - 1, j] + 1.0 < d:
+                    d = dist[i - 1, j] + 1.0
+                    v = out[i - 1, j]
+                if j > 0 and dist[i - 1, j - 1] + b < d:
+                    d = dist[i - 1, j - 1] + b
+                    v = out[i - 1, j - 1]
+                if j < ny - 1 and dist[i - 1, j + 1] + b < d:
+                    d = dist[i - 1, j + 1] + b
+                    v = out[i - 1, j + 1]
+            if j > 0 and dist[i, j - 1] + 1.0 < d:
+                d = dist[i, j - 1] + 1.0
+                v = out[i, j - 1]
+            dist[i, j] = d
+            out[i, j] = v
+    for i in range(nx - 1, -1, -1):
+        for j in range(ny - 1, -1, -1):
+            d = dist[i, j]
+            v = out[i, j]
+            if i < nx - 1:
+                if dist[i + 1, j] + 1.0 < d:
+                    d = dist[i + 1, j] + 1.0
+                    v = out[i + 1, j]
+                if j > 0 and dist[i + 1, j - 1] + b < d:
+                    d = dist[i + 1, j - 1] + b
+                    v = out[i + 1, j - 1]
+                if j < ny - 1 and dist[i + 1, j + 1] + b < d:
+                    d = dist[i + 1, j + 1] + b
+                    v = out[i + 1, j + 1]
+            if j < ny - 1 and dist[i, j + 1] + 1.0 < d:
+                d = dist[i, j + 1] + 1.0
+                v = out[i, j + 1]
+            dist[i, j] = d
+            out[i, j] = v
+    return out
+
+
+@nb.njit(cache=True)
+def finite_rows(a):
+    """Boolean mask of the rows of ``(N, 3)`` ``a`` whose three entries are finite."""
+    n = a.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = np.isfinite(a[k, 0]) and np.isfinite(a[k, 1]) and np.isfinite(a[k, 2])
+    return out
+
+
+@nb.njit(cache=True)
+def cluster_reduce(points, hag, labels, m):
+    """Per-cluster count, bounding box and lowest height above ground (labels ``-1`` skipped)."""
+    cnt = np.zeros(m, dtype=np.int64)
+    bmin = np.full((m, 3), np.inf)
+    bmax = np.full((m, 3), -np.inf)
+    base = np.full(m, np.inf)
+    for k in range(points.shape[0]):
+        l = labels[k]
+        if l < 0:
+            continue
+        cnt[l] += 1
+        for d in range(3):
+            v = points[k, d]
+            if v < bmin[l, d]:
+                bmin[l, d] = v
+            if v > bmax[l, d]:
+                bmax[l, d] = v
+        if hag[k] < base[l]:
+            base[l] = hag[k]
+    return cnt, bmin, bmax, base
+
+
+@nb.njit(cache=True)
+def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
+                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
+    """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
+    along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
+    and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
+    Returns the number of points outside."""
+    n_out = 0
+    for k in range(points.shape[0]):
+        x = points[k, 0]
+        y = points[k, 1]
+        z = points[k, 2]
+        i = int(np.floor((x - x0) / d + snap))
+        j = int(np.floor((y - y0) / d + snap))
+        inside = i >= 0 and i < nx and j >= 0 and j < ny
+        h = hag[k]
+        if inside:
+            n_all[i, j] += 1
+            if z > zmax[i, j]:
+                zmax[i, j] = z
+            if is_ground[k]:
+                g_sum[i, j] += z
+                g_n[i, j] += 1
+            elif h > 0.0 and h <= obst_hi_m:
+                if h > obst_max[i, j]:
+                    obst_max[i, j] = h
+        else:
+            n_out += 1
+        if band_h[k] <= band_m:
+            bi = i
+            bj = j
+            if is_cover[k] and push > 0.0:
+                dx = x - ox
+                dy = y - oy
+                r = np.sqrt(dx * dx + dy * dy)
+                if r > 1e-9:
+                    bi = int(np.floor((x + push * dx / r - x0) / d + snap))
+                    bj = int(np.floor((y + push * dy / r - y0) / d + snap))
+            if bi >= 0 and bi < nx and bj >= 0 and bj < ny:
+                n_band[bi, bj] += 1
+                if is_cover[k]:
+                    n_cover[bi, bj] += 1
+    return n_out
+
+
+@nb.njit(cache=True)
+def bbox3(points):
+    """``(lo (3,), hi (3,))`` of ``(N ≥ 1, 3)`` points (numpy's axis-0 reductions are slow here)."""
+    lo = points[0].copy()
+    hi = points[0].copy()
+    for k in range(1, points.shape[0]):
+        for d in range(3):
+            v = points[k, d]
+            if v < lo[d]:
+                lo[d] = v
+            if v > hi[d]:
+                hi[d] = v
+    return lo, hi
+
+
+@nb.njit(cache=True)
+def crop_xy(points, x0, y0, x1, y1, zabs):
+    """Mask of points inside ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``."""
+    n = points.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = (points[k, 0] >= x0 and points[k, 0] <= x1 and points[k, 1] >= y0 and points[k, 1] <= y1
+                  and abs(points[k, 2]) <= zabs)
+    return out
+
+
+@nb.njit(cache=True)
+def voxelize(points, vx, vy, vz):
+    """Voxel coordinates ``(vi, vj, vk)`` from the cloud's lower corner and the grid dims."""
+    lo, hi = bbox3(points)
+    n = points.shape[0]
+    vi = np.empty(n, dtype=np.int64)
+    vj = np.empty(n, dtype=np.int64)
+    vk = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        vi[k] = int((points[k, 0] - lo[0]) / vx)
+        vj[k] = int((points[k, 1] - lo[1]) / vy)
+        vk[k] = int((points[k, 2] - lo[2]) / vz)
+    nx = int((hi[0] - lo[0]) / vx) + 1
+    ny = int((hi[1] - lo[1]) / vy) + 2
+    nz = int((hi[2] - lo[2]) / vz) + 2
+    return vi, vj, vk, nx, ny, nz
+
+
+@nb.njit(cache=True)
+def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, z):
+    """Per-point cover flag and cover-band height (see ``ScanResult.band_height_m``).
+
+    ``labels_ng`` labels the non-ground points in their order within the cloud.
+    """
+    n = is_ground.shape[0]
+    is_cover = np.zeros(n, dtype=np.bool_)
+    band_h = hag.copy()
+    q = 0
+    for k in range(n):
+        if is_ground[k]:
+            continue
+        l = labels_ng[q]
+        q += 1
+        if l >= 0 and cluster_cover[l]:
+            is_cover[k] = True
+            band_h[k] = (z[k] - cluster_zmin[l]) + max(cluster_base[l], 0.0)
+    return is_cover, band_h
+
+
+@nb.njit(cache=True)
+def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
+    """Mean ground height of a fused map (``g_sum/g_n``, grid ``px0, py0, pd``) at the
+    centres of an ``nx × ny`` grid of ``c`` cells from ``(x0, y0)``; NaN unknown."""
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        x = x0 + (i + 0.5) * c
+        pi = int(np.floor((x - px0) / pd + snap))
+        if pi < 0 or pi >= pnx:
+            continue
+        for j in range(ny):
+            y = y0 + (j + 0.5) * c
+            pj = int(np.floor((y - py0) / pd + snap))
+            if pj < 0 or pj >= pny:
+                continue
+            if g_n[pi, pj] > 0:
+                out[i, j] = g_sum[pi, pj] / g_n[pi, pj]
     return out

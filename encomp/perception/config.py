@@ -18,35 +18,66 @@ __all__ = ["GroundConfig", "ClusterConfig", "CoverConfig", "TraversabilityConfig
 class GroundConfig:
     """Ground segmentation: a local lowest-point surface, not a global plane.
 
-    The cloud is binned on a ``cell_m`` grid; the per-cell minimum z is opened
-    (grey erosion then dilation) with growing windows as in a progressive
-    morphological filter, cells that stand above the opened surface by more
-    than ``dh0_m + tan(max_slope) · half_window`` are dropped as object cells,
-    holes are filled from the nearest ground cell, and a point is ground when
-    it lies within ``tolerance_m`` of the bilinear surface.
+    The cloud is binned on a ``cell_m`` grid of per-cell minima. A cell may
+    define the surface when (1) its points span at most ``max_cell_spread_m``
+    in z, (2) it passes a slope-cone test (no observed cell lower by more than
+    ``dh0_m + tan(cone_slope)·distance``, Vosselman 2000), and (3) it survives
+    a progressive morphological opening (Zhang et al. 2003) with
+    ``windows_cells`` (threshold ``dh0_m + tan(max_slope)·half_window``). The
+    other cells are filled from the nearest surviving cell, the surface is
+    re-estimated as the mean of the points near it, and a point is ground when
+    ``−max_below_m ≤ z − surface ≤ tolerance_m`` (bilinear surface).
+
+    Limitation: terrain steeper than ``cone_slope_deg`` over several metres is
+    partly cut (its upper part reads as objects); raise it for steep terrain
+    at the cost of missing canopies and facades whose base is shadowed.
 
     Attributes:
         cell_m: ground-surface cell size, m.
-        windows_cells: opening window sizes (odd cells), increasing.
+        windows_cells: opening window sizes (odd cells), increasing; empty (default)
+            skips the opening: on the simulated scenes it changed the cover IoU by
+            under 0.01 once the cone test was in, at about 1.4 ms per scan.
         dh0_m: height an object cell must exceed the opened surface by, m.
-        max_slope_deg: steepest terrain slope the filter keeps as ground, deg.
-        tolerance_m: a point within this height of the surface is ground, m.
+        max_slope_deg: terrain slope the filter assumes between a cell and the
+            ground around it, deg (a plane of any slope is kept exactly: the
+            opening of a linear surface is itself; this bounds curvature).
+        cone_slope_deg: slope-cone test: a cell lying above some observed cell by
+            more than ``dh0_m + tan(cone_slope)·distance`` is not ground; must
+            exceed the steepest terrain slope (steeper terrain is cut), deg. 90 disables.
+        max_cell_spread_m: a cell whose points span more than this in z (a
+            facade whose base is shadowed, a trunk, foliage) never defines the
+            surface; its ground is filled from the nearest flat ground cell, m.
+        tolerance_m: a point within this height above the surface is ground, m.
+        max_below_m: a point up to this far below the surface is ground (pits,
+            noise); farther below, the surface estimate is wrong there (a facade
+            seen over an obstacle, its base shadowed) and the point is not ground, m.
+        max_extent_m: largest span (x, y or z) of one cloud, m; a wider cloud is
+            an input error unless the caller crops it (``process_scan(bounds_xy_m=...)``,
+            which :class:`~encomp.perception.FusedMap` and ``maps_from_points`` do).
+        margin_m: how far beyond a map's bounds points are kept for ground estimation, m.
     """
 
     cell_m: float = 1.0
-    windows_cells: tuple[int, ...] = (3, 5, 9, 17)
+    windows_cells: tuple[int, ...] = ()
     dh0_m: float = 0.3
     max_slope_deg: float = 35.0
+    cone_slope_deg: float = 20.0
+    max_cell_spread_m: float = 1.0
     tolerance_m: float = 0.2
+    max_below_m: float = 1.0
+    max_extent_m: float = 2000.0
+    margin_m: float = 5.0
 
     def __post_init__(self) -> None:
-        check_fields(self, cell_m=positive, dh0_m=non_negative, tolerance_m=positive,
-                     max_slope_deg=(in_range, 0.0, 80.0))
+        check_fields(self, cell_m=positive, dh0_m=non_negative, max_cell_spread_m=positive, tolerance_m=positive,
+                     max_below_m=non_negative, max_extent_m=positive,
+                     margin_m=non_negative,
+                     max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0))
         w = self.windows_cells
-        if (not isinstance(w, tuple) or not w
+        if (not isinstance(w, tuple)
                 or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 or k % 2 == 0 for k in w)
                 or list(w) != sorted(w)):
-            raise ConfigError(f"GroundConfig.windows_cells must be increasing odd positive ints, got {w!r}")
+            raise ConfigError(f"GroundConfig.windows_cells must be a tuple of increasing odd positive ints (may be empty), got {w!r}")
 
 
 @dataclass(frozen=True)
@@ -102,6 +133,14 @@ class CoverConfig:
             not enter the cover density ``c_ij`` (numerator nor denominator),
             so a cell under a canopy is not cover, and a wall cell is 1.
             ``inf`` gives the paper's literal ``c_ij`` over all points.
+        push_m: when the sensor position is known (fusion), cover points count
+            in the cover map ``push_m`` further along their ray (away from the
+            sensor): a LiDAR return lies on the object's surface and the solid is
+            behind it, so range noise does not smear a face lying on a cell
+            boundary into the free cell in front of it. 0 disables it. Default
+            0.15 m: half a thin wall (0.3 m), inside a 0.15 m-radius trunk;
+            measured on the simulated scenes (0.08 / 0.15 / 0.25 m: urban IoU
+            0.86 / 0.87 / 0.83, forest 0.48 / 0.52 / 0.53).
     """
 
     h_min_m: float = 0.5
@@ -109,11 +148,12 @@ class CoverConfig:
     v_min_m3: float = 0.03
     min_points: int = 3
     max_base_height_m: float = 1.0
-    band_m: float = 2.5
+    band_m: float = 2.0
+    push_m: float = 0.15
 
     def __post_init__(self) -> None:
         check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
-                     min_points=positive_int)
+                     min_points=positive_int, push_m=non_negative)
         for name in ("max_base_height_m", "band_m"):
             v = getattr(self, name)
             try:

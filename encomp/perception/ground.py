@@ -10,9 +10,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy import ndimage
 
-from encomp.perception._kernels import bilinear, bin_mean, bin_min, cell_index, classify, ground_candidates
+from encomp.grid import SNAP_CELLS
+from encomp.perception._kernels import (bilinear, bin_mean, bin_min_max, cell_index, chamfer_fill,
+                                         classify, cone_envelope, ground_candidates, sample_prior)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -52,13 +53,18 @@ class GroundResult:
 def _fill_nearest(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
     if valid.all():
         return a
-    idx = ndimage.distance_transform_edt(~valid, return_distances=False, return_indices=True)
-    return a[tuple(idx)]
+    return chamfer_fill(a, valid)
 
 
-def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) -> GroundResult:
+def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), prior=None) -> GroundResult:
     """Split ``points`` ``(N, 3)`` (finite, m) into ground and non-ground.
 
+    Args:
+        prior: optional ``(GridSpec, g_sum, g_n)``: sums and counts of ground-point
+            z per cell from earlier scans (a fused map's ``CellStats``): their means
+            join the cone test as observed ground and fill cells this scan
+            could not tell, so a canopy seen over shadowed ground is not taken
+            for ground where the ground was seen before.
     An empty cloud gives empty arrays and an empty surface.
     """
     n = len(points)
@@ -72,9 +78,12 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
     y0 = math.floor(y.min() / c) * c
     ci, cj, nx, ny = cell_index(x, y, x0, y0, c)
 
-    zmin = bin_min(ci, cj, z, nx, ny)
+    zmin, zmax = bin_min_max(ci, cj, z, nx, ny)
     observed = np.isfinite(zmin)
-    keep = observed.copy()
+    # Cells with a tall column of points (a facade seen over an obstacle, a
+    # trunk, foliage) do not define the surface; their ground comes from the fill.
+    flat = observed & (zmax - zmin <= config.max_cell_spread_m)
+    keep = flat if flat.any() else observed.copy()
     tan_s = math.tan(math.radians(config.max_slope_deg))
     for w in config.windows_cells:
         if w == 1:
@@ -84,11 +93,34 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
         eroded[eroded >= _BIG] = -_BIG
         opened = ndimage.maximum_filter(eroded, size=w, mode="nearest")
         keep &= ~(zmin - opened > config.dh0_m + tan_s * (w // 2) * c)
-    surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
+    # Slope-cone test (Vosselman 2000): a cell is not ground when some observed
+    # cell is lower by more than dh0 + tan(cone_slope)·distance. Unlike the opening
+    # it needs no ground all around, so a canopy or facade amid shadowed cells
+    # is caught as long as some ground was seen within reach of the cone.
+    prior_z = None
+    if prior is not None:
+        pgrid, g_sum, g_n = prior
+        prior_z = sample_prior(x0, y0, c, nx, ny, pgrid.x_min_m, pgrid.y_min_m, pgrid.resolution_m,
+                               pgrid.nx, pgrid.ny, SNAP_CELLS, g_sum, g_n)
+        if not np.isfinite(prior_z).any():
+            prior_z = None
+    if config.cone_slope_deg < 90.0:
+        zc = np.where(observed, zmin, np.inf)
+        if prior_z is not None:
+            zc = np.fmin(zc, np.where(np.isfinite(prior_z), prior_z, np.inf))
+        ref = cone_envelope(zc, math.tan(math.radians(config.cone_slope_deg)) * c)
+        keep &= ~(zmin - ref > config.dh0_m)
+    if prior_z is not None:
+        use_prior = ~keep & np.isfinite(prior_z)
+        base = np.where(keep, zmin, np.where(use_prior, prior_z, 0.0))
+        surface1 = _fill_nearest(base, keep | use_prior)
+    else:
+        surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope
     # rise across a cell, then re-estimate the surface as their per-cell mean.
-    gx, gy = np.gradient(surface1, c)
+    gx = np.gradient(surface1, c, axis=0) if nx > 1 else np.zeros_like(surface1)
+    gy = np.gradient(surface1, c, axis=1) if ny > 1 else np.zeros_like(surface1)
     rise = np.minimum(np.hypot(gx, gy), tan_s) * c
     cand = ground_candidates(surface1, rise, x0, y0, c, x, y, z, ci, cj, keep, config.tolerance_m)
     mean = bin_mean(ci, cj, z, cand, nx, ny)
@@ -97,6 +129,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig()) ->
         surface = _fill_nearest(np.where(valid, mean, 0.0), valid)
     else:
         surface = surface1
-    # Points below the surface (pits, noise) count as ground, not objects.
-    hag, is_ground = classify(surface, x0, y0, c, x, y, z, config.tolerance_m)
+    # Points a little below the surface (pits, noise) are ground; far below, the
+    # surface there is wrong (a facade whose base was shadowed): not ground.
+    hag, is_ground = classify(surface, x0, y0, c, x, y, z, config.tolerance_m, config.max_below_m)
     return GroundResult(is_ground, hag, surface, (x0, y0), c)
