@@ -33,7 +33,7 @@ from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
-from encomp.pipeline import supervised_command, threat_layers
+from encomp.pipeline import planner_config_for, supervised_command, threat_layers, with_cover_attraction
 
 __all__ = ["NavigatorConfig", "Navigator"]
 
@@ -64,6 +64,10 @@ class NavigatorConfig:
     goal_tolerance_m: float = 1.0
     cruise_speed_mps: float = 1.0
     seen_range_m: float = 40.0
+    #: φ assumed on never-observed cells (the planner's ``CostConfig.unknown_phi``)
+    unknown_phi: float = 0.5
+    #: ``encomp`` plans on φ + shelter_weight·(1 − shelter): hidden routes beside cover are cheaper
+    shelter_weight: float = 0.05
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # a cost field for the planner (rho_reading="field"), and vantage points that gather a
     # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
@@ -75,7 +79,8 @@ class NavigatorConfig:
     def __post_init__(self) -> None:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
-                       seen_range_m=V.positive)
+                       seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
+                       shelter_weight=(V.in_range, 0.0, 1.0))
         if self.map_size_m is not None:
             V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
         if not isinstance(self.planner, str) or not self.planner:
@@ -102,7 +107,7 @@ class Navigator:
         from planners.registry import get as get_planner
 
         self._get_planner = get_planner
-        self._planner = get_planner(self.config.planner)  # validates the name now
+        self._planner = get_planner(self.config.planner, planner_config_for(self.config.unknown_phi))  # validates the name
         self.name = self.config.planner
         self._critic = critic
         self._critic_loaded = critic is not None
@@ -145,7 +150,7 @@ class Navigator:
         else:
             self._atave = cfg.atave
         self.supervisor = SafetySupervisor(cfg.supervisor)
-        self._planner = self._get_planner(cfg.planner)
+        self._planner = self._get_planner(cfg.planner, planner_config_for(cfg.unknown_phi))
         self.critic = self._critic_or_none()
         self.path = np.zeros((0, 2))
         self.last_plan_t = -math.inf
@@ -203,6 +208,8 @@ class Navigator:
         self._update_belief(obs, maps)
         traj = self.path if len(self.path) else None
         maps, res = threat_layers(maps, self.belief.p, traj, self._atave)
+        if self.config.planner == "encomp":
+            maps = with_cover_attraction(maps, self.config.shelter_weight)
         timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)
@@ -271,6 +278,6 @@ class Navigator:
     def _snapshot(self, t_s: float) -> PlanSnapshot:
         pr = self.last_plan
         g = self.maps.grid
-        maps = {k: np.asarray(self.maps[k])[::2, ::2] for k in ("phi", "belief", "cover", "height") if k in self.maps}
+        maps = {k: np.asarray(self.maps[k])[::2, ::2] for k in ("phi", "phi_atave", "belief", "cover", "height") if k in self.maps}
         return PlanSnapshot(t_s, self.path.copy(), tuple(np.asarray(c.points_m) for c in pr.candidates),
                             maps, (g.x_min_m, g.y_min_m), 2 * g.resolution_m)

@@ -20,7 +20,8 @@ from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["PlanConfig", "Plan", "plan", "threat_layers", "control_inputs", "supervised_command"]
+__all__ = ["PlanConfig", "Plan", "plan", "threat_layers", "control_inputs", "supervised_command", "planner_config_for",
+           "with_cover_attraction"]
 
 
 @dataclass(frozen=True)
@@ -48,9 +49,14 @@ class PlanConfig:
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     planner_config: object = None  # a planners.registry.PlannerConfig, None = defaults
+    #: φ assumed on never-observed cells (see :func:`threat_layers`); used unless planner_config is given
+    unknown_phi: float = 0.5
+    #: ``encomp`` plans on φ + shelter_weight·(1 − shelter) (see :func:`with_cover_attraction`)
+    shelter_weight: float = 0.05
 
     def __post_init__(self) -> None:
-        V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive)
+        V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive,
+                       unknown_phi=(V.in_range, 0.0, 1.0), shelter_weight=(V.in_range, 0.0, 1.0))
         if self.map_size_m is not None:
             V.positive("PlanConfig", "map_size_m", self.map_size_m)
         if not isinstance(self.planner, str) or not self.planner:
@@ -108,9 +114,36 @@ class Plan:
 
 # ------------------------------------------------------------------ shared stages
 def threat_layers(maps: MultiMap, belief_p: np.ndarray, trajectory_xy, config: AtaveConfig) -> tuple[MultiMap, AtaveResult]:
-    """ATAVE on ``maps``: returns the maps with ``belief``, ``tau``, ``phi`` added, and the result."""
+    """ATAVE on ``maps``: returns the maps with ``belief``, ``tau``, ``phi`` added, and the result.
+
+    φ is set to NaN on never-observed cells (NaN height): ATAVE's line of sight treats
+    unknown cells as transparent, which makes every unexplored area look exposed; the
+    planner prices NaN φ at its ``CostConfig.unknown_phi`` instead (a documented prior)."""
     res = assess(maps, belief_p, trajectory_xy=trajectory_xy, config=config)
-    return maps.with_layers(phi=res.phi, tau=res.tau, belief=res.belief), res
+    phi_m = np.where(np.isnan(np.asarray(maps["height"], dtype=np.float64)), np.nan, res.phi)
+    return maps.with_layers(phi=phi_m, tau=res.tau, belief=res.belief), res
+
+
+def with_cover_attraction(maps: MultiMap, shelter_weight: float) -> MultiMap:
+    """The planning cost for ``encomp``: ``φ + w·(1 − shelter)`` (clipped to [0, 1]) where φ
+    is known, so that, among hidden routes, the one beside cover is cheaper (the paper's
+    cover reward; DESIGN: shelter is for driving beside). ATAVE's φ stays in ``phi_atave``."""
+    if shelter_weight <= 0 or "shelter" not in maps:
+        return maps
+    phi = np.asarray(maps["phi"], dtype=np.float64)
+    s = np.nan_to_num(np.asarray(maps["shelter"], dtype=np.float64), nan=0.0)
+    return maps.with_layers(phi_atave=phi, phi=np.clip(phi + shelter_weight * (1.0 - np.clip(s, 0, 1)), 0.0, 1.0))
+
+
+def planner_config_for(unknown_phi: float, base=None):
+    """A ``PlannerConfig`` whose cost prices unobserved cells at ``unknown_phi``."""
+    from dataclasses import replace as _replace
+
+    from planners.registry import PlannerConfig
+
+    base = base or PlannerConfig()
+    cand = _replace(base.candidates, cost=_replace(base.candidates.cost, unknown_phi=float(unknown_phi)))
+    return _replace(base, candidates=cand)
 
 
 def control_inputs(maps: MultiMap, pose: Pose2, path_xy: np.ndarray) -> tuple[float, float, np.ndarray]:
@@ -247,7 +280,7 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
     if planner is None or isinstance(planner, str):
         from planners.registry import get
 
-        planner = get(planner or cfg.planner, cfg.planner_config)
+        planner = get(planner or cfg.planner, cfg.planner_config or planner_config_for(cfg.unknown_phi))
     if critic is None and cfg.use_critic and getattr(planner, "name", cfg.planner) == "encomp":
         key = "default"
         if key not in _CRITIC_CACHE:
@@ -255,6 +288,8 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         critic, cmsg = _CRITIC_CACHE[key]
         if cmsg:
             msg.append(cmsg)
+    if getattr(planner, "name", "") == "encomp" and ares is not None:
+        maps = with_cover_attraction(maps, cfg.shelter_weight)
     t0 = time.perf_counter()
     pr = planner.plan(maps, pose, goal, ranker=critic, time_budget_s=time_budget_s)
     timings["planner_ms"] = (time.perf_counter() - t0) * 1e3

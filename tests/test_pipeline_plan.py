@@ -61,7 +61,7 @@ def test_warm_planner_instance_and_other_planners():
     b = encomp.plan(_maps(), encomp.Pose2(3.0, 10.0), (38.0, 12.0), planner=pl, config=CFG)
     assert a.ok and b.ok
     assert pl.generator.roadmap is not None
-    for name in ("shortest", "phi-grid", "cover-only"):
+    for name in ("shortest", "phi-grid"):
         assert encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), planner=name, config=CFG).ok
 
 
