@@ -68,6 +68,9 @@ class LocalizerConfig:
         estimate_range_scale: additionally estimate a shared range scale ``a``
             (``measured = a · true + c``, prior ``1 ± range_scale_prior_sigma``). GTSAM has
             no built-in factor for it, so this uses a Python ``CustomFactor`` (slower).
+        range_calibration_count: with ``estimate_range_scale``, after this many ranges the
+            scale and offset estimates are frozen and later ranges enter as plain
+            ``RangeFactor2D`` on the corrected range ``(r − c) / a`` (keeps updates O(1)).
         relinearize_threshold: iSAM2 relinearization threshold.
         compute_covariance: compute the marginal covariance of the latest pose each update.
     """
@@ -86,6 +89,7 @@ class LocalizerConfig:
     estimate_range_bias: bool = False
     estimate_range_scale: bool = False
     range_scale_prior_sigma: float = 0.2
+    range_calibration_count: int = 400
     range_bias_prior_sigma_m: float = 5.0
     relinearize_threshold: float = 0.01
     compute_covariance: bool = True
@@ -100,7 +104,8 @@ class LocalizerConfig:
         V.check_fields(self, gps_sigma_m=V.positive, gps_kernel_k=V.positive, gps_gate_m=V.positive,
                        gps_gate_sigmas=V.positive, range_sigma_m=V.positive, range_kernel_k=V.positive,
                        beacon_sigma_m=V.positive, relinearize_threshold=V.positive,
-                       range_bias_prior_sigma_m=V.positive, range_scale_prior_sigma=V.positive)
+                       range_bias_prior_sigma_m=V.positive, range_scale_prior_sigma=V.positive,
+                       range_calibration_count=V.positive_int)
         for name in ("gps_kernel", "range_kernel"):
             if getattr(self, name) not in _KERNELS:
                 raise ConfigError(f"LocalizerConfig.{name} must be one of {_KERNELS}, got {getattr(self, name)!r}")
@@ -193,6 +198,7 @@ class Localizer:
         self._beacons: dict[int, np.ndarray] = {}
         self._beacon_added: set[int] = set()
         self._bias_added = False
+        self._frozen_cal: tuple[float, float] | None = None
         for bid, xy in (beacons or {}).items():
             self._beacons[int(bid)] = _finite_array(f"beacons[{bid}]", xy, 2)
         self._times: list[float] = []
@@ -336,7 +342,19 @@ class Localizer:
         noise = self._range_noise if sigma_m is None else _robust(
             self.config.range_kernel, self.config.range_kernel_k,
             g.noiseModel.Isotropic.Sigma(1, V.positive("add_range", "sigma_m", sigma_m)))
-        if self.config.estimate_range_scale:
+        if self.config.estimate_range_scale and self._frozen_cal is None \
+                and self.ranges_used >= self.config.range_calibration_count:
+            self._isam.update(self._graph, self._values)
+            self._graph = g.NonlinearFactorGraph()
+            self._values = g.Values()
+            ac = self._isam.calculateEstimate().atVector(self._g.symbol("c", 0))
+            self._frozen_cal = (float(ac[0]), float(ac[1]))
+        if self._frozen_cal is not None:
+            a, c0 = self._frozen_cal
+            sig = (self.config.range_sigma_m if sigma_m is None else float(sigma_m)) / max(a, 1e-6)
+            self._graph.add(g.RangeFactor2D(self._x(self._k), b, (r - c0) / a, _robust(
+                self.config.range_kernel, self.config.range_kernel_k, g.noiseModel.Isotropic.Sigma(1, sig))))
+        elif self.config.estimate_range_scale:
             self._graph.add(g.CustomFactor(noise, [self._x(self._k), b, self._g.symbol("c", 0)],
                                            _scaled_range_error(r)))
         elif self.config.estimate_range_bias:

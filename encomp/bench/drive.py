@@ -1,0 +1,164 @@
+"""Synthetic drives for the control and localization figures (top layer; shared by bench and tests).
+
+``gps_drive`` makes a 200 m drive at 10 Hz with drifting odometry (1 % scale
+error, 0.1 °/s gyro bias, white noise) and 1 Hz GPS (σ = 2 m), optionally with
+a GPS dropout window. ``run_gps_drive`` feeds it through the iSAM2 localizer
+and reports ATE, dropout growth and recovery.
+``closed_loop`` runs the MPC (or the supervisor) against a perfect unicycle.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from encomp.control import (MpcConfig, MpcController, ReferencePath, SafetySupervisor, SupervisorConfig,
+                            unicycle_step)
+from encomp.localization import Localizer, LocalizerConfig, ate_rmse
+
+
+@dataclass(frozen=True)
+class Drive:
+    t_s: np.ndarray        #: (N+1,)
+    truth: np.ndarray      #: (N+1, 3)
+    odom: np.ndarray       #: (N, 3) measured body-frame increments
+    gps_k: np.ndarray      #: (G,) pose indices with a fix
+    gps_xy: np.ndarray     #: (G, 2)
+
+
+def gps_drive(rng: np.random.Generator, *, length_m: float = 200.0, speed_mps: float = 1.0, dt_s: float = 0.1,
+              gps_sigma_m: float = 2.0, gps_period_s: float = 1.0, dropout_s: tuple[float, float] | None = None,
+              odom_scale_err: float = 0.01, gyro_bias_radps: float = math.radians(0.1),
+              odom_sigma_m: float = 0.005, odom_sigma_rad: float = 0.002) -> Drive:
+    n = int(round(length_m / speed_mps / dt_s))
+    t = dt_s * np.arange(n + 1)
+    w = 0.25 * np.sin(2 * np.pi * t[:-1] / 60.0) + 0.1 * np.sin(2 * np.pi * t[:-1] / 23.0)
+    truth = np.zeros((n + 1, 3))
+    for k in range(n):
+        truth[k + 1] = unicycle_step(truth[k], speed_mps, w[k], dt_s)
+    odom = np.empty((n, 3))
+    for k in range(n):
+        c, s = math.cos(truth[k, 2]), math.sin(truth[k, 2])
+        dxw, dyw = truth[k + 1, 0] - truth[k, 0], truth[k + 1, 1] - truth[k, 1]
+        dx, dy = c * dxw + s * dyw, -s * dxw + c * dyw
+        dth = math.remainder(truth[k + 1, 2] - truth[k, 2], 2 * math.pi)
+        odom[k] = (dx * (1 + odom_scale_err) + rng.normal(0, odom_sigma_m),
+                   dy + rng.normal(0, odom_sigma_m * 0.5),
+                   dth + gyro_bias_radps * dt_s + rng.normal(0, odom_sigma_rad))
+    every = int(round(gps_period_s / dt_s))
+    ks = np.arange(every, n + 1, every)
+    if dropout_s is not None:
+        ks = ks[(t[ks] < dropout_s[0]) | (t[ks] >= dropout_s[1])]
+    gps = truth[ks, :2] + rng.normal(0, gps_sigma_m, (len(ks), 2))
+    return Drive(t, truth, odom, ks, gps)
+
+
+@dataclass(frozen=True)
+class DriveResult:
+    ate_online_m: float
+    ate_smoothed_m: float
+    ate_dead_reckoning_m: float
+    errors_m: np.ndarray   #: (N+1,) online position error per step
+    update_ms: np.ndarray
+    sigma_xy_m: np.ndarray  #: (N+1,) online sqrt max position variance
+    dropout_peak_m: float = float("nan")
+    error_before_m: float = float("nan")
+    recovery_s: float = float("nan")
+
+
+def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
+                  dropout_s: tuple[float, float] | None = None) -> DriveResult:
+    cfg = config or LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.003))
+    loc = Localizer(cfg)
+    loc.initialize(drive.t_s[0], drive.truth[0], sigmas=(0.5, 0.5, 0.05))
+    n = len(drive.odom)
+    gps = dict(zip(drive.gps_k.tolist(), drive.gps_xy))
+    online = np.empty((n + 1, 3))
+    online[0] = drive.truth[0]
+    sig = np.zeros(n + 1)
+    ms = np.empty(n)
+    dr = np.empty((n + 1, 3))
+    dr[0] = drive.truth[0]
+    for k in range(n):
+        loc.add_odometry(drive.t_s[k + 1], drive.odom[k])
+        if k + 1 in gps:
+            loc.add_gps(gps[k + 1])
+        est = loc.update()
+        online[k + 1] = est.pose.as_array()
+        sig[k + 1] = est.sigma_xy_m if cfg.compute_covariance else np.nan
+        ms[k] = est.update_ms
+        c, s = math.cos(dr[k, 2]), math.sin(dr[k, 2])
+        dx, dy, dth = drive.odom[k]
+        dr[k + 1] = (dr[k, 0] + c * dx - s * dy, dr[k, 1] + s * dx + c * dy, dr[k, 2] + dth)
+    _, smoothed = loc.trajectory()
+    err = np.hypot(*(online[:, :2] - drive.truth[:, :2]).T)
+    res = dict(ate_online_m=ate_rmse(online, drive.truth).rmse_m,
+               ate_smoothed_m=ate_rmse(smoothed, drive.truth).rmse_m,
+               ate_dead_reckoning_m=ate_rmse(dr, drive.truth).rmse_m, errors_m=err, update_ms=ms, sigma_xy_m=sig)
+    if dropout_s is not None:
+        t = drive.t_s
+        before = err[(t >= dropout_s[0] - 30.0) & (t < dropout_s[0])]
+        during = err[(t >= dropout_s[0]) & (t < dropout_s[1])]
+        e_before = float(np.sqrt(np.mean(before ** 2)))
+        thresh = max(0.5, 2.0 * e_before)
+        after = np.nonzero(t >= dropout_s[1])[0]
+        rec = float("nan")
+        # recovered: from then on (for the next 10 s at least) the error stays under the threshold
+        for i in after:
+            win = err[i:i + int(round(10.0 / (t[1] - t[0])))]
+            if np.all(win < thresh):
+                rec = float(t[i] - dropout_s[1])
+                break
+        res.update(dropout_peak_m=float(during.max()), error_before_m=e_before, recovery_s=rec)
+    return DriveResult(**res)
+
+
+PATHS = {
+    "straight": np.array([[0.0, 0.0], [30.0, 0.0]]),
+    "corner": np.array([[0.0, 0.0], [15.0, 0.0], [15.0, 15.0]]),
+    "s_curve": np.column_stack([np.linspace(0, 40, 400), 4.0 * np.sin(np.linspace(0, 2 * np.pi, 400))]),
+}
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    rms_cross_track_m: float
+    max_cross_track_m: float
+    travel_time_s: float
+    reached: bool
+    commands: np.ndarray   #: (K, 2)
+    limits: np.ndarray     #: (K, 2) v_max, omega_max per step
+    raw_v: np.ndarray      #: (K,) the solver's first planned v (unclipped)
+    solve_ms: np.ndarray
+    sources: list
+
+
+def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.0, max_steps: int = 1500,
+                supervisor: SafetySupervisor | None = None, dt_s: float = 0.1, goal_tol_m: float = 0.2,
+                obstacles_xy_m: np.ndarray | None = None) -> LoopResult:
+    """Supervisor (MPC + DWA) against a perfect unicycle, starting on the path's first waypoint and heading."""
+    sup = supervisor or SafetySupervisor(SupervisorConfig())
+    sup.mpc.reset()
+    path = ReferencePath(path_xy)
+    x = np.array([path.xy[0, 0], path.xy[0, 1], float(path.heading(0.0))])
+    u = (0.0, 0.0)
+    errs, cmds, lims, raw, ms, src = [], [], [], [], [], []
+    reached = False
+    k = 0
+    for k in range(max_steps):
+        dec = sup.step(x, path, threat=threat, density=density, current_command=u, obstacles_xy_m=obstacles_xy_m)
+        u = dec.command
+        cmds.append(u)
+        lims.append((dec.v_max_mps, dec.omega_max_radps))
+        raw.append(dec.mpc.controls[0, 0] if dec.mpc is not None else np.nan)
+        ms.append(dec.mpc.solve_time_ms if dec.mpc is not None else np.nan)
+        src.append(dec.source)
+        x = unicycle_step(x, u[0], u[1], dt_s)
+        errs.append(float(path.distance(x[:2])))
+        if np.hypot(*(x[:2] - path.xy[-1])) < goal_tol_m:
+            reached = True
+            break
+    e = np.array(errs)
+    return LoopResult(float(np.sqrt(np.mean(e ** 2))), float(e.max()), (k + 1) * dt_s, reached, np.array(cmds),
+                      np.array(lims), np.array(raw), np.array(ms), src)
