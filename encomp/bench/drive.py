@@ -114,11 +114,16 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     return DriveResult(**res)
 
 
-PATHS = {
-    "straight": np.array([[0.0, 0.0], [30.0, 0.0]]),
-    "corner": np.array([[0.0, 0.0], [15.0, 0.0], [15.0, 15.0]]),
-    "s_curve": np.column_stack([np.linspace(0, 40, 400), 4.0 * np.sin(np.linspace(0, 2 * np.pi, 400))]),
-}
+def reference_paths(scale: float = 1.0) -> dict[str, np.ndarray]:
+    """Straight (30 m), 90° corner (15 m + 15 m) and S-curve (40 m, ±4 m) reference paths, times ``scale``."""
+    return {
+        "straight": scale * np.array([[0.0, 0.0], [30.0, 0.0]]),
+        "corner": scale * np.array([[0.0, 0.0], [15.0, 0.0], [15.0, 15.0]]),
+        "s_curve": scale * np.column_stack([np.linspace(0, 40, 400), 4.0 * np.sin(np.linspace(0, 2 * np.pi, 400))]),
+    }
+
+
+PATHS = reference_paths()
 
 
 @dataclass(frozen=True)

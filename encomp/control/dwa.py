@@ -5,7 +5,9 @@ from the current command under the acceleration limits, intersected with the
 cycle's limits (``f_v``, ``f_ω``). Each sample is rolled out as a constant
 (v, ω) arc over ``sim_time_s``. A sample is admissible when the arc keeps
 ``robot_radius_m`` clear of every obstacle point and the robot can still stop
-before the nearest obstacle on the arc (``v <= sqrt(2 · a_brake · dist)``).
+before the nearest obstacle on the arc (``v <= sqrt(2 · a_brake · dist)``);
+arcs clear over the whole ``sim_time_s`` are preferred: stoppable-but-colliding
+arcs are admissible only when no clear arc exists, and then slower is scored higher.
 The score of an admissible sample is::
 
     w_heading · heading + w_clearance · clearance + w_speed · v / v_max
@@ -139,9 +141,14 @@ def dwa_command(pose, current_command, goal_xy_m, obstacles_xy_m, *, v_max_mps: 
         near = d_all <= c.robot_radius_m
         first = np.where(near.any(axis=1), near.argmax(axis=1), n_steps)
         dist_to_hit = V_ * c.sim_dt_s * first
-        admissible = (clear_min > c.robot_radius_m) | (
-            (first >= 1) & (V_ * V_ / (2.0 * c.accel_max_mps2) < dist_to_hit - 1e-9))
+        free = clear_min > c.robot_radius_m
+        stoppable = (first >= 1) & (V_ * V_ / (2.0 * c.accel_max_mps2) < dist_to_hit - 1e-9)
+        # as a safety layer, prefer arcs that stay clear over the whole horizon;
+        # arcs that only stay stoppable are used when no free arc exists
+        any_free = bool(np.any(free))
+        admissible = free if any_free else stoppable
     else:
+        any_free = True
         admissible = np.ones_like(V_, dtype=bool)
     end = traj[:, -1, :]
     ang = np.arctan2(g[1] - end[:, 1], g[0] - end[:, 0])
@@ -149,6 +156,8 @@ def dwa_command(pose, current_command, goal_xy_m, obstacles_xy_m, *, v_max_mps: 
     clear = np.minimum(np.where(np.isfinite(clear_min), clear_min, c.clearance_cap_m), c.clearance_cap_m)
     clear = clear / c.clearance_cap_m
     vnorm = V_ / max(float(v_max_mps), 1e-9)
+    if not any_free:  # every arc meets an obstacle: prefer slowing down
+        vnorm = 1.0 - vnorm
     score = c.w_heading * head + c.w_clearance * clear + c.w_speed * vnorm
     n_adm = int(np.count_nonzero(admissible))
     if n_adm == 0:

@@ -379,11 +379,17 @@ class Localizer:
                                              g.noiseModel.Diagonal.Sigmas(s)))
 
     # -- solve ------------------------------------------------------------------------
-    def update(self) -> LocalizationEstimate:
-        """One iSAM2 update with the factors added since the last call; the latest pose and covariance."""
+    def update(self, iterations: int = 1) -> LocalizationEstimate:
+        """iSAM2 update with the factors added since the last call; the latest pose and covariance.
+
+        iSAM2 does one Gauss-Newton step per update; ``iterations > 1`` adds
+        steps without new factors (useful after a large correction).
+        """
         self._require_init()
         t0 = time.perf_counter()
         self._isam.update(self._graph, self._values)
+        for _ in range(max(0, int(iterations) - 1)):
+            self._isam.update()
         self._graph = self._g.NonlinearFactorGraph()
         self._values = self._g.Values()
         key = self._x(self._k)

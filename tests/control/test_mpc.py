@@ -1,0 +1,84 @@
+import numpy as np
+import pytest
+
+from encomp.bench.drive import closed_loop, reference_paths
+
+PATHS = reference_paths(0.4)  # shorter than the bench's paths, same shapes (fast tests)
+from encomp.control import (MpcConfig, MpcController, MpcStatus, ReferencePath, SafetySupervisor, f_omega, f_v,
+                            unicycle_step)
+from encomp.errors import ConfigError, InputError
+
+
+@pytest.fixture(scope="module")
+def supervisor():
+    return SafetySupervisor()
+
+
+@pytest.mark.parametrize("name", ["straight", "s_curve", "corner"])
+def test_tracking_error_nominal_speed(supervisor, name):
+    r = closed_loop(PATHS[name], supervisor=supervisor)
+    assert r.reached
+    assert r.rms_cross_track_m <= 0.15
+    assert set(r.sources) == {"mpc"}
+
+
+def test_threat_one_keeps_speed_under_f_v_and_slows_travel(supervisor):
+    free = closed_loop(PATHS["s_curve"], supervisor=supervisor, threat=0.0)
+    hot = closed_loop(PATHS["s_curve"], supervisor=supervisor, threat=1.0)
+    vlim, wlim = f_v(1.0, 0.0), f_omega(1.0, 0.0)
+    assert hot.reached
+    assert np.all(hot.limits[:, 0] == pytest.approx(vlim))
+    assert np.all(hot.commands[:, 0] <= vlim)                  # applied command, every step
+    assert np.all(np.abs(hot.commands[:, 1]) <= wlim)
+    assert np.nanmax(hot.raw_v) <= vlim + 1e-4                 # the solver itself respects the parameter
+    assert hot.travel_time_s > free.travel_time_s * 1.2
+
+
+def test_limits_are_parameters_not_rebuilt():
+    c = MpcController()
+    solver = c._solver
+    path = ReferencePath([[0, 0], [20, 0]])
+    x = np.zeros(3)
+    u = (0.0, 0.0)
+    for vmax in (2.0, 0.5, 1.2, 0.3):
+        for _ in range(15):
+            r = c.solve(x, path, v_max_mps=vmax, omega_max_radps=0.4, current_command=u)
+            assert r.ok
+            assert np.all(r.controls[:, 0] <= vmax + 1e-4)
+            assert np.all(np.abs(r.controls[:, 1]) <= 0.4 + 1e-4)
+            u = r.command
+            x = unicycle_step(x, *u, 0.1)
+        assert c._solver is solver
+    # sudden drop below the current speed: the limit wins over the deceleration bound
+    r = c.solve(x, path, v_max_mps=0.2, omega_max_radps=0.4, current_command=(1.2, 0.0))
+    assert r.ok and r.command[0] <= 0.2
+
+
+def test_result_is_typed():
+    c = MpcController()
+    r = c.solve((0.0, 0.0, 0.0), ReferencePath([[0, 0], [10, 0]]), v_max_mps=1.0, omega_max_radps=1.0)
+    N = c.config.horizon_steps
+    assert r.status == MpcStatus.OK
+    assert r.predicted.shape == (N + 1, 3) and r.controls.shape == (N, 2) and r.reference.shape == (N + 1, 3)
+    assert np.isfinite(r.cost) and r.solve_time_ms > 0 and r.solver == "sqpmethod"
+    assert r.command[0] > 0
+
+
+def test_bad_input():
+    c = MpcController()
+    p = ReferencePath([[0, 0], [10, 0]])
+    with pytest.raises(InputError, match="pose"):
+        c.solve((np.nan, 0, 0), p, v_max_mps=1.0, omega_max_radps=1.0)
+    with pytest.raises(InputError, match="v_max_mps"):
+        c.solve((0, 0, 0), p, v_max_mps=-1.0, omega_max_radps=1.0)
+    with pytest.raises(InputError, match="waypoints"):
+        ReferencePath([[0.0, 0.0]])
+    with pytest.raises(InputError, match="distinct"):
+        ReferencePath([[1.0, 1.0], [1.0, 1.0]])
+    with pytest.raises(InputError, match="non-finite"):
+        ReferencePath([[0.0, 0.0], [np.nan, 1.0]])
+    assert len(ReferencePath([[0, 0], [1, 0], [1, 0], [2, 0]]).xy) == 3  # duplicates dropped (documented)
+    with pytest.raises(ConfigError, match="solver"):
+        MpcConfig(solver="nope")
+    with pytest.raises(ConfigError, match="horizon_steps"):
+        MpcConfig(horizon_steps=0)
