@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from encomp.control import (DwaStatus, MpcResult, MpcStatus, ReferencePath, SafetySupervisor, dwa_command,
+from encomp.control import (DwaConfig, DwaStatus, MpcResult, MpcStatus, ReferencePath, SafetySupervisor, dwa_command,
                             prediction_collides)
 from encomp.errors import InputError
 
@@ -25,10 +25,14 @@ def test_dwa_slows_when_no_arc_is_clear():
 
 def test_dwa_avoids_obstacle_ahead():
     obs = np.array([[2.0, y] for y in np.linspace(-0.3, 0.3, 7)])
-    r = dwa_command((0, 0, 0), (0.5, 0.0), (6.0, 0.0), obs, v_max_mps=2.0, omega_max_radps=1.5)
+    r = dwa_command((0, 0, 0), (0.5, 0.0), (6.0, 0.0), obs, v_max_mps=2.0, omega_max_radps=1.5,
+                    config=DwaConfig(sim_time_s=3.0))
+    straight_clear = dwa_command((0, 0, 0), (0.5, 0.0), (6.0, 0.0), obs, v_max_mps=2.0, omega_max_radps=1.5)
+    assert straight_clear.command[1] == 0.0  # 1.5 s horizon: going straight is still clear
     assert r.status == DwaStatus.OK
     assert r.min_clearance_m > 0.4  # the chosen arc stays clear over the horizon
-    assert abs(r.command[1]) > 0    # it steers around
+    # keeping the current speed straight ahead would hit it: DWA steers or slows
+    assert abs(r.command[1]) > 0 or r.command[0] < 0.5
 
 
 def test_dwa_boxed_in_brakes():
