@@ -1,0 +1,66 @@
+"""Speed figures of the control and localization stages (``encomp bench``).
+
+* ``mpc_ms``: one warm-started MPC solve (sqpmethod + qrqp, N = 20, 2 s) while
+  tracking the S-curve in closed loop with a perfect unicycle, median.
+* ``dwa_ms``: one DWA evaluation (9 × 22 samples, 1.5 s arcs, 64 obstacle points).
+* ``localization_update_ms``: one iSAM2 update (odometry 10 Hz + GPS 1 Hz,
+  covariance of the latest pose included) after 1000 steps, median over ``reps``.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from encomp.bench import median_ms
+from encomp.bench.drive import gps_drive, reference_paths
+from encomp.control import DwaConfig, MpcController, ReferencePath, dwa_command, unicycle_step
+from encomp.localization import Localizer, LocalizerConfig
+
+
+def _mpc_ms(reps: int) -> float:
+    c = MpcController()
+    path = ReferencePath(reference_paths()["s_curve"])
+    x = np.array([0.0, 0.0, float(path.heading(0.0))])
+    u = (0.0, 0.0)
+    times = []
+    for k in range(max(reps, 50) + 5):
+        t0 = time.perf_counter()
+        r = c.solve(x, path, v_max_mps=2.0, omega_max_radps=1.5, current_command=u)
+        dt = (time.perf_counter() - t0) * 1e3
+        if k >= 5:
+            times.append(dt)
+        u = r.command
+        x = unicycle_step(x, *u, 0.1)
+    return float(np.median(times))
+
+
+def _dwa_ms(reps: int, rng: np.random.Generator) -> float:
+    obs = rng.uniform(-5, 5, (64, 2))
+    cfg = DwaConfig()
+    return median_ms(lambda: dwa_command((0.0, 0.0, 0.0), (1.0, 0.0), (5.0, 0.0), obs, v_max_mps=2.0,
+                                         omega_max_radps=1.5, config=cfg), reps)
+
+
+def _localization_ms(reps: int, rng: np.random.Generator) -> float:
+    d = gps_drive(rng, length_m=120.0)
+    loc = Localizer(LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.003)))
+    loc.initialize(0.0, d.truth[0])
+    gps = dict(zip(d.gps_k.tolist(), d.gps_xy))
+    times = []
+    for k in range(len(d.odom)):
+        loc.add_odometry(d.t_s[k + 1], d.odom[k])
+        if k + 1 in gps:
+            loc.add_gps(gps[k + 1])
+        t0 = time.perf_counter()
+        loc.update()
+        if k >= 1000:
+            times.append((time.perf_counter() - t0) * 1e3)
+            if len(times) >= max(reps, 100):
+                break
+    return float(np.median(times))
+
+
+def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
+    return {"mpc_ms": _mpc_ms(reps), "dwa_ms": _dwa_ms(reps, rng),
+            "localization_update_ms": _localization_ms(reps, rng)}
