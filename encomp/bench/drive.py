@@ -67,9 +67,50 @@ class DriveResult:
     recovery_s: float = float("nan")
 
 
+def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
+                  outages_s: tuple[tuple[float, float], ...] = ()) -> Drive:
+    """The same weaving 200 m drive through the lead's simulator (``encomp.sim``) on an open, flat world.
+
+    Odometry and GPS come from ``encomp.sim.Simulator`` with its default sensor
+    models (per-run odometry scale error σ 2 %, gyro bias σ 0.005 rad/s, white
+    noise; GPS 1 Hz σ 2 m with 2 % random loss) plus the given outages.
+    """
+    import dataclasses
+
+    from encomp.sim.scenario import parse_scenario
+    from encomp.sim.simulator import SensorConfig, SimConfig, Simulator
+
+    sc = parse_scenario({
+        "name": "open", "seed": seed, "time_limit_s": 10_000.0,
+        "world": {"bounds_m": [-300.0, -300.0, 300.0, 300.0]},
+        "robot": {"start": [0.0, 0.0, 0.0], "goal": [250.0, 0.0]},
+        "threats": [{"position": [290.0, 290.0], "eye_height_m": 1.7, "range_m": 1.0, "fov_deg": 10.0,
+                     "detection_time_s": 3.0}],
+    })
+    cfg = SimConfig()
+    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, gps_outages_s=tuple(outages_s)))
+    sim = Simulator(sc, seed=seed, config=cfg)
+    dt = cfg.dt_s
+    n = int(round(length_m / speed_mps / dt))
+    t = [0.0]
+    truth = [sim.pose.as_array()]
+    odom, gk, gxy = [], [], []
+    for k in range(n):
+        w = 0.25 * math.sin(2 * math.pi * k * dt / 60.0) + 0.1 * math.sin(2 * math.pi * k * dt / 23.0)
+        st = sim.step(speed_mps, w)
+        t.append(st.t_s)
+        truth.append(st.pose.as_array())
+        odom.append(st.odom.delta.as_array())
+        if st.gps.available:
+            gk.append(k + 1)
+            gxy.append(np.asarray(st.gps.xy_m, dtype=float))
+    return Drive(np.array(t), np.array(truth), np.array(odom), np.array(gk, dtype=int),
+                 np.array(gxy).reshape(-1, 2))
+
+
 def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
                   dropout_s: tuple[float, float] | None = None) -> DriveResult:
-    cfg = config or LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.003))
+    cfg = config or LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.005))
     loc = Localizer(cfg)
     loc.initialize(drive.t_s[0], drive.truth[0], sigmas=(0.5, 0.5, 0.05))
     n = len(drive.odom)
@@ -167,3 +208,39 @@ def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.
     e = np.array(errs)
     return LoopResult(float(np.sqrt(np.mean(e ** 2))), float(e.max()), (k + 1) * dt_s, reached, np.array(cmds),
                       np.array(lims), np.array(raw), np.array(ms), src)
+
+
+def report(seeds: int = 5) -> None:
+    """Print the issue-7 figures (``python -m encomp.bench.drive``)."""
+    import time as _time
+
+    print("closed-loop tracking, perfect unicycle, supervisor (MPC+DWA), nominal 1.0 m/s:")
+    sup = SafetySupervisor(SupervisorConfig())
+    for name, p in reference_paths().items():
+        free = closed_loop(p, supervisor=sup)
+        hot = closed_loop(p, supervisor=sup, threat=1.0)
+        print(f"  {name:9s} rms {free.rms_cross_track_m:.4f} m  max {free.max_cross_track_m:.3f} m  "
+              f"time {free.travel_time_s:.1f} s | threat 1: rms {hot.rms_cross_track_m:.4f} m time "
+              f"{hot.travel_time_s:.1f} s max v {hot.commands[:, 0].max():.3f} (f_v {hot.limits[0, 0]:.3f}) "
+              f"sources {sorted(set(free.sources) | set(hot.sources))}")
+    fast = MpcConfig(v_nominal_mps=2.0)
+    sup2 = SafetySupervisor(SupervisorConfig(mpc=fast))
+    for name, p in reference_paths().items():
+        r = closed_loop(p, supervisor=sup2)
+        print(f"  at 2.0 m/s: {name:9s} rms {r.rms_cross_track_m:.4f} m  max {r.max_cross_track_m:.3f} m")
+    print("GPS drive through encomp.sim (200 m, GPS 1 Hz sigma 2 m, sim odometry drift):")
+    for seed in range(seeds):
+        t0 = _time.perf_counter()
+        d = sim_gps_drive(seed)
+        r = run_gps_drive(d)
+        d2 = sim_gps_drive(seed, outages_s=((80.0, 140.0),))
+        r2 = run_gps_drive(d2, dropout_s=(80.0, 140.0))
+        print(f"  seed {seed}: ATE online {r.ate_online_m:.3f} m smoothed {r.ate_smoothed_m:.3f} m "
+              f"dead reckoning {r.ate_dead_reckoning_m:.2f} m | 60 s dropout: before {r2.error_before_m:.2f} m "
+              f"peak {r2.dropout_peak_m:.2f} m recovery {r2.recovery_s:.1f} s "
+              f"(sigma_xy at end of dropout {r2.sigma_xy_m[int(1399)]:.2f} m) "
+              f"update median {np.median(r.update_ms):.3f} ms [{_time.perf_counter() - t0:.0f} s]")
+
+
+if __name__ == "__main__":
+    report()

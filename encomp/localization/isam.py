@@ -73,6 +73,17 @@ class LocalizerConfig:
             ``RangeFactor2D`` on the corrected range ``(r − c) / a`` (keeps updates O(1)).
         relinearize_threshold: iSAM2 relinearization threshold.
         compute_covariance: compute the marginal covariance of the latest pose each update.
+        estimate_gyro_bias: estimate a constant yaw-rate bias of the odometry by feedback
+            from the graph: every ``gyro_bias_every`` updates, the heading change the
+            odometry reports over the last ``gyro_bias_window_s`` (ending ``window/4``
+            back, where the smoother has settled) is compared with the graph's
+            estimate of it; ``gyro_bias_gain`` times the difference per second is added
+            to the bias, which is subtracted from later odometry (clipped to
+            ``±gyro_bias_max_radps``). It only acts once absolute fixes (GPS or ranges)
+            are in the window; dead reckoning leaves it unchanged.
+        estimate_odom_scale: the same feedback for the odometry's distance scale, from
+            the ratio of the window's chord length by odometry and by the graph
+            (when the chord is over 5 m), clipped to ``1 ± odom_scale_max_error``.
     """
 
     prior_sigmas: tuple[float, float, float] = (0.5, 0.5, 0.1)
@@ -93,6 +104,13 @@ class LocalizerConfig:
     range_bias_prior_sigma_m: float = 5.0
     relinearize_threshold: float = 0.01
     compute_covariance: bool = True
+    estimate_gyro_bias: bool = True
+    gyro_bias_window_s: float = 30.0
+    gyro_bias_every: int = 10
+    gyro_bias_gain: float = 0.1
+    gyro_bias_max_radps: float = 0.05
+    estimate_odom_scale: bool = True
+    odom_scale_max_error: float = 0.1
 
     def __post_init__(self) -> None:
         for name in ("prior_sigmas", "odom_sigmas"):
@@ -105,7 +123,9 @@ class LocalizerConfig:
                        gps_gate_sigmas=V.positive, range_sigma_m=V.positive, range_kernel_k=V.positive,
                        beacon_sigma_m=V.positive, relinearize_threshold=V.positive,
                        range_bias_prior_sigma_m=V.positive, range_scale_prior_sigma=V.positive,
-                       range_calibration_count=V.positive_int)
+                       range_calibration_count=V.positive_int, gyro_bias_window_s=V.positive,
+                       gyro_bias_every=V.positive_int, gyro_bias_gain=(V.in_range, 0.0, 1.0),
+                       gyro_bias_max_radps=V.non_negative, odom_scale_max_error=(V.in_range, 0.0, 0.5))
         for name in ("gps_kernel", "range_kernel"):
             if getattr(self, name) not in _KERNELS:
                 raise ConfigError(f"LocalizerConfig.{name} must be one of {_KERNELS}, got {getattr(self, name)!r}")
@@ -206,6 +226,11 @@ class Localizer:
         self._pred = None  # gtsam.Pose2 prediction of the latest pose
         self._pred_cov_xy = 0.0  # crude variance growth since the last estimate (m^2), for the gate
         self._steps_since_est = 0
+        self.gyro_bias_radps = 0.0
+        self.odom_scale = 1.0
+        self._odom_log: list[tuple[float, float, float, float]] = []  # raw (dx, dy, dyaw), dt per step
+        self._abs_k: list[int] = []  # pose indices with an absolute fix (GPS / range)
+        self._n_updates = 0
         self.gps_used = 0
         self.gps_rejected = 0
         self.ranges_used = 0
@@ -280,6 +305,12 @@ class Localizer:
             step_var = float(s[0] ** 2 + s[1] ** 2)
         else:
             step_var = float(self.config.odom_sigmas[0] ** 2 + self.config.odom_sigmas[1] ** 2)
+        dt = t - self._times[-1]
+        if self.config.estimate_gyro_bias or self.config.estimate_odom_scale:
+            self._odom_log.append((d[0], d[1], d[2], dt))  # raw: re-corrected with the latest bias
+            d = d.copy()
+            d[2] -= self.gyro_bias_radps * dt
+            d[:2] /= self.odom_scale
         dp = g.Pose2(d[0], d[1], d[2])
         k = self._k + 1
         self._graph.add(g.BetweenFactorPose2(self._x(self._k), self._x(k), dp, noise))
@@ -311,6 +342,7 @@ class Localizer:
             self.config.gps_kernel, self.config.gps_kernel_k, g.noiseModel.Isotropic.Sigma(2, sig))
         self._graph.add(g.PoseTranslationPrior2D(self._x(self._k), g.Point2(z[0], z[1]), noise))
         self.gps_used += 1
+        self._abs_k.append(self._k)
         return True
 
     def add_range(self, beacon_id: int, range_m: float, sigma_m: float | None = None) -> None:
@@ -363,6 +395,8 @@ class Localizer:
         else:
             self._graph.add(g.RangeFactor2D(self._x(self._k), b, r, noise))
         self.ranges_used += 1
+        if not self._abs_k or self._abs_k[-1] != self._k:
+            self._abs_k.append(self._k)
 
     def add_relative_pose(self, i: int, j: int, delta, sigmas: tuple[float, float, float]) -> None:
         """A relative-pose factor between existing poses ``i`` and ``j`` (e.g. ICP scan matching)."""
@@ -401,9 +435,50 @@ class Localizer:
             cov = np.full((3, 3), np.nan)
         self._pred = est
         self._steps_since_est = 0
+        self._n_updates += 1
+        if (self.config.estimate_gyro_bias or self.config.estimate_odom_scale) \
+                and self._n_updates % self.config.gyro_bias_every == 0:
+            self._update_gyro_bias()
         ms = (time.perf_counter() - t0) * 1e3
         return LocalizationEstimate(self._times[-1], self._k, Pose2(est.x(), est.y(), est.theta()), cov,
                                     self.gps_used, self.gps_rejected, self.ranges_used, ms)
+
+    def _update_gyro_bias(self) -> None:
+        c = self.config
+        g = self._g
+        n_odom = len(self._odom_log)  # == self._k (one entry per odometry step)
+        if n_odom < 20:
+            return
+        dt_med = float(np.median([e[3] for e in self._odom_log[-20:]]))
+        w = int(round(c.gyro_bias_window_s / max(dt_med, 1e-6)))
+        lag = w // 4
+        k1 = self._k - lag
+        k0 = k1 - w
+        if k0 < 0:
+            return
+        # need absolute information inside the window, else the graph just follows odometry
+        n_abs = sum(1 for k in self._abs_k[-(w + lag + 1):] if k0 <= k <= k1)
+        if n_abs < 5:
+            return
+        d_meas = g.Pose2()
+        b0, s0 = self.gyro_bias_radps, self.odom_scale
+        for dx, dy, dth, dt in self._odom_log[k0:k1]:
+            d_meas = d_meas.compose(g.Pose2(dx / s0, dy / s0, dth - b0 * dt))
+        p0 = self._isam.calculateEstimatePose2(self._x(k0))
+        p1 = self._isam.calculateEstimatePose2(self._x(k1))
+        d_est = p0.between(p1)
+        resid = math.remainder(d_meas.theta() - d_est.theta(), 2 * math.pi)
+        span = self._times[k1] - self._times[k0]
+        if c.estimate_gyro_bias:
+            b = self.gyro_bias_radps + c.gyro_bias_gain * resid / max(span, 1e-6)
+            self.gyro_bias_radps = float(np.clip(b, -c.gyro_bias_max_radps, c.gyro_bias_max_radps))
+        chord_meas = math.hypot(d_meas.x(), d_meas.y())
+        chord_est = math.hypot(d_est.x(), d_est.y())
+        if c.estimate_odom_scale and chord_est > 5.0:
+            sc = self.odom_scale * (1.0 + c.gyro_bias_gain * (chord_meas / chord_est - 1.0))
+            self.odom_scale = float(np.clip(sc, 1.0 - c.odom_scale_max_error, 1.0 + c.odom_scale_max_error))
+        if len(self._abs_k) > 4 * (w + lag):
+            del self._abs_k[: len(self._abs_k) - 2 * (w + lag)]
 
     def range_bias_m(self) -> float:
         """Current estimate of the shared range offset (0 when not estimated)."""

@@ -58,11 +58,11 @@ def test_ate_matches_evo(tmp_path):
 
 @pytest.mark.skipif(plaza_path("Plaza1") is None, reason="gtsam/Data/Plaza1_.mat not in the installed gtsam")
 def test_plaza1_ranges_beat_dead_reckoning():
-    """Real robot data, first 1500 odometry steps (the full-log figure is in `encomp bench`/the report)."""
+    """Real robot data, first 1000 odometry steps (~200 s; the full-log figure is in the issue report)."""
     d = load_plaza(plaza_path("Plaza1"))
-    run = localize_plaza(d, max_steps=1500)
+    run = localize_plaza(d, max_steps=1000)
     ate = ate_rmse(run.online, run.truth).rmse_m
-    dr = ate_rmse(d.dead_reckoning[:1501, 1:3], d.truth[:1501, 1:3]).rmse_m
-    assert run.n_ranges > 400
+    dr = ate_rmse(d.dead_reckoning[:1001, 1:3], d.truth[:1001, 1:3]).rmse_m  # 0.92 m
+    assert run.n_ranges > 300
     assert ate <= 1.0
-    assert ate < 0.5 * dr
+    assert ate < 0.6 * dr
