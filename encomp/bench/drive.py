@@ -109,7 +109,14 @@ def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
 
 
 def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
-                  dropout_s: tuple[float, float] | None = None) -> DriveResult:
+                  dropout_s: tuple[float, float] | None = None, normal_band_m: float | None = None) -> DriveResult:
+    """Localize a drive; with ``dropout_s``, also the dropout figures.
+
+    Recovery time: seconds after GPS returns until the online error falls below
+    the normal band and stays there for 10 s. The band is ``normal_band_m`` (use
+    the 95th percentile of the online error of the same drive without dropout),
+    else ``max(0.5, 2 × RMS error in the 30 s before the dropout)``.
+    """
     cfg = config or LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.005))
     loc = Localizer(cfg)
     loc.initialize(drive.t_s[0], drive.truth[0], sigmas=(0.5, 0.5, 0.05))
@@ -142,7 +149,7 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
         before = err[(t >= dropout_s[0] - 30.0) & (t < dropout_s[0])]
         during = err[(t >= dropout_s[0]) & (t < dropout_s[1])]
         e_before = float(np.sqrt(np.mean(before ** 2)))
-        thresh = max(0.5, 2.0 * e_before)
+        thresh = normal_band_m if normal_band_m is not None else max(0.5, 2.0 * e_before)
         after = np.nonzero(t >= dropout_s[1])[0]
         rec = float("nan")
         # recovered: from then on (for the next 10 s at least) the error stays under the threshold
@@ -234,11 +241,12 @@ def report(seeds: int = 5) -> None:
         d = sim_gps_drive(seed)
         r = run_gps_drive(d)
         d2 = sim_gps_drive(seed, outages_s=((80.0, 140.0),))
-        r2 = run_gps_drive(d2, dropout_s=(80.0, 140.0))
+        band = float(np.percentile(r.errors_m, 95))
+        r2 = run_gps_drive(d2, dropout_s=(80.0, 140.0), normal_band_m=band)
         print(f"  seed {seed}: ATE online {r.ate_online_m:.3f} m smoothed {r.ate_smoothed_m:.3f} m "
               f"dead reckoning {r.ate_dead_reckoning_m:.2f} m | 60 s dropout: before {r2.error_before_m:.2f} m "
-              f"peak {r2.dropout_peak_m:.2f} m recovery {r2.recovery_s:.1f} s "
-              f"(sigma_xy at end of dropout {r2.sigma_xy_m[int(1399)]:.2f} m) "
+              f"peak {r2.dropout_peak_m:.2f} m recovery {r2.recovery_s:.1f} s (band {band:.2f} m) "
+              f"(sigma_xy before {r2.sigma_xy_m[799]:.2f} end of dropout {r2.sigma_xy_m[1399]:.2f} m) "
               f"update median {np.median(r.update_ms):.3f} ms [{_time.perf_counter() - t0:.0f} s]")
 
 
