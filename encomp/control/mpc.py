@@ -22,10 +22,14 @@ the current speed (threat appears), the limit wins over the deceleration
 bound: ``u_{−1}`` is clipped into the new limits first, so the problem stays
 feasible and the robot obeys ``f_v`` from the very next command.
 
-Solver: chosen by measurement (``encomp bench``, see the issue's report):
-``sqpmethod`` with the ``qrqp`` QP solver, warm-started from the shifted previous
-solution; when it fails, the same problem is solved once by ``ipopt`` (also
-built once). Both are CasADi ``nlpsol`` on expanded SX.
+Solver: chosen by measurement (closed loop on the bench paths, 2-core machine
+under load ~11): ``sqpmethod`` + ``osqp`` median 0.73 ms, no fallbacks, worst
+0.3 s; ``sqpmethod`` + ``qrqp`` median 0.45 ms but it stalls in corners (3 % of
+cycles fall back, worst 1.6 s); ``nlpsol`` + ``ipopt`` 3–5 ms; ``fatrop`` rejects
+the problem (the rate constraints couple consecutive controls; it would need the
+previous control in the state). The solver is warm-started from the shifted
+previous solution; when it fails, the same problem is solved once by ``ipopt``
+(also built once). All are CasADi ``nlpsol`` on expanded SX.
 """
 from __future__ import annotations
 
@@ -58,7 +62,8 @@ class MpcStatus(str, enum.Enum):
 class MpcConfig:
     """MPC settings (see module docstring for the cost and constraints).
 
-    ``solver`` is ``"sqpmethod"`` (sqpmethod + qrqp, default) or ``"ipopt"``;
+    ``solver`` is ``"sqpmethod"`` (default; QP solver ``qp_solver``: ``"osqp"`` default,
+    or ``"qrqp"``) or ``"ipopt"``;
     ``fallback`` is ``"ipopt"`` or ``"none"``.
     """
 
@@ -80,6 +85,7 @@ class MpcConfig:
     safe_distance_m: float = 0.8
     w_clear: float = 200.0
     solver: str = "sqpmethod"
+    qp_solver: str = "osqp"
     fallback: str = "ipopt"
     max_iter: int = 20
 
@@ -94,6 +100,8 @@ class MpcConfig:
         )
         if self.solver not in ("sqpmethod", "ipopt"):
             raise ConfigError(f"MpcConfig.solver must be 'sqpmethod' or 'ipopt', got {self.solver!r}")
+        if self.qp_solver not in ("osqp", "qrqp"):
+            raise ConfigError(f"MpcConfig.qp_solver must be 'osqp' or 'qrqp', got {self.qp_solver!r}")
         if self.fallback not in ("ipopt", "none"):
             raise ConfigError(f"MpcConfig.fallback must be 'ipopt' or 'none', got {self.fallback!r}")
 
@@ -213,8 +221,12 @@ def _build(cfg: MpcConfig, solver: str):
             J += cfg.w_clear * ca.sumsqr(pen)
     nlp = {"x": ca.vertcat(*w), "p": P, "f": J, "g": ca.vertcat(*g)}
     if solver == "sqpmethod":
-        opts = {"qpsol": "qrqp", "qpsol_options": {"print_iter": False, "print_header": False,
-                                                    "error_on_fail": False},
+        if cfg.qp_solver == "osqp":
+            qp_opts = {"osqp": {"verbose": False, "eps_abs": 1e-6, "eps_rel": 1e-6, "max_iter": 2000, "polish": True},
+                       "error_on_fail": False}
+        else:
+            qp_opts = {"print_iter": False, "print_header": False, "error_on_fail": False}
+        opts = {"qpsol": cfg.qp_solver, "qpsol_options": qp_opts,
                 "print_header": False, "print_iteration": False, "print_time": False, "print_status": False,
                 "max_iter": cfg.max_iter, "expand": True, "error_on_fail": False,
                 "tol_pr": 1e-6, "tol_du": 1e-4}

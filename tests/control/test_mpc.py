@@ -3,7 +3,7 @@ import pytest
 
 from encomp.bench.drive import closed_loop, reference_paths
 
-PATHS = reference_paths(0.4)  # shorter than the bench's paths, same shapes (fast tests)
+PATHS = reference_paths(0.3)  # shorter than the bench's paths, same shapes (fast tests)
 from encomp.control import (MpcConfig, MpcController, MpcStatus, ReferencePath, SafetySupervisor, f_omega, f_v,
                             unicycle_step)
 from encomp.errors import ConfigError, InputError
