@@ -60,6 +60,7 @@ class DriveResult:
     ate_smoothed_m: float
     ate_dead_reckoning_m: float
     errors_m: np.ndarray   #: (N+1,) online position error per step
+    online: np.ndarray     #: (N+1, 3) online estimates
     update_ms: np.ndarray
     sigma_xy_m: np.ndarray  #: (N+1,) online sqrt max position variance
     dropout_peak_m: float = float("nan")
@@ -109,13 +110,15 @@ def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
 
 
 def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
-                  dropout_s: tuple[float, float] | None = None, normal_band_m: float | None = None) -> DriveResult:
+                  dropout_s: tuple[float, float] | None = None, normal_band_m: float | None = None,
+                  baseline: "DriveResult | None" = None, converge_m: float = 0.25) -> DriveResult:
     """Localize a drive; with ``dropout_s``, also the dropout figures.
 
-    Recovery time: seconds after GPS returns until the online error falls below
-    the normal band and stays there for 10 s. The band is ``normal_band_m`` (use
-    the 95th percentile of the online error of the same drive without dropout),
-    else ``max(0.5, 2 × RMS error in the 30 s before the dropout)``.
+    Recovery time: seconds after GPS returns until the online estimate comes
+    within ``converge_m`` of the ``baseline`` run's online estimate (the same drive
+    and the same GPS noise, without the dropout) and stays there for 10 s. Without
+    a baseline: until the online error falls below ``normal_band_m`` (else
+    ``max(0.5, 2 × RMS error in the 30 s before the dropout)``) and stays for 10 s.
     """
     cfg = config or LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.005))
     loc = Localizer(cfg)
@@ -143,7 +146,7 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     err = np.hypot(*(online[:, :2] - drive.truth[:, :2]).T)
     res = dict(ate_online_m=ate_rmse(online, drive.truth).rmse_m,
                ate_smoothed_m=ate_rmse(smoothed, drive.truth).rmse_m,
-               ate_dead_reckoning_m=ate_rmse(dr, drive.truth).rmse_m, errors_m=err, update_ms=ms, sigma_xy_m=sig)
+               ate_dead_reckoning_m=ate_rmse(dr, drive.truth).rmse_m, errors_m=err, online=online, update_ms=ms, sigma_xy_m=sig)
     if dropout_s is not None:
         t = drive.t_s
         before = err[(t >= dropout_s[0] - 30.0) & (t < dropout_s[0])]
@@ -153,9 +156,11 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
         after = np.nonzero(t >= dropout_s[1])[0]
         rec = float("nan")
         # recovered: from then on (for the next 10 s at least) the error stays under the threshold
+        gap = err if baseline is None else np.hypot(*(online[:, :2] - baseline.online[:, :2]).T)
+        lim = thresh if baseline is None else converge_m
         for i in after:
-            win = err[i:i + int(round(10.0 / (t[1] - t[0])))]
-            if np.all(win < thresh):
+            win = gap[i:i + int(round(10.0 / (t[1] - t[0])))]
+            if np.all(win < lim):
                 rec = float(t[i] - dropout_s[1])
                 break
         res.update(dropout_peak_m=float(during.max()), error_before_m=e_before, recovery_s=rec)
@@ -242,10 +247,12 @@ def report(seeds: int = 5) -> None:
         r = run_gps_drive(d)
         d2 = sim_gps_drive(seed, outages_s=((80.0, 140.0),))
         band = float(np.percentile(r.errors_m, 95))
-        r2 = run_gps_drive(d2, dropout_s=(80.0, 140.0), normal_band_m=band)
+        r2 = run_gps_drive(d2, dropout_s=(80.0, 140.0), baseline=r)
+        r3 = run_gps_drive(d2, dropout_s=(80.0, 140.0), normal_band_m=band)
         print(f"  seed {seed}: ATE online {r.ate_online_m:.3f} m smoothed {r.ate_smoothed_m:.3f} m "
               f"dead reckoning {r.ate_dead_reckoning_m:.2f} m | 60 s dropout: before {r2.error_before_m:.2f} m "
-              f"peak {r2.dropout_peak_m:.2f} m recovery {r2.recovery_s:.1f} s (band {band:.2f} m) "
+              f"peak {r2.dropout_peak_m:.2f} m at-return {r2.errors_m[1400]:.2f} m recovery {r2.recovery_s:.1f} s "
+              f"(to within 0.25 m of the no-dropout estimate; to the 95% error band {band:.2f} m: {r3.recovery_s:.1f} s) "
               f"(sigma_xy before {r2.sigma_xy_m[799]:.2f} end of dropout {r2.sigma_xy_m[1399]:.2f} m) "
               f"update median {np.median(r.update_ms):.3f} ms [{_time.perf_counter() - t0:.0f} s]")
 

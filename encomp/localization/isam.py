@@ -5,7 +5,8 @@ One pose variable ``x_k`` per odometry step. Factors:
 * odometry: ``BetweenFactorPose2(x_{k-1}, x_k, Δ)`` with per-step sigmas,
 * GPS: ``PoseTranslationPrior2D(x_k, xy)`` on the latest pose with a robust
   noise model (Cauchy by default, Huber available) so an outlier fix barely
-  moves the estimate; fixes farther than a gate from the predicted position
+  moves the estimate (the kernel width is ``gps_kernel_k · sqrt(σ² + σ_pos²)``:
+  wider while the pose is uncertain, e.g. after a dropout); fixes farther than a gate from the predicted position
   (``max(gps_gate_m, gps_gate_sigmas · σ_pos)``) are not added at all and counted
   in ``n_gps_rejected`` (a fix 100 m off is rejected, not raised),
 * ranges to known beacons: ``RangeFactor2D(x_k, b_id, r)`` with the beacon as
@@ -338,8 +339,10 @@ class Localizer:
         if innov > gate:
             self.gps_rejected += 1
             return False
-        noise = self._gps_noise if sigma_m is None else _robust(
-            self.config.gps_kernel, self.config.gps_kernel_k, g.noiseModel.Isotropic.Sigma(2, sig))
+        # kernel width grows with the pose uncertainty (Mahalanobis-style): after a
+        # dropout the first fixes are far from the drifted estimate but not outliers
+        k_eff = self.config.gps_kernel_k * math.sqrt(1.0 + self._pose_var_xy() / sig ** 2)
+        noise = _robust(self.config.gps_kernel, k_eff, g.noiseModel.Isotropic.Sigma(2, sig))
         self._graph.add(g.PoseTranslationPrior2D(self._x(self._k), g.Point2(z[0], z[1]), noise))
         self.gps_used += 1
         self._abs_k.append(self._k)
