@@ -1,7 +1,8 @@
 """Speed figures of the control and localization stages (``encomp bench``).
 
-* ``mpc_ms``: one warm-started MPC solve (sqpmethod + qrqp, N = 20, 2 s) while
-  tracking the S-curve in closed loop with a perfect unicycle, median.
+* ``mpc_ms``: one warm-started MPC solve (sqpmethod + osqp, N = 20, 2 s) while
+  tracking the S-curve in closed loop with a perfect unicycle, median;
+  ``mpc_qrqp_ms`` the same with qrqp as the QP solver (kept for comparison).
 * ``dwa_ms``: one DWA evaluation (9 × 22 samples, 1.5 s arcs, 64 obstacle points).
 * ``localization_update_ms``: one iSAM2 update (odometry 10 Hz + GPS 1 Hz,
   covariance of the latest pose included) after 1000 steps, median over ``reps``.
@@ -14,12 +15,12 @@ import numpy as np
 
 from encomp.bench import median_ms
 from encomp.bench.drive import gps_drive, reference_paths
-from encomp.control import DwaConfig, MpcController, ReferencePath, dwa_command, unicycle_step
+from encomp.control import DwaConfig, MpcConfig, MpcController, ReferencePath, dwa_command, unicycle_step
 from encomp.localization import Localizer, LocalizerConfig
 
 
-def _mpc_ms(reps: int) -> float:
-    c = MpcController()
+def _mpc_ms(reps: int, qp_solver: str = "osqp") -> float:
+    c = MpcController(MpcConfig(qp_solver=qp_solver))
     path = ReferencePath(reference_paths()["s_curve"])
     x = np.array([0.0, 0.0, float(path.heading(0.0))])
     u = (0.0, 0.0)
@@ -62,5 +63,5 @@ def _localization_ms(reps: int, rng: np.random.Generator) -> float:
 
 
 def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
-    return {"mpc_ms": _mpc_ms(reps), "dwa_ms": _dwa_ms(reps, rng),
+    return {"mpc_ms": _mpc_ms(reps), "mpc_qrqp_ms": _mpc_ms(reps, "qrqp"), "dwa_ms": _dwa_ms(reps, rng),
             "localization_update_ms": _localization_ms(reps, rng)}
