@@ -120,3 +120,15 @@ def test_gps_drive_short_and_dropout_degrades_gracefully():
     assert sig_in > 1.5 * sig_before        # covariance reports the dropout
     assert sig_after < sig_in
     assert np.isfinite(r.errors_m).all()
+
+
+def test_sim_odometry_and_gps_through_localizer():
+    """encomp.sim's odometry deltas and GPS fixes feed the localizer directly (short drive)."""
+    pytest.importorskip("open3d")
+    from encomp.bench.drive import sim_gps_drive
+
+    d = sim_gps_drive(0, length_m=40.0)
+    r = run_gps_drive(d)
+    assert len(d.gps_k) >= 30
+    assert np.isfinite(r.errors_m).all()
+    assert r.ate_smoothed_m < 1.5
