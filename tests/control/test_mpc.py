@@ -82,3 +82,16 @@ def test_bad_input():
         MpcConfig(solver="nope")
     with pytest.raises(ConfigError, match="horizon_steps"):
         MpcConfig(horizon_steps=0)
+
+
+def test_obstacle_clearance_keeps_robot_off_a_post_beside_the_path(supervisor):
+    post = np.array([[5.0, 0.3]])  # 0.3 m beside the path: driving the path would hit it (radius 0.4)
+    r = closed_loop(np.array([[0.0, 0.0], [10.0, 0.0]]), supervisor=supervisor, obstacles_xy_m=post)
+    assert r.reached
+    # replay the commands to get the driven positions
+    x = np.array([0.0, 0.0, 0.0])
+    dmin = np.inf
+    for v, w in r.commands:
+        x = unicycle_step(x, v, w, 0.1)
+        dmin = min(dmin, float(np.hypot(*(x[:2] - post[0]))))
+    assert dmin > 0.4
