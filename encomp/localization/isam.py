@@ -19,6 +19,14 @@ the latest pose with its marginal covariance (x, y, yaw order, in the pose's
 body frame as GTSAM defines it). When GPS drops out, odometry and any ranges
 keep the estimate going and the covariance grows: nothing fails.
 
+Known limitation (measured on the 9,657-step CMU Plaza1 log): with beacon
+ranges the update time grows (median 2.3 ms, 18 ms over the last 1000 steps
+under load) because the four pinned beacon variables connect to every pose and
+sit in iSAM2's root clique. A Python ``CustomFactor`` on the pose alone with
+the beacon fixed was slower still (over 400 s for the log). A C++ known-landmark
+range factor, or marginalizing old poses (fixed-lag smoother), would bound it.
+With odometry + GPS only the update stays at ~0.2–0.3 ms after 1000 steps.
+
 Bad input raises :class:`~encomp.errors.InputError` naming the value: NaN or
 infinite odometry / GPS / range, times going backwards, ranges ``<= 0``,
 unknown beacon ids.
