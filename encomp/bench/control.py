@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from encomp.bench import median_ms
-from encomp.bench.drive import gps_drive, reference_paths
+from encomp.bench._drive import gps_drive, reference_paths
 from encomp.control import DwaConfig, MpcConfig, MpcController, ReferencePath, dwa_command, unicycle_step
 from encomp.localization import Localizer, LocalizerConfig
 

@@ -223,7 +223,7 @@ def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.
 
 
 def report(seeds: int = 5) -> None:
-    """Print the issue-7 figures (``python -m encomp.bench.drive``)."""
+    """Print the issue-7 figures (``python -m encomp.bench._drive``)."""
     import time as _time
 
     print("closed-loop tracking, perfect unicycle, supervisor (MPC+DWA), nominal 1.0 m/s:")
