@@ -1,0 +1,261 @@
+"""Synthetic drives for the control and localization figures (top layer; shared by bench and tests).
+
+``gps_drive`` makes a 200 m drive at 10 Hz with drifting odometry (1 % scale
+error, 0.1 °/s gyro bias, white noise) and 1 Hz GPS (σ = 2 m), optionally with
+a GPS dropout window. ``run_gps_drive`` feeds it through the iSAM2 localizer
+and reports ATE, dropout growth and recovery.
+``closed_loop`` runs the MPC (or the supervisor) against a perfect unicycle.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from encomp.control import (MpcConfig, MpcController, ReferencePath, SafetySupervisor, SupervisorConfig,
+                            unicycle_step)
+from encomp.localization import Localizer, LocalizerConfig, ate_rmse
+
+
+@dataclass(frozen=True)
+class Drive:
+    t_s: np.ndarray        #: (N+1,)
+    truth: np.ndarray      #: (N+1, 3)
+    odom: np.ndarray       #: (N, 3) measured body-frame increments
+    gps_k: np.ndarray      #: (G,) pose indices with a fix
+    gps_xy: np.ndarray     #: (G, 2)
+
+
+def gps_drive(rng: np.random.Generator, *, length_m: float = 200.0, speed_mps: float = 1.0, dt_s: float = 0.1,
+              gps_sigma_m: float = 2.0, gps_period_s: float = 1.0, dropout_s: tuple[float, float] | None = None,
+              odom_scale_err: float = 0.01, gyro_bias_radps: float = math.radians(0.1),
+              odom_sigma_m: float = 0.005, odom_sigma_rad: float = 0.002) -> Drive:
+    n = int(round(length_m / speed_mps / dt_s))
+    t = dt_s * np.arange(n + 1)
+    w = 0.25 * np.sin(2 * np.pi * t[:-1] / 60.0) + 0.1 * np.sin(2 * np.pi * t[:-1] / 23.0)
+    truth = np.zeros((n + 1, 3))
+    for k in range(n):
+        truth[k + 1] = unicycle_step(truth[k], speed_mps, w[k], dt_s)
+    odom = np.empty((n, 3))
+    for k in range(n):
+        c, s = math.cos(truth[k, 2]), math.sin(truth[k, 2])
+        dxw, dyw = truth[k + 1, 0] - truth[k, 0], truth[k + 1, 1] - truth[k, 1]
+        dx, dy = c * dxw + s * dyw, -s * dxw + c * dyw
+        dth = math.remainder(truth[k + 1, 2] - truth[k, 2], 2 * math.pi)
+        odom[k] = (dx * (1 + odom_scale_err) + rng.normal(0, odom_sigma_m),
+                   dy + rng.normal(0, odom_sigma_m * 0.5),
+                   dth + gyro_bias_radps * dt_s + rng.normal(0, odom_sigma_rad))
+    every = int(round(gps_period_s / dt_s))
+    ks = np.arange(every, n + 1, every)
+    if dropout_s is not None:
+        ks = ks[(t[ks] < dropout_s[0]) | (t[ks] >= dropout_s[1])]
+    gps = truth[ks, :2] + rng.normal(0, gps_sigma_m, (len(ks), 2))
+    return Drive(t, truth, odom, ks, gps)
+
+
+@dataclass(frozen=True)
+class DriveResult:
+    ate_online_m: float
+    ate_smoothed_m: float
+    ate_dead_reckoning_m: float
+    errors_m: np.ndarray   #: (N+1,) online position error per step
+    online: np.ndarray     #: (N+1, 3) online estimates
+    update_ms: np.ndarray
+    sigma_xy_m: np.ndarray  #: (N+1,) online sqrt max position variance
+    dropout_peak_m: float = float("nan")
+    error_before_m: float = float("nan")
+    recovery_s: float = float("nan")
+
+
+def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
+                  outages_s: tuple[tuple[float, float], ...] = ()) -> Drive:
+    """The same weaving 200 m drive through the lead's simulator (``encomp.sim``) on an open, flat world.
+
+    Odometry and GPS come from ``encomp.sim.Simulator`` with its default sensor
+    models (per-run odometry scale error σ 2 %, gyro bias σ 0.005 rad/s, white
+    noise; GPS 1 Hz σ 2 m with 2 % random loss) plus the given outages.
+    """
+    import dataclasses
+
+    from encomp.sim.scenario import parse_scenario
+    from encomp.sim.simulator import SensorConfig, SimConfig, Simulator
+
+    sc = parse_scenario({
+        "name": "open", "seed": seed, "time_limit_s": 10_000.0,
+        "world": {"bounds_m": [-300.0, -300.0, 300.0, 300.0]},
+        "robot": {"start": [0.0, 0.0, 0.0], "goal": [250.0, 0.0]},
+        "threats": [{"position": [290.0, 290.0], "eye_height_m": 1.7, "range_m": 1.0, "fov_deg": 10.0,
+                     "detection_time_s": 3.0}],
+    })
+    cfg = SimConfig()
+    cfg = dataclasses.replace(cfg, sensors=dataclasses.replace(cfg.sensors, gps_outages_s=tuple(outages_s)))
+    sim = Simulator(sc, seed=seed, config=cfg)
+    dt = cfg.dt_s
+    n = int(round(length_m / speed_mps / dt))
+    t = [0.0]
+    truth = [sim.pose.as_array()]
+    odom, gk, gxy = [], [], []
+    for k in range(n):
+        w = 0.25 * math.sin(2 * math.pi * k * dt / 60.0) + 0.1 * math.sin(2 * math.pi * k * dt / 23.0)
+        st = sim.step(speed_mps, w)
+        t.append(st.t_s)
+        truth.append(st.pose.as_array())
+        odom.append(st.odom.delta.as_array())
+        if st.gps.available:
+            gk.append(k + 1)
+            gxy.append(np.asarray(st.gps.xy_m, dtype=float))
+    return Drive(np.array(t), np.array(truth), np.array(odom), np.array(gk, dtype=int),
+                 np.array(gxy).reshape(-1, 2))
+
+
+def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
+                  dropout_s: tuple[float, float] | None = None, normal_band_m: float | None = None,
+                  baseline: "DriveResult | None" = None, converge_m: float = 0.25) -> DriveResult:
+    """Localize a drive; with ``dropout_s``, also the dropout figures.
+
+    Recovery time: seconds after GPS returns until the online estimate comes
+    within ``converge_m`` of the ``baseline`` run's online estimate (the same drive
+    and the same GPS noise, without the dropout) and stays there for 10 s. Without
+    a baseline: until the online error falls below ``normal_band_m`` (else
+    ``max(0.5, 2 × RMS error in the 30 s before the dropout)``) and stays for 10 s.
+    """
+    cfg = config or LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.005))
+    loc = Localizer(cfg)
+    loc.initialize(drive.t_s[0], drive.truth[0], sigmas=(0.5, 0.5, 0.05))
+    n = len(drive.odom)
+    gps = dict(zip(drive.gps_k.tolist(), drive.gps_xy))
+    online = np.empty((n + 1, 3))
+    online[0] = drive.truth[0]
+    sig = np.zeros(n + 1)
+    ms = np.empty(n)
+    dr = np.empty((n + 1, 3))
+    dr[0] = drive.truth[0]
+    for k in range(n):
+        loc.add_odometry(drive.t_s[k + 1], drive.odom[k])
+        if k + 1 in gps:
+            loc.add_gps(gps[k + 1])
+        est = loc.update()
+        online[k + 1] = est.pose.as_array()
+        sig[k + 1] = est.sigma_xy_m if cfg.compute_covariance else np.nan
+        ms[k] = est.update_ms
+        c, s = math.cos(dr[k, 2]), math.sin(dr[k, 2])
+        dx, dy, dth = drive.odom[k]
+        dr[k + 1] = (dr[k, 0] + c * dx - s * dy, dr[k, 1] + s * dx + c * dy, dr[k, 2] + dth)
+    _, smoothed = loc.trajectory()
+    err = np.hypot(*(online[:, :2] - drive.truth[:, :2]).T)
+    res = dict(ate_online_m=ate_rmse(online, drive.truth).rmse_m,
+               ate_smoothed_m=ate_rmse(smoothed, drive.truth).rmse_m,
+               ate_dead_reckoning_m=ate_rmse(dr, drive.truth).rmse_m, errors_m=err, online=online, update_ms=ms, sigma_xy_m=sig)
+    if dropout_s is not None:
+        t = drive.t_s
+        before = err[(t >= dropout_s[0] - 30.0) & (t < dropout_s[0])]
+        during = err[(t >= dropout_s[0]) & (t < dropout_s[1])]
+        e_before = float(np.sqrt(np.mean(before ** 2)))
+        thresh = normal_band_m if normal_band_m is not None else max(0.5, 2.0 * e_before)
+        after = np.nonzero(t >= dropout_s[1])[0]
+        rec = float("nan")
+        # recovered: from then on (for the next 10 s at least) the error stays under the threshold
+        gap = err if baseline is None else np.hypot(*(online[:, :2] - baseline.online[:, :2]).T)
+        lim = thresh if baseline is None else converge_m
+        for i in after:
+            win = gap[i:i + int(round(10.0 / (t[1] - t[0])))]
+            if np.all(win < lim):
+                rec = float(t[i] - dropout_s[1])
+                break
+        res.update(dropout_peak_m=float(during.max()), error_before_m=e_before, recovery_s=rec)
+    return DriveResult(**res)
+
+
+def reference_paths(scale: float = 1.0) -> dict[str, np.ndarray]:
+    """Straight (30 m), 90° corner (15 m + 15 m) and S-curve (40 m, ±4 m) reference paths, times ``scale``."""
+    return {
+        "straight": scale * np.array([[0.0, 0.0], [30.0, 0.0]]),
+        "corner": scale * np.array([[0.0, 0.0], [15.0, 0.0], [15.0, 15.0]]),
+        "s_curve": scale * np.column_stack([np.linspace(0, 40, 400), 4.0 * np.sin(np.linspace(0, 2 * np.pi, 400))]),
+    }
+
+
+PATHS = reference_paths()
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    rms_cross_track_m: float
+    max_cross_track_m: float
+    travel_time_s: float
+    reached: bool
+    commands: np.ndarray   #: (K, 2)
+    limits: np.ndarray     #: (K, 2) v_max, omega_max per step
+    raw_v: np.ndarray      #: (K,) the solver's first planned v (unclipped)
+    solve_ms: np.ndarray
+    sources: list
+
+
+def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.0, max_steps: int = 1500,
+                supervisor: SafetySupervisor | None = None, dt_s: float = 0.1, goal_tol_m: float = 0.2,
+                obstacles_xy_m: np.ndarray | None = None) -> LoopResult:
+    """Supervisor (MPC + DWA) against a perfect unicycle, starting on the path's first waypoint and heading."""
+    sup = supervisor or SafetySupervisor(SupervisorConfig())
+    sup.mpc.reset()
+    path = ReferencePath(path_xy)
+    x = np.array([path.xy[0, 0], path.xy[0, 1], float(path.heading(0.0))])
+    u = (0.0, 0.0)
+    errs, cmds, lims, raw, ms, src = [], [], [], [], [], []
+    reached = False
+    k = 0
+    for k in range(max_steps):
+        dec = sup.step(x, path, threat=threat, density=density, current_command=u, obstacles_xy_m=obstacles_xy_m)
+        u = dec.command
+        cmds.append(u)
+        lims.append((dec.v_max_mps, dec.omega_max_radps))
+        raw.append(dec.mpc.controls[0, 0] if dec.mpc is not None else np.nan)
+        ms.append(dec.mpc.solve_time_ms if dec.mpc is not None else np.nan)
+        src.append(dec.source)
+        x = unicycle_step(x, u[0], u[1], dt_s)
+        errs.append(float(path.distance(x[:2])))
+        if np.hypot(*(x[:2] - path.xy[-1])) < goal_tol_m:
+            reached = True
+            break
+    e = np.array(errs)
+    return LoopResult(float(np.sqrt(np.mean(e ** 2))), float(e.max()), (k + 1) * dt_s, reached, np.array(cmds),
+                      np.array(lims), np.array(raw), np.array(ms), src)
+
+
+def report(seeds: int = 5) -> None:
+    """Print the issue-7 figures (``python -m encomp.bench._drive``)."""
+    import time as _time
+
+    print("closed-loop tracking, perfect unicycle, supervisor (MPC+DWA), nominal 1.0 m/s:")
+    sup = SafetySupervisor(SupervisorConfig())
+    for name, p in reference_paths().items():
+        free = closed_loop(p, supervisor=sup)
+        hot = closed_loop(p, supervisor=sup, threat=1.0)
+        print(f"  {name:9s} rms {free.rms_cross_track_m:.4f} m  max {free.max_cross_track_m:.3f} m  "
+              f"time {free.travel_time_s:.1f} s | threat 1: rms {hot.rms_cross_track_m:.4f} m time "
+              f"{hot.travel_time_s:.1f} s max v {hot.commands[:, 0].max():.3f} (f_v {hot.limits[0, 0]:.3f}) "
+              f"sources {sorted(set(free.sources) | set(hot.sources))}")
+    fast = MpcConfig(v_nominal_mps=2.0)
+    sup2 = SafetySupervisor(SupervisorConfig(mpc=fast))
+    for name, p in reference_paths().items():
+        r = closed_loop(p, supervisor=sup2)
+        print(f"  at 2.0 m/s: {name:9s} rms {r.rms_cross_track_m:.4f} m  max {r.max_cross_track_m:.3f} m")
+    print("GPS drive through encomp.sim (200 m, GPS 1 Hz sigma 2 m, sim odometry drift):")
+    for seed in range(seeds):
+        t0 = _time.perf_counter()
+        d = sim_gps_drive(seed)
+        r = run_gps_drive(d)
+        d2 = sim_gps_drive(seed, outages_s=((80.0, 140.0),))
+        band = float(np.percentile(r.errors_m, 95))
+        r2 = run_gps_drive(d2, dropout_s=(80.0, 140.0), baseline=r)
+        r3 = run_gps_drive(d2, dropout_s=(80.0, 140.0), normal_band_m=band)
+        print(f"  seed {seed}: ATE online {r.ate_online_m:.3f} m smoothed {r.ate_smoothed_m:.3f} m "
+              f"dead reckoning {r.ate_dead_reckoning_m:.2f} m | 60 s dropout: before {r2.error_before_m:.2f} m "
+              f"peak {r2.dropout_peak_m:.2f} m at-return {r2.errors_m[1400]:.2f} m recovery {r2.recovery_s:.1f} s "
+              f"(to within 0.25 m of the no-dropout estimate; to the 95% error band {band:.2f} m: {r3.recovery_s:.1f} s) "
+              f"(sigma_xy before {r2.sigma_xy_m[799]:.2f} end of dropout {r2.sigma_xy_m[1399]:.2f} m) "
+              f"update median {np.median(r.update_ms):.3f} ms [{_time.perf_counter() - t0:.0f} s]")
+
+
+if __name__ == "__main__":
+    report()
