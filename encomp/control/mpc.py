@@ -229,7 +229,11 @@ def _build(cfg: MpcConfig, solver: str):
         opts = {"qpsol": cfg.qp_solver, "qpsol_options": qp_opts,
                 "print_header": False, "print_iteration": False, "print_time": False, "print_status": False,
                 "max_iter": cfg.max_iter, "expand": True, "error_on_fail": False,
-                "tol_pr": 1e-6, "tol_du": 1e-4}
+                "tol_pr": 1e-6, "tol_du": 1e-4,
+                # the exact Hessian is indefinite near obstacles (clearance penalty): without
+                # regularization OSQP rejects the KKT matrix ("not quasidefinite") and casadi
+                # dumps the whole QP to stdout on every such cycle
+                "convexify_strategy": "regularize", "convexify_margin": 1e-6}
         S = ca.nlpsol("mpc_sqp", "sqpmethod", nlp, opts)
     else:
         opts = {"expand": True, "print_time": False, "error_on_fail": False,
