@@ -12,7 +12,7 @@ from typing import Callable
 
 import numpy as np
 
-STAGES = ["sim"]
+STAGES = ["sim", "learned"]
 
 
 def median_ms(fn: Callable[[], object], reps: int, warmup: int = 2) -> float:
