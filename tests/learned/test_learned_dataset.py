@@ -6,7 +6,9 @@ import pytest
 from learned.dataset import BuildConfig, DatasetError, LogSource, build_dataset, load_dataset, write_dataset
 from encomp.errors import ConfigError, InputError
 from learned.synthetic import synthetic_world
-from conftest import TINY_SPEC
+from learned.spec import ObservationSpec
+
+TINY_SPEC = ObservationSpec(crop_cells=16, crop_resolution_m=1.0)
 
 
 def test_round_trip_and_goal_relabelling(tiny_dataset):
