@@ -55,7 +55,7 @@ from learned.rewards import RewardConfig, reward_terms
 from learned.spec import ActionSpace, ObservationSpec
 
 __all__ = ["BuildConfig", "LogSource", "OfflineDataset", "DatasetError", "build_dataset", "write_dataset",
-           "load_dataset", "FORMAT", "FORMAT_VERSION"]
+           "load_dataset", "merge_datasets", "FORMAT", "FORMAT_VERSION"]
 
 FORMAT = "encomp-cql-dataset"
 FORMAT_VERSION = 1
@@ -319,3 +319,27 @@ def load_dataset(path: str | os.PathLike) -> OfflineDataset:
     ds = OfflineDataset(maps=maps, obs_spec=spec, attrs=attrs, **cols)
     ds.validate(str(path))
     return ds
+
+
+def merge_datasets(parts: Sequence[OfflineDataset]) -> OfflineDataset:
+    """Concatenate datasets built with the same spec (frame and segment indices are offset)."""
+    parts = [p for p in parts if len(p)]
+    if not parts:
+        raise DatasetError("merge_datasets: every part is empty")
+    spec = parts[0].obs_spec
+    for p in parts[1:]:
+        if p.obs_spec != spec:
+            raise DatasetError("merge_datasets: parts have different obs_spec")
+    f_off = np.cumsum([0] + [len(p.maps) for p in parts[:-1]])
+    s_off = np.cumsum([0] + [int(p.segment.max()) + 1 for p in parts[:-1]])
+    cat = lambda name: np.concatenate([getattr(p, name) for p in parts])  # noqa: E731
+    attrs = dict(parts[0].attrs)
+    attrs["n_logs"] = int(sum(int(p.attrs.get("n_logs", 1)) for p in parts))
+    return OfflineDataset(
+        maps=cat("maps"),
+        frame=np.concatenate([p.frame + o for p, o in zip(parts, f_off)]),
+        next_frame=np.concatenate([p.next_frame + o for p, o in zip(parts, f_off)]),
+        action=cat("action"), reward=cat("reward"), reward_terms=cat("reward_terms"), done=cat("done"),
+        goal_r=cat("goal_r"), next_goal_r=cat("next_goal_r"),
+        segment=np.concatenate([p.segment + o for p, o in zip(parts, s_off)]),
+        mc_return=cat("mc_return"), augmented=cat("augmented"), obs_spec=spec, attrs=attrs)

@@ -21,4 +21,22 @@ def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
     state = critic.observe(world, pose, goal)
     rank_ms = median_ms(lambda: critic.rank(state, cands), reps)
     full_ms = median_ms(lambda: critic.rank(critic.observe(world, pose, goal), cands), reps)
-    return {"ranking_ms": rank_ms, "ranking_with_crop_ms": full_ms}
+    out = {"ranking_ms": rank_ms, "ranking_with_crop_ms": full_ms}
+    out.update(run_train_step(reps, rng))
+    return out
+
+
+def run_train_step(reps: int, rng: np.random.Generator) -> dict[str, float]:
+    """Median time of one batch-256 CQL step (forward, backward, Adam, Polyak), both action modes."""
+    from learned.dataset import BuildConfig, build_dataset
+    from learned.spec import CQLConfig
+    from learned.synthetic import synthetic_logs
+    from learned.train import TrainConfig, Trainer
+
+    ds = build_dataset(synthetic_logs(1, seed=int(rng.integers(1 << 30)), n_steps=120), BuildConfig(segments_per_log=20),
+                       np.random.default_rng(0))
+    out = {}
+    for mode in ("continuous", "discrete"):
+        tr = Trainer(ds, CQLConfig(action_mode=mode), TrainConfig(steps=10))
+        out[f"cql_step_{mode}_ms"] = median_ms(tr.train_step, max(3, min(reps, 10)), warmup=2)
+    return out

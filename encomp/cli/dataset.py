@@ -30,6 +30,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     b.add_argument("--seed", type=int, default=0)
     b.add_argument("--segments-per-log", type=int, default=40)
     b.add_argument("--augment-fraction", type=float, default=0.5)
+    b.add_argument("--workers", type=int, default=1, help="parallel processes (one log each)")
     b.add_argument("--no-progress", action="store_true")
     b.set_defaults(func=_build)
 
@@ -75,16 +76,38 @@ def _collect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _build(args: argparse.Namespace) -> int:
+def _build_one(job):
     import numpy as np
 
     from encomp.collect import raw_log_sources
-    from learned.dataset import BuildConfig, build_dataset, write_dataset
+    from learned.dataset import build_dataset
+
+    raw, k, cfg, seed = job
+    src = raw_log_sources(raw)[k]
+    return build_dataset([src()], cfg, np.random.default_rng([seed, k]))
+
+
+def _build(args: argparse.Namespace) -> int:
+    from encomp.collect import raw_log_sources
+    from learned.dataset import BuildConfig, merge_datasets, write_dataset
 
     cfg = BuildConfig(segments_per_log=args.segments_per_log, augment_fraction=args.augment_fraction)
     sources = raw_log_sources(args.raw)
+    jobs = [(args.raw, k, cfg, args.seed) for k in range(len(sources))]
+    parts = []
     with _bar(len(sources), args.no_progress, "build") as bar:
-        ds = build_dataset((s() for s in sources), cfg, np.random.default_rng(args.seed), progress=bar.update)
+        if args.workers > 1:
+            import multiprocessing as mp
+
+            with mp.get_context("spawn").Pool(args.workers) as pool:
+                for part in pool.imap(_build_one, jobs):  # ordered: the result does not depend on workers
+                    parts.append(part)
+                    bar.update(1)
+        else:
+            for j in jobs:
+                parts.append(_build_one(j))
+                bar.update(1)
+    ds = merge_datasets(parts)
     write_dataset(ds, args.out, source=f"raw={args.raw} logs={len(sources)} seed={args.seed}")
     print(f"wrote {args.out}: {len(ds)} transitions, {len(ds.maps)} frames from {len(sources)} logs")
     return 0
