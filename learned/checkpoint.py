@@ -58,6 +58,7 @@ def atomic_write_text(path: Path, text: str) -> None:
 def _atomic_save_tensors(tensors: dict[str, torch.Tensor], path: Path) -> None:
     tmp = path.with_name(f".{path.name}.tmp-{os.getpid()}")
     save_file({k: v.detach().contiguous().cpu() for k, v in tensors.items()}, str(tmp))
+    os.chmod(tmp, 0o644)  # a shipped artefact, not a secret
     os.replace(tmp, path)
 
 

@@ -7,6 +7,10 @@ from encomp.bench import median_ms
 
 
 def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
+    """``ranking_ms``: one intra-op thread (batch-1 inference is fastest so, and it leaves the
+    other core to the rest of the control loop); training steps use torch's default."""
+    import torch
+
     from encomp.geometry import Pose2
     from learned.critic import load_default_critic
     from learned.synthetic import synthetic_world
@@ -19,8 +23,13 @@ def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
     cands = [np.stack([40 + np.linspace(0, 15, 30) * np.cos(t), 40 + np.linspace(0, 15, 30) * np.sin(t)], 1)
              for t in th]
     state = critic.observe(world, pose, goal)
-    rank_ms = median_ms(lambda: critic.rank(state, cands), reps)
-    full_ms = median_ms(lambda: critic.rank(critic.observe(world, pose, goal), cands), reps)
+    n_threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        rank_ms = median_ms(lambda: critic.rank(state, cands), reps)
+        full_ms = median_ms(lambda: critic.rank(critic.observe(world, pose, goal), cands), reps)
+    finally:
+        torch.set_num_threads(n_threads)
     out = {"ranking_ms": rank_ms, "ranking_with_crop_ms": full_ms}
     out.update(run_train_step(reps, rng))
     return out

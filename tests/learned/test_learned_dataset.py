@@ -74,3 +74,14 @@ def test_bad_build_inputs():
     bad = LogSource(np.full((5, 3), np.nan), lambda t: world, "nanlog")
     with pytest.raises(InputError, match="nanlog"):
         build_dataset([bad], BuildConfig(obs_spec=TINY_SPEC), np.random.default_rng(0))
+
+
+def test_merge_offsets_indices(tiny_dataset):
+    from learned.dataset import merge_datasets
+
+    ds = load_dataset(tiny_dataset)
+    m = merge_datasets([ds, ds])
+    assert len(m) == 2 * len(ds) and len(m.maps) == 2 * len(ds.maps)
+    assert np.array_equal(m.maps[m.frame[len(ds):]], ds.maps[ds.frame])
+    assert len(np.unique(m.segment)) == 2 * len(np.unique(ds.segment))
+    m.validate()

@@ -158,3 +158,16 @@ def test_bad_train_config():
         TrainConfig(steps=0)
     with pytest.raises(ConfigError, match="action_mode"):
         CQLConfig(action_mode="tabular")
+
+
+def test_default_critic_loads_and_ranks():
+    from learned import load_default_critic
+
+    critic = load_default_critic()
+    t = critic.meta["training"]
+    assert t["command"].startswith("encomp train") and t["n_transitions"] > 0 and t["wall_s"] > 0
+    spec = critic.obs_spec
+    state = CriticState(np.zeros((len(spec.map_channels), spec.crop_cells, spec.crop_cells), np.float32),
+                        np.array([10.0, 0.0], np.float32), Pose2(0, 0, 0))
+    r = critic.rank(state, [np.array([[0, 0], [10, 0]]), np.array([[0, 0], [0, 10]])])
+    assert sorted(r.order.tolist()) == [0, 1]
