@@ -14,6 +14,7 @@ simulator's ground truth.
 """
 from __future__ import annotations
 
+import numba
 import numpy as np
 from scipy import ndimage
 
@@ -24,31 +25,61 @@ from encomp.maps import MultiMap
 __all__ = ["MapBuilder", "visibility_window"]
 
 
+@numba.njit(cache=True)
+def _los_window(h, oi, oj, eye, target, rng_cells, i0, j0, i1, j1):  # pragma: no cover (numba)
+    out = np.zeros((i1 - i0, j1 - j0), np.bool_)
+    nx, ny = h.shape
+    for i in range(i0, i1):
+        for j in range(j0, j1):
+            ci, cj = i + 0.5, j + 0.5
+            di, dj = ci - oi, cj - oj
+            d = np.sqrt(di * di + dj * dj)
+            if d > rng_cells:
+                continue
+            n = int(d) + 1
+            ok = True
+            for k in range(1, n):
+                t = k / n
+                a = int(oi + t * di)
+                b = int(oj + t * dj)
+                if a < 0 or b < 0 or a >= nx or b >= ny:
+                    continue
+                if (a == i and b == j):
+                    continue
+                if h[a, b] > eye + t * (target - eye):
+                    ok = False
+                    break
+            out[i - i0, j - j0] = ok
+    return out
+
+
 def visibility_window(height_rel: np.ndarray, grid: GridSpec, observer_xy, eye_m: float, range_m: float,
-                      ij0: tuple[int, int], ij1: tuple[int, int], target_m: float = 0.5,
-                      n_samples: int = 48) -> np.ndarray:
-    """Line of sight (bool) from an observer to the cells ``[ij0, ij1)`` over ``height_rel`` (m above ground)."""
-    i = np.arange(ij0[0], ij1[0])
-    j = np.arange(ij0[1], ij1[1])
-    X = grid.x_min_m + (i[:, None] + 0.5) * grid.resolution_m + 0 * j[None, :]
-    Y = grid.y_min_m + (j[None, :] + 0.5) * grid.resolution_m + 0 * i[:, None]
-    ox, oy = float(observer_xy[0]), float(observer_xy[1])
-    s = np.linspace(0.02, 0.98, n_samples)[:, None, None]
-    ij = grid.world_to_cell(np.stack([ox + s * (X - ox), oy + s * (Y - oy)], -1))
-    ij = np.clip(ij, 0, np.array(grid.shape) - 1)
-    h = height_rel[ij[..., 0], ij[..., 1]]
-    line = eye_m + s * (target_m - eye_m)
-    vis = ~np.any(h > line, axis=0)
-    return vis & (np.hypot(X - ox, Y - oy) <= range_m)
+                      ij0: tuple[int, int], ij1: tuple[int, int], target_m: float = 0.5) -> np.ndarray:
+    """Line of sight (bool) from an observer to the cells ``[ij0, ij1)`` over ``height_rel`` (m above ground).
+
+    Marches one sample per cell length along each ray (numba); the target cell itself does not occlude.
+    """
+    r = grid.resolution_m
+    oi = (float(observer_xy[0]) - grid.x_min_m) / r
+    oj = (float(observer_xy[1]) - grid.y_min_m) / r
+    h = np.ascontiguousarray(np.nan_to_num(height_rel, nan=0.0), dtype=np.float64)
+    return _los_window(h, oi, oj, float(eye_m), float(target_m), float(range_m) / r,
+                       int(ij0[0]), int(ij0[1]), int(ij1[0]), int(ij1[1]))
 
 
 class MapBuilder:
-    """Incremental fused maps over ``bounds_m`` = (x0, y0, x1, y1) at ``resolution_m``."""
+    """Incremental fused maps over ``bounds_m`` = (x0, y0, x1, y1) at ``resolution_m``.
+
+    ``height`` and the ground estimate cover the whole grid (per-cell z extremes are
+    kept incrementally); ``cover``/``shelter``/``tau`` are evaluated in a square of
+    ``2 · window_m`` around the latest pose (NaN / 0 outside), which is all a
+    robot-centric crop, its augmented copies and the reward terms read.
+    """
 
     def __init__(self, bounds_m, resolution_m: float = 0.5, threats: list[dict] | None = None,
                  mount_height_m: float = 0.6, z_bin_m: float = 0.25, z_range_m: tuple[float, float] = (-6.0, 14.0),
                  cover_min_m: float = 0.5, shelter_radius_m: float = 2.0, margin_m: float = 10.0,
-                 window_m: float = 24.0):
+                 window_m: float = 30.0):
         x0, y0, x1, y1 = (float(b) for b in bounds_m)
         self.grid = GridSpec.from_bounds(x0 - margin_m, y0 - margin_m, x1 + margin_m, y1 + margin_m, resolution_m)
         self.threats = threats or []
@@ -57,74 +88,78 @@ class MapBuilder:
         self.z0 = z_range_m[0]
         self.nz = int(np.ceil((z_range_m[1] - z_range_m[0]) / z_bin_m))
         self.counts = np.zeros(self.grid.shape + (self.nz,), np.int32)
+        self.zmin = np.full(self.grid.shape, np.inf)
+        self.zmax = np.full(self.grid.shape, -np.inf)
         self.cover_min = cover_min_m
         self.shelter_r = shelter_radius_m
         self.window_m = window_m
         self.pose: Pose2 | None = None
-        self._layers = None
 
-    def _columns(self):
-        occ = self.counts > 0
-        seen = occ.any(axis=2)
-        lo = np.argmax(occ, axis=2)
-        hi = self.nz - 1 - np.argmax(occ[:, :, ::-1], axis=2)
-        zlo = self.z0 + (lo + 0.5) * self.zb
-        zhi = self.z0 + (hi + 0.5) * self.zb
-        return seen, zlo, zhi
+    def _ground(self) -> np.ndarray:
+        g = ndimage.minimum_filter(self.zmin, size=9, mode="nearest")
+        return np.where(np.isfinite(g), g, 0.0)
 
     def add_scan(self, points_sensor: np.ndarray, pose: Pose2) -> None:
         """Fuse one scan ``(N, 3)`` (level sensor frame) taken at the estimated ``pose``."""
         p = np.asarray(points_sensor, dtype=np.float64)
         self.pose = pose
-        self._layers = None
         if not len(p):
             return
         w = pose.transform_points(p)
         z = p[:, 2] + self.mount
-        # vertical registration: the robot stands on the fused ground below it
-        if self.counts.any():
-            seen, zlo, _ = self._columns()
-            ij = self.grid.world_to_cell(pose.xy)
+        g = self.grid
+        c = g.world_to_cell(pose.xy)
+        if g.in_bounds(c) and np.isfinite(self.zmin).any():
+            # vertical registration: the robot stands on the fused ground below it
             r = 6
-            sl = (slice(max(ij[0] - r, 0), ij[0] + r + 1), slice(max(ij[1] - r, 0), ij[1] + r + 1))
-            g = ndimage.minimum_filter(np.where(seen, zlo, np.inf), size=5)[sl]
-            g = g[np.isfinite(g)]
-            if g.size:
-                z = z + float(np.median(g))
-        ij = self.grid.world_to_cell(w[:, :2])
+            sl = (slice(max(c[0] - r, 0), c[0] + r + 1), slice(max(c[1] - r, 0), c[1] + r + 1))
+            loc = self.zmin[sl]
+            loc = loc[np.isfinite(loc)]
+            if loc.size:
+                z = z + float(np.percentile(loc, 10))
+        ij = g.world_to_cell(w[:, :2])
         k = np.floor((z - self.z0) / self.zb).astype(np.int64)
-        ok = self.grid.in_bounds(ij) & (k >= 0) & (k < self.nz)
-        flat = (ij[ok, 0] * self.grid.ny + ij[ok, 1]) * self.nz + k[ok]
-        self.counts.reshape(-1)[:] += np.bincount(flat, minlength=self.counts.size).astype(np.int32)
+        ok = g.in_bounds(ij) & (k >= 0) & (k < self.nz)
+        ij, k, z = ij[ok], k[ok], z[ok]
+        cell = ij[:, 0] * g.ny + ij[:, 1]
+        np.minimum.at(self.zmin.reshape(-1), cell, z)
+        np.maximum.at(self.zmax.reshape(-1), cell, z)
+        np.add.at(self.counts.reshape(-1), cell * self.nz + k, 1)
 
     def maps(self, threat_xy: np.ndarray | None = None) -> MultiMap:
         """Current layers; ``threat_xy`` ``(M, 2)``: where the threats are now (default: first waypoints)."""
         g = self.grid
-        seen, zlo, zhi = self._columns()
-        height = np.where(seen, zhi, np.nan)
-        ground = ndimage.minimum_filter(np.where(seen, zlo, np.inf), size=9, mode="nearest")
-        ground = np.where(np.isfinite(ground), ground, 0.0)
-        kg = np.clip(np.floor((ground + self.cover_min - self.z0) / self.zb).astype(np.int64) + 1, 0, self.nz)
-        cs = np.concatenate([np.zeros(g.shape + (1,), np.int64), np.cumsum(self.counts, axis=2)], axis=2)
-        tot = cs[:, :, -1]
-        below = np.take_along_axis(cs, kg[:, :, None], axis=2)[:, :, 0]
-        with np.errstate(invalid="ignore", divide="ignore"):
-            cover = np.where(tot > 0, (tot - below) / np.maximum(tot, 1), np.nan)
-        solid = np.nan_to_num(cover, nan=0.0) > 0.3
-        dist = ndimage.distance_transform_edt(~solid) * g.resolution_m if solid.any() else np.full(g.shape, np.inf)
-        shelter = np.clip(1.0 - dist / self.shelter_r, 0.0, 1.0)
-        rel = np.where(seen, height - ground, 0.0)
+        seen = np.isfinite(self.zmax)
+        height = np.where(seen, self.zmax, np.nan)
+        ground = self._ground()
+        rel = np.where(seen, self.zmax - ground, 0.0)
+        cover = np.full(g.shape, np.nan)
+        shelter = np.zeros(g.shape)
         tau = np.zeros(g.shape)
-        if self.pose is not None and self.threats:
+        if self.pose is not None:
             c = g.world_to_cell(self.pose.xy)
-            r = int(np.ceil(0.5 * self.window_m / g.resolution_m))
-            ij0 = (max(c[0] - r, 0), max(c[1] - r, 0))
-            ij1 = (min(c[0] + r, g.nx), min(c[1] + r, g.ny))
-            if ij1[0] > ij0[0] and ij1[1] > ij0[1]:
-                win = np.zeros((ij1[0] - ij0[0], ij1[1] - ij0[1]), bool)
-                for m, th in enumerate(self.threats):
-                    xy = threat_xy[m] if threat_xy is not None else th["waypoints"][0]
-                    win |= visibility_window(rel, g, xy, float(th.get("eye_height_m", 1.7)),
-                                             float(th.get("range_m", 60.0)), ij0, ij1)
-                tau[ij0[0]:ij1[0], ij0[1]:ij1[1]] = win
+            r = int(np.ceil(self.window_m / g.resolution_m))
+            i0, j0 = max(c[0] - r, 0), max(c[1] - r, 0)
+            i1, j1 = min(c[0] + r, g.nx), min(c[1] + r, g.ny)
+            if i1 > i0 and j1 > j0:
+                cnt = self.counts[i0:i1, j0:j1]
+                gw = ground[i0:i1, j0:j1]
+                kg = np.clip(np.floor((gw + self.cover_min - self.z0) / self.zb).astype(np.int64) + 1, 0, self.nz)
+                cs = np.concatenate([np.zeros(gw.shape + (1,), np.int64), np.cumsum(cnt, axis=2)], axis=2)
+                tot = cs[:, :, -1]
+                below = np.take_along_axis(cs, kg[:, :, None], axis=2)[:, :, 0]
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    cw = np.where(tot > 0, (tot - below) / np.maximum(tot, 1), np.nan)
+                cover[i0:i1, j0:j1] = cw
+                solid = np.nan_to_num(cw, nan=0.0) > 0.3
+                if solid.any():
+                    dist = ndimage.distance_transform_edt(~solid) * g.resolution_m
+                    shelter[i0:i1, j0:j1] = np.clip(1.0 - dist / self.shelter_r, 0.0, 1.0)
+                if self.threats:
+                    win = np.zeros((i1 - i0, j1 - j0), bool)
+                    for m, th in enumerate(self.threats):
+                        xy = threat_xy[m] if threat_xy is not None else th["waypoints"][0]
+                        win |= visibility_window(rel, g, xy, float(th.get("eye_height_m", 1.7)),
+                                                 float(th.get("range_m", 60.0)), (i0, j0), (i1, j1))
+                    tau[i0:i1, j0:j1] = win
         return MultiMap(g, {"height": height, "cover": cover, "shelter": shelter, "tau": tau})
