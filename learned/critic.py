@@ -127,9 +127,30 @@ class Critic:
             if self.config.action_mode == "continuous":
                 out.append(net.q(z, an)[0])
             else:
-                idx = torch.cdist(an, self._grid_norm[None]).argmin(dim=2)
-                out.append(net.q(z, a_index=idx)[0])
+                out.append(self._interpolate(net.q_all(z)[0], a))
         return torch.stack(out, dim=1).numpy().astype(np.float64)
+
+    def _interpolate(self, q_grid: torch.Tensor, a: np.ndarray) -> torch.Tensor:
+        """Discrete critic: bilinear interpolation of the grid Q values at actions ``a`` (K, 2).
+
+        Training snaps dataset actions to the nearest grid action; scoring interpolates
+        between the four surrounding grid actions so that candidates whose actions fall
+        in the same bin are still told apart (and a grid action gets its own value).
+        """
+        sp = self.config.action_space
+        q = q_grid.view(sp.n_v, sp.n_omega)
+        fv = (a[:, 0] - sp.v_min_mps) / (sp.v_max_mps - sp.v_min_mps) * (sp.n_v - 1)
+        fw = (a[:, 1] + sp.omega_max_radps) / (2 * sp.omega_max_radps) * (sp.n_omega - 1)
+        fv = np.clip(fv, 0, sp.n_v - 1)
+        fw = np.clip(fw, 0, sp.n_omega - 1)
+        v0 = np.minimum(np.floor(fv).astype(int), max(sp.n_v - 2, 0))
+        w0 = np.minimum(np.floor(fw).astype(int), max(sp.n_omega - 2, 0))
+        v1 = np.minimum(v0 + 1, sp.n_v - 1)
+        w1 = np.minimum(w0 + 1, sp.n_omega - 1)
+        tv = torch.from_numpy(fv - v0).float()
+        tw = torch.from_numpy(fw - w0).float()
+        return ((1 - tv) * (1 - tw) * q[v0, w0] + (1 - tv) * tw * q[v0, w1]
+                + tv * (1 - tw) * q[v1, w0] + tv * tw * q[v1, w1])
 
     def actions_for(self, state: CriticState, candidates: Sequence, speed_mps: float = 1.0) -> np.ndarray:
         """``(K, 2)`` actions the candidate paths imply (see :func:`action_from_path`)."""

@@ -18,7 +18,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--lr", type=float, default=1e-4, help="paper: 1e-4")
     p.add_argument("--gamma", type=float, default=0.95, help="paper: 0.95")
     p.add_argument("--alpha", type=float, default=0.2, help="CQL regularizer weight (paper: 0.2)")
-    p.add_argument("--action-mode", choices=("continuous", "discrete"), default="continuous")
+    p.add_argument("--action-mode", choices=("continuous", "discrete"), default="discrete",
+                   help="discrete (default: measured better, see learned.spec.CQLConfig) or continuous")
     p.add_argument("--hidden", type=int, default=128)
     p.add_argument("--ckpt-every", type=int, default=500)
     p.add_argument("--eval-every", type=int, default=500)

@@ -171,3 +171,23 @@ def test_default_critic_loads_and_ranks():
                         np.array([10.0, 0.0], np.float32), Pose2(0, 0, 0))
     r = critic.rank(state, [np.array([[0, 0], [10, 0]]), np.array([[0, 0], [0, 10]])])
     assert sorted(r.order.tolist()) == [0, 1]
+
+
+def test_discrete_critic_interpolates_between_grid_actions(tiny_dataset, tmp_path):
+    cfg = CQLConfig(batch_size=32, hidden=32, conv_channels=(8, 8), action_mode="discrete")
+    r = train(tiny_dataset, tmp_path / "d", cfg, _tcfg(2), progress=False)
+    critic = Critic.from_checkpoint(r.critic_json)
+    state = CriticState(np.zeros((3, 16, 16), np.float32), np.array([8.0, 2.0], np.float32), Pose2(0, 0, 0))
+    grid = cfg.action_space.grid()
+    import torch as _t
+
+    with _t.no_grad():
+        from learned.networks import build_inputs
+
+        x, vec = build_inputs(_t.from_numpy(state.maps)[None], _t.from_numpy(state.goal_r)[None], critic.obs_spec,
+                              critic.files.map_mean, critic.files.map_std)
+        q1 = critic.twin.q1.q_all(critic.twin.q1.encode(x, vec))[0].numpy()
+    q = critic.q_values(state, grid)
+    assert np.allclose(q[:, 0], q1, atol=1e-5)  # grid actions get their own value
+    mid = (grid[0] + grid[1]) / 2  # halfway between two ω bins at the same v
+    assert critic.q_values(state, mid[None])[0, 0] == pytest.approx((q1[0] + q1[1]) / 2, abs=1e-5)
