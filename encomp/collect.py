@@ -112,25 +112,24 @@ class TeleopPolicy:
                 self.spin_until = t + rng.uniform(1.0, 3.0)
                 self.spin_dir = float(rng.choice([-1.0, 1.0]))
         desired = math.atan2(self.wp[1] - pose.y_m, self.wp[0] - pose.x_m)
-        # look ahead on three headings; veer to the clearest if straight ahead is blocked
-        look = np.array([1.2, 2.5])
-        best, best_clear = 0.0, -np.inf
-        for dth in (0.0, 0.6, -0.6, 1.2, -1.2):
+        self.noise = 0.9 * self.noise + rng.normal(0.0, 0.08)
+        # look ahead along a fan of headings (true geometry: the operator sees the robot)
+        look = np.array([0.5, 1.0, 1.8, 2.6])
+        def clear(dth):
             th = pose.yaw_rad + dth
             pts = pose.xy[None] + look[:, None] * np.array([math.cos(th), math.sin(th)])[None]
-            c = float(self.world.clearance(pts).min())
-            if dth == 0.0 and c > 0.8:
-                best, best_clear = None, c
-                break
-            if c > best_clear:
-                best, best_clear = dth, c
-        self.noise = 0.9 * self.noise + rng.normal(0.0, 0.08)
-        if best is None:
-            w = 1.2 * float(wrap_angle(desired - pose.yaw_rad)) + self.noise
+            return float(self.world.clearance(pts).min())
+        margin = 0.33 + 0.35
+        steer = float(wrap_angle(desired - pose.yaw_rad))
+        if clear(0.0) > margin and clear(float(np.clip(steer, -0.5, 0.5))) > margin:
+            w = 1.2 * steer + self.noise
             v = self.speed
         else:
-            w = 2.0 * best + self.noise
-            v = 0.3 * self.speed if best_clear > 0.5 else 0.0
+            fan = np.linspace(-2.4, 2.4, 13)
+            c = np.array([clear(d) for d in fan])
+            best = float(fan[int(np.argmax(c - 0.05 * np.abs(fan)))])
+            w = 2.0 * best
+            v = 0.4 * self.speed if clear(best) > margin and abs(best) < 0.8 else 0.0
         w = float(np.clip(w, -1.5, 1.5))
         v = float(np.clip(v * (1.0 - 0.4 * abs(w) / 1.5), 0.0, 2.0))
         return v, w
@@ -188,7 +187,7 @@ def collect_world(path: str | os.PathLike, k: int, seed: int, cfg: CollectConfig
             offsets.append(offsets[-1] + len(p))
         if i == T - 1:
             break
-        v, w = pol(step.odom.pose, step.t_s)
+        v, w = pol(step.pose, step.t_s)  # the operator sees the true robot
         cmd[i] = (v, w)
         step = sim.step(v, w)
         if step.collided:
@@ -269,7 +268,7 @@ def collect(out_dir: str | os.PathLike, n_worlds: int, seed: int = 0, cfg: Colle
 # ------------------------------------------------------------------------ raw logs -> LogSource
 
 def _gps_corrected(odom: np.ndarray, t_s: np.ndarray, gps_t: np.ndarray, gps_xy: np.ndarray,
-                   smooth_s: float = 20.0) -> np.ndarray:
+                   smooth_s: float = 60.0) -> np.ndarray:
     """Odometry poses shifted by a smoothed odometry→GPS offset (a simple stand-in for the factor graph)."""
     out = odom.copy()
     if len(gps_t) < 3:

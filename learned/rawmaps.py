@@ -2,7 +2,9 @@
 
 :class:`MapBuilder` fuses scans (sensor-frame points placed with the *estimated*
 pose) into a dense column-count grid (cells × height bins) and derives world
-layers: ``height`` (max z per cell; NaN unobserved), ``cover`` (the paper's
+layers: ``height`` (m above the local ground of the highest return below
+``body_top_m``, i.e. what a ground robot can hit; NaN unobserved; the ground is
+the minimum return over ``ground_cells`` × ``ground_cells`` cells), ``cover`` (the paper's
 ``c_ij = |P^c_ij| / |P_ij|`` with ``P^c`` the returns more than ``cover_min_m``
 above the local ground: a stand-in for cluster-based cover objects),
 ``shelter`` (cover spread over ``shelter_radius_m``) and ``tau`` (line of sight
@@ -68,7 +70,11 @@ def visibility_window(height_rel: np.ndarray, grid: GridSpec, observer_xy, eye_m
 
 
 class MapBuilder:
-    """Incremental fused maps over ``bounds_m`` = (x0, y0, x1, y1) at ``resolution_m``.
+    """Maps over ``bounds_m`` = (x0, y0, x1, y1) at ``resolution_m`` from the latest scan
+    (``fuse=False``, the default: per-step maps, z relative to the robot's ground) or
+    fused over all scans (``fuse=True``; needs a pose estimate good to a few cm: with
+    GPS-corrected odometry (~1 m error) and hills, fusion smears obstacles into free
+    space; measured 31 % false swept-collision labels on clear drives vs 3 % unfused).
 
     ``height`` and the ground estimate cover the whole grid (per-cell z extremes are
     kept incrementally); ``cover``/``shelter``/``tau`` are evaluated in a square of
@@ -79,7 +85,8 @@ class MapBuilder:
     def __init__(self, bounds_m, resolution_m: float = 0.5, threats: list[dict] | None = None,
                  mount_height_m: float = 0.6, z_bin_m: float = 0.25, z_range_m: tuple[float, float] = (-6.0, 14.0),
                  cover_min_m: float = 0.5, shelter_radius_m: float = 2.0, margin_m: float = 10.0,
-                 window_m: float = 30.0):
+                 window_m: float = 30.0, body_top_m: float = 2.0, ground_cells: int = 5,
+                 fuse: bool = False):
         x0, y0, x1, y1 = (float(b) for b in bounds_m)
         self.grid = GridSpec.from_bounds(x0 - margin_m, y0 - margin_m, x1 + margin_m, y1 + margin_m, resolution_m)
         self.threats = threats or []
@@ -93,10 +100,13 @@ class MapBuilder:
         self.cover_min = cover_min_m
         self.shelter_r = shelter_radius_m
         self.window_m = window_m
+        self.body_top = body_top_m
+        self.ground_cells = ground_cells
+        self.fuse = fuse
         self.pose: Pose2 | None = None
 
     def _ground(self) -> np.ndarray:
-        g = ndimage.minimum_filter(self.zmin, size=9, mode="nearest")
+        g = ndimage.minimum_filter(self.zmin, size=self.ground_cells, mode="nearest")
         return np.where(np.isfinite(g), g, 0.0)
 
     def add_scan(self, points_sensor: np.ndarray, pose: Pose2) -> None:
@@ -109,7 +119,11 @@ class MapBuilder:
         z = p[:, 2] + self.mount
         g = self.grid
         c = g.world_to_cell(pose.xy)
-        if g.in_bounds(c) and np.isfinite(self.zmin).any():
+        if not self.fuse:
+            self.counts[:] = 0
+            self.zmin[:] = np.inf
+            self.zmax[:] = -np.inf
+        elif g.in_bounds(c) and np.isfinite(self.zmin).any():
             # vertical registration: the robot stands on the fused ground below it
             r = 6
             sl = (slice(max(c[0] - r, 0), c[0] + r + 1), slice(max(c[1] - r, 0), c[1] + r + 1))
@@ -130,7 +144,7 @@ class MapBuilder:
         """Current layers; ``threat_xy`` ``(M, 2)``: where the threats are now (default: first waypoints)."""
         g = self.grid
         seen = np.isfinite(self.zmax)
-        height = np.where(seen, self.zmax, np.nan)
+        height = np.full(g.shape, np.nan)  # filled in the window below
         ground = self._ground()
         rel = np.where(seen, self.zmax - ground, 0.0)
         cover = np.full(g.shape, np.nan)
@@ -151,6 +165,13 @@ class MapBuilder:
                 with np.errstate(invalid="ignore", divide="ignore"):
                     cw = np.where(tot > 0, (tot - below) / np.maximum(tot, 1), np.nan)
                 cover[i0:i1, j0:j1] = cw
+                # height of what a ground robot can hit: returns below ground + body_top_m
+                # (a tree crown above the robot is not an obstacle; LOS below still uses it)
+                kt = np.floor((gw + self.body_top - self.z0) / self.zb).astype(np.int64)
+                kidx = np.arange(self.nz)[None, None, :]
+                top = np.where((cnt > 0) & (kidx < kt[:, :, None]), kidx, -1).max(axis=2)
+                hb = np.where(top >= 0, self.z0 + (top + 0.5) * self.zb, np.nan)
+                height[i0:i1, j0:j1] = np.maximum(hb - gw, 0.0)
                 solid = np.nan_to_num(cw, nan=0.0) > 0.3
                 if solid.any():
                     dist = ndimage.distance_transform_edt(~solid) * g.resolution_m

@@ -21,6 +21,7 @@ from learned.spec import CQLConfig
 from learned.train import TrainConfig, train
 
 SMALL = CQLConfig(batch_size=32, hidden=32, conv_channels=(8, 8), n_sampled_actions=4)
+SMALL_CONT = CQLConfig(batch_size=32, hidden=32, conv_channels=(8, 8), n_sampled_actions=4, action_mode="continuous")
 
 
 def _tcfg(steps, **kw):
@@ -44,7 +45,7 @@ def test_resume_gives_the_same_weights(tiny_dataset, tmp_path):
 
 
 def test_critic_round_trip_and_rank_order(tiny_dataset, tmp_path):
-    r = train(tiny_dataset, tmp_path / "c", SMALL, _tcfg(4), progress=False)
+    r = train(tiny_dataset, tmp_path / "c", SMALL_CONT, _tcfg(4), progress=False)
     meta = json.loads(r.critic_json.read_text())
     assert meta["obs_spec"]["crop_cells"] == 16 and "map_mean" in meta["normalization"]
     assert meta["training"]["seed"] == 0 and meta["training"]["n_transitions"] > 0
