@@ -115,35 +115,49 @@ def _wilson(k, n):
     return [p, c - h, c + h]
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m encomp.critic_eval")
-    ap.add_argument("--episodes", type=int, default=10, help="seeds per scenario")
-    ap.add_argument("--scenarios", default="urban,forest,mixed")
-    ap.add_argument("--critic", default=None, help="critic.json (default: the shipped one)")
-    ap.add_argument("--out", required=True)
-    ap.add_argument("--max-s", type=float, default=None)
-    a = ap.parse_args(argv)
-    from learned.critic import Critic, load_default_critic
-
-    critic = Critic.from_checkpoint(a.critic) if a.critic else load_default_critic()
-    rows = []
-    t0 = time.time()
-    for name in a.scenarios.split(","):
-        for seed in range(a.episodes):
-            for sel in ("phi", "critic"):
-                r = run_episode(name, seed, sel, critic, a.max_s)
-                rows.append(r)
-                print(json.dumps(r), flush=True)
+def summarize(rows: list[dict]) -> dict:
     summary = {}
-    for sel in ("phi", "critic"):
+    for sel in sorted({r["selector"] for r in rows}):
         rs = [r for r in rows if r["selector"] == sel]
         summary[sel] = dict(n=len(rs), exposure_mean_ci95=_ci_mean([r["exposure"] for r in rs]),
                             success_rate_ci95=_wilson(sum(r["success"] for r in rs), len(rs)),
                             reached_rate_ci95=_wilson(sum(r["reached"] for r in rs), len(rs)))
-    out = dict(rows=rows, summary=summary, wall_s=time.time() - t0)
-    with open(a.out, "w") as f:
-        json.dump(out, f, indent=1)
-    print(json.dumps(summary, indent=1))
+    return summary
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="python -m encomp.critic_eval")
+    ap.add_argument("--episodes", type=int, default=10, help="seeds per scenario")
+    ap.add_argument("--scenarios", default="urban,forest,mixed")
+    ap.add_argument("--selectors", default="phi,critic")
+    ap.add_argument("--critic", default=None, help="critic.json (default: the shipped one)")
+    ap.add_argument("--out", required=True, help="JSONL of episodes (appended; finished episodes are skipped)")
+    ap.add_argument("--max-s", type=float, default=None)
+    a = ap.parse_args(argv)
+    from pathlib import Path
+
+    from learned.critic import Critic, load_default_critic
+
+    sels = a.selectors.split(",")
+    critic = None
+    if "critic" in sels:
+        critic = Critic.from_checkpoint(a.critic) if a.critic else load_default_critic()
+    out = Path(a.out)
+    rows = [json.loads(l) for l in out.read_text().splitlines() if l.strip()] if out.exists() else []
+    done = {(r["scenario"], r["seed"], r["selector"]) for r in rows}
+    for seed in range(a.episodes):
+        for name in a.scenarios.split(","):
+            for sel in sels:
+                if (name, seed, sel) in done:
+                    continue
+                t0 = time.time()
+                r = run_episode(name, seed, sel, critic, a.max_s)
+                r["wall_s"] = round(time.time() - t0, 1)
+                rows.append(r)
+                with open(out, "a") as f:
+                    f.write(json.dumps(r) + "\n")
+                print(json.dumps(r), flush=True)
+    print(json.dumps(summarize(rows), indent=1))
     return 0
 
 
