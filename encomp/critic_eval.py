@@ -3,6 +3,8 @@
 Per decision (1 s): fuse the LiDAR scan into maps (:class:`learned.rawmaps.MapBuilder`,
 estimated pose = wheel odometry), make ``K`` candidate paths (a via point 8 m out
 at a fan of bearings around the goal direction, then straight to the goal),
+keep those whose first 8 m clear the height map (both selectors choose among
+the same feasible set),
 pick one by
 
 * ``phi``: the smallest ``Σ τ·(1 − shelter)·Δs + w_len·length`` along the path
@@ -43,6 +45,24 @@ def candidates(pose: Pose2, goal, k: int = 9, via_m: float = 8.0) -> list[np.nda
     return out
 
 
+def feasible(mm, path: np.ndarray, horizon_m: float = 8.0, radius_m: float = 0.4, h_max_m: float = 0.5) -> bool:
+    """No cell taller than ``h_max_m`` within ``radius_m`` of the first ``horizon_m`` of the path."""
+    from learned.rewards import disc_cells
+
+    seg = np.hypot(*np.diff(path, axis=0).T)
+    s = np.r_[0.0, np.cumsum(seg)]
+    keep = s <= horizon_m
+    pts = path[keep]
+    if len(pts) < 2:
+        pts = path[:2]
+    L = np.r_[0.0, np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]
+    q = np.arange(0.0, L[-1] + 1e-9, 0.25)
+    dense = np.stack([np.interp(q, L, pts[:, 0]), np.interp(q, L, pts[:, 1])], 1)
+    cells = disc_cells(mm.grid, dense, radius_m)
+    h = np.nan_to_num(mm["height"][cells[:, 0], cells[:, 1]], nan=0.0)
+    return not bool(np.any(h > h_max_m))
+
+
 def phi_cost(mm, path: np.ndarray, w_len: float = 0.05) -> float:
     seg = np.hypot(*np.diff(path, axis=0).T)
     mid = 0.5 * (path[1:] + path[:-1])
@@ -78,6 +98,8 @@ def run_episode(name: str, seed: int, selector: str, critic=None, max_s: float |
         threat_xy = np.array([t.position_at(0.0)[0] for t in sc.threats])  # the prior: known posts
         mm = mb.maps(threat_xy)
         cands = candidates(pose, sc.goal_xy)
+        ok = [c for c in cands if feasible(mm, c)]  # both selectors choose among the same feasible set
+        cands = ok or cands
         if selector == "phi":
             best = int(np.argmin([phi_cost(mm, c) for c in cands]))
         else:
