@@ -1,0 +1,657 @@
+"""numba kernels of the perception stage (per-point binning, voxel union-find)."""
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+
+@nb.njit(cache=True)
+def bin_min(ci, cj, z, nx, ny):
+    """Per-cell minimum of ``z`` (``inf`` where empty); indices must be in range."""
+    out = np.full((nx, ny), np.inf)
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if z[k] < out[i, j]:
+            out[i, j] = z[k]
+    return out
+
+
+@nb.njit(cache=True)
+def bin_min_max(ci, cj, z, nx, ny):
+    """Per-cell minimum and maximum of ``z`` (``inf`` / ``-inf`` where empty)."""
+    lo = np.full((nx, ny), np.inf)
+    hi = np.full((nx, ny), -np.inf)
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if z[k] < lo[i, j]:
+            lo[i, j] = z[k]
+        if z[k] > hi[i, j]:
+            hi[i, j] = z[k]
+    return lo, hi
+
+
+@nb.njit(cache=True)
+def bin_mean(ci, cj, z, mask, nx, ny):
+    """Per-cell mean of ``z[mask]`` (NaN where no masked point)."""
+    s = np.zeros((nx, ny))
+    n = np.zeros((nx, ny))
+    for k in range(z.shape[0]):
+        if mask[k]:
+            s[ci[k], cj[k]] += z[k]
+            n[ci[k], cj[k]] += 1.0
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if n[i, j] > 0:
+                out[i, j] = s[i, j] / n[i, j]
+    return out
+
+
+@nb.njit(cache=True)
+def bilinear(surface, x0, y0, c, x, y):
+    """Bilinear interpolation (linear extrapolation at the rim) of a cell-centred ``surface``
+    (no NaN) at points ``x, y``."""
+    nx, ny = surface.shape
+    out = np.empty(x.shape[0])
+    for k in range(x.shape[0]):
+        u = (x[k] - x0) / c - 0.5
+        v = (y[k] - y0) / c - 0.5
+        # Clamp the interval, not the weights: points in the outer half cells are
+        # extrapolated linearly, so a slope stays a slope up to the cloud's edge.
+        i0 = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
+        j0 = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
+        fu = u - i0 if nx > 1 else 0.0
+        fv = v - j0 if ny > 1 else 0.0
+        i1 = min(i0 + 1, nx - 1)
+        j1 = min(j0 + 1, ny - 1)
+        out[k] = ((1 - fu) * (1 - fv) * surface[i0, j0] + fu * (1 - fv) * surface[i1, j0]
+                  + (1 - fu) * fv * surface[i0, j1] + fu * fv * surface[i1, j1])
+    return out
+
+
+@nb.njit(cache=True)
+def accumulate(ci, cj, bi, bj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m,
+               n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
+    """Add one scan's points to the per-cell statistics (in place).
+
+    ``n_all``: points per cell; ``n_band``/``n_cover``: points (and cover points)
+    at most ``band_m`` above the ground; ``zmax``: max z (``-inf`` empty);
+    ``g_sum``/``g_n``: sum and count of ground z; ``obst_max``: max height
+    above ground of non-ground points in ``(obst_lo_m, obst_hi_m]`` (``-inf`` none).
+    ``bi, bj``: the cells the point counts in for ``n_band``/``n_cover`` (cover
+    points pushed into the object, see ``CoverConfig.push_m``; ``-1`` outside).
+    Points with ``ci < 0`` are skipped (outside the grid).
+    """
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if i < 0:
+            if bi[k] >= 0 and hag[k] <= band_m:  # pushed in from just outside
+                n_band[bi[k], bj[k]] += 1
+                if is_cover[k]:
+                    n_cover[bi[k], bj[k]] += 1
+            continue
+        n_all[i, j] += 1
+        if z[k] > zmax[i, j]:
+            zmax[i, j] = z[k]
+        h = hag[k]
+        if h <= band_m and bi[k] >= 0:
+            n_band[bi[k], bj[k]] += 1
+            if is_cover[k]:
+                n_cover[bi[k], bj[k]] += 1
+        if is_ground[k]:
+            g_sum[i, j] += z[k]
+            g_n[i, j] += 1
+        elif h > obst_lo_m and h <= obst_hi_m:
+            if h > obst_max[i, j]:
+                obst_max[i, j] = h
+
+
+@nb.njit(cache=True)
+def _find(parent, a):
+    root = a
+    while parent[root] != root:
+        root = parent[root]
+    while parent[a] != root:
+        nxt = parent[a]
+        parent[a] = root
+        a = nxt
+    return root
+
+
+@nb.njit(cache=True)
+def voxel_components(keys_sorted, vi, vj, vk, ny, nz):
+    """Connected components (26-neighbourhood) of occupied voxels.
+
+    Args:
+        keys_sorted: ``(V,)`` int64 unique sorted voxel keys ``(i·ny + j)·nz + k``
+            with ``j < ny - 1`` and ``k < nz - 1`` (one spare stride so ``+1`` never wraps).
+        vi, vj, vk: ``(V,)`` voxel coordinates of those keys (non-negative).
+    Returns:
+        ``(V,)`` int64 component label per voxel, 0..M-1 in order of first voxel.
+    """
+    V = keys_sorted.shape[0]
+    parent = np.arange(V)
+    for a in range(V):
+        for di in range(0, 2):
+            for dj in range(-1, 2):
+                for dk in range(-1, 2):
+                    # visit each neighbour pair once: half of the 26-neighbourhood
+                    if di == 0 and (dj < 0 or (dj == 0 and dk <= 0)):
+                        continue
+                    ni = vi[a] + di
+                    nj = vj[a] + dj
+                    nk = vk[a] + dk
+                    if nj < 0 or nk < 0:
+                        continue
+                    key = (ni * ny + nj) * nz + nk
+                    b = np.searchsorted(keys_sorted, key)
+                    if b < V and keys_sorted[b] == key:
+                        ra = _find(parent, a)
+                        rb = _find(parent, b)
+                        if ra != rb:
+                            if ra < rb:
+                                parent[rb] = ra
+                            else:
+                                parent[ra] = rb
+    labels = np.empty(V, dtype=np.int64)
+    remap = np.full(V, -1, dtype=np.int64)
+    m = 0
+    for a in range(V):
+        r = _find(parent, a)
+        if remap[r] < 0:
+            remap[r] = m
+            m += 1
+        labels[a] = remap[r]
+    return labels
+
+
+@nb.njit(cache=True)
+def dense_voxel_labels(vi, vj, vk, nx, ny, nz):
+    """Per-point 26-connected voxel component labels using a dense voxel index.
+
+    Args:
+        vi, vj, vk: ``(N,)`` non-negative voxel coordinates of each point, below ``nx, ny, nz``.
+    Returns:
+        ``(N,)`` int64 labels ``0..M-1`` (numbered in order of first point).
+    """
+    n = vi.shape[0]
+    vid = np.full((nx, ny, nz), -1, dtype=np.int32)
+    occ_i = np.empty(n, dtype=np.int32)
+    occ_j = np.empty(n, dtype=np.int32)
+    occ_k = np.empty(n, dtype=np.int32)
+    pv = np.empty(n, dtype=np.int64)
+    V = 0
+    for p in range(n):
+        a = vid[vi[p], vj[p], vk[p]]
+        if a < 0:
+            a = V
+            vid[vi[p], vj[p], vk[p]] = a
+            occ_i[V] = vi[p]
+            occ_j[V] = vj[p]
+            occ_k[V] = vk[p]
+            V += 1
+        pv[p] = a
+    parent = np.arange(V)
+    for a in range(V):
+        i0 = occ_i[a]
+        j0 = occ_j[a]
+        k0 = occ_k[a]
+        for di in range(0, 2):
+            ni = i0 + di
+            if ni >= nx:
+                continue
+            for dj in range(-1, 2):
+                nj = j0 + dj
+                if nj < 0 or nj >= ny:
+                    continue
+                for dk in range(-1, 2):
+                    if di == 0 and (dj < 0 or (dj == 0 and dk <= 0)):
+                        continue
+                    nk = k0 + dk
+                    if nk < 0 or nk >= nz:
+                        continue
+                    b = vid[ni, nj, nk]
+                    if b >= 0:
+                        ra = _find(parent, a)
+                        rb = _find(parent, b)
+                        if ra != rb:
+                            if ra < rb:
+                                parent[rb] = ra
+                            else:
+                                parent[ra] = rb
+    remap = np.full(V, -1, dtype=np.int64)
+    m = 0
+    vlab = np.empty(V, dtype=np.int64)
+    for a in range(V):
+        r = _find(parent, a)
+        if remap[r] < 0:
+            remap[r] = m
+            m += 1
+        vlab[a] = remap[r]
+    out = np.empty(n, dtype=np.int64)
+    for p in range(n):
+        out[p] = vlab[pv[p]]
+    return out
+
+
+@nb.njit(cache=True)
+def cell_index(x, y, x0, y0, c):
+    """Cell indices ``floor((x − x0)/c)`` of points and the grid size they need."""
+    n = x.shape[0]
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    mi = 0
+    mj = 0
+    for k in range(n):
+        i = int((x[k] - x0) / c)
+        j = int((y[k] - y0) / c)
+        ci[k] = i
+        cj[k] = j
+        if i > mi:
+            mi = i
+        if j > mj:
+            mj = j
+    return ci, cj, mi + 1, mj + 1
+
+
+@nb.njit(cache=True)
+def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
+    """Points within ``tol + rise`` of the first surface, in kept cells."""
+    g = bilinear(surface, x0, y0, c, x, y)
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    for k in range(x.shape[0]):
+        out[k] = keep[ci[k], cj[k]] and (z[k] - g[k]) <= tol + rise[ci[k], cj[k]]
+    return out
+
+
+@nb.njit(cache=True)
+def classify(surface, x0, y0, c, x, y, z, tol, below):
+    """Height above the surface and the ground flag (``-below ≤ hag ≤ tol``)."""
+    g = bilinear(surface, x0, y0, c, x, y)
+    n = x.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        h = z[k] - g[k]
+        hag[k] = h
+        isg[k] = h <= tol and h >= -below
+    return hag, isg
+
+
+@nb.njit(cache=True)
+def grid_cells(x, y, x0, y0, d, nx, ny, snap):
+    """Cell indices by the GridSpec rule ``floor((x − x0)/d + snap)``; ``-1`` (both) outside.
+
+    Returns ``ci, cj, n_outside``.
+    """
+    n = x.shape[0]
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    out = 0
+    for k in range(n):
+        i = int(np.floor((x[k] - x0) / d + snap))
+        j = int(np.floor((y[k] - y0) / d + snap))
+        if i < 0 or i >= nx or j < 0 or j >= ny:
+            ci[k] = -1
+            cj[k] = -1
+            out += 1
+        else:
+            ci[k] = i
+            cj[k] = j
+    return ci, cj, out
+
+
+@nb.njit(cache=True)
+def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate):
+    """Height, cover, ground and traversability layers from cell statistics.
+
+    ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
+    around blocked cells. See :func:`encomp.perception.layers.traversability`.
+    """
+    nx, ny = n_all.shape
+    height = np.full((nx, ny), np.nan)
+    cover = np.full((nx, ny), np.nan)
+    ground = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if n_all[i, j] > 0:
+                height[i, j] = zmax[i, j]
+            if n_band[i, j] > 0:
+                cover[i, j] = n_cover[i, j] / n_band[i, j]
+            if g_n[i, j] > 0:
+                ground[i, j] = g_sum[i, j] / g_n[i, j]
+    blocked = np.zeros((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            if obst_max[i, j] > step_max:
+                blocked[i, j] = True
+                continue
+            g = ground[i, j]
+            if np.isnan(g):
+                continue
+            s2 = 0.0
+            for axis in range(2):
+                if axis == 0:
+                    lo = ground[i - k, j] if i - k >= 0 else np.nan
+                    hi = ground[i + k, j] if i + k < nx else np.nan
+                else:
+                    lo = ground[i, j - k] if j - k >= 0 else np.nan
+                    hi = ground[i, j + k] if j + k < ny else np.nan
+                if not np.isnan(lo) and not np.isnan(hi):
+                    s = abs(hi - lo) / (2 * k * d)
+                elif not np.isnan(lo):
+                    s = abs(g - lo) / (k * d)
+                elif not np.isnan(hi):
+                    s = abs(hi - g) / (k * d)
+                else:
+                    s = 0.0
+                s2 += s * s
+            if s2 > tan_slope * tan_slope:
+                blocked[i, j] = True
+    trav = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if not np.isnan(ground[i, j]):
+                trav[i, j] = 1.0
+    r = inflate.shape[0] // 2
+    for i in range(nx):
+        for j in range(ny):
+            if blocked[i, j]:
+                for a in range(-r, r + 1):
+                    ii = i + a
+                    if ii < 0 or ii >= nx:
+                        continue
+                    for b in range(-r, r + 1):
+                        jj = j + b
+                        if jj < 0 or jj >= ny:
+                            continue
+                        if inflate[a + r, b + r]:
+                            trav[ii, jj] = 0.0
+    return height, cover, ground, trav
+
+
+@nb.njit(cache=True)
+def stamp_shelter(cover, n_all, cover_min, radius_cells):
+    """``max`` over cover cells within the radius of ``c_k · (1 − dist/radius)``;
+    NaN where unobserved and nothing stamped, 0 where observed and nothing near."""
+    nx, ny = cover.shape
+    out = np.zeros((nx, ny))
+    r = int(np.floor(radius_cells))
+    for i in range(nx):
+        for j in range(ny):
+            c = cover[i, j]
+            if not (c >= cover_min):  # NaN-safe
+                continue
+            for a in range(-r, r + 1):
+                ii = i + a
+                if ii < 0 or ii >= nx:
+                    continue
+                for b in range(-r, r + 1):
+                    jj = j + b
+                    if jj < 0 or jj >= ny:
+                        continue
+                    dist = np.sqrt(a * a + b * b)
+                    if dist > radius_cells:
+                        continue
+                    v = c * (1.0 - dist / radius_cells)
+                    if v > out[ii, jj]:
+                        out[ii, jj] = v
+    for i in range(nx):
+        for j in range(ny):
+            if n_all[i, j] == 0 and out[i, j] <= 0:
+                out[i, j] = np.nan
+    return out
+
+
+@nb.njit(cache=True)
+def cone_envelope(z, rise_per_cell):
+    """``ref[c] = min over cells c' of z[c'] + rise · chamfer_dist(c, c')`` (two raster passes).
+
+    ``z`` holds ``inf`` where unobserved. Chamfer weights 1 and √2 (8-neighbour),
+    which overestimates Euclidean distance by at most ~8 %, so the test it feeds is
+    conservative (flags less).
+    """
+    nx, ny = z.shape
+    ref = z.copy()
+    a = rise_per_cell
+    b = rise_per_cell * 1.4142135623730951
+    for i in range(nx):
+        for j in range(ny):
+            v = ref[i, j]
+            if i > 0:
+                v = min(v, ref[i - 1, j] + a)
+                if j > 0:
+                    v = min(v, ref[i - 1, j - 1] + b)
+                if j < ny - 1:
+                    v = min(v, ref[i - 1, j + 1] + b)
+            if j > 0:
+                v = min(v, ref[i, j - 1] + a)
+            ref[i, j] = v
+    for i in range(nx - 1, -1, -1):
+        for j in range(ny - 1, -1, -1):
+            v = ref[i, j]
+            if i < nx - 1:
+                v = min(v, ref[i + 1, j] + a)
+                if j > 0:
+                    v = min(v, ref[i + 1, j - 1] + b)
+                if j < ny - 1:
+                    v = min(v, ref[i + 1, j + 1] + b)
+            if j < ny - 1:
+                v = min(v, ref[i, j + 1] + a)
+            ref[i, j] = v
+    return ref
+
+
+@nb.njit(cache=True)
+def chamfer_fill(values, valid):
+    """Fill invalid cells with the value of the (chamfer-)nearest valid cell (two raster passes)."""
+    nx, ny = values.shape
+    big = 1e18
+    dist = np.where(valid, 0.0, big)
+    out = values.copy()
+    b = 1.4142135623730951
+    for i in range(nx):
+        for j in range(ny):
+            d = dist[i, j]
+            v = out[i, j]
+            if i > 0:
+                if dist[i - 1, j] + 1.0 < d:
+                    d = dist[i - 1, j] + 1.0
+                    v = out[i - 1, j]
+                if j > 0 and dist[i - 1, j - 1] + b < d:
+                    d = dist[i - 1, j - 1] + b
+                    v = out[i - 1, j - 1]
+                if j < ny - 1 and dist[i - 1, j + 1] + b < d:
+                    d = dist[i - 1, j + 1] + b
+                    v = out[i - 1, j + 1]
+            if j > 0 and dist[i, j - 1] + 1.0 < d:
+                d = dist[i, j - 1] + 1.0
+                v = out[i, j - 1]
+            dist[i, j] = d
+            out[i, j] = v
+    for i in range(nx - 1, -1, -1):
+        for j in range(ny - 1, -1, -1):
+            d = dist[i, j]
+            v = out[i, j]
+            if i < nx - 1:
+                if dist[i + 1, j] + 1.0 < d:
+                    d = dist[i + 1, j] + 1.0
+                    v = out[i + 1, j]
+                if j > 0 and dist[i + 1, j - 1] + b < d:
+                    d = dist[i + 1, j - 1] + b
+                    v = out[i + 1, j - 1]
+                if j < ny - 1 and dist[i + 1, j + 1] + b < d:
+                    d = dist[i + 1, j + 1] + b
+                    v = out[i + 1, j + 1]
+            if j < ny - 1 and dist[i, j + 1] + 1.0 < d:
+                d = dist[i, j + 1] + 1.0
+                v = out[i, j + 1]
+            dist[i, j] = d
+            out[i, j] = v
+    return out
+
+
+@nb.njit(cache=True)
+def finite_rows(a):
+    """Boolean mask of the rows of ``(N, 3)`` ``a`` whose three entries are finite."""
+    n = a.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = np.isfinite(a[k, 0]) and np.isfinite(a[k, 1]) and np.isfinite(a[k, 2])
+    return out
+
+
+@nb.njit(cache=True)
+def cluster_reduce(points, hag, labels, m):
+    """Per-cluster count, bounding box and lowest height above ground (labels ``-1`` skipped)."""
+    cnt = np.zeros(m, dtype=np.int64)
+    bmin = np.full((m, 3), np.inf)
+    bmax = np.full((m, 3), -np.inf)
+    base = np.full(m, np.inf)
+    for k in range(points.shape[0]):
+        l = labels[k]
+        if l < 0:
+            continue
+        cnt[l] += 1
+        for d in range(3):
+            v = points[k, d]
+            if v < bmin[l, d]:
+                bmin[l, d] = v
+            if v > bmax[l, d]:
+                bmax[l, d] = v
+        if hag[k] < base[l]:
+            base[l] = hag[k]
+    return cnt, bmin, bmax, base
+
+
+@nb.njit(cache=True)
+def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
+                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
+    """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
+    along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
+    and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
+    Returns the number of points outside."""
+    n_out = 0
+    for k in range(points.shape[0]):
+        x = points[k, 0]
+        y = points[k, 1]
+        z = points[k, 2]
+        i = int(np.floor((x - x0) / d + snap))
+        j = int(np.floor((y - y0) / d + snap))
+        inside = i >= 0 and i < nx and j >= 0 and j < ny
+        h = hag[k]
+        if inside:
+            n_all[i, j] += 1
+            if z > zmax[i, j]:
+                zmax[i, j] = z
+            if is_ground[k]:
+                g_sum[i, j] += z
+                g_n[i, j] += 1
+            elif h > 0.0 and h <= obst_hi_m:
+                if h > obst_max[i, j]:
+                    obst_max[i, j] = h
+        else:
+            n_out += 1
+        if band_h[k] <= band_m:
+            bi = i
+            bj = j
+            if is_cover[k] and push > 0.0:
+                dx = x - ox
+                dy = y - oy
+                r = np.sqrt(dx * dx + dy * dy)
+                if r > 1e-9:
+                    bi = int(np.floor((x + push * dx / r - x0) / d + snap))
+                    bj = int(np.floor((y + push * dy / r - y0) / d + snap))
+            if bi >= 0 and bi < nx and bj >= 0 and bj < ny:
+                n_band[bi, bj] += 1
+                if is_cover[k]:
+                    n_cover[bi, bj] += 1
+    return n_out
+
+
+@nb.njit(cache=True)
+def bbox3(points):
+    """``(lo (3,), hi (3,))`` of ``(N ≥ 1, 3)`` points (numpy's axis-0 reductions are slow here)."""
+    lo = points[0].copy()
+    hi = points[0].copy()
+    for k in range(1, points.shape[0]):
+        for d in range(3):
+            v = points[k, d]
+            if v < lo[d]:
+                lo[d] = v
+            if v > hi[d]:
+                hi[d] = v
+    return lo, hi
+
+
+@nb.njit(cache=True)
+def crop_xy(points, x0, y0, x1, y1, zabs):
+    """Mask of points inside ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``."""
+    n = points.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = (points[k, 0] >= x0 and points[k, 0] <= x1 and points[k, 1] >= y0 and points[k, 1] <= y1
+                  and abs(points[k, 2]) <= zabs)
+    return out
+
+
+@nb.njit(cache=True)
+def voxelize(points, vx, vy, vz):
+    """Voxel coordinates ``(vi, vj, vk)`` from the cloud's lower corner and the grid dims."""
+    lo, hi = bbox3(points)
+    n = points.shape[0]
+    vi = np.empty(n, dtype=np.int64)
+    vj = np.empty(n, dtype=np.int64)
+    vk = np.empty(n, dtype=np.int64)
+    for k in range(n):
+        vi[k] = int((points[k, 0] - lo[0]) / vx)
+        vj[k] = int((points[k, 1] - lo[1]) / vy)
+        vk[k] = int((points[k, 2] - lo[2]) / vz)
+    nx = int((hi[0] - lo[0]) / vx) + 1
+    ny = int((hi[1] - lo[1]) / vy) + 2
+    nz = int((hi[2] - lo[2]) / vz) + 2
+    return vi, vj, vk, nx, ny, nz
+
+
+@nb.njit(cache=True)
+def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, z):
+    """Per-point cover flag and cover-band height (see ``ScanResult.band_height_m``).
+
+    ``labels_ng`` labels the non-ground points in their order within the cloud.
+    """
+    n = is_ground.shape[0]
+    is_cover = np.zeros(n, dtype=np.bool_)
+    band_h = hag.copy()
+    q = 0
+    for k in range(n):
+        if is_ground[k]:
+            continue
+        l = labels_ng[q]
+        q += 1
+        if l >= 0 and cluster_cover[l]:
+            is_cover[k] = True
+            band_h[k] = (z[k] - cluster_zmin[l]) + max(cluster_base[l], 0.0)
+    return is_cover, band_h
+
+
+@nb.njit(cache=True)
+def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
+    """Mean ground height of a fused map (``g_sum/g_n``, grid ``px0, py0, pd``) at the
+    centres of an ``nx × ny`` grid of ``c`` cells from ``(x0, y0)``; NaN unknown."""
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        x = x0 + (i + 0.5) * c
+        pi = int(np.floor((x - px0) / pd + snap))
+        if pi < 0 or pi >= pnx:
+            continue
+        for j in range(ny):
+            y = y0 + (j + 0.5) * c
+            pj = int(np.floor((y - py0) / pd + snap))
+            if pj < 0 or pj >= pny:
+                continue
+            if g_n[pi, pj] > 0:
+                out[i, j] = g_sum[pi, pj] / g_n[pi, pj]
+    return out

@@ -1,0 +1,166 @@
+"""Per-cell statistics and the map layers derived from them (stage layer).
+
+A scan is reduced to additive per-cell statistics (:class:`CellStats`); a
+single-scan map and a fused map are built the same way from them, so fusing
+scans equals processing their union whenever the points get the same labels.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from functools import lru_cache
+
+from encomp.errors import InputError
+from encomp.grid import GridSpec
+from encomp.maps import MultiMap
+from encomp.perception._kernels import base_layers, stamp_shelter
+from encomp.perception.config import PerceptionConfig, TraversabilityConfig
+
+__all__ = ["CellStats", "build_layers", "goal_layers", "traversability", "shelter", "disk"]
+
+
+@dataclass
+class CellStats:
+    """Additive per-cell statistics on one grid (mutable accumulator).
+
+    Attributes (all shape ``grid.shape``):
+        n_all: points per cell (``|P_ij|`` of the height map).
+        n_band: points at most ``cover.band_m`` above ground (``|P_ij|`` of the cover map).
+        n_cover: cover points among ``n_band`` (``|P^c_ij|``).
+        zmax: max z, m (``-inf`` where empty).
+        g_sum, g_n: sum of ground-point z (m) and their count.
+        obst_max: max height above ground of body-height obstacle points, m (``-inf`` none).
+        n_outside: points that fell outside the grid and were skipped.
+    """
+
+    grid: GridSpec
+    n_all: np.ndarray
+    n_band: np.ndarray
+    n_cover: np.ndarray
+    zmax: np.ndarray
+    g_sum: np.ndarray
+    g_n: np.ndarray
+    obst_max: np.ndarray
+    n_outside: int = 0
+
+    @classmethod
+    def empty(cls, grid: GridSpec) -> "CellStats":
+        s = grid.shape
+        return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
+                   np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf))
+
+    def arrays(self) -> dict[str, np.ndarray]:
+        return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max")}
+
+    def merge(self, other: "CellStats") -> None:
+        """Add ``other`` (same grid) into ``self`` in place."""
+        if not self.grid.same_as(other.grid):
+            raise InputError(f"other.grid {other.grid} differs from this grid {self.grid}")
+        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n"):
+            getattr(self, k).__iadd__(getattr(other, k))
+        np.maximum(self.zmax, other.zmax, out=self.zmax)
+        np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
+        self.n_outside += other.n_outside
+
+    def copy(self) -> "CellStats":
+        return CellStats(self.grid, *[a.copy() for a in self.arrays().values()], n_outside=self.n_outside)
+
+
+def disk(radius_cells: float) -> np.ndarray:
+    """Boolean disk structuring element of the given radius in cells (at least 1 cell)."""
+    r = int(math.floor(radius_cells + 1e-9))
+    yy, xx = np.mgrid[-r:r + 1, -r:r + 1]
+    return (xx * xx + yy * yy) <= radius_cells * radius_cells + 1e-9
+
+
+def _inflation(radius_m: float, d: float) -> np.ndarray:
+    # A cell is blocked when a blocked cell comes within the robot radius of its
+    # centre: the blocked cell reaches half a cell towards us, hence + 0.5.
+    return disk(radius_m / d + 0.5) if radius_m > 0 else np.ones((1, 1), bool)
+
+
+def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
+                   config: TraversabilityConfig = TraversabilityConfig()) -> np.ndarray:
+    """1 traversable, 0 blocked, NaN unknown.
+
+    Blocked: a body-height obstacle (``obst_max_m``, height above ground of
+    non-ground points up to ``robot_height_m + clearance_m``) above ``step_max_m``
+    in the cell, or a ground slope steeper than ``max_slope_deg`` measured
+    across the robot's diameter (central difference over
+    ``k = max(1, round(radius/δ))`` cells, one-sided where one side is
+    unobserved, so ground steps show as steep slopes). Blocked cells are
+    inflated by the robot radius (every cell whose centre is within
+    ``robot_radius_m`` of a blocked cell's area, to the disk approximation
+    ``|Δ| ≤ r/δ + ½`` in cell-centre distance). Unknown (NaN): cells with no ground point and
+    no obstacle (unobserved, or seen only above the robot).
+    """
+    d = grid.resolution_m
+    k = max(1, int(round(config.robot_radius_m / d)))
+    z = np.zeros(grid.shape, np.int64)
+    g = np.asarray(ground_m, dtype=np.float64)
+    ok = np.isfinite(g)
+    _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
+                                np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
+                                math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d))
+    return trav
+
+
+def shelter(grid: GridSpec, cover: np.ndarray, observed: np.ndarray, radius_m: float,
+            cover_min: float) -> np.ndarray:
+    """Cover spread over ``radius_m``: ``max_k c_k · max(0, 1 − d_k/radius)`` over
+    cover cells ``k`` (``c_k ≥ cover_min``) at centre distance ``d_k``.
+
+    NaN where the cell is unobserved and no cover is within the radius
+    (unknown); 0 where observed and no cover near. In [0, 1].
+    """
+    return stamp_shelter(np.asarray(cover, dtype=np.float64), np.asarray(observed).astype(np.int64),
+                         float(cover_min), float(radius_m) / grid.resolution_m)
+
+
+def goal_layers(grid: GridSpec, goal_xy_m) -> dict[str, np.ndarray]:
+    """Paper's goal map: ``goal_dist`` = distance / max distance over the map (in
+    [0, 1]) and ``goal_angle = atan2(y_j − y_g, x_i − x_g)`` (rad, the paper's sign)."""
+    g = np.asarray(goal_xy_m, dtype=np.float64).ravel()
+    if g.shape != (2,) or not np.all(np.isfinite(g)):
+        raise InputError(f"goal_xy_m must be two finite numbers, got {goal_xy_m!r}")
+    dist, ang = _goal_cached(grid, float(g[0]), float(g[1]))
+    return {"goal_dist": dist, "goal_angle": ang}
+
+
+@lru_cache(maxsize=8)
+def _goal_cached(grid: GridSpec, xg: float, yg: float):
+    g = (xg, yg)
+    X, Y = grid.cell_centers()
+    dx, dy = X - g[0], Y - g[1]
+    dist = np.hypot(dx, dy)
+    mx = dist.max()
+    nd = dist / mx if mx > 0 else np.zeros_like(dist)
+    ang = np.arctan2(dy, dx)
+    nd.flags.writeable = False  # shared by the cache
+    ang.flags.writeable = False
+    return nd, ang
+
+
+def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig(),
+                 goal_xy_m=None) -> MultiMap:
+    """Map layers from statistics. NaN marks unobserved cells.
+
+    Layers: ``height`` (max z), ``cover`` (``n_cover/n_band``; NaN where no
+    point in the cover band), ``shelter``, ``traversable``, ``ground`` (mean ground z),
+    ``count`` (points per cell), and ``goal_dist``/``goal_angle`` when a goal is given.
+    """
+    grid = stats.grid
+    t = config.traversability
+    d = grid.resolution_m
+    height, cover, ground, trav = base_layers(
+        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max, d,
+        max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
+        _inflation(t.robot_radius_m, d))
+    shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
+    layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
+              "count": stats.n_all.astype(np.float64)}
+    if goal_xy_m is not None:
+        layers.update(goal_layers(grid, goal_xy_m))
+    return MultiMap(grid, layers)

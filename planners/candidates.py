@@ -1,0 +1,478 @@
+"""K diverse candidate paths over φ with an OMPL roadmap (layer 3).
+
+``CandidateGenerator.generate`` returns up to ``K`` collision-free polylines
+from the robot to the goal that minimise ``J = ∫ (length_weight +
+phi_weight·φ) ds`` (:mod:`planners.costs`) and differ from one another:
+
+1. the roadmap (:func:`planners.roadmap.grow_roadmap`, OMPL PRM) is grown once
+   per grid and kept (warm replans reuse it; ``cold`` in the timings means it
+   was grown in this call);
+2. every edge is costed on the current φ / obstacle field in numba (blocked
+   cells: obstacles inflated by the robot radius, infinite cost);
+3. ``query_nodes`` extra milestones are drawn in the cells the current φ leaves
+   safe and joined to their nearest neighbours; start and goal are joined to
+   their ``connect_k`` nearest milestones;
+4. penalised Dijkstra (A* with a Euclidean heuristic): after each search the
+   edges within ``penalty_radius_m`` of the path found are made
+   ``penalty_factor`` times dearer (``penalty_factor**(1+n)`` after ``n``
+   duplicates in a row), so later searches leave the corridors already taken;
+5. each path is shortcut (greedy, on the true cost), checked on the inflated
+   mask (exact cell traversal), and kept if its Hausdorff distance to every
+   kept candidate is at least ``min_separation_m``;
+6. the ``refine_top`` cheapest are refined: the ``corridor_top`` cheapest are
+   replaced by the grid-optimal path inside a ``corridor_radius_m`` corridor
+   around them (when cheaper), then vertices are moved locally while that lowers
+   the cost (:func:`planners.roadmap.refine`).
+
+Searches stop at ``K`` candidates, ``max_searches`` searches, or the time
+budget (checked between searches and refinements; the first search always
+runs). Candidates come back sorted by cost (cheapest first).
+
+Why this route: measured on 200×200 synthetic fields and the shipped
+scenarios (see ``encomp bench --stages planners`` and ``encomp plan``), an OMPL
+PRM roadmap re-costed per query in numba beats repeated OMPL planning with
+Python objectives by an order of magnitude in time (STACK-NOTES: Python
+callbacks dominate, ``stateCost`` overrides are ignored, PRM* with a Python
+objective hangs) and, with the per-query safe-cell milestones and the
+refinement, matches or beats the 8-connected grid optimum's cost.
+"""
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy import ndimage
+from scipy.spatial import cKDTree
+
+from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
+from encomp.errors import ConfigError, GridError, InputError
+from encomp.grid import GridSpec
+
+from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
+from planners.grid_optimal import grid_optimal, nearest_free_cell
+from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff_below,
+                              corridor_mask, penalise_near, refine, shortcut)
+from planners.types import Candidate, PlanStatus
+
+__all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator"]
+
+
+@dataclass(frozen=True)
+class CandidateConfig:
+    """Frozen configuration of the candidate generator (defaults: 200×200 cells of 0.5 m).
+
+    Attributes:
+        k: number of candidates wanted.
+        time_budget_s: wall-time budget of one ``generate`` call, s (> 0).
+        roadmap_nodes: OMPL PRM milestones.
+        roadmap_k: PRM k-nearest connection.
+        connect_k: milestones the start and the goal are joined to.
+        penalty_factor: cost multiplier of edges near a path already found (> 1).
+        penalty_radius_m: what "near" means, m.
+        min_separation_m: minimum Hausdorff distance between kept candidates, m.
+        max_searches: cap on penalised Dijkstra searches per call.
+        shortcut_window: how many vertices ahead the shortcutting tries.
+        refine_spacing_m, refine_scales_m, refine_passes, refine_top: local refinement
+            of the ``refine_top`` cheapest candidates (:func:`planners.roadmap.refine`): vertices every ``refine_spacing_m``
+            moved by each scale in turn while that lowers the cost; ``()`` disables it.
+        query_nodes, safe_phi: per call, this many extra milestones are drawn in free
+            cells with φ <= ``safe_phi`` (half of them next to exposed cells) and joined to their ``roadmap_k`` nearest
+            (numpy/KD-tree, not OMPL): φ changes every replan while the OMPL roadmap is
+            reused, and the safe regions (shadows behind cover) are often too thin for
+            the backbone's density. 0 disables it.
+        corridor_top, corridor_radius_m: the ``corridor_top`` cheapest candidates are
+            first replaced by the grid-optimal path inside a corridor of
+            ``corridor_radius_m`` around them (when cheaper): the roadmap chooses the
+            route, the corridor search follows thin safe strips along it.
+        obstacle_band_m, obstacle_band_share: that share of the milestones is drawn
+            from free cells within ``obstacle_band_m`` of an obstacle (covert routes
+            hug cover; uniform sampling starves the narrow gaps between objects).
+        cost: the objective and robot footprint (:class:`CostConfig`).
+    """
+
+    k: int = 16
+    time_budget_s: float = 0.1
+    roadmap_nodes: int = 400
+    roadmap_k: int = 10
+    connect_k: int = 12
+    penalty_factor: float = 1.5
+    penalty_radius_m: float = 2.5
+    min_separation_m: float = 1.0
+    max_searches: int = 48
+    shortcut_window: int = 8
+    refine_spacing_m: float = 1.5
+    refine_scales_m: tuple[float, ...] = (1.0, 0.5, 0.25)
+    refine_passes: int = 2
+    refine_top: int = 4
+    obstacle_band_m: float = 2.0
+    query_nodes: int = 300
+    corridor_top: int = 1
+    corridor_radius_m: float = 8.0
+    safe_phi: float = 0.5
+    obstacle_band_share: float = 0.4
+    cost: CostConfig = field(default_factory=CostConfig)
+
+    def __post_init__(self) -> None:
+        check_fields(self, k=positive_int, time_budget_s=positive, roadmap_nodes=positive_int,
+                     roadmap_k=positive_int, connect_k=positive_int, penalty_factor=positive,
+                     penalty_radius_m=positive, min_separation_m=positive, max_searches=positive_int,
+                     shortcut_window=positive_int, refine_spacing_m=positive, refine_passes=positive_int,
+                     refine_top=non_negative, query_nodes=non_negative, safe_phi=non_negative,
+                     corridor_top=non_negative, corridor_radius_m=positive,
+                     obstacle_band_m=positive, obstacle_band_share=(in_range, 0.0, 1.0))
+        sc = tuple(self.refine_scales_m)
+        if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in sc):
+            raise ConfigError(f"CandidateConfig.refine_scales_m must be non-negative numbers, got {self.refine_scales_m!r}")
+        object.__setattr__(self, "refine_scales_m", tuple(float(x) for x in sc))
+        if self.penalty_factor <= 1.0:
+            raise ConfigError(f"CandidateConfig.penalty_factor must be > 1, got {self.penalty_factor!r}")
+        if self.max_searches < self.k:
+            raise ConfigError(f"CandidateConfig.max_searches must be >= k ({self.k}), got {self.max_searches!r}")
+        if not isinstance(self.cost, CostConfig):
+            raise ConfigError(f"CandidateConfig.cost must be a CostConfig, got {type(self.cost).__name__}")
+
+
+@dataclass(frozen=True)
+class CandidateSet:
+    """Result of :meth:`CandidateGenerator.generate`.
+
+    Attributes:
+        status: :class:`PlanStatus` (``OK``/``OK_SNAPPED`` when at least one candidate).
+        candidates: cheapest first.
+        start_used, goal_used: ``(2,)`` world points planned between (after snapping), m.
+        cold: whether the roadmap was grown in this call.
+        searches: penalised Dijkstra searches run.
+        timings_ms: ``roadmap``, ``edges``, ``search``, ``refine`` and ``total`` wall times, ms.
+        message: detail for non-OK statuses.
+    """
+
+    status: PlanStatus
+    candidates: tuple[Candidate, ...]
+    start_used: np.ndarray
+    goal_used: np.ndarray
+    cold: bool
+    searches: int
+    timings_ms: dict[str, float]
+    message: str = ""
+
+
+def _point(name: str, value) -> np.ndarray:
+    a = np.asarray(value, dtype=np.float64).ravel()
+    if a.shape[0] < 2 or not np.all(np.isfinite(a[:2])):
+        raise InputError(f"{name} must be a finite world point (x, y) in m, got {value!r}")
+    return a[:2].copy()
+
+
+class CandidateGenerator:
+    """Stateful generator: keeps the OMPL roadmap between calls (warm replans).
+
+    Args:
+        config: :class:`CandidateConfig`.
+        rng: generator for the roadmap's milestones (a fresh ``default_rng(0)`` if omitted).
+
+    Example:
+        >>> import numpy as np
+        >>> from encomp.grid import GridSpec
+        >>> g = GridSpec(0.0, 0.0, 0.5, (60, 60))
+        >>> gen = CandidateGenerator(CandidateConfig(k=4, roadmap_nodes=400))
+        >>> cs = gen.generate(g, np.zeros(g.shape), np.zeros(g.shape, bool), (2.0, 2.0), (27.0, 27.0))
+        >>> cs.status.value, len(cs.candidates) > 0
+        ('ok', True)
+    """
+
+    def __init__(self, config: CandidateConfig | None = None, rng: np.random.Generator | None = None):
+        self.config = config or CandidateConfig()
+        if not isinstance(self.config, CandidateConfig):
+            raise ConfigError(f"config must be a CandidateConfig, got {type(self.config).__name__}")
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.roadmap: Roadmap | None = None
+        self._tree: cKDTree | None = None
+        _warm_kernels()
+
+    def _sample_weights(self, free: np.ndarray, grid: GridSpec) -> np.ndarray:
+        """Per-cell milestone weights: uniform over free cells plus the obstacle band."""
+        cfg = self.config
+        w = free.astype(np.float64)
+        if cfg.obstacle_band_share > 0 and not free.all():
+            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+            band = free & (ndimage.maximum_filter((~free).view(np.uint8), size=2 * r + 1) > 0)
+            if band.any():
+                share = cfg.obstacle_band_share
+                w = (1.0 - share) * w / w.sum() + share * band / band.sum()
+        return w
+
+    def _corridor(self, pts: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
+                  radius_m: float) -> np.ndarray:
+        """The grid-optimal path inside a corridor of ``radius_m`` around ``pts`` (shortcut),
+        or ``pts`` when that is not cheaper. The roadmap picks the route; this snaps it
+        onto the thin safe strips the milestones missed."""
+        cfg = self.config.cost
+        mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
+        r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), pts[0], pts[-1], grid=grid,
+                         free_mask=mask & free, length_weight=cfg.length_weight, snap=False)
+        if not r.ok:
+            return pts
+        q = np.vstack([pts[0], r.points_m[1:-1], pts[-1]]) if len(r.points_m) > 2 else pts
+        q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
+                     self.config.shortcut_window)
+        if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
+            return q
+        return pts
+
+    def _query_nodes(self, free: np.ndarray, phi: np.ndarray, grid: GridSpec) -> np.ndarray:
+        """``(query_nodes, 2)`` world points in free cells with φ <= ``safe_phi`` (any free
+        cell when none is that safe)."""
+        cfg = self.config
+        if cfg.query_nodes == 0:
+            return np.zeros((0, 2))
+        safe = free & (phi <= cfg.safe_phi)
+        if not safe.any():
+            safe = free  # everything exposed: densify the free space instead
+        if not safe.any():
+            return np.zeros((0, 2))
+        # half uniform over the safe cells, half on the safe side of the φ edge
+        # (within ``obstacle_band_m`` of an exposed free cell): thin shadows are all edge
+        m = cfg.query_nodes
+        idx = np.flatnonzero(safe)
+        exposed = free & ~safe
+        n_edge = 0
+        if exposed.any():
+            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+            near = ndimage.maximum_filter(exposed.view(np.uint8), size=2 * r + 1) > 0
+            edge_idx = np.flatnonzero(safe & near)
+            if len(edge_idx):
+                n_edge = m // 2
+        cells = idx[self.rng.integers(0, len(idx), size=m - n_edge)]
+        if n_edge:
+            cells = np.concatenate([cells, edge_idx[self.rng.integers(0, len(edge_idx), size=n_edge)]])
+        ii, jj = np.unravel_index(cells, grid.shape)
+        res = grid.resolution_m
+        return np.stack([grid.x_min_m + (ii + self.rng.random(m)) * res,
+                         grid.y_min_m + (jj + self.rng.random(m)) * res], axis=1)
+
+    def reset(self) -> None:
+        """Forget the roadmap (the next call grows a new one)."""
+        self.roadmap = None
+        self._tree = None
+
+    def generate(self, grid: GridSpec, phi: np.ndarray | None, blocked: np.ndarray, start_xy, goal_xy,
+                 time_budget_s: float | None = None) -> CandidateSet:
+        """Up to ``k`` diverse candidates from ``start_xy`` to ``goal_xy``.
+
+        Args:
+            grid: grid of ``phi`` and ``blocked``.
+            phi: ``(nx, ny)`` φ >= 0 (NaN: ``cost.unknown_phi``; ``inf``: blocked); ``None``: 0.
+            blocked: ``(nx, ny)`` bool, obstacles already inflated by the robot radius
+                (:func:`planners.costs.inflate_blocked`).
+            start_xy, goal_xy: world points, m. A start in a blocked cell escapes to the
+                nearest free cell centre (the candidate starts at the robot, then that
+                point); a goal in a blocked cell is replaced by the nearest free cell
+                centre (status ``OK_SNAPPED``; ``goal_used`` says where).
+            time_budget_s: overrides ``config.time_budget_s`` for this call (>= 0;
+                0 returns ``NO_CANDIDATES_IN_BUDGET`` at once).
+        """
+        cfg = self.config
+        t0 = time.perf_counter()
+        budget = cfg.time_budget_s if time_budget_s is None else float(time_budget_s)
+        if not (budget >= 0 and math.isfinite(budget)):
+            raise InputError(f"time_budget_s must be finite and >= 0, got {time_budget_s!r}")
+        deadline = t0 + budget
+        start = _point("start_xy", start_xy)
+        goal = _point("goal_xy", goal_xy)
+        blocked = np.asarray(blocked, dtype=bool)
+        if blocked.shape != grid.shape:
+            raise GridError(f"blocked has shape {blocked.shape}, grid needs {grid.shape}")
+        rate = rate_field(phi, blocked, cfg.cost)
+        phi_f = np.zeros(grid.shape) if phi is None else np.nan_to_num(
+            np.asarray(phi, dtype=np.float64), nan=cfg.cost.unknown_phi, posinf=0.0)
+        timings: dict[str, float] = {}
+
+        def done(status, cands=(), s=start, g=goal, msg="", cold=False, searches=0):
+            timings["total"] = (time.perf_counter() - t0) * 1e3
+            return CandidateSet(status, tuple(cands), s, g, cold, searches, timings, msg)
+
+        if not grid.contains(start):
+            return done(PlanStatus.START_OUTSIDE_MAP, msg=f"start_xy {start.tolist()} is outside the map {grid.extent_m}")
+        if not grid.contains(goal):
+            return done(PlanStatus.GOAL_OUTSIDE_MAP, msg=f"goal_xy {goal.tolist()} is outside the map {grid.extent_m}")
+        if budget <= 0:
+            return done(PlanStatus.NO_CANDIDATES_IN_BUDGET, msg=f"time_budget_s={budget!r}")
+        free = np.isfinite(rate)
+        snapped = False
+        s_use, g_use = start.copy(), goal.copy()
+        sc = grid.world_to_cell(start)
+        if not free[sc[0], sc[1]]:
+            c = nearest_free_cell(free, sc)
+            if c is None:
+                return done(PlanStatus.START_BLOCKED, msg=f"no free cell near start_xy {start.tolist()}")
+            s_use, snapped = grid.cell_to_world(c), True
+        gc = grid.world_to_cell(goal)
+        if not free[gc[0], gc[1]]:
+            c = nearest_free_cell(free, gc)
+            if c is None:
+                return done(PlanStatus.GOAL_BLOCKED, msg=f"no free cell near goal_xy {goal.tolist()}")
+            g_use, snapped = grid.cell_to_world(c), True
+
+        # 1. roadmap (cold: grown now, warm: reused)
+        cold = self.roadmap is None or not self.roadmap.grid.same_as(grid)
+        ta = time.perf_counter()
+        if cold:
+            # growth may use at most half the budget; searches need the rest
+            self.roadmap = grow_roadmap(grid, cfg.roadmap_nodes, cfg.roadmap_k, self.rng, free=free,
+                                        deadline_s=t0 + 0.5 * budget, weights=self._sample_weights(free, grid))
+            self._tree = cKDTree(self.roadmap.nodes) if self.roadmap.n_nodes else None
+        rm = self.roadmap
+        timings["roadmap"] = (time.perf_counter() - ta) * 1e3
+        if cold and rm.n_nodes < cfg.roadmap_nodes:
+            # growth was cut by the budget: use it now, grow a full one next call
+            self.roadmap = None
+
+        # 2. edge costs on the current field, 3. join start and goal
+        tb = time.perf_counter()
+        x0, y0, res = grid.x_min_m, grid.y_min_m, grid.resolution_m
+        w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res) if len(rm.edges) else np.zeros(0)
+        n0 = rm.n_nodes
+        # per-query milestones in the cells φ leaves safe (shadows behind cover are
+        # often thin); the OMPL roadmap stays the reusable backbone
+        aug = self._query_nodes(free, phi_f, grid)
+        n = n0 + len(aug)
+        base = np.vstack([rm.nodes, aug]) if len(aug) else rm.nodes
+        tree = cKDTree(base) if len(aug) else self._tree
+        si, gi = n, n + 1
+        extra_u: list[np.ndarray] = []
+        extra_v: list[np.ndarray] = []
+        if len(aug) and n > 1:
+            kk = min(cfg.roadmap_k + 1, n)
+            _, nn = tree.query(aug, k=kk)
+            nn = np.atleast_2d(nn)
+            src = np.repeat(np.arange(n0, n), nn.shape[1])
+            dst = nn.ravel()
+            keep = src != dst
+            extra_u.append(src[keep])
+            extra_v.append(dst[keep])
+        kq = min(cfg.connect_k, n)
+        for idx, p in ((si, s_use), (gi, g_use)):
+            if kq > 0 and tree is not None:
+                _, nn = tree.query(p, k=kq)
+                nn = np.atleast_1d(nn).astype(np.int64)
+                extra_u.append(nn)
+                extra_v.append(np.full(len(nn), idx, dtype=np.int64))
+        extra_u.append(np.array([si]))
+        extra_v.append(np.array([gi]))
+        nodes2 = np.vstack([base, s_use[None], g_use[None]])
+        eu = np.concatenate(extra_u).astype(np.int64)
+        ev = np.concatenate(extra_v).astype(np.int64)
+        # duplicate pairs (a query node among its neighbour's neighbours) are harmless
+        extra = np.stack([np.minimum(eu, ev), np.maximum(eu, ev)], axis=1)
+        w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res)
+        edges2 = np.vstack([rm.edges, extra])
+        w2 = np.concatenate([w, w_extra])
+        indptr, nbr, eid = _csr(n + 2, edges2)
+        timings["edges"] = (time.perf_counter() - tb) * 1e3
+
+        # 4-5. penalised Dijkstra, shortcut, validate, dedupe
+        tc = time.perf_counter()
+        pen = w2.copy()
+        kept: list[Candidate] = []
+        dense: list[np.ndarray] = []
+        searches = 0
+        dup = 0
+        scales = np.asarray(cfg.refine_scales_m, dtype=np.float64)
+        escaped = not np.allclose(s_use, start)
+        first_failed = False
+        while len(kept) < cfg.k and searches < cfg.max_searches:
+            if searches > 0 and time.perf_counter() > deadline:
+                break
+            path = dijkstra_path(indptr, nbr, eid, pen, si, gi, nodes2, cfg.cost.length_weight)
+            searches += 1
+            if path.shape[0] == 0:
+                first_failed = searches == 1
+                break
+            raw = nodes2[path]
+            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, cfg.shortcut_window)
+            # a path found again gets a stronger push out of its corridor
+            penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor ** (1 + dup), si, gi)
+            d = _densify(pts, 1.0)
+            if any(hausdorff_below(d, o, cfg.min_separation_m) for o in dense):
+                dup += 1
+                continue
+            dup = 0
+            pc = polyline_cost(pts, grid, rate, phi_f)
+            if not pc.collision_free:
+                continue
+            d = _densify(pts, 1.0)
+            length = pc.length_m
+            if escaped:
+                # escape segment out of the obstacle the robot stands in
+                pts = np.vstack([start[None], pts])
+                length += float(np.hypot(*(s_use - start)))
+            dense.append(d)
+            kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
+        timings["search"] = (time.perf_counter() - tc) * 1e3
+        # 6. local refinement of the cheapest few (the ones a cost ranking picks)
+        td = time.perf_counter()
+        kept.sort(key=lambda c: c.cost)
+        if scales.size and cfg.refine_top > 0:
+            for n_ref in range(min(cfg.refine_top, len(kept))):
+                if n_ref > 0 and time.perf_counter() > deadline:
+                    break
+                c = kept[n_ref]
+                body = np.ascontiguousarray(c.points_m[1:] if escaped else c.points_m)
+                if n_ref < cfg.corridor_top:
+                    body = self._corridor(body, grid, rate, phi_f, free, cfg.corridor_radius_m)
+                pts = refine(body, rate, phi_f, x0, y0, res, cfg.refine_spacing_m,
+                             scales, cfg.refine_passes)
+                pts = shortcut(pts, rate, phi_f, x0, y0, res, cfg.shortcut_window)
+                pc = polyline_cost(pts, grid, rate, phi_f)
+                if pc.collision_free and pc.cost <= c.cost:
+                    length = pc.length_m
+                    if escaped:
+                        pts = np.vstack([start[None], pts])
+                        length += float(np.hypot(*(s_use - start)))
+                    kept[n_ref] = Candidate(pts, pc.cost, pc.phi_cost, length, True)
+            kept.sort(key=lambda c: c.cost)
+        timings["refine"] = (time.perf_counter() - td) * 1e3
+        if kept:
+            return done(PlanStatus.OK_SNAPPED if snapped else PlanStatus.OK, kept, s_use, g_use, cold=cold,
+                        searches=searches)
+        if first_failed and _disconnected(free, grid.world_to_cell(s_use), grid.world_to_cell(g_use)):
+            return done(PlanStatus.GOAL_UNREACHABLE, (), s_use, g_use,
+                        msg="start and goal lie in different free regions", cold=cold, searches=searches)
+        return done(PlanStatus.NO_CANDIDATES_IN_BUDGET, (), s_use, g_use, cold=cold, searches=searches,
+                    msg=f"no collision-free candidate after {searches} searches in {budget:.3f} s")
+
+
+_WARM = [False]
+
+
+def _warm_kernels() -> None:
+    """Run every numba kernel once on a tiny problem, so that loading the compiled
+    code (hundreds of ms) is not charged to the first call's time budget."""
+    if _WARM[0]:
+        return
+    g = GridSpec(0.0, 0.0, 1.0, (4, 4))
+    rate = np.ones(g.shape)
+    phi = np.zeros(g.shape)
+    nodes = np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.5]])
+    edges = np.array([[0, 1], [1, 2], [0, 2]], dtype=np.int64)
+    w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0)
+    indptr, nbr, eid = _csr(3, edges)
+    path = dijkstra_path(indptr, nbr, eid, w.copy(), 0, 2, nodes, 1.0)
+    pts = np.ascontiguousarray(nodes[path])
+    shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 4)
+    penalise_near(nodes, edges, w, pts, 1.0, 2.0, 0, 2)
+    polyline_cost(pts, g, rate, phi)
+    d = _densify(pts, 1.0)
+    hausdorff_below(d, d, 1.0)
+    refine(pts, rate, phi, 0.0, 0.0, 1.0, 1.0, np.array([0.5]), 1)
+    corridor_mask(pts, 4, 4, 0.0, 0.0, 1.0, 1.0)
+    grid_optimal(np.zeros((3, 3)), (0, 0), (2, 2))
+    _WARM[0] = True
+
+
+def _disconnected(free: np.ndarray, a: np.ndarray, b: np.ndarray) -> bool:
+    """True when cells ``a`` and ``b`` are in different 8-connected free components."""
+    lab, _ = ndimage.label(free, structure=np.ones((3, 3), dtype=int))
+    return lab[a[0], a[1]] != lab[b[0], b[1]] or lab[a[0], a[1]] == 0
