@@ -30,7 +30,7 @@ __all__ = [
 #: Observation channel -> MultiMap layer(s) to read it from, first present wins.
 DEFAULT_LAYER_MAP: dict[str, tuple[str, ...]] = {
     "cover": ("cover",),
-    "threat": ("tau", "threat", "belief"),
+    "threat": ("tau", "threat", "belief", "phi"),  # phi only when a pipeline keeps no tau
     "height": ("height",),
 }
 
