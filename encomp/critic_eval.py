@@ -160,6 +160,9 @@ def main(argv=None) -> int:
 
     from learned.critic import Critic, load_default_critic
 
+    import torch
+
+    torch.set_num_threads(1)  # batch-1 inference: one thread is fastest and leaves a core to the sim
     sels = a.selectors.split(",")
     critic = None
     if "critic" in sels:
