@@ -6,7 +6,9 @@ import pytest
 from learned.dataset import BuildConfig, DatasetError, LogSource, build_dataset, load_dataset, write_dataset
 from encomp.errors import ConfigError, InputError
 from learned.synthetic import synthetic_world
-from conftest import TINY_SPEC
+from learned.spec import ObservationSpec
+
+TINY_SPEC = ObservationSpec(crop_cells=16, crop_resolution_m=1.0)
 
 
 def test_round_trip_and_goal_relabelling(tiny_dataset):
@@ -72,3 +74,14 @@ def test_bad_build_inputs():
     bad = LogSource(np.full((5, 3), np.nan), lambda t: world, "nanlog")
     with pytest.raises(InputError, match="nanlog"):
         build_dataset([bad], BuildConfig(obs_spec=TINY_SPEC), np.random.default_rng(0))
+
+
+def test_merge_offsets_indices(tiny_dataset):
+    from learned.dataset import merge_datasets
+
+    ds = load_dataset(tiny_dataset)
+    m = merge_datasets([ds, ds])
+    assert len(m) == 2 * len(ds) and len(m.maps) == 2 * len(ds.maps)
+    assert np.array_equal(m.maps[m.frame[len(ds):]], ds.maps[ds.frame])
+    assert len(np.unique(m.segment)) == 2 * len(np.unique(ds.segment))
+    m.validate()
