@@ -205,7 +205,7 @@ def _belief_from(belief, threats, grid: GridSpec, cfg: PlanConfig) -> np.ndarray
 
 
 def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.ndarray | None = None,
-         belief=None, threats=None, config: PlanConfig | None = None, planner=None, critic=None,
+         belief=None, threats=None, config: PlanConfig | None = None, planner=None, ranker=None,
          trajectory_xy=None, current_command=(0.0, 0.0), time_budget_s: float | None = None) -> Plan:
     """One decision: maps (given, or from a world-frame point cloud), ATAVE, candidates,
     ranking, and the first control command.
@@ -221,7 +221,8 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
             or ``threats``: known threat positions ``[(x, y), ...]`` / ``KnownThreat`` priors.
         planner: a planner instance (keeps its roadmap warm across calls), a registry name,
             or None for ``config.planner``.
-        critic: a ranker / critic; None loads the shipped critic for ``encomp`` (``use_critic``).
+        ranker: the CQL critic (``learned.Critic``) or any ``planners.registry.Ranker``; None loads
+            the shipped critic for ``encomp`` when ``config.use_critic``.
         trajectory_xy: the previously planned path (ρ's trajectory); None: ρ = τ.
 
     Returns:
@@ -281,6 +282,7 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         from planners.registry import get
 
         planner = get(planner or cfg.planner, cfg.planner_config or planner_config_for(cfg.unknown_phi))
+    critic = ranker
     if critic is None and cfg.use_critic and getattr(planner, "name", cfg.planner) == "encomp":
         key = "default"
         if key not in _CRITIC_CACHE:
