@@ -33,7 +33,7 @@ from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
-from encomp.pipeline import planner_config_for, supervised_command, threat_layers, with_cover_attraction
+from encomp.pipeline import GatedCritic, planner_config_for, supervised_command, threat_layers, with_cover_attraction
 
 __all__ = ["NavigatorConfig", "Navigator"]
 
@@ -44,9 +44,11 @@ class NavigatorConfig:
 
     Attributes:
         planner: registry name (``encomp``, ``phi-grid``, ``cover-only``, ``shortest``).
-        use_critic: rank ``encomp`` candidates with the shipped CQL critic (else by φ cost).
+        use_critic: rank ``encomp`` candidates with the shipped CQL critic (else by φ cost),
+            among those within ``critic_tolerance`` of the cheapest (:class:`~encomp.pipeline.GatedCritic`).
         replan_period_s: ATAVE + planning period.
-        perceive_every: fuse every N-th scan (1 = every scan).
+        perceive_every: fuse every N-th scan (default 2: 5 Hz maps from the 10 Hz LiDAR, the
+            compute the 2-core evaluation machine affords; 1 = every scan).
         map_size_m: fused window edge; None = sized to hold start and goal (+ margin).
         map_resolution_m: fused map cell size.
         threat_prior_sigma_m: position uncertainty of the known threats' prior.
@@ -56,8 +58,9 @@ class NavigatorConfig:
 
     planner: str = "encomp"
     use_critic: bool = True
+    critic_tolerance: float = 0.1
     replan_period_s: float = 1.0
-    perceive_every: int = 1
+    perceive_every: int = 2
     map_size_m: float | None = None
     map_resolution_m: float = 0.5
     threat_prior_sigma_m: float = 1.5
@@ -121,7 +124,7 @@ class Navigator:
             try:
                 from learned import load_default_critic
 
-                self._critic = load_default_critic()
+                self._critic = GatedCritic(load_default_critic(), self.config.critic_tolerance)
             except Exception as exc:  # no shipped critic: rank by φ cost, say so
                 self._critic = None
                 self.critic_error = f"{type(exc).__name__}: {exc}"
@@ -134,9 +137,9 @@ class Navigator:
         start = context.start
         size = cfg.map_size_m
         if size is None:
-            size = max(100.0, 1.25 * float(np.hypot(*(self.goal - start.xy))) + 30.0)
+            size = max(100.0, float(np.hypot(*(self.goal - start.xy))) + 24.0)
         center = 0.5 * (start.xy + self.goal)
-        self.fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=0.5 * size - 15.0,
+        self.fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=0.5 * size - 4.0,
                               center_xy_m=tuple(center))
         self.localizer = Localizer(cfg.localization)
         self.localizer.initialize(0.0, start)

@@ -20,7 +20,7 @@ from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["PlanConfig", "Plan", "plan", "threat_layers", "control_inputs", "supervised_command", "planner_config_for",
+__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "threat_layers", "control_inputs", "supervised_command", "planner_config_for",
            "with_cover_attraction"]
 
 
@@ -30,8 +30,9 @@ class PlanConfig:
 
     Attributes:
         planner: registry name (``encomp``, ``phi-grid``, ``cover-only``, ``shortest``).
-        use_critic: rank ``encomp`` candidates with the shipped CQL critic (falls back
-            to φ-cost order, with a message, when no critic can be loaded).
+        use_critic: rank ``encomp`` candidates with the shipped CQL critic, gated by
+            ``critic_tolerance`` (see :class:`GatedCritic`; falls back to φ-cost order,
+            with a message, when no critic can be loaded).
         map_size_m, map_resolution_m: the map built from a point cloud (centred between
             the robot and the goal; None = sized to hold both).
         threat_prior_sigma_m: position uncertainty of threats given as positions.
@@ -39,6 +40,7 @@ class PlanConfig:
 
     planner: str = "encomp"
     use_critic: bool = True
+    critic_tolerance: float = 0.1
     map_size_m: float | None = None
     map_resolution_m: float = 0.5
     threat_prior_sigma_m: float = 1.5
@@ -166,13 +168,39 @@ def supervised_command(supervisor: SafetySupervisor, maps: MultiMap, pose: Pose2
     return dec, tl, dens
 
 
-def _load_critic(cfg_planner: str, use: bool):
+class GatedCritic:
+    """The CQL critic as a safety-gated ranker (a ``planners.registry.Ranker``).
+
+    Candidates whose objective (``∫ length + φ``) exceeds the cheapest one's by more than
+    ``tolerance`` are ranked below every candidate inside the gate; inside it, the critic's
+    conservative value ``min(Q1, Q2)`` orders them. Measured on ``urban`` (seed 0): ranking
+    by the raw critic drove the robot through the open (94 % exposure, detected) while
+    φ-cost ranking reached the goal unseen, so the critic only decides among candidates that
+    ATAVE rates (nearly) as safe. ``tolerance=inf`` gives the paper's pure critic ranking.
+    """
+
+    def __init__(self, critic, tolerance: float = 0.1):
+        if not (tolerance >= 0):
+            raise ConfigError(f"GatedCritic.tolerance must be >= 0, got {tolerance!r}")
+        self.critic = critic
+        self.tolerance = float(tolerance)
+
+    def rank(self, state, candidates) -> np.ndarray:
+        cs = self.critic.observe(state.maps, state.pose, state.goal_xy)
+        q = np.asarray(self.critic.rank(cs, [c.points_m for c in candidates]).q_min, dtype=np.float64)
+        cost = np.array([c.cost for c in candidates], dtype=np.float64)
+        ok = cost <= (1.0 + self.tolerance) * np.min(cost) + 1e-9
+        span = float(np.ptp(q)) + 1.0
+        return np.where(ok, q, q - 1e3 * span)  # finite, and every gated-out score below every kept one
+
+
+def _load_critic(cfg_planner: str, use: bool, tolerance: float = 0.1):
     if cfg_planner != "encomp" or not use:
         return None, ""
     try:
         from learned import load_default_critic
 
-        return load_default_critic(), ""
+        return GatedCritic(load_default_critic(), tolerance), ""
     except Exception as exc:
         return None, f"critic unavailable ({type(exc).__name__}: {exc}); ranked by φ cost"
 
@@ -258,7 +286,7 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
     if maps is None:
         if cloud is None:
             raise InputError("give maps or cloud (a world-frame point cloud)")
-        size = cfg.map_size_m or max(100.0, 1.25 * float(np.hypot(*(goal - pose.xy))) + 30.0)
+        size = cfg.map_size_m or max(100.0, float(np.hypot(*(goal - pose.xy))) + 24.0)
         fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=size, center_xy_m=tuple(0.5 * (pose.xy + goal)))
         fused.update(cloud, pose)
         maps = fused.to_multimap(tuple(goal))
@@ -284,9 +312,9 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         planner = get(planner or cfg.planner, cfg.planner_config or planner_config_for(cfg.unknown_phi))
     critic = ranker
     if critic is None and cfg.use_critic and getattr(planner, "name", cfg.planner) == "encomp":
-        key = "default"
+        key = ("default", cfg.critic_tolerance)
         if key not in _CRITIC_CACHE:
-            _CRITIC_CACHE[key] = _load_critic("encomp", True)
+            _CRITIC_CACHE[key] = _load_critic("encomp", True, cfg.critic_tolerance)
         critic, cmsg = _CRITIC_CACHE[key]
         if cmsg:
             msg.append(cmsg)

@@ -52,7 +52,9 @@ def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_
         scn = load_scenario(job.scenario)
         row["scenario"] = scn.name
         policy = make_policy(job.planner)
-        rec = run_episode(scn, policy, job.seed, EvalConfig(cover_radius_m=cover_radius_m), max_time_s=max_time_s)
+        every = getattr(getattr(policy, "config", None), "perceive_every", 1)  # scan only when it is used
+        rec = run_episode(scn, policy, job.seed, EvalConfig(cover_radius_m=cover_radius_m), max_time_s=max_time_s,
+                          scan_every=every)
     except Exception as exc:
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=3))
         return row
