@@ -5,33 +5,14 @@ ground truth. :func:`run_straight_line` is the straight-line reference.
 from __future__ import annotations
 
 import json
-import math
 import os
-from dataclasses import asdict, dataclass
 from pathlib import Path
 
 import numpy as np
 
-from encomp.geometry import path_length, wrap_angle
 from encomp.sim import Simulator, load_scenario
 
-__all__ = ["DemoResult", "run_straight_line", "write_json_atomic"]
-
-
-@dataclass(frozen=True)
-class DemoResult:
-    scenario: str
-    controller: str
-    seed: int
-    reached_goal: bool
-    collided: bool
-    detected: bool
-    timed_out: bool
-    time_s: float
-    length_m: float
-    exposure_pct: float
-    n_collisions: int
-    steps: int
+__all__ = ["run_demo", "run_straight_line", "write_json_atomic"]
 
 
 def write_json_atomic(path: Path, obj) -> None:
@@ -40,36 +21,16 @@ def write_json_atomic(path: Path, obj) -> None:
     os.replace(tmp, path)
 
 
-def run_straight_line(scenario: str, seed: int | None = None, speed_mps: float = 1.0,
-                      stop_on_detection: bool = False) -> tuple[DemoResult, np.ndarray, np.ndarray]:
-    """Drive straight at the goal. Returns the result, the true ``(N, 2)`` xy and the
-    per-step exposure mask."""
+def run_straight_line(scenario: str, seed: int | None = None, speed_mps: float = 1.0):
+    """The straight-line reference on odometry (no map, no threat model). Returns its
+    ground-truth metrics, the true ``(N, 2)`` xy and the per-step exposure mask."""
+    from encomp.evaluation import run_episode
+    from encomp.evaluation.policies import StraightLinePolicy
+
     scn = load_scenario(scenario)
     sim = Simulator(scn, seed=seed)
-    goal = np.asarray(scn.goal_xy)
-    xy, exposed = [sim.pose.xy], [sim.last.exposed]
-    n_coll = 0
-    step = sim.last
-    while not (step.goal_reached or step.timed_out or (stop_on_detection and step.detected)):
-        p = sim.pose
-        bearing = math.atan2(goal[1] - p.y_m, goal[0] - p.x_m)
-        err = wrap_angle(bearing - p.yaw_rad)
-        dist = math.hypot(goal[0] - p.x_m, goal[1] - p.y_m)
-        v = speed_mps * max(0.0, math.cos(err)) * min(1.0, dist / 2.0 + 0.2)
-        step = sim.step(v, 2.0 * err)
-        n_coll += int(step.collided)
-        xy.append(sim.pose.xy)
-        exposed.append(step.exposed)
-        if step.collided:
-            break
-    xy_a, ex_a = np.asarray(xy), np.asarray(exposed)
-    res = DemoResult(
-        scenario=scn.name, controller="straight-line", seed=sim.seed, reached_goal=step.goal_reached,
-        collided=n_coll > 0, detected=step.detected, timed_out=step.timed_out and not step.goal_reached,
-        time_s=sim.t_s, length_m=path_length(xy_a), exposure_pct=100.0 * float(ex_a.mean()),
-        n_collisions=n_coll, steps=sim.n_steps,
-    )
-    return res, xy_a, ex_a
+    rec = run_episode(scn, StraightLinePolicy(speed_mps), sim.seed, sim=sim, scan_every=10**9)
+    return rec.metrics, np.asarray(rec.pose)[:, :2], np.asarray(rec.exposed, bool)
 
 
 def run_demo(scenario: str, out_dir: Path, seed: int | None = None, planner: str = "encomp",
@@ -101,7 +62,7 @@ def run_demo(scenario: str, out_dir: Path, seed: int | None = None, planner: str
                "n_collisions": int(m.collided), "navigator_errors": nav.n_errors, "last_error": nav.last_error,
                "error": rec.error, "critic": "shipped CQL critic" if nav.critic is not None else "none (φ-cost ranking)",
                "stage_ms_median": {k: float(np.median(v)) for k, v in rec.stage_ms.items()},
-               "straight_line": asdict(straight)}
+               "straight_line": straight.as_dict()}
     write_json_atomic(out_dir / "summary.json", summary)
     files = render_replay(load_run_log(out_dir / "run.npz"), out_dir, stride=10) if gif else None
     if files is None:

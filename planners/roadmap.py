@@ -24,6 +24,7 @@ import numpy as np
 from encomp.grid import GridSpec
 
 from planners.costs import _seg_integral
+from planners.grid_optimal import _heap_pop, _heap_push
 
 __all__ = ["Roadmap", "grow_roadmap"]
 
@@ -180,45 +181,7 @@ def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.
 
 
 # ---------------------------------------------------------------- numba kernels
-@nb.njit(cache=True)
-def _heap_push(hk, hv, n, key, val):
-    i = n
-    hk[i] = key
-    hv[i] = val
-    while i > 0:
-        p = (i - 1) >> 1
-        if hk[p] <= hk[i]:
-            break
-        hk[p], hk[i] = hk[i], hk[p]
-        hv[p], hv[i] = hv[i], hv[p]
-        i = p
-    return n + 1
-
-
-@nb.njit(cache=True)
-def _heap_pop(hk, hv, n):
-    key = hk[0]
-    val = hv[0]
-    n -= 1
-    hk[0] = hk[n]
-    hv[0] = hv[n]
-    i = 0
-    while True:
-        l = 2 * i + 1
-        if l >= n:
-            break
-        r = l + 1
-        c = l
-        if r < n and hk[r] < hk[l]:
-            c = r
-        if hk[i] <= hk[c]:
-            break
-        hk[c], hk[i] = hk[i], hk[c]
-        hv[c], hv[i] = hv[i], hv[c]
-        i = c
-    return key, val, n
-
-
+# (the binary heap is shared with the grid search: planners.grid_optimal)
 @nb.njit(cache=True)
 def dijkstra_path(indptr, nbr, eid, w, src, dst, nodes, h_rate):
     """Node sequence of the cheapest src->dst path under edge weights ``w`` (empty if none).
