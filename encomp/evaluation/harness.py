@@ -168,7 +168,8 @@ def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
     return (max(0.0, c - h), min(1.0, c + h))
 
 
-def _mean_ci(x: list[float]) -> dict:
+def _mean_ci(x: list[float], bounds: tuple[float, float] | None = None) -> dict:
+    """Mean and t 95 % interval; ``bounds`` clips the interval to the metric's range."""
     a = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float)
     if len(a) == 0:
         return {"mean": None, "lo": None, "hi": None, "n": 0}
@@ -178,7 +179,10 @@ def _mean_ci(x: list[float]) -> dict:
     from scipy import stats
 
     h = float(stats.t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a)))
-    return {"mean": m, "lo": m - h, "hi": m + h, "n": int(len(a))}
+    lo, hi = m - h, m + h
+    if bounds is not None:
+        lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
+    return {"mean": m, "lo": lo, "hi": hi, "n": int(len(a))}
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -198,10 +202,10 @@ def summarize(rows: list[dict]) -> dict:
             summ.setdefault(scn, {})[p] = {
                 "runs": n, "errors": n - len(ok),
                 "success_pct": {"mean": 100.0 * len(succ) / n if n else None, "lo": 100 * lo, "hi": 100 * hi, "n": n},
-                "time_s": _mean_ci([r["time_s"] for r in succ]),
-                "length_m": _mean_ci([r["length_m"] for r in succ]),
-                "exposure_pct": _mean_ci([r["exposure_pct"] for r in ok]),
-                "cover_pct": _mean_ci([r["cover_pct"] for r in ok]),
+                "time_s": _mean_ci([r["time_s"] for r in succ], (0.0, math.inf)),
+                "length_m": _mean_ci([r["length_m"] for r in succ], (0.0, math.inf)),
+                "exposure_pct": _mean_ci([r["exposure_pct"] for r in ok], (0.0, 100.0)),
+                "cover_pct": _mean_ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
                 "detected_pct": 100.0 * sum(bool(r.get("detected")) for r in ok) / max(len(ok), 1),
                 "collided_pct": 100.0 * sum(bool(r.get("collided")) for r in ok) / max(len(ok), 1),
                 "cycle_ms_median": float(np.median([r["cycle_ms_median"] for r in ok if r.get("cycle_ms_median") is not None]))
