@@ -71,15 +71,9 @@ def atave_phi(sim, maps: MultiMap, sigma_m: float = 2.0, t_s: float = 0.0) -> Mu
     """``maps`` with ATAVE's φ (:func:`encomp.atave.assess`) from a prior on the scenario's
     threats: each threat's position at ``t_s`` known with ``sigma_m`` uncertainty.
 
-    Raises:
-        InputError: when :mod:`encomp.atave` is not installed in this build.
     """
-    from encomp.errors import InputError
+    from encomp.atave import KnownThreat, ThreatBelief, assess
 
-    try:
-        from encomp.atave import KnownThreat, ThreatBelief, assess
-    except ImportError:
-        raise InputError("--phi atave needs encomp.atave, which is not installed in this build") from None
     xy, _, _ = sim.threat_states(t_s)
     belief = ThreatBelief.from_prior(maps.grid, [KnownThreat((float(p[0]), float(p[1])), sigma_m=sigma_m)
                                                  for p in xy])

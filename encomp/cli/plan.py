@@ -17,7 +17,7 @@ def register(sub) -> None:
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--phi", choices=("oracle", "atave"), default="oracle",
                    help="φ to plan on: oracle = true sight regions of the threats (default); "
-                        "atave = ATAVE's φ from a prior on the threats' positions (needs encomp.atave)")
+                        "atave = ATAVE's φ from a prior on the threats' positions")
     p.add_argument("--moving-threats", action="store_true",
                    help="measure exposure with patrols moving while the robot drives at 1 m/s")
     p.set_defaults(func=_run)

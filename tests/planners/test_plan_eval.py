@@ -69,12 +69,3 @@ def test_cli_plan_with_atave_phi(tmp_path):
     assert "ATAVE" in js["maps"]
     p = js["planners"]
     assert p["phi-grid"]["exposure_pct"] < p["shortest"]["exposure_pct"]
-
-
-def test_cli_plan_atave_missing_is_a_typed_error(tmp_path, capsys):
-    import importlib.util
-
-    if importlib.util.find_spec("encomp.atave") is not None:
-        pytest.skip("encomp.atave is installed")
-    assert main(["plan", "mixed", "--phi", "atave", "--out", str(tmp_path), "--resolution", "2.0"]) == 2
-    assert "encomp.atave" in capsys.readouterr().err
