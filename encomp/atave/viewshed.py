@@ -100,6 +100,21 @@ def _occ(h, ci, cj, fm, i_major, interp):
     return a + (b - a) * fr
 
 
+@nb.njit(cache=True, inline="always")
+def _border_endpoint(q, rays, i0, i1, j0, j1, ei, ej):
+    """End (fractional cell) of sight line ``q``: ``rays`` lines per border cell of the
+    box ``[i0, i1] × [j0, j1]``, walked counter-clockwise from ``(i0, j0)``."""
+    p = q // rays
+    fr = (q % rays) / rays
+    if p < ei:
+        return i0 + p + fr, float(j0)
+    if p < ei + ej:
+        return float(i1), j0 + (p - ei) + fr
+    if p < 2 * ei + ej:
+        return i1 - (p - ei - ej) - fr, float(j1)
+    return float(i0), j1 - (p - 2 * ei - ej) - fr
+
+
 @nb.njit(cache=True)
 def _rays_general(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, off, interp, rays, i0, i1, j0, j1, r2, general):
     nmax = max(i1 - i0, j1 - j0) + 2
@@ -112,16 +127,7 @@ def _rays_general(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, rang
     nper = 2 * ei + 2 * ej
     # ``rays`` sight lines per border cell (endpoints spread along the border)
     for q in range(max(nper, 1) * rays):
-        p = q // rays
-        fr = (q % rays) / rays
-        if p < ei:
-            bi, bj = i0 + p + fr, float(j0)
-        elif p < ei + ej:
-            bi, bj = float(i1), j0 + (p - ei) + fr
-        elif p < 2 * ei + ej:
-            bi, bj = i1 - (p - ei - ej) - fr, float(j1)
-        else:
-            bi, bj = float(i0), j1 - (p - 2 * ei - ej) - fr
+        bi, bj = _border_endpoint(q, rays, i0, i1, j0, j1, ei, ej)
         di = bi - oi
         dj = bj - oj
         nf = max(abs(di), abs(dj))
@@ -209,16 +215,7 @@ def _rays_fast(h, oi, oj, z_eye, tgt_h, range_c, off, rays, i0, i1, j0, j1, r2):
     nper = 2 * ei + 2 * ej
     # ``rays`` sight lines per border cell (endpoints spread along the border)
     for q in range(max(nper, 1) * rays):
-        p = q // rays
-        fr = (q % rays) / rays
-        if p < ei:
-            bi, bj = i0 + p + fr, float(j0)
-        elif p < ei + ej:
-            bi, bj = float(i1), j0 + (p - ei) + fr
-        elif p < 2 * ei + ej:
-            bi, bj = i1 - (p - ei - ej) - fr, float(j1)
-        else:
-            bi, bj = float(i0), j1 - (p - 2 * ei - ej) - fr
+        bi, bj = _border_endpoint(q, rays, i0, i1, j0, j1, ei, ej)
         di = bi - oi
         dj = bj - oj
         nf = max(abs(di), abs(dj))
