@@ -33,7 +33,7 @@ from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
-from encomp.pipeline import GatedCritic, planner_config_for, supervised_command, threat_layers, with_cover_attraction
+from encomp.pipeline import default_critic, planner_config_for, supervised_command, threat_layers, with_cover_attraction
 
 __all__ = ["NavigatorConfig", "Navigator"]
 
@@ -119,15 +119,9 @@ class Navigator:
     def _critic_or_none(self):
         if self.config.planner != "encomp" or not self.config.use_critic:
             return None
-        if not self._critic_loaded:
+        if not self._critic_loaded:  # no shipped critic: rank by φ cost, say so in critic_error
             self._critic_loaded = True
-            try:
-                from learned import load_default_critic
-
-                self._critic = GatedCritic(load_default_critic(), self.config.critic_tolerance)
-            except Exception as exc:  # no shipped critic: rank by φ cost, say so
-                self._critic = None
-                self.critic_error = f"{type(exc).__name__}: {exc}"
+            self._critic, self.critic_error = default_critic(self.config.critic_tolerance)
         return self._critic
 
     def reset(self, context: MissionContext) -> None:

@@ -20,7 +20,7 @@ from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "threat_layers", "control_inputs", "supervised_command", "planner_config_for",
+__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "default_critic", "threat_layers", "control_inputs", "supervised_command", "planner_config_for",
            "with_cover_attraction"]
 
 
@@ -111,7 +111,8 @@ class Plan:
 
     @property
     def phi(self) -> np.ndarray:
-        return self.maps["phi"]
+        """ATAVE's φ (``encomp`` plans on φ plus a cover-attraction term, kept in ``maps['phi']``)."""
+        return self.maps["phi_atave"] if "phi_atave" in self.maps else self.maps["phi"]
 
 
 # ------------------------------------------------------------------ shared stages
@@ -194,18 +195,32 @@ class GatedCritic:
         return np.where(ok, q, q - 1e3 * span)  # finite, and every gated-out score below every kept one
 
 
-def _load_critic(cfg_planner: str, use: bool, tolerance: float = 0.1):
-    if cfg_planner != "encomp" or not use:
-        return None, ""
-    try:
-        from learned import load_default_critic
-
-        return GatedCritic(load_default_critic(), tolerance), ""
-    except Exception as exc:
-        return None, f"critic unavailable ({type(exc).__name__}: {exc}); ranked by φ cost"
-
-
 _CRITIC_CACHE: dict = {}
+_SUPERVISOR_CACHE: dict = {}
+
+
+def default_critic(tolerance: float = 0.1):
+    """``(GatedCritic | None, message)``: the shipped critic behind the safety gate, loaded
+    once per process; ``None`` with the reason when it cannot be loaded (φ-cost ranking)."""
+    if tolerance not in _CRITIC_CACHE:
+        try:
+            from learned import load_default_critic
+
+            _CRITIC_CACHE[tolerance] = (GatedCritic(load_default_critic(), tolerance), "")
+        except Exception as exc:
+            _CRITIC_CACHE[tolerance] = (None, f"critic unavailable ({type(exc).__name__}: {exc}); ranked by φ cost")
+    return _CRITIC_CACHE[tolerance]
+
+
+def _supervisor(config: SupervisorConfig) -> SafetySupervisor:
+    """One supervisor (and so one built CasADi solver) per config: ``plan()`` is called
+    once per decision and must not rebuild the MPC each time."""
+    try:
+        if config not in _SUPERVISOR_CACHE:
+            _SUPERVISOR_CACHE[config] = SafetySupervisor(config)
+        return _SUPERVISOR_CACHE[config]
+    except TypeError:  # an unhashable custom config: build it for this call
+        return SafetySupervisor(config)
 
 
 def _belief_from(belief, threats, grid: GridSpec, cfg: PlanConfig) -> np.ndarray:
@@ -312,10 +327,7 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         planner = get(planner or cfg.planner, cfg.planner_config or planner_config_for(cfg.unknown_phi))
     critic = ranker
     if critic is None and cfg.use_critic and getattr(planner, "name", cfg.planner) == "encomp":
-        key = ("default", cfg.critic_tolerance)
-        if key not in _CRITIC_CACHE:
-            _CRITIC_CACHE[key] = _load_critic("encomp", True, cfg.critic_tolerance)
-        critic, cmsg = _CRITIC_CACHE[key]
+        critic, cmsg = default_critic(cfg.critic_tolerance)
         if cmsg:
             msg.append(cmsg)
     if getattr(planner, "name", "") == "encomp" and ares is not None:
@@ -328,7 +340,7 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         msg.append(pr.message)
     t0 = time.perf_counter()
     path = np.asarray(pr.path_m, dtype=np.float64).reshape(-1, 2)
-    sup = SafetySupervisor(cfg.supervisor)
+    sup = _supervisor(cfg.supervisor)
     if len(path) >= 2:
         dec, tl, dens = supervised_command(sup, maps, pose, path, current_command)
         cmd, src, vmax, wmax = dec.command, dec.source, dec.v_max_mps, dec.omega_max_radps

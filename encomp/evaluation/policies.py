@@ -37,13 +37,9 @@ class StraightLinePolicy:
 
 
 def policy_names() -> list[str]:
-    names = ["straight-line"]
-    try:
-        from planners.registry import names as planner_names
-        names += list(planner_names())
-    except ImportError:  # planners not built yet
-        pass
-    return names
+    from planners.registry import names as planner_names
+
+    return ["straight-line", *planner_names()]
 
 
 def make_policy(name: str, **kwargs):
