@@ -151,9 +151,14 @@ def planner_config_for(unknown_phi: float, base=None):
 
 def control_inputs(maps: MultiMap, pose: Pose2, path_xy: np.ndarray) -> tuple[float, float, np.ndarray]:
     """``(threat_level, obstacle_density, obstacle_points)`` for the supervisor: threat from
-    τ at and ahead of the robot along the path, obstacles from heights above the ground."""
+    τ at and ahead of the robot along the path, obstacles from perception's ``obstacle``
+    layer (body-height points above the ground, so a canopy overhead is not one), else
+    from heights above the ground."""
     g = maps.grid
-    rel = maps["height"] - maps["ground"] if "ground" in maps else maps["height"]
+    if "obstacle" in maps:
+        rel = maps["obstacle"]
+    else:
+        rel = maps["height"] - maps["ground"] if "ground" in maps else maps["height"]
     tl = threat_level(maps["tau"], g, pose, path_xy_m=path_xy if len(path_xy) >= 2 else None)
     dens = obstacle_density(rel, g, pose, ground_z_m=0.0)
     obst = obstacle_points(rel, g, pose, ground_z_m=0.0)

@@ -149,7 +149,10 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
 
     Layers: ``height`` (max z), ``cover`` (``n_cover/n_band``; NaN where no
     point in the cover band), ``shelter``, ``traversable``, ``ground`` (mean ground z),
-    ``count`` (points per cell), and ``goal_dist``/``goal_angle`` when a goal is given.
+    ``obstacle`` (m above the ground of the highest body-height obstacle point, i.e. a
+    non-ground point up to ``robot_height_m + clearance_m``; 0 where the cell was
+    observed without one, NaN unobserved: canopy overhead is not an obstacle, a trunk
+    is), ``count`` (points per cell), and ``goal_dist``/``goal_angle`` when a goal is given.
     """
     grid = stats.grid
     t = config.traversability
@@ -159,8 +162,9 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
         _inflation(t.robot_radius_m, d))
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
+    obstacle = np.where(np.isfinite(stats.obst_max), stats.obst_max, np.where(stats.n_all > 0, 0.0, np.nan))
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
-              "count": stats.n_all.astype(np.float64)}
+              "obstacle": obstacle, "count": stats.n_all.astype(np.float64)}
     if goal_xy_m is not None:
         layers.update(goal_layers(grid, goal_xy_m))
     return MultiMap(grid, layers)
