@@ -69,8 +69,9 @@ class NavigatorConfig:
     seen_range_m: float = 40.0
     #: φ assumed on never-observed cells (the planner's ``CostConfig.unknown_phi``)
     unknown_phi: float = 0.5
-    #: ``encomp`` plans on φ + shelter_weight·(1 − shelter): hidden routes beside cover are cheaper
-    shelter_weight: float = 0.05
+    #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty): hidden routes beside
+    #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`)
+    cover_weight: float = 0.3
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # a cost field for the planner (rho_reading="field"), and vantage points that gather a
     # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
@@ -83,7 +84,7 @@ class NavigatorConfig:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
-                       shelter_weight=(V.in_range, 0.0, 1.0))
+                       cover_weight=(V.in_range, 0.0, 1.0))
         if self.map_size_m is not None:
             V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
         if not isinstance(self.planner, str) or not self.planner:
@@ -206,7 +207,7 @@ class Navigator:
         traj = self.path if len(self.path) else None
         maps, res = threat_layers(maps, self.belief.p, traj, self._atave)
         if self.config.planner == "encomp":
-            maps = with_cover_attraction(maps, self.config.shelter_weight)
+            maps = with_cover_attraction(maps, self.config.cover_weight)
         timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)

@@ -53,12 +53,12 @@ class PlanConfig:
     planner_config: object = None  # a planners.registry.PlannerConfig, None = defaults
     #: φ assumed on never-observed cells (see :func:`threat_layers`); used unless planner_config is given
     unknown_phi: float = 0.5
-    #: ``encomp`` plans on φ + shelter_weight·(1 − shelter) (see :func:`with_cover_attraction`)
-    shelter_weight: float = 0.05
+    #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty) (see :func:`with_cover_attraction`)
+    cover_weight: float = 0.3
 
     def __post_init__(self) -> None:
         V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive,
-                       unknown_phi=(V.in_range, 0.0, 1.0), shelter_weight=(V.in_range, 0.0, 1.0))
+                       unknown_phi=(V.in_range, 0.0, 1.0), cover_weight=(V.in_range, 0.0, 1.0))
         if self.map_size_m is not None:
             V.positive("PlanConfig", "map_size_m", self.map_size_m)
         if not isinstance(self.planner, str) or not self.planner:
@@ -127,15 +127,30 @@ def threat_layers(maps: MultiMap, belief_p: np.ndarray, trajectory_xy, config: A
     return maps.with_layers(phi=phi_m, tau=res.tau, belief=res.belief), res
 
 
-def with_cover_attraction(maps: MultiMap, shelter_weight: float) -> MultiMap:
-    """The planning cost for ``encomp``: ``φ + w·(1 − shelter)`` (clipped to [0, 1]) where φ
-    is known, so that, among hidden routes, the one beside cover is cheaper (the paper's
-    cover reward; DESIGN: shelter is for driving beside). ATAVE's φ stays in ``phi_atave``."""
-    if shelter_weight <= 0 or "shelter" not in maps:
+def with_cover_attraction(maps: MultiMap, weight: float, near_m: float = 2.0, far_m: float = 3.0,
+                          cover_min: float = 0.5) -> MultiMap:
+    """The planning cost for ``encomp``: ``φ + w·a`` (clipped to [0, 1]) where φ is known.
+
+    ``a`` is 0 within ``near_m`` of a cover cell (``cover ≥ cover_min``), rises linearly
+    to 1 at ``far_m`` and stays 1 beyond (centre distances, m): among hidden routes the
+    one beside cover is cheaper (the paper's cover reward and its cover-utilization
+    metric), and being closer than ``near_m`` earns nothing, so the robot does not
+    scrape walls. With w = 0.3 and ``phi_weight`` 10 a metre away from cover costs 4 m
+    of travel beside it. ATAVE's φ stays in ``phi_atave``. No cover cell: unchanged.
+    """
+    if weight <= 0 or "cover" not in maps:
         return maps
+    if not 0 <= near_m < far_m:
+        raise InputError(f"with_cover_attraction needs 0 <= near_m < far_m, got near_m={near_m!r}, far_m={far_m!r}")
+    cover = np.nan_to_num(np.asarray(maps["cover"], dtype=np.float64), nan=0.0) >= cover_min
+    if not cover.any():
+        return maps
+    from scipy import ndimage
+
+    d_m = ndimage.distance_transform_edt(~cover) * maps.grid.resolution_m
+    a = np.clip((d_m - near_m) / (far_m - near_m), 0.0, 1.0)
     phi = np.asarray(maps["phi"], dtype=np.float64)
-    s = np.nan_to_num(np.asarray(maps["shelter"], dtype=np.float64), nan=0.0)
-    return maps.with_layers(phi_atave=phi, phi=np.clip(phi + shelter_weight * (1.0 - np.clip(s, 0, 1)), 0.0, 1.0))
+    return maps.with_layers(phi_atave=phi, cover_attraction=1.0 - a, phi=np.clip(phi + weight * a, 0.0, 1.0))
 
 
 def planner_config_for(unknown_phi: float, base=None):
@@ -336,7 +351,7 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         if cmsg:
             msg.append(cmsg)
     if getattr(planner, "name", "") == "encomp" and ares is not None:
-        maps = with_cover_attraction(maps, cfg.shelter_weight)
+        maps = with_cover_attraction(maps, cfg.cover_weight)
     t0 = time.perf_counter()
     pr = planner.plan(maps, pose, goal, ranker=critic, time_budget_s=time_budget_s)
     timings["planner_ms"] = (time.perf_counter() - t0) * 1e3

@@ -97,3 +97,29 @@ def test_plan_computes_phi_with_atave_from_a_belief():
     assert np.nanmax(p.phi) > 0 and p.timings_ms["atave_ms"] > 0
     with pytest.raises(InputError, match="phi"):
         registry.get("phi-grid").plan(base, encomp.Pose2(2.0, 10.0), (38.0, 10.0))
+
+
+def test_cover_attraction_penalises_distance_from_cover_only_beyond_near():
+    import numpy as np
+    import pytest
+
+    from encomp.errors import InputError
+    from encomp.grid import GridSpec
+    from encomp.maps import MultiMap
+    from encomp.pipeline import with_cover_attraction
+
+    g = GridSpec(0.0, 0.0, 1.0, (9, 1))
+    cover = np.full(g.shape, np.nan)
+    cover[0, 0] = 1.0  # one cover cell at x = 0.5
+    phi = np.zeros(g.shape)
+    phi[8, 0] = np.nan  # unobserved stays unobserved
+    m = with_cover_attraction(MultiMap(g, {"cover": cover, "phi": phi}), 0.3, near_m=2.0, far_m=4.0)
+    out = m["phi"][:, 0]
+    # centre distances 0,1,2 m: no penalty; 3 m: half; >= 4 m: full weight
+    np.testing.assert_allclose(out[:3], 0.0)
+    np.testing.assert_allclose(out[3], 0.15)
+    np.testing.assert_allclose(out[4:8], 0.3)
+    assert np.isnan(out[8])
+    np.testing.assert_array_equal(m["phi_atave"], phi)
+    with pytest.raises(InputError, match="near_m"):
+        with_cover_attraction(MultiMap(g, {"cover": cover, "phi": phi}), 0.3, near_m=3.0, far_m=2.0)
