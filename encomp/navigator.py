@@ -27,7 +27,8 @@ import numpy as np
 from encomp import _validate as V
 from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation, viewshed
 from encomp.control import SafetySupervisor, SupervisorConfig
-from encomp.errors import ConfigError
+from encomp.control.path import ReferencePath
+from encomp.errors import ConfigError, InputError
 from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
 from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig
@@ -69,6 +70,13 @@ class NavigatorConfig:
     seen_range_m: float = 40.0
     #: φ assumed on never-observed cells (the planner's ``CostConfig.unknown_phi``)
     unknown_phi: float = 0.5
+    #: keep the tracked path unless a new plan is cheaper by this fraction (replan hysteresis)
+    switch_margin: float = 0.1
+    #: ... and drop it when the robot is farther than this from it, m
+    switch_off_path_m: float = 2.0
+    #: no progress of stuck_distance_m within stuck_time_s: drop the tracked path for a fresh plan
+    stuck_time_s: float = 5.0
+    stuck_distance_m: float = 0.5
     #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty): hidden routes beside
     #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`)
     cover_weight: float = 0.3
@@ -84,6 +92,8 @@ class NavigatorConfig:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
+                       switch_margin=V.non_negative, switch_off_path_m=V.positive,
+                       stuck_time_s=V.positive, stuck_distance_m=V.positive,
                        cover_weight=(V.in_range, 0.0, 1.0))
         if self.map_size_m is not None:
             V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
@@ -111,7 +121,8 @@ class Navigator:
         from planners.registry import get as get_planner
 
         self._get_planner = get_planner
-        self._planner = get_planner(self.config.planner, planner_config_for(self.config.unknown_phi))  # validates the name
+        self._planner_config = planner_config_for(self.config.unknown_phi)
+        self._planner = get_planner(self.config.planner, self._planner_config)  # validates the name
         self.name = self.config.planner
         self._critic = critic
         self._critic_loaded = critic is not None
@@ -148,13 +159,15 @@ class Navigator:
         else:
             self._atave = cfg.atave
         self.supervisor = SafetySupervisor(cfg.supervisor)
-        self._planner = self._get_planner(cfg.planner, planner_config_for(cfg.unknown_phi))
+        self._planner = self._get_planner(cfg.planner, self._planner_config)
         self.critic = self._critic_or_none()
         self.path = np.zeros((0, 2))
         self.last_plan_t = -math.inf
         self.last_belief_t = 0.0
         self.cmd = (0.0, 0.0)
         self.k = 0
+        self._anchor = (-math.inf, start.xy.copy())  # (t_s, xy): where the robot was when it last made progress
+        self.n_stuck = 0
         self.maps: MultiMap | None = None
         self.atave_result = None
         self.last_error: str | None = None
@@ -198,7 +211,21 @@ class Navigator:
         det = det[g.contains(det)] if len(det) else det
         self.belief = self.belief.updated(ThreatObservation(np.clip(seen, 0, 1), det))
 
-    def _plan(self, obs: Observation, timings: dict) -> None:
+    def _stuck(self, t_s: float) -> bool:
+        """True once per ``stuck_time_s`` without ``stuck_distance_m`` of progress: the tracked
+        path is then replaced by a fresh plan whatever its cost (the controller can hold a
+        feasible zero command in front of an obstacle the map does not block)."""
+        t0, xy0 = self._anchor
+        if not math.isfinite(t0) or float(np.hypot(*(self.est.xy - xy0))) >= self.config.stuck_distance_m:
+            self._anchor = (t_s, self.est.xy.copy())
+            return False
+        if t_s - t0 < self.config.stuck_time_s:
+            return False
+        self._anchor = (t_s, self.est.xy.copy())
+        self.n_stuck += 1
+        return True
+
+    def _plan(self, obs: Observation, timings: dict, stuck: bool = False) -> None:
         t0 = time.perf_counter()
         maps = self.fused.to_multimap(tuple(self.goal))
         timings["maps_ms"] = (time.perf_counter() - t0) * 1e3
@@ -215,9 +242,36 @@ class Navigator:
         for k, v in pr.timings_ms.items():
             timings[f"planner.{k}"] = v
         self.maps, self.atave_result, self.last_plan = maps, res, pr
-        if pr.status.has_path and len(pr.path_m) >= 2:
+        if pr.status.has_path and len(pr.path_m) >= 2 and (stuck or not self._keep_current_path(maps, pr)):
             self.path = np.asarray(pr.path_m, dtype=np.float64)
         self.last_plan_t = obs.t_s
+
+    def _keep_current_path(self, maps: MultiMap, pr) -> bool:
+        """Hysteresis: keep tracking the current path unless the fresh plan is cheaper by more
+        than ``switch_margin`` on the current maps (both priced by the planner's objective).
+
+        Without it, near-equal candidates from a sampled roadmap alternate between replans and
+        the robot dithers on the spot (measured on forest: 40 s turning in place). A current
+        path that became blocked or more exposed costs more and is dropped at once."""
+        m = self.config.switch_margin
+        if m <= 0 or len(self.path) < 2:
+            return False
+        try:
+            ref = ReferencePath(self.path)
+        except InputError:
+            return False
+        if float(ref.distance(self.est.xy)) > self.config.switch_off_path_m:
+            return False
+        s = ref.project(self.est.xy)
+        rest = np.vstack([ref.point(s)[None], ref.xy[ref.s > s + 1e-6]])
+        if len(rest) < 2 or ref.length_m - s < 2.0:
+            return False
+        from planners.registry import path_cost
+
+        cost = self._planner_config.cost
+        old = path_cost(maps, rest, cost).cost
+        new = path_cost(maps, np.asarray(pr.path_m, dtype=np.float64), cost).cost
+        return math.isfinite(old) and old <= (1.0 + m) * new
 
     def _control(self) -> tuple[tuple[float, float], str, dict]:
         if self.maps is None or len(self.path) < 2:
@@ -249,9 +303,10 @@ class Navigator:
             except Exception as exc:
                 self._error("perception", exc)
         self.k += 1
-        if obs.t_s - self.last_plan_t >= self.config.replan_period_s - 1e-9 or len(self.path) < 2:
+        stuck = self._stuck(obs.t_s)
+        if stuck or obs.t_s - self.last_plan_t >= self.config.replan_period_s - 1e-9 or len(self.path) < 2:
             try:
-                self._plan(obs, timings)
+                self._plan(obs, timings, stuck)
                 mode = "replan"
                 plan_snap = self._snapshot(obs.t_s)
             except Exception as exc:

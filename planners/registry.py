@@ -51,7 +51,7 @@ from planners.grid_optimal import grid_optimal
 from planners.types import Candidate, PlannerResult, PlanStatus
 
 __all__ = [
-    "PlannerConfig", "RankState", "Ranker", "rank_scores", "Planner", "register", "get", "names",
+    "PlannerConfig", "RankState", "Ranker", "rank_scores", "Planner", "register", "get", "names", "path_cost",
     "ShortestPlanner", "CoverOnlyPlanner", "PhiGridPlanner", "EncompPlanner",
 ]
 
@@ -217,6 +217,18 @@ def _prepare(maps: MultiMap, start, goal_xy, cost: CostConfig, need_phi: bool) -
     else:
         phi = np.nan_to_num(np.asarray(phi_raw, dtype=np.float64), nan=cost.unknown_phi, posinf=0.0)
     return _Prepared(maps, pose.xy, goal, blocked, phi, rate)
+
+
+def path_cost(maps: MultiMap, path_xy_m, cost: CostConfig = CostConfig()):
+    """The objective of a world polyline ``(N, 2)`` on ``maps`` (``phi`` and ``traversable``),
+    evaluated exactly as the planners score their candidates (:class:`~planners.costs.PathCost`;
+    ``cost`` is ``inf`` where it crosses a blocked cell). Used to compare the path being
+    tracked with a fresh plan."""
+    pts = np.asarray(path_xy_m, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
+        raise InputError(f"path_xy_m must be a finite (N, 2) array, got shape {pts.shape}")
+    p = _prepare(maps, Pose2(float(pts[0, 0]), float(pts[0, 1]), 0.0), pts[-1], cost, need_phi="phi" in maps)
+    return polyline_cost(pts, maps.grid, p.rate, p.phi)
 
 
 def _fail(name: str, status: PlanStatus, p: _Prepared | None, start, goal, t0: float, msg: str) -> PlannerResult:

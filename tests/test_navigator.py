@@ -93,3 +93,38 @@ def test_plan_api_statuses(urban):
         encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=(np.nan, 1.0), threats=threats)
     with pytest.raises(InputError, match="belief"):
         encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=urban.goal_xy, belief=np.zeros((3, 3)))
+
+
+def test_stuck_detector_fires_once_per_window_and_resets_on_progress(urban):
+    from encomp.geometry import Pose2
+
+    nav = Navigator(planner="phi-grid", stuck_time_s=5.0, stuck_distance_m=0.5)
+    nav.reset(MissionContext.from_scenario(urban, 0.1, 0))
+    fired = [nav._stuck(0.1 * k) for k in range(0, 61)]  # 6 s standing still
+    assert fired.count(True) == 1 and fired.index(True) == 50  # after 5.0 s, then the window restarts
+    nav.est = Pose2(nav.est.x_m + 1.0, nav.est.y_m, nav.est.yaw_rad)  # progress re-anchors
+    assert not nav._stuck(6.2) and not nav._stuck(11.0)
+    assert nav._stuck(11.3)
+
+
+def test_replan_hysteresis_keeps_an_equal_path_and_drops_a_blocked_one():
+    from types import SimpleNamespace
+
+    from encomp.geometry import Pose2
+    from encomp.grid import GridSpec
+    from encomp.maps import MultiMap
+
+    g = GridSpec(0.0, 0.0, 0.5, (40, 40))
+    trav = np.ones(g.shape)
+    maps = MultiMap(g, {"traversable": trav, "phi": np.zeros(g.shape)})
+    nav = Navigator(planner="phi-grid", switch_margin=0.1)
+    nav.est = Pose2(1.0, 1.0, 0.0)
+    nav.path = np.array([[1.0, 1.0], [10.0, 1.0], [10.0, 10.0]])
+    same_cost = SimpleNamespace(path_m=np.array([[1.0, 1.0], [1.0, 10.0], [10.0, 10.0]]))
+    assert nav._keep_current_path(maps, same_cost)  # equal cost: no switch (no dithering)
+    shorter = SimpleNamespace(path_m=np.array([[1.0, 1.0], [10.0, 10.0]]))  # 12.7 m vs 18 m
+    assert not nav._keep_current_path(maps, shorter)
+    trav2 = trav.copy()
+    trav2[g.world_to_cell(np.array([[10.0, 5.0]]))[0][0], :] = 0.0  # a wall across the current path
+    blocked = MultiMap(g, {"traversable": trav2, "phi": np.zeros(g.shape)})
+    assert not nav._keep_current_path(blocked, same_cost)
