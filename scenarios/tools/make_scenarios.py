@@ -167,7 +167,7 @@ def urban():
 def forest():
     rng = np.random.default_rng(2024)
     ridge = [(x, y) for x, y, _ in seg_points(BELT, 8.0, True)]
-    hills = ", ".join(f"[{x:.1f}, {y:.1f}, 4.0, 2.5]" for x, y in ridge)
+    hills = ", ".join(f"[{x:.1f}, {y:.1f}, 4.0, 1.2]" for x, y in ridge)  # a berm the robot can drive along (route slope <= 15 deg)
     terrain = (f'[world.terrain]\nkind = "hills"\nn_hills = 5\nseed = 5\namplitude_m = 0.8\nsigma_m = [10.0, 25.0]\n'
                f'resolution_m = 1.0\nhills = [{hills}, [38.0, 104.0, 12.0, 2.0], [84.0, 104.0, 12.0, 2.0]]\n')
     body = shelters("bush")
