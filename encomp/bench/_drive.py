@@ -120,7 +120,7 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     a baseline: until the online error falls below ``normal_band_m`` (else
     ``max(0.5, 2 × RMS error in the 30 s before the dropout)``) and stays for 10 s.
     """
-    cfg = config or LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.005))
+    cfg = config or LocalizerConfig()
     loc = Localizer(cfg)
     loc.initialize(drive.t_s[0], drive.truth[0], sigmas=(0.5, 0.5, 0.05))
     n = len(drive.odom)

@@ -90,7 +90,7 @@ def localize_plaza(data: PlazaData, config=None, *, use_ranges: bool = True, max
     cfg = config if config is not None else LocalizerConfig(range_sigma_m=0.5, range_kernel="huber",
                                                             range_kernel_k=1.345, estimate_range_bias=True,
                                                             estimate_range_scale=True, compute_covariance=False,
-                                                            estimate_gyro_bias=False, estimate_odom_scale=False,
+                                                            estimate_odom_calibration=False,
                                                             range_calibration_count=150)
     loc = Localizer(cfg, beacons=data.beacons)
     gt = data.truth

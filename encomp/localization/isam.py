@@ -4,7 +4,7 @@ One pose variable ``x_k`` per odometry step. Factors:
 
 * odometry: ``BetweenFactorPose2(x_{k-1}, x_k, Δ)`` with per-step sigmas,
 * GPS: ``PoseTranslationPrior2D(x_k, xy)`` on the latest pose with a robust
-  noise model (Cauchy by default, Huber available) so an outlier fix barely
+  noise model (Huber by default; Cauchy, Tukey available) so an outlier fix barely
   moves the estimate (the kernel width is ``gps_kernel_k · sqrt(σ² + σ_pos²)``:
   wider while the pose is uncertain, e.g. after a dropout); fixes farther than a gate from the predicted position
   (``max(gps_gate_m, gps_gate_sigmas · σ_pos)``) are not added at all and counted
@@ -19,13 +19,30 @@ the latest pose with its marginal covariance (x, y, yaw order, in the pose's
 body frame as GTSAM defines it). When GPS drops out, odometry and any ranges
 keep the estimate going and the covariance grows: nothing fails.
 
-Known limitation (measured on the 9,657-step CMU Plaza1 log): with beacon
-ranges the update time grows (median 2.3 ms, 18 ms over the last 1000 steps
-under load) because the four pinned beacon variables connect to every pose and
-sit in iSAM2's root clique. A Python ``CustomFactor`` on the pose alone with
-the beacon fixed was slower still (over 400 s for the log). A C++ known-landmark
-range factor, or marginalizing old poses (fixed-lag smoother), would bound it.
-With odometry + GPS only the update stays at ~0.2–0.3 ms after 1000 steps.
+Odometry calibration as states: real wheel odometry + gyro carries a distance
+scale error, a yaw-rate scale error and a yaw-rate bias. With
+``estimate_odom_calibration`` (default) the graph holds a calibration vector
+``c = (a, g, b)`` and the odometry factor compares the pose change with the
+corrected increment ``(dx·(1+a), dy·(1+a), dθ·(1+g) − b·dt)`` (a small Python
+``CustomFactor``; analytic Jacobians). ``c`` is a slow random walk: a new
+variable every ``calibration_segment_s`` joined to the previous one by a
+between factor (``calibration_walk_sigmas`` per √s), prior
+``0 ± calibration_prior_sigmas``. Later odometry is pre-corrected with the latest
+estimate for the initial guess, so dead reckoning through a GPS dropout uses the
+learned calibration.
+
+Bounded update cost: the graph lives in GTSAM's ``IncrementalFixedLagSmoother``
+(iSAM2 inside): poses older than ``smoother_lag_s`` are marginalized into a
+linear prior on the rest (no information is thrown away, it is frozen at its
+linearization point). Known beacons, the range bias/scale and the current
+calibration variable are re-stamped every update so they stay in the window.
+:meth:`Localizer.trajectory` returns each pose's estimate from just before it
+was marginalized (smoothed over ``smoother_lag_s``), the window's current
+estimate for the rest. ``smoother_lag_s = inf`` keeps every pose (plain iSAM2;
+cost grows with the log). A failed update (GTSAM's indeterminate-system error,
+which fixed-lag marginalization can raise on ill-conditioned windows) does not
+raise: the smoother restarts from the latest estimate with its covariance
+inflated (``n_resets`` counts them).
 
 Bad input raises :class:`~encomp.errors.InputError` naming the value: NaN or
 infinite odometry / GPS / range, times going backwards, ranges ``<= 0``,
@@ -43,7 +60,7 @@ from encomp import _validate as V
 from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
 
-__all__ = ["LocalizerConfig", "LocalizationEstimate", "Localizer"]
+__all__ = ["LocalizerConfig", "LocalizationEstimate", "Localizer", "OdomCalibration"]
 
 
 def _robust(kind: str, k: float, base):
@@ -82,24 +99,21 @@ class LocalizerConfig:
             ``RangeFactor2D`` on the corrected range ``(r − c) / a`` (keeps updates O(1)).
         relinearize_threshold: iSAM2 relinearization threshold.
         compute_covariance: compute the marginal covariance of the latest pose each update.
-        estimate_gyro_bias: estimate a constant yaw-rate bias of the odometry by feedback
-            from the graph: every ``gyro_bias_every`` updates, the heading change the
-            odometry reports over the last ``gyro_bias_window_s`` (ending ``window/4``
-            back, where the smoother has settled) is compared with the graph's
-            estimate of it; ``gyro_bias_gain`` times the difference per second is added
-            to the bias, which is subtracted from later odometry (clipped to
-            ``±gyro_bias_max_radps``). It only acts once absolute fixes (GPS or ranges)
-            are in the window; dead reckoning leaves it unchanged.
-        estimate_odom_scale: the same feedback for the odometry's distance scale, from
-            the ratio of the window's chord length by odometry and by the graph
-            (when the chord is over 5 m), clipped to ``1 ± odom_scale_max_error``.
+        relinearize_skip: iSAM2 relinearizes every this many updates.
+        smoother_lag_s: fixed-lag window, s (``math.inf``: keep every pose).
+        estimate_odom_calibration: estimate the odometry calibration ``(a, g, b)``
+            (distance scale, yaw-rate scale, yaw-rate bias in rad/s) as states (see module docstring).
+        calibration_prior_sigmas: prior sigmas of ``(a, g, b)`` around 0 (a few percent
+            scale, about 0.5 °/s bias: a wheeled robot with a MEMS gyro).
+        calibration_walk_sigmas: random-walk sigmas of ``(a, g, b)`` per √s.
+        calibration_segment_s: one calibration variable per this many seconds.
     """
 
     prior_sigmas: tuple[float, float, float] = (0.5, 0.5, 0.1)
-    odom_sigmas: tuple[float, float, float] = (0.02, 0.01, 0.005)
+    odom_sigmas: tuple[float, float, float] = (0.004, 0.002, 0.0015)
     gps_sigma_m: float = 2.0
-    gps_kernel: str = "cauchy"
-    gps_kernel_k: float = 3.0
+    gps_kernel: str = "huber"
+    gps_kernel_k: float = 2.0
     gps_gate_m: float = 25.0
     gps_gate_sigmas: float = 5.0
     range_sigma_m: float = 0.5
@@ -112,17 +126,16 @@ class LocalizerConfig:
     range_calibration_count: int = 400
     range_bias_prior_sigma_m: float = 5.0
     relinearize_threshold: float = 0.01
+    relinearize_skip: int = 1
     compute_covariance: bool = True
-    estimate_gyro_bias: bool = True
-    gyro_bias_window_s: float = 30.0
-    gyro_bias_every: int = 10
-    gyro_bias_gain: float = 0.1
-    gyro_bias_max_radps: float = 0.05
-    estimate_odom_scale: bool = True
-    odom_scale_max_error: float = 0.1
+    smoother_lag_s: float = 3.0
+    estimate_odom_calibration: bool = True
+    calibration_prior_sigmas: tuple[float, float, float] = (0.03, 0.03, 0.01)
+    calibration_walk_sigmas: tuple[float, float, float] = (1e-4, 1e-4, 1e-5)
+    calibration_segment_s: float = 10.0
 
     def __post_init__(self) -> None:
-        for name in ("prior_sigmas", "odom_sigmas"):
+        for name in ("prior_sigmas", "odom_sigmas", "calibration_prior_sigmas", "calibration_walk_sigmas"):
             val = getattr(self, name)
             if len(tuple(val)) != 3:
                 raise ConfigError(f"LocalizerConfig.{name} must have 3 entries, got {val!r}")
@@ -132,9 +145,11 @@ class LocalizerConfig:
                        gps_gate_sigmas=V.positive, range_sigma_m=V.positive, range_kernel_k=V.positive,
                        beacon_sigma_m=V.positive, relinearize_threshold=V.positive,
                        range_bias_prior_sigma_m=V.positive, range_scale_prior_sigma=V.positive,
-                       range_calibration_count=V.positive_int, gyro_bias_window_s=V.positive,
-                       gyro_bias_every=V.positive_int, gyro_bias_gain=(V.in_range, 0.0, 1.0),
-                       gyro_bias_max_radps=V.non_negative, odom_scale_max_error=(V.in_range, 0.0, 0.5))
+                       range_calibration_count=V.positive_int, relinearize_skip=V.positive_int,
+                       calibration_segment_s=V.positive)
+        lag = self.smoother_lag_s
+        if not isinstance(lag, (int, float)) or math.isnan(lag) or lag <= 0:
+            raise ConfigError(f"LocalizerConfig.smoother_lag_s must be > 0 (math.inf allowed), got {lag!r}")
         for name in ("gps_kernel", "range_kernel"):
             if getattr(self, name) not in _KERNELS:
                 raise ConfigError(f"LocalizerConfig.{name} must be one of {_KERNELS}, got {getattr(self, name)!r}")
@@ -152,6 +167,7 @@ class LocalizationEstimate:
             NaN-filled when ``compute_covariance`` is off.
         gps_used, gps_rejected, ranges_used: counts since the start.
         update_ms: wall time of this iSAM2 update (and covariance), ms.
+        n_resets: smoother restarts after failed updates since the start (see module docstring).
     """
 
     t_s: float
@@ -162,6 +178,7 @@ class LocalizationEstimate:
     gps_rejected: int
     ranges_used: int
     update_ms: float
+    n_resets: int = 0
 
     @property
     def sigma_xy_m(self) -> float:
@@ -203,11 +220,58 @@ def _scaled_range_error(measured: float):
     return err
 
 
+def _calibrated_odometry_error(delta: np.ndarray, dt: float):
+    """CustomFactor error on (Pose2 x_i, Pose2 x_j, Vector3 c = [a, g, b]).
+
+    ``[R_iᵀ(t_j − t_i) − (1+a)(dx, dy), wrap(θ_j − θ_i − (dθ(1+g) − b·dt))]``: the
+    body-frame displacement and heading change against the corrected increment.
+    Jacobians are w.r.t. GTSAM's Pose2 tangent (x, y, θ in the body frame, first order).
+    """
+    dx, dy, dth = float(delta[0]), float(delta[1]), float(delta[2])
+    h3 = np.array([[-dx, 0.0, 0.0], [-dy, 0.0, 0.0], [0.0, -dth, dt]])
+
+    def err(this, values, H):
+        keys = this.keys()
+        p1 = values.atPose2(keys[0])
+        p2 = values.atPose2(keys[1])
+        c = values.atVector(keys[2])
+        th1 = p1.theta()
+        c1, s1 = math.cos(th1), math.sin(th1)
+        tx, ty = p2.x() - p1.x(), p2.y() - p1.y()
+        vx, vy = c1 * tx + s1 * ty, -s1 * tx + c1 * ty
+        sc = 1.0 + c[0]
+        dti = math.remainder(p2.theta() - th1, 2 * math.pi)
+        e = np.array([vx - dx * sc, vy - dy * sc, math.remainder(dti - (dth * (1.0 + c[1]) - c[2] * dt), 2 * math.pi)])
+        if H is not None:
+            cr, sr = math.cos(dti), math.sin(dti)
+            H[0] = np.array([[-1.0, 0.0, vy], [0.0, -1.0, -vx], [0.0, 0.0, -1.0]])
+            H[1] = np.array([[cr, -sr, 0.0], [sr, cr, 0.0], [0.0, 0.0, 1.0]])
+            H[2] = h3
+        return e
+
+    return err
+
+
+@dataclass(frozen=True)
+class OdomCalibration:
+    """Current odometry calibration estimate: true increment ≈ ``(dx·(1+a), dy·(1+a), dθ·(1+g) − b·dt)``.
+
+    Attributes:
+        distance_scale: ``1 + a`` (true distance / odometry distance).
+        yaw_scale: ``1 + g``.
+        yaw_bias_radps: ``b``, rad/s (odometry reads ``b`` too much turn per second, before scaling).
+    """
+
+    distance_scale: float
+    yaw_scale: float
+    yaw_bias_radps: float
+
+
 class Localizer:
-    """Incremental Pose2 localizer on GTSAM iSAM2 (see module docstring).
+    """Incremental Pose2 localizer on GTSAM's fixed-lag iSAM2 (see module docstring).
 
     Args:
-        config: noise models.
+        config: noise models and smoother settings.
         beacons: known beacon positions, ``{id: (x_m, y_m)}`` world frame.
     """
 
@@ -218,38 +282,46 @@ class Localizer:
             raise ConfigError(f"config must be a LocalizerConfig, got {type(config).__name__}")
         self._g = gtsam
         self.config = config
-        p = gtsam.ISAM2Params()
-        p.setRelinearizeThreshold(config.relinearize_threshold)
-        p.relinearizeSkip = 1
-        self._isam = gtsam.ISAM2(p)
+        self._beacons: dict[int, np.ndarray] = {}
+        for bid, xy in (beacons or {}).items():
+            self._beacons[int(bid)] = _finite_array(f"beacons[{bid}]", xy, 2)
+        self._smoother = self._new_smoother()
         self._graph = gtsam.NonlinearFactorGraph()
         self._values = gtsam.Values()
-        self._beacons: dict[int, np.ndarray] = {}
+        self._stamps: dict[int, float] = {}
+        self._persistent: set[int] = set()  # keys re-stamped every update (never marginalized)
         self._beacon_added: set[int] = set()
         self._bias_added = False
         self._frozen_cal: tuple[float, float] | None = None
-        for bid, xy in (beacons or {}).items():
-            self._beacons[int(bid)] = _finite_array(f"beacons[{bid}]", xy, 2)
         self._times: list[float] = []
         self._k = -1
         self._pred = None  # gtsam.Pose2 prediction of the latest pose
         self._pred_cov_xy = 0.0  # crude variance growth since the last estimate (m^2), for the gate
+        self._last_cov = np.full((3, 3), np.nan)
         self._steps_since_est = 0
-        self.gyro_bias_radps = 0.0
-        self.odom_scale = 1.0
-        self._odom_log: list[tuple[float, float, float, float]] = []  # raw (dx, dy, dyaw), dt per step
-        self._abs_k: list[int] = []  # pose indices with an absolute fix (GPS / range)
-        self._n_updates = 0
+        self._cal = np.zeros(3)  # (a, g, b) estimate
+        self._cal_j = -1  # current calibration segment
+        self._smoothed: list[np.ndarray] = []  # estimates of marginalized poses, index order
+        self._first_live = 0  # poses below this index have been marginalized
+        self.n_resets = 0
         self.gps_used = 0
         self.gps_rejected = 0
         self.ranges_used = 0
         c = config
         self._odom_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(c.odom_sigmas, dtype=float))
-        self._gps_noise = _robust(c.gps_kernel, c.gps_kernel_k,
-                                  gtsam.noiseModel.Isotropic.Sigma(2, c.gps_sigma_m))
         self._range_noise = _robust(c.range_kernel, c.range_kernel_k,
                                     gtsam.noiseModel.Isotropic.Sigma(1, c.range_sigma_m))
         self._beacon_noise = gtsam.noiseModel.Isotropic.Sigma(2, c.beacon_sigma_m)
+        self._walk_noise = gtsam.noiseModel.Diagonal.Sigmas(
+            np.array(c.calibration_walk_sigmas, dtype=float) * math.sqrt(c.calibration_segment_s))
+
+    def _new_smoother(self):
+        g = self._g
+        p = g.ISAM2Params()
+        p.setRelinearizeThreshold(self.config.relinearize_threshold)
+        p.relinearizeSkip = self.config.relinearize_skip
+        lag = self.config.smoother_lag_s
+        return g.IncrementalFixedLagSmoother(1e12 if math.isinf(lag) else float(lag), p)
 
     # -- keys -------------------------------------------------------------------------
     def _x(self, k: int) -> int:
@@ -257,6 +329,9 @@ class Localizer:
 
     def _b(self, bid: int) -> int:
         return self._g.symbol("b", bid)
+
+    def _q(self, j: int) -> int:
+        return self._g.symbol("q", j)
 
     @property
     def index(self) -> int:
@@ -281,7 +356,6 @@ class Localizer:
         """Start the graph at ``pose`` (``Pose2`` or ``(x, y, yaw)``) at time ``t_s``."""
         if self._k >= 0:
             raise InputError("Localizer.initialize called twice; make a new Localizer")
-        g = self._g
         a = _finite_array("pose", pose, 3)
         t = self._check_time(t_s, strict=False)
         s = np.array(sigmas if sigmas is not None else self.config.prior_sigmas, dtype=float)
@@ -289,18 +363,38 @@ class Localizer:
             raise InputError(f"sigmas must be 3 positive numbers, got {sigmas!r}")
         self._k = 0
         self._times.append(t)
-        p0 = g.Pose2(a[0], a[1], a[2])
-        self._graph.add(g.PriorFactorPose2(self._x(0), p0, g.noiseModel.Diagonal.Sigmas(s)))
-        self._values.insert(self._x(0), p0)
-        self._pred = p0
-        self._pred_cov_xy = float(max(s[0], s[1]) ** 2)
+        self._start(self._g.Pose2(a[0], a[1], a[2]), s, np.zeros(3),
+                    np.array(self.config.calibration_prior_sigmas, dtype=float))
+
+    def _start(self, pose, sigmas: np.ndarray, cal: np.ndarray, cal_sigmas: np.ndarray) -> None:
+        """Prior on the latest pose (and the calibration) in the current smoother."""
+        g = self._g
+        t = self._times[-1]
+        key = self._x(self._k)
+        self._graph.add(g.PriorFactorPose2(key, pose, g.noiseModel.Diagonal.Sigmas(sigmas)))
+        self._values.insert(key, pose)
+        self._stamps[key] = t
+        self._pred = pose
+        self._pred_cov_xy = float(max(sigmas[0], sigmas[1]) ** 2)
+        if self.config.estimate_odom_calibration:
+            self._cal_j = max(self._cal_j + 1, self._segment(t))
+            q = self._q(self._cal_j)
+            self._graph.add(g.PriorFactorVector(q, cal.copy(), g.noiseModel.Diagonal.Sigmas(cal_sigmas)))
+            self._values.insert(q, cal.copy())
+            self._persistent = {q}
+
+    def _segment(self, t: float) -> int:
+        return int(math.floor((t - self._times[0]) / self.config.calibration_segment_s))
 
     def _require_init(self) -> None:
         if self._k < 0:
             raise InputError("Localizer is not initialized: call initialize(t_s, pose) first")
 
     def add_odometry(self, t_s: float, delta, sigmas: tuple[float, float, float] | None = None) -> int:
-        """Add pose ``k+1`` at ``t_s`` from the body-frame increment ``delta`` ``(dx, dy, dyaw)``; returns ``k+1``."""
+        """Add pose ``k+1`` at ``t_s`` from the body-frame increment ``delta`` ``(dx, dy, dyaw)``; returns ``k+1``.
+
+        ``delta`` is the raw odometry; with ``estimate_odom_calibration`` the graph corrects it.
+        """
         self._require_init()
         g = self._g
         d = _finite_array("odometry delta", delta, 3)
@@ -315,16 +409,26 @@ class Localizer:
         else:
             step_var = float(self.config.odom_sigmas[0] ** 2 + self.config.odom_sigmas[1] ** 2)
         dt = t - self._times[-1]
-        if self.config.estimate_gyro_bias or self.config.estimate_odom_scale:
-            self._odom_log.append((d[0], d[1], d[2], dt))  # raw: re-corrected with the latest bias
-            d = d.copy()
-            d[2] -= self.gyro_bias_radps * dt
-            d[:2] /= self.odom_scale
-        dp = g.Pose2(d[0], d[1], d[2])
         k = self._k + 1
-        self._graph.add(g.BetweenFactorPose2(self._x(self._k), self._x(k), dp, noise))
+        if self.config.estimate_odom_calibration:
+            j = self._segment(t)
+            if j > self._cal_j:
+                q_old, q_new = self._q(self._cal_j), self._q(j)
+                self._graph.add(g.BetweenFactorVector(q_old, q_new, np.zeros(3), self._walk_noise))
+                self._values.insert(q_new, self._cal.copy())
+                self._persistent.discard(q_old)
+                self._persistent.add(q_new)
+                self._cal_j = j
+            self._graph.add(g.CustomFactor(noise, [self._x(self._k), self._x(k), self._q(self._cal_j)],
+                                           _calibrated_odometry_error(d, dt)))
+            a, gy, b = self._cal
+            dp = g.Pose2(d[0] * (1 + a), d[1] * (1 + a), d[2] * (1 + gy) - b * dt)
+        else:
+            dp = g.Pose2(d[0], d[1], d[2])
+            self._graph.add(g.BetweenFactorPose2(self._x(self._k), self._x(k), dp, noise))
         self._pred = self._pred.compose(dp)
         self._values.insert(self._x(k), self._pred)
+        self._stamps[self._x(k)] = t
         # heading error accumulated since the last estimate turns into lateral error
         self._steps_since_est += 1
         self._pred_cov_xy += step_var + (abs(d[0]) * self.config.odom_sigmas[2] * self._steps_since_est) ** 2
@@ -353,7 +457,6 @@ class Localizer:
         noise = _robust(self.config.gps_kernel, k_eff, g.noiseModel.Isotropic.Sigma(2, sig))
         self._graph.add(g.PoseTranslationPrior2D(self._x(self._k), g.Point2(z[0], z[1]), noise))
         self.gps_used += 1
-        self._abs_k.append(self._k)
         return True
 
     def add_range(self, beacon_id: int, range_m: float, sigma_m: float | None = None) -> None:
@@ -367,8 +470,8 @@ class Localizer:
             raise InputError(f"range_m must be a finite number > 0, got {range_m!r}")
         b = self._b(int(beacon_id))
         cfgc = self.config
+        c = g.symbol("c", 0)
         if (cfgc.estimate_range_bias or cfgc.estimate_range_scale) and not self._bias_added:
-            c = self._g.symbol("c", 0)
             if cfgc.estimate_range_scale:
                 self._graph.add(g.PriorFactorVector(c, np.array([1.0, 0.0]), g.noiseModel.Diagonal.Sigmas(
                     np.array([cfgc.range_scale_prior_sigma, cfgc.range_bias_prior_sigma_m]))))
@@ -376,21 +479,21 @@ class Localizer:
             else:
                 self._graph.add(g.PriorFactorDouble(c, 0.0, g.noiseModel.Isotropic.Sigma(1, cfgc.range_bias_prior_sigma_m)))
                 self._values.insert(c, 0.0)
+            self._persistent.add(c)
             self._bias_added = True
         if beacon_id not in self._beacon_added:
             xy = self._beacons[beacon_id]
             self._graph.add(g.PriorFactorPoint2(b, g.Point2(xy[0], xy[1]), self._beacon_noise))
             self._values.insert(b, g.Point2(xy[0], xy[1]))
+            self._persistent.add(b)
             self._beacon_added.add(beacon_id)
         noise = self._range_noise if sigma_m is None else _robust(
             self.config.range_kernel, self.config.range_kernel_k,
             g.noiseModel.Isotropic.Sigma(1, V.positive("add_range", "sigma_m", sigma_m)))
         if self.config.estimate_range_scale and self._frozen_cal is None \
                 and self.ranges_used >= self.config.range_calibration_count:
-            self._isam.update(self._graph, self._values)
-            self._graph = g.NonlinearFactorGraph()
-            self._values = g.Values()
-            ac = self._isam.calculateEstimate().atVector(self._g.symbol("c", 0))
+            self._solve()
+            ac = self._smoother.calculateEstimateVector(c)
             self._frozen_cal = (float(ac[0]), float(ac[1]))
         if self._frozen_cal is not None:
             a, c0 = self._frozen_cal
@@ -398,24 +501,26 @@ class Localizer:
             self._graph.add(g.RangeFactor2D(self._x(self._k), b, (r - c0) / a, _robust(
                 self.config.range_kernel, self.config.range_kernel_k, g.noiseModel.Isotropic.Sigma(1, sig))))
         elif self.config.estimate_range_scale:
-            self._graph.add(g.CustomFactor(noise, [self._x(self._k), b, self._g.symbol("c", 0)],
-                                           _scaled_range_error(r)))
+            self._graph.add(g.CustomFactor(noise, [self._x(self._k), b, c], _scaled_range_error(r)))
         elif self.config.estimate_range_bias:
-            self._graph.add(g.RangeFactorWithTransformBias2D(self._x(self._k), b, self._g.symbol("c", 0), r, noise,
-                                                             g.Pose2()))
+            self._graph.add(g.RangeFactorWithTransformBias2D(self._x(self._k), b, c, r, noise, g.Pose2()))
         else:
             self._graph.add(g.RangeFactor2D(self._x(self._k), b, r, noise))
         self.ranges_used += 1
-        if not self._abs_k or self._abs_k[-1] != self._k:
-            self._abs_k.append(self._k)
 
     def add_relative_pose(self, i: int, j: int, delta, sigmas: tuple[float, float, float]) -> None:
-        """A relative-pose factor between existing poses ``i`` and ``j`` (e.g. ICP scan matching)."""
+        """A relative-pose factor between poses ``i`` and ``j`` (e.g. ICP scan matching).
+
+        Both must still be in the smoother window (index ``>= first_live_index``).
+        """
         self._require_init()
         g = self._g
         for name, v in (("i", i), ("j", j)):
             if not isinstance(v, (int, np.integer)) or not 0 <= v <= self._k:
                 raise InputError(f"{name} must be an existing pose index in [0, {self._k}], got {v!r}")
+            if v < self._first_live:
+                raise InputError(f"{name}={v} is older than the smoother window (smoother_lag_s="
+                                 f"{self.config.smoother_lag_s}; oldest live pose {self._first_live})")
         d = _finite_array("relative pose delta", delta, 3)
         s = _finite_array("relative pose sigmas", sigmas, 3)
         if np.any(s <= 0):
@@ -423,95 +528,121 @@ class Localizer:
         self._graph.add(g.BetweenFactorPose2(self._x(int(i)), self._x(int(j)), g.Pose2(*d),
                                              g.noiseModel.Diagonal.Sigmas(s)))
 
+    @property
+    def first_live_index(self) -> int:
+        """Oldest pose index still in the smoother window (older ones are marginalized)."""
+        return self._first_live
+
     # -- solve ------------------------------------------------------------------------
+    def _pose_now(self, k: int) -> np.ndarray:
+        key = self._x(k)
+        if self._values.exists(key):
+            p = self._values.atPose2(key)
+        else:
+            p = self._smoother.calculateEstimatePose2(key)
+        return np.array([p.x(), p.y(), p.theta()])
+
+    def _solve(self) -> None:
+        """Push the pending factors into the smoother (restarting it if GTSAM fails)."""
+        t_now = self._times[-1]
+        for key in self._persistent:
+            self._stamps[key] = t_now
+        # poses the smoother is about to marginalize: keep their (smoothed) estimate
+        horizon = t_now - self.config.smoother_lag_s
+        while self._first_live < self._k and self._times[self._first_live] < horizon:
+            self._smoothed.append(self._pose_now(self._first_live))
+            self._first_live += 1
+        try:
+            self._smoother.update(self._graph, self._values, self._stamps)
+        except RuntimeError:
+            self._reset()
+            self._smoother.update(self._graph, self._values, self._stamps)
+        self._graph = self._g.NonlinearFactorGraph()
+        self._values = self._g.Values()
+        self._stamps = {}
+
+    def _reset(self) -> None:
+        """Restart the smoother at the latest prediction with an inflated covariance."""
+        g = self._g
+        self.n_resets += 1
+        while self._first_live < self._k:
+            self._smoothed.append(self._pose_now(self._first_live))
+            self._first_live += 1
+        pose = self._pred
+        cov = self._last_cov
+        base = np.array(self.config.prior_sigmas, dtype=float)
+        sig = base if not np.all(np.isfinite(cov)) else np.maximum(2.0 * np.sqrt(np.abs(np.diag(cov))), base)
+        sig[:2] = np.maximum(sig[:2], math.sqrt(self._pred_cov_xy))
+        self._smoother = self._new_smoother()
+        self._graph = g.NonlinearFactorGraph()
+        self._values = g.Values()
+        self._stamps = {}
+        self._beacon_added = set()
+        self._bias_added = False
+        self._start(pose, sig, self._cal, 0.5 * np.array(self.config.calibration_prior_sigmas, dtype=float))
+        for key in self._persistent:
+            self._stamps[key] = self._times[-1]
+
     def update(self, iterations: int = 1) -> LocalizationEstimate:
-        """iSAM2 update with the factors added since the last call; the latest pose and covariance.
+        """Smoother update with the factors added since the last call; the latest pose and covariance.
 
         iSAM2 does one Gauss-Newton step per update; ``iterations > 1`` adds
         steps without new factors (useful after a large correction).
         """
         self._require_init()
         t0 = time.perf_counter()
-        self._isam.update(self._graph, self._values)
+        self._solve()
         for _ in range(max(0, int(iterations) - 1)):
-            self._isam.update()
-        self._graph = self._g.NonlinearFactorGraph()
-        self._values = self._g.Values()
+            self._smoother.update()
         key = self._x(self._k)
-        est = self._isam.calculateEstimatePose2(key)
+        est = self._smoother.calculateEstimatePose2(key)
         if self.config.compute_covariance:
-            cov = np.asarray(self._isam.marginalCovariance(key))
+            cov = np.asarray(self._smoother.marginalCovariance(key))
             self._pred_cov_xy = float(max(cov[0, 0], cov[1, 1]))
+            self._last_cov = cov
         else:
             cov = np.full((3, 3), np.nan)
+        if self.config.estimate_odom_calibration:
+            self._cal = np.asarray(self._smoother.calculateEstimateVector(self._q(self._cal_j)), dtype=float)
         self._pred = est
         self._steps_since_est = 0
-        self._n_updates += 1
-        if (self.config.estimate_gyro_bias or self.config.estimate_odom_scale) \
-                and self._n_updates % self.config.gyro_bias_every == 0:
-            self._update_gyro_bias()
         ms = (time.perf_counter() - t0) * 1e3
         return LocalizationEstimate(self._times[-1], self._k, Pose2(est.x(), est.y(), est.theta()), cov,
-                                    self.gps_used, self.gps_rejected, self.ranges_used, ms)
+                                    self.gps_used, self.gps_rejected, self.ranges_used, ms, self.n_resets)
 
-    def _update_gyro_bias(self) -> None:
-        c = self.config
-        g = self._g
-        n_odom = len(self._odom_log)  # == self._k (one entry per odometry step)
-        if n_odom < 20:
-            return
-        dt_med = float(np.median([e[3] for e in self._odom_log[-20:]]))
-        w = int(round(c.gyro_bias_window_s / max(dt_med, 1e-6)))
-        lag = w // 4
-        k1 = self._k - lag
-        k0 = k1 - w
-        if k0 < 0:
-            return
-        # need absolute information inside the window, else the graph just follows odometry
-        n_abs = sum(1 for k in self._abs_k[-(w + lag + 1):] if k0 <= k <= k1)
-        if n_abs < 5:
-            return
-        d_meas = g.Pose2()
-        b0, s0 = self.gyro_bias_radps, self.odom_scale
-        for dx, dy, dth, dt in self._odom_log[k0:k1]:
-            d_meas = d_meas.compose(g.Pose2(dx / s0, dy / s0, dth - b0 * dt))
-        p0 = self._isam.calculateEstimatePose2(self._x(k0))
-        p1 = self._isam.calculateEstimatePose2(self._x(k1))
-        d_est = p0.between(p1)
-        resid = math.remainder(d_meas.theta() - d_est.theta(), 2 * math.pi)
-        span = self._times[k1] - self._times[k0]
-        if c.estimate_gyro_bias:
-            b = self.gyro_bias_radps + c.gyro_bias_gain * resid / max(span, 1e-6)
-            self.gyro_bias_radps = float(np.clip(b, -c.gyro_bias_max_radps, c.gyro_bias_max_radps))
-        chord_meas = math.hypot(d_meas.x(), d_meas.y())
-        chord_est = math.hypot(d_est.x(), d_est.y())
-        if c.estimate_odom_scale and chord_est > 5.0:
-            sc = self.odom_scale * (1.0 + c.gyro_bias_gain * (chord_meas / chord_est - 1.0))
-            self.odom_scale = float(np.clip(sc, 1.0 - c.odom_scale_max_error, 1.0 + c.odom_scale_max_error))
-        if len(self._abs_k) > 4 * (w + lag):
-            del self._abs_k[: len(self._abs_k) - 2 * (w + lag)]
+    def calibration(self) -> OdomCalibration:
+        """Latest odometry calibration estimate (identity when not estimated)."""
+        a, gy, b = self._cal
+        return OdomCalibration(1.0 + float(a), 1.0 + float(gy), float(b))
 
     def range_bias_m(self) -> float:
         """Current estimate of the shared range offset (0 when not estimated)."""
         if not self._bias_added:
-            return 0.0
-        vals = self._isam.calculateEstimate()
+            return 0.0 if self._frozen_cal is None else self._frozen_cal[1]
+        c = self._g.symbol("c", 0)
         if self.config.estimate_range_scale:
-            return float(vals.atVector(self._g.symbol("c", 0))[1])
-        return float(vals.atDouble(self._g.symbol("c", 0)))
+            return float(self._smoother.calculateEstimateVector(c)[1])
+        return float(self._smoother.calculateEstimateDouble(c))
 
     def range_scale(self) -> float:
         """Current estimate of the shared range scale (1 when not estimated)."""
-        if not (self._bias_added and self.config.estimate_range_scale):
+        if not self.config.estimate_range_scale:
             return 1.0
-        return float(self._isam.calculateEstimate().atVector(self._g.symbol("c", 0))[0])
+        if not self._bias_added:
+            return 1.0 if self._frozen_cal is None else self._frozen_cal[0]
+        return float(self._smoother.calculateEstimateVector(self._g.symbol("c", 0))[0])
 
     def trajectory(self) -> tuple[np.ndarray, np.ndarray]:
-        """Smoothed estimate of every pose so far: ``(t_s (K,), poses (K, 3))``."""
+        """Smoothed estimate of every pose so far: ``(t_s (K,), poses (K, 3))``.
+
+        Poses older than the window carry their estimate from just before they
+        were marginalized (smoothed over ``smoother_lag_s``).
+        """
         self._require_init()
-        vals = self._isam.calculateEstimate()
         poses = np.empty((self._k + 1, 3))
-        for k in range(self._k + 1):
-            p = vals.atPose2(self._x(k))
-            poses[k] = (p.x(), p.y(), p.theta())
+        n = len(self._smoothed)
+        if n:
+            poses[:n] = np.array(self._smoothed)
+        for k in range(n, self._k + 1):
+            poses[k] = self._pose_now(k)
         return np.array(self._times), poses
