@@ -1,0 +1,114 @@
+"""Localization figures of issue 7, reproducible: ``encomp loc-eval`` (top layer).
+
+GPS drive (``gps_figures``): the weaving 200 m drive through ``encomp.sim`` (open
+flat world, 1 m/s, 10 Hz odometry with the simulator's per-run scale error and
+gyro bias, GPS 1 Hz σ 2 m with 2 % random loss; :func:`encomp.bench._drive.sim_gps_drive`),
+one run per seed without and one with a GPS outage ``[80, 140)`` s (60 s).
+Per seed:
+
+* ``ate_online_m``: RMSE of the estimate available at each step (what
+  ``Localizer.update`` returned then) against the true pose, no alignment;
+  ``ate_smoothed_m`` the same for ``Localizer.trajectory()`` at the end;
+  ``ate_dead_reckoning_m`` for integrated odometry.
+* dropout: ``error_before_m`` (RMS error over the 30 s before the outage),
+  ``dropout_peak_m`` (largest error during it), ``error_at_return_m`` (error at
+  the step GPS comes back), ``sigma_at_return_m`` (reported σ there),
+  ``recovery_s``: seconds after GPS returns until the online error is below
+  ``recovery_bound_m`` (default 1.0 m, twice the ATE target) and stays below it
+  for 10 s (0 when it never left the bound); ``recovery_rel_s``: the same but
+  "within 0.25 m of the same seed's no-dropout estimate" (session 1's definition).
+* ``update_ms_median`` / ``update_ms_p95``: ``Localizer.update`` wall time
+  (covariance included) over steps 1000 to the end of the no-dropout run.
+
+Plaza (``plaza_figures``): the CMU Plaza1 log (odometry + ranges to 4 beacons)
+through :func:`encomp.localization.datasets.localize_plaza`: online and smoothed
+ATE, update time median over steps 1000–2000 and over the last 1000 steps.
+
+Summaries are medians (and maxima) over seeds. Timings on a loaded machine are inflated.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from encomp.bench._drive import run_gps_drive, sim_gps_drive
+from encomp.localization import LocalizerConfig
+
+OUTAGE_S = (80.0, 140.0)
+
+
+def _recovery(t: np.ndarray, gap: np.ndarray, t_return: float, bound: float, hold_s: float = 10.0) -> float:
+    dt = float(t[1] - t[0])
+    n_hold = int(round(hold_s / dt))
+    for i in np.nonzero(t >= t_return)[0]:
+        if np.all(gap[i:i + n_hold] < bound):
+            return float(t[i] - t_return)
+    return float("nan")
+
+
+def gps_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m: float = 1.0) -> dict[str, float]:
+    """Figures of one seed (see module docstring)."""
+    d = sim_gps_drive(seed)
+    r = run_gps_drive(d, config)
+    d2 = sim_gps_drive(seed, outages_s=(OUTAGE_S,))
+    r2 = run_gps_drive(d2, config)
+    t = d2.t_s
+    e2 = r2.errors_m
+    i_ret = int(np.nonzero(t >= OUTAGE_S[1])[0][0])
+    before = e2[(t >= OUTAGE_S[0] - 30.0) & (t < OUTAGE_S[0])]
+    rel = np.hypot(*(r2.online[:, :2] - r.online[:, :2]).T)
+    ms = r.update_ms[1000:]
+    return {
+        "ate_online_m": r.ate_online_m, "ate_smoothed_m": r.ate_smoothed_m,
+        "ate_dead_reckoning_m": r.ate_dead_reckoning_m,
+        "dropout_ate_online_m": r2.ate_online_m,
+        "error_before_m": float(np.sqrt(np.mean(before ** 2))),
+        "dropout_peak_m": float(e2[(t >= OUTAGE_S[0]) & (t < OUTAGE_S[1])].max()),
+        "error_at_return_m": float(e2[i_ret]), "sigma_at_return_m": float(r2.sigma_xy_m[i_ret - 1]),
+        "recovery_s": _recovery(t, e2, OUTAGE_S[1], recovery_bound_m),
+        "recovery_rel_s": _recovery(t, rel, OUTAGE_S[1], 0.25),
+        "update_ms_median": float(np.median(ms)), "update_ms_p95": float(np.percentile(ms, 95)),
+    }
+
+
+def gps_figures(seeds: range | list[int], config: LocalizerConfig | None = None,
+                recovery_bound_m: float = 1.0, progress=None) -> dict:
+    """Per-seed figures and their medians / maxima over ``seeds``."""
+    per = {}
+    for s in seeds:
+        t0 = time.perf_counter()
+        per[int(s)] = gps_seed(int(s), config, recovery_bound_m)
+        if progress is not None:
+            progress(int(s), per[int(s)], time.perf_counter() - t0)
+    keys = next(iter(per.values())).keys()
+    med = {k: float(np.nanmedian([p[k] for p in per.values()])) for k in keys}
+    mx = {k: float(np.nanmax([p[k] for p in per.values()])) for k in keys}
+    n_unrecovered = sum(1 for p in per.values() if math.isnan(p["recovery_s"]))
+    return {"seeds": list(per), "per_seed": per, "median": med, "max": mx, "n_unrecovered": n_unrecovered,
+            "recovery_bound_m": recovery_bound_m}
+
+
+def plaza_figures(name: str = "Plaza1", max_steps: int | None = None, config: LocalizerConfig | None = None) -> dict:
+    """Plaza ATE and update times (empty dict when gtsam's data file is absent)."""
+    from encomp.localization import ate_rmse, load_plaza, plaza_path
+    from encomp.localization.datasets import localize_plaza
+
+    path = plaza_path(name)
+    if path is None:
+        return {}
+    d = load_plaza(path)
+    t0 = time.perf_counter()
+    run = localize_plaza(d, config, max_steps=max_steps)
+    n = len(run.update_ms)
+    return {
+        "steps": n, "ranges": run.n_ranges,
+        "ate_online_m": ate_rmse(run.online, run.truth).rmse_m,
+        "ate_smoothed_m": ate_rmse(run.smoothed, run.truth).rmse_m,
+        "ate_dead_reckoning_m": ate_rmse(d.dead_reckoning[: n + 1, 1:3], d.truth[: n + 1, 1:3]).rmse_m,
+        "update_ms_median_1000_2000": float(np.median(run.update_ms[1000:2000])) if n > 1000 else float("nan"),
+        "update_ms_median_last_1000": float(np.median(run.update_ms[-1000:])),
+        "update_ms_p95_last_1000": float(np.percentile(run.update_ms[-1000:], 95)),
+        "wall_s": time.perf_counter() - t0,
+    }

@@ -1,0 +1,52 @@
+"""``encomp loc-eval [--seeds N] [--no-plaza] [--json]``: the localization figures of issue 7.
+
+See :mod:`encomp.bench._loc_eval` for what is measured (sim GPS drive ATE, 60 s
+dropout growth and recovery, Plaza1 ATE, update times), seeded, medians over seeds.
+"""
+from __future__ import annotations
+
+
+def register(sub) -> None:
+    p = sub.add_parser("loc-eval", help="localization figures: sim GPS drive (seeds), dropout recovery, Plaza1")
+    p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of the sim GPS drive (default 10)")
+    p.add_argument("--first-seed", type=int, default=0)
+    p.add_argument("--recovery-bound", type=float, default=1.0, help="error bound of the recovery time, m")
+    p.add_argument("--no-plaza", action="store_true", help="skip the Plaza1 log")
+    p.add_argument("--plaza-steps", type=int, default=None, help="only the first N Plaza1 steps")
+    p.add_argument("--json", action="store_true", help="print JSON")
+    p.set_defaults(func=_run)
+
+
+def _run(args) -> int:
+    import json
+    import sys
+
+    from encomp.bench._loc_eval import gps_figures, plaza_figures
+    from encomp.errors import InputError
+
+    if args.seeds < 1:
+        raise InputError(f"--seeds must be >= 1, got {args.seeds}")
+    if not args.recovery_bound > 0:
+        raise InputError(f"--recovery-bound must be > 0, got {args.recovery_bound}")
+
+    def progress(seed, fig, wall):
+        if not args.json:
+            print(f"seed {seed}: " + " ".join(f"{k} {v:.3f}" for k, v in fig.items()) + f" [{wall:.0f} s]",
+                  flush=True)
+
+    out = {"gps": gps_figures(range(args.first_seed, args.first_seed + args.seeds),
+                              recovery_bound_m=args.recovery_bound, progress=progress)}
+    if not args.no_plaza:
+        out["plaza1"] = plaza_figures(max_steps=args.plaza_steps)
+    if args.json:
+        json.dump(out, sys.stdout, indent=2)
+        print()
+        return 0
+    g = out["gps"]
+    print(f"median over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["median"].items()))
+    print(f"max    over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["max"].items()))
+    print(f"not recovered (bound {g['recovery_bound_m']} m): {g['n_unrecovered']}")
+    if out.get("plaza1"):
+        print("plaza1: " + " ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                                    for k, v in out["plaza1"].items()))
+    return 0
