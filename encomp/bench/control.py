@@ -4,8 +4,8 @@
   tracking the S-curve in closed loop with a perfect unicycle, median;
   ``mpc_qrqp_ms`` the same with qrqp as the QP solver (kept for comparison).
 * ``dwa_ms``: one DWA evaluation (9 × 22 samples, 1.5 s arcs, 64 obstacle points).
-* ``localization_update_ms``: one iSAM2 update (odometry 10 Hz + GPS 1 Hz,
-  covariance of the latest pose included) after 1000 steps, median over ``reps``.
+
+The localization timings moved to the ``localization`` stage (``localization_ms``).
 """
 from __future__ import annotations
 
@@ -14,9 +14,8 @@ import time
 import numpy as np
 
 from encomp.bench import median_ms
-from encomp.bench._drive import gps_drive, reference_paths
+from encomp.bench._drive import reference_paths
 from encomp.control import DwaConfig, MpcConfig, MpcController, ReferencePath, dwa_command, unicycle_step
-from encomp.localization import Localizer, LocalizerConfig
 
 
 def _mpc_ms(reps: int, qp_solver: str = "osqp") -> float:
@@ -43,25 +42,5 @@ def _dwa_ms(reps: int, rng: np.random.Generator) -> float:
                                          omega_max_radps=1.5, config=cfg), reps)
 
 
-def _localization_ms(reps: int, rng: np.random.Generator) -> float:
-    d = gps_drive(rng, length_m=120.0)
-    loc = Localizer(LocalizerConfig(gps_sigma_m=2.0, odom_sigmas=(0.01, 0.005, 0.003)))
-    loc.initialize(0.0, d.truth[0])
-    gps = dict(zip(d.gps_k.tolist(), d.gps_xy))
-    times = []
-    for k in range(len(d.odom)):
-        loc.add_odometry(d.t_s[k + 1], d.odom[k])
-        if k + 1 in gps:
-            loc.add_gps(gps[k + 1])
-        t0 = time.perf_counter()
-        loc.update()
-        if k >= 1000:
-            times.append((time.perf_counter() - t0) * 1e3)
-            if len(times) >= max(reps, 100):
-                break
-    return float(np.median(times))
-
-
 def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
-    return {"mpc_ms": _mpc_ms(reps), "mpc_qrqp_ms": _mpc_ms(reps, "qrqp"), "dwa_ms": _dwa_ms(reps, rng),
-            "localization_update_ms": _localization_ms(reps, rng)}
+    return {"mpc_ms": _mpc_ms(reps), "mpc_qrqp_ms": _mpc_ms(reps, "qrqp"), "dwa_ms": _dwa_ms(reps, rng)}
