@@ -2,13 +2,19 @@
 
 One pose variable ``x_k`` per odometry step. Factors:
 
-* odometry: ``BetweenFactorPose2(x_{k-1}, x_k, Δ)`` with per-step sigmas,
+* odometry: with ``estimate_odom_calibration`` (default) the calibrated odometry
+  factor below on ``(x_{k-1}, x_k, q_j)``, else ``BetweenFactorPose2(x_{k-1}, x_k, Δ)``;
+  per-step sigmas either way,
 * GPS: ``PoseTranslationPrior2D(x_k, xy)`` on the latest pose with a robust
   noise model (Huber by default; Cauchy, Tukey available) so an outlier fix barely
-  moves the estimate (the kernel width is ``gps_kernel_k · sqrt(σ² + σ_pos²)``:
-  wider while the pose is uncertain, e.g. after a dropout); fixes farther than a gate from the predicted position
-  (``max(gps_gate_m, gps_gate_sigmas · σ_pos)``) are not added at all and counted
-  in ``n_gps_rejected`` (a fix 100 m off is rejected, not raised),
+  moves the estimate. The kernel width is ``gps_kernel_k · sqrt(σ² + σ_pos²)`` (m),
+  ``σ_pos²`` the predicted position variance (last marginal plus odometry growth):
+  wide while the pose is uncertain, so after a dropout the first fixes, far from
+  the drifted estimate but not outliers, get their full Kalman weight and
+  recovery takes a few fixes instead of tens of seconds. Fixes farther than a
+  gate from the predicted position (``max(gps_gate_m, gps_gate_sigmas ·
+  sqrt(σ² + σ_pos²))``) are not added at all and counted in ``gps_rejected``
+  (a fix 100 m off is rejected, not raised),
 * ranges to known beacons: ``RangeFactor2D(x_k, b_id, r)`` with the beacon as
   a ``Point2`` variable pinned by a tight prior (robust Huber by default),
 * relative poses between keyframes (e.g. from Open3D ICP scan matching,
@@ -43,6 +49,13 @@ cost grows with the log). A failed update (GTSAM's indeterminate-system error,
 which fixed-lag marginalization can raise on ill-conditioned windows) does not
 raise: the smoother restarts from the latest estimate with its covariance
 inflated (``n_resets`` counts them).
+
+Measured (``encomp loc-eval``, sim GPS drive seeds 0–9, medians, under load):
+online ATE 0.60 m (max 0.92; the same localizer fed the simulator's true
+calibration: 0.39 m, so the rest is the price of learning it online), 60 s
+dropout peak error 1.1 m, recovery under 1 m within 1.2 s of GPS returning
+(max 19 s), ``update`` 0.17 ms median after step 1000 (p95 4.4 ms); Plaza1 full
+log online ATE 0.58 m, 0.40 ms median over the last 1000 steps.
 
 Bad input raises :class:`~encomp.errors.InputError` naming the value: NaN or
 infinite odometry / GPS / range, times going backwards, ranges ``<= 0``,
