@@ -66,6 +66,7 @@ class DriveResult:
     dropout_peak_m: float = float("nan")
     error_before_m: float = float("nan")
     recovery_s: float = float("nan")
+    n_resets: int = 0      #: smoother restarts (LocalizationEstimate.n_resets) at the end
 
 
 def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
@@ -146,7 +147,8 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     err = np.hypot(*(online[:, :2] - drive.truth[:, :2]).T)
     res = dict(ate_online_m=ate_rmse(online, drive.truth).rmse_m,
                ate_smoothed_m=ate_rmse(smoothed, drive.truth).rmse_m,
-               ate_dead_reckoning_m=ate_rmse(dr, drive.truth).rmse_m, errors_m=err, online=online, update_ms=ms, sigma_xy_m=sig)
+               ate_dead_reckoning_m=ate_rmse(dr, drive.truth).rmse_m, errors_m=err, online=online, update_ms=ms, sigma_xy_m=sig,
+               n_resets=loc.n_resets)
     if dropout_s is not None:
         t = drive.t_s
         before = err[(t >= dropout_s[0] - 30.0) & (t < dropout_s[0])]

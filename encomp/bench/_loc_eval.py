@@ -16,9 +16,13 @@ Per seed:
   ``recovery_s``: seconds after GPS returns until the online error is below
   ``recovery_bound_m`` (default 1.0 m, twice the ATE target) and stays below it
   for 10 s (0 when it never left the bound); ``recovery_rel_s``: the same but
-  "within 0.25 m of the same seed's no-dropout estimate" (session 1's definition).
+  "within 0.25 m of the same seed's no-dropout estimate" (session 1's definition);
+  ``recovery_band_s``: the same with the bound ``max(recovery_bound_m, 95th
+  percentile of the seed's no-dropout online error)`` (for seeds whose normal
+  error already exceeds the fixed bound).
 * ``update_ms_median`` / ``update_ms_p95``: ``Localizer.update`` wall time
-  (covariance included) over steps 1000 to the end of the no-dropout run.
+  (covariance included) over steps 1000 to the end of the no-dropout run;
+  ``n_resets``: smoother restarts in both runs (0 expected).
 
 Plaza (``plaza_figures``): the CMU Plaza1 log (odometry + ranges to 4 beacons)
 through :func:`encomp.localization.datasets.localize_plaza`: online and smoothed
@@ -69,7 +73,9 @@ def gps_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m:
         "error_at_return_m": float(e2[i_ret]), "sigma_at_return_m": float(r2.sigma_xy_m[i_ret - 1]),
         "recovery_s": _recovery(t, e2, OUTAGE_S[1], recovery_bound_m),
         "recovery_rel_s": _recovery(t, rel, OUTAGE_S[1], 0.25),
+        "recovery_band_s": _recovery(t, e2, OUTAGE_S[1], max(recovery_bound_m, float(np.percentile(r.errors_m, 95)))),
         "update_ms_median": float(np.median(ms)), "update_ms_p95": float(np.percentile(ms, 95)),
+        "n_resets": float(r.n_resets + r2.n_resets),
     }
 
 
