@@ -592,6 +592,7 @@ class Localizer:
         self._stamps = {}
         self._beacon_added = set()
         self._bias_added = False
+        self._persistent = set()  # beacons / range calibration are re-added on their next range
         self._start(pose, sig, self._cal, 0.5 * np.array(self.config.calibration_prior_sigmas, dtype=float))
         for key in self._persistent:
             self._stamps[key] = self._times[-1]

@@ -134,10 +134,13 @@ class _FailOnce:
         return getattr(self.real, name)
 
 
-def test_failed_smoother_update_restarts_instead_of_raising():
-    loc = Localizer()
+@pytest.mark.parametrize("calibrate", [True, False])
+def test_failed_smoother_update_restarts_instead_of_raising(calibrate):
+    loc = Localizer(LocalizerConfig(estimate_odom_calibration=calibrate, estimate_range_bias=True),
+                    beacons={0: (20.0, 0.0)})
     loc.initialize(0.0, (0.0, 0.0, 0.0))
     _circle_drive(loc, 50, gps_sigma=0.2)
+    loc.add_range(0, 20.0)
     before = loc.update().pose
     fake = _FailOnce(loc._smoother)
     loc._smoother = fake
@@ -146,6 +149,8 @@ def test_failed_smoother_update_restarts_instead_of_raising():
     assert fake.calls == 1 and e.n_resets == 1 and loc._smoother is not fake
     assert math.hypot(e.pose.x_m - before.x_m, e.pose.y_m - before.y_m) < 0.3  # one 0.1 m step on
     est, _ = _circle_drive(loc, 30, gps_sigma=0.2, t0=5.1)   # and it keeps going
+    loc.add_range(0, 20.0)                                   # the beacon comes back into the new smoother
+    est = loc.update()
     assert np.isfinite(est.pose.as_array()).all() and np.isfinite(est.covariance).all()
     t, poses = loc.trajectory()
     assert poses.shape == (82, 3) and np.isfinite(poses).all()
