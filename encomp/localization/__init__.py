@@ -6,9 +6,9 @@ imported where used.
 from __future__ import annotations
 
 from encomp.localization.datasets import PlazaData, load_plaza, plaza_path
-from encomp.localization.isam import LocalizationEstimate, Localizer, LocalizerConfig
+from encomp.localization.isam import LocalizationEstimate, Localizer, LocalizerConfig, OdomCalibration
 from encomp.localization.scan_match import IcpResult, icp_pose2
 from encomp.localization.trajio import AteResult, associate, ate_rmse, read_tum, write_tum
 
-__all__ = ["Localizer", "LocalizerConfig", "LocalizationEstimate", "PlazaData", "load_plaza", "plaza_path",
+__all__ = ["Localizer", "LocalizerConfig", "LocalizationEstimate", "OdomCalibration", "PlazaData", "load_plaza", "plaza_path",
            "IcpResult", "icp_pose2", "AteResult", "associate", "ate_rmse", "read_tum", "write_tum"]
