@@ -74,6 +74,13 @@ class NavigatorConfig:
     switch_margin: float = 0.1
     #: ... and drop it when the robot is farther than this from it, m
     switch_off_path_m: float = 2.0
+    #: LiDAR scan matching (ICP against the last keyframe) every this many s; 0 disables
+    scan_match_period_s: float = 1.0
+    scan_match_range_m: float = 30.0
+    #: relative-pose factor sigmas (x m, y m, yaw rad) of a converged ICP: its yaw is good to
+    #: ~0.1°, its translation is biased ~5 % short (ground rings move with the sensor), so
+    #: translation is left to odometry and GPS
+    scan_match_sigmas: tuple[float, float, float] = (1.0, 1.0, 0.004)
     #: no progress of stuck_distance_m within stuck_time_s: drop the tracked path for a fresh plan
     stuck_time_s: float = 5.0
     stuck_distance_m: float = 0.5
@@ -93,7 +100,8 @@ class NavigatorConfig:
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
                        switch_margin=V.non_negative, switch_off_path_m=V.positive,
-                       stuck_time_s=V.positive, stuck_distance_m=V.positive,
+                       stuck_time_s=V.positive, stuck_distance_m=V.positive, scan_match_period_s=V.non_negative,
+                       scan_match_range_m=V.positive,
                        cover_weight=(V.in_range, 0.0, 1.0))
         if self.map_size_m is not None:
             V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
@@ -168,6 +176,8 @@ class Navigator:
         self.k = 0
         self._anchor = (-math.inf, start.xy.copy())  # (t_s, xy): where the robot was when it last made progress
         self.n_stuck = 0
+        self._keyframe = (-math.inf, -1, None, start)  # (t_s, pose index, sensor points, estimate)
+        self.n_scan_matches = 0
         self.maps: MultiMap | None = None
         self.atave_result = None
         self.last_error: str | None = None
@@ -177,9 +187,43 @@ class Navigator:
     def _localize(self, obs: Observation) -> None:
         if obs.t_s > 0:
             self.localizer.add_odometry(obs.t_s, obs.odom.delta)
+        if obs.scan is not None and self.config.scan_match_period_s > 0 \
+                and obs.t_s - self._keyframe[0] >= self.config.scan_match_period_s - 1e-9:
+            self._scan_match(obs)
         if obs.gps.available:
             self.localizer.add_gps(obs.gps.xy_m, obs.gps.sigma_m)
         self.est = self.localizer.update().pose
+
+    def _scan_match(self, obs: Observation) -> None:
+        """LiDAR odometry: ICP of this scan against the last keyframe, as a relative-pose factor.
+
+        GPS (σ 2 m) observes heading only through the track, so between fixes the heading
+        drifts with the gyro bias (measured: 3–9° within 40 s on ``mixed``), and every fused
+        scan is smeared by it (3° at 30 m is 1.6 m). One ICP per ``scan_match_period_s`` on
+        the scans' near points (≤ ``scan_match_range_m``, above the ground plane of the
+        sensor) gives the relative yaw to ~0.2° (measured on the three scenarios)."""
+        from encomp.localization.scan_match import icp_pose2
+
+        ps = np.asarray(obs.scan.points_sensor, dtype=np.float64)
+        keep = (np.hypot(ps[:, 0], ps[:, 1]) <= self.config.scan_match_range_m) & (ps[:, 2] > -0.4)
+        pts, k_now = ps[keep], self.localizer.index
+        t_prev, k_prev, pts_prev, est_prev = self._keyframe
+        self._keyframe = (obs.t_s, k_now, pts, self.est)
+        if pts_prev is None or len(pts) < 50 or len(pts_prev) < 50 or k_prev < self.localizer.first_live_index:
+            return
+        # the odometry-propagated guess of the current pose in the keyframe's frame
+        cur = self.est.compose(obs.odom.delta) if obs.t_s > 0 else self.est
+        init = est_prev.inverse().compose(cur)
+        try:
+            r = icp_pose2(pts, pts_prev, init, voxel_m=0.3, max_correspondence_m=1.0, min_fitness=0.6)
+        except Exception as exc:  # a bad scan never stops localization
+            self._error("scan_match", exc)
+            return
+        jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
+        if r.converged and jump < 2.0 and abs(float(np.angle(np.exp(1j * (r.delta.yaw_rad - init.yaw_rad))))) < 0.2:
+            self.localizer.add_relative_pose(k_prev, k_now, (r.delta.x_m, r.delta.y_m, r.delta.yaw_rad),
+                                             self.config.scan_match_sigmas)
+            self.n_scan_matches += 1
 
     def _perceive(self, obs: Observation) -> None:
         scan = obs.scan
