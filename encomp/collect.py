@@ -14,9 +14,13 @@ Raw log format (``format = "encomp-raw-log"``, ``format_version = 1``)::
     /gps/t_s (G,)  /gps/xy (G, 2)  /gps/sigma_m (G,)   available fixes only
     /truth/pose (T, 3)  /truth/collided (T,) /truth/exposed (T,)   for evaluation only
     /threats/xy (T, M, 2)    true threat positions at each step ("threats present")
+    /detections/offsets (T + 1,)  /detections/xy (ΣK, 2)   the robot's own threat detections
+                          per step (the simulator's detection sensor: noisy, may hold false alarms)
     /scans/step (S,)  index into /odom of each scan      /scans/offsets (S + 1,)
     /scans/points (ΣN, 3) float16 returns in the level sensor frame (x forward, z up),
                           within ``max_range_m``, one return per ``decimate_m`` voxel
+    /scans/origin_world (S, 3)  sensor position of each scan (its z is the altitude the
+                          Navigator uses to lift sensor-frame returns into the world frame)
     /scans/mount_height_m   scalar
 
 The behaviour policy is what a teleoperator does with no goal: pick a free
@@ -25,11 +29,9 @@ occasional pauses and spins on the spot; look ahead on the true geometry (the
 operator sees the world) and veer away from obstacles.
 
 :func:`raw_log_sources` turns the logs into :class:`learned.dataset.LogSource` s:
-poses from odometry corrected by GPS, per-step maps from the perception pipeline
-(scans fused in the estimated frame) and ATAVE's threat map from the threats
-present, or, while those stages are not installed, from the simple rasterizer
-and line-of-sight model in :mod:`learned.rawmaps` (still built from the LiDAR
-returns, never from the simulator's ground truth).
+poses, per-step maps and ATAVE's threat map exactly as the closed loop makes them
+(:class:`LogReplay` runs the Navigator's localization, perception fusion and belief
+update on the logged sensors), never from the simulator's ground truth.
 """
 from __future__ import annotations
 
@@ -49,7 +51,7 @@ from encomp.geometry import Pose2, wrap_angle
 __all__ = ["CollectConfig", "CollectResult", "collect", "collect_world", "raw_log_sources", "FORMAT"]
 
 FORMAT = "encomp-raw-log"
-FORMAT_VERSION = 1
+FORMAT_VERSION = 2  # v2: scans/origin_world and the robot's detections (needed by the perception build)
 
 
 @dataclass(frozen=True)
@@ -161,7 +163,8 @@ def collect_world(path: str | os.PathLike, k: int, seed: int, cfg: CollectConfig
     expo = np.zeros(T, np.uint8)
     thr = np.zeros((T, len(sc.threats), 2))
     gps_t, gps_xy, gps_s = [], [], []
-    scan_step, offsets, pts = [], [0], []
+    scan_step, offsets, pts, origins = [], [0], [], []
+    det_off, det_xy = [0], []
     step = sim.last
     for i in range(T):
         t_s[i] = step.t_s
@@ -171,6 +174,9 @@ def collect_world(path: str | os.PathLike, k: int, seed: int, cfg: CollectConfig
         coll[i] = step.collided
         expo[i] = step.exposed
         thr[i] = step.threats.xy_m
+        d = np.asarray(step.detections_xy, dtype=np.float64).reshape(-1, 2)
+        det_xy.append(d)
+        det_off.append(det_off[-1] + len(d))
         if step.gps.available:
             gps_t.append(step.t_s)
             gps_xy.append(step.gps.xy_m)
@@ -183,6 +189,7 @@ def collect_world(path: str | os.PathLike, k: int, seed: int, cfg: CollectConfig
                 _, first = np.unique(np.floor(p / cfg.decimate_m).astype(np.int64), axis=0, return_index=True)
                 p = p[np.sort(first)]
             pts.append(p.astype(np.float16))
+            origins.append(np.asarray(sc_.origin_world, dtype=np.float64))
             scan_step.append(i)
             offsets.append(offsets[-1] + len(p))
         if i == T - 1:
@@ -216,6 +223,9 @@ def collect_world(path: str | os.PathLike, k: int, seed: int, cfg: CollectConfig
             f["truth/collided"] = coll
             f["truth/exposed"] = expo
             f["threats/xy"] = thr
+            f["detections/offsets"] = np.asarray(det_off, np.int64)
+            f["detections/xy"] = np.concatenate(det_xy).reshape(-1, 2) if det_xy else np.zeros((0, 2))
+            f["scans/origin_world"] = np.asarray(origins, np.float64).reshape(-1, 3)
             f["scans/step"] = np.asarray(scan_step, np.int64)
             f["scans/offsets"] = np.asarray(offsets, np.int64)
             f.create_dataset("scans/points", data=np.concatenate(pts), compression="lzf",
@@ -267,72 +277,176 @@ def collect(out_dir: str | os.PathLike, n_worlds: int, seed: int = 0, cfg: Colle
 
 # ------------------------------------------------------------------------ raw logs -> LogSource
 
-def _gps_corrected(odom: np.ndarray, t_s: np.ndarray, gps_t: np.ndarray, gps_xy: np.ndarray,
-                   smooth_s: float = 60.0) -> np.ndarray:
-    """Odometry poses shifted by a smoothed odometry→GPS offset (a simple stand-in for the factor graph)."""
-    out = odom.copy()
-    if len(gps_t) < 3:
-        return out
-    idx = np.clip(np.searchsorted(t_s, gps_t), 0, len(t_s) - 1)
-    off = gps_xy - odom[idx, :2]
-    for d in range(2):
-        # Gaussian-weighted average of offsets around each time
-        w = np.exp(-0.5 * ((t_s[:, None] - gps_t[None, :]) / smooth_s) ** 2) + 1e-12
-        out[:, d] += (w * off[None, :, d]).sum(1) / w.sum(1)
-    return out
-
-
 def raw_log_sources(raw_dir: str | os.PathLike, decision_dt_s: float = 1.0,
-                    grid_resolution_m: float = 0.5) -> list[Callable[[], "object"]]:
-    """One callable per raw log returning its :class:`learned.dataset.LogSource` (lazy)."""
+                    nav_config=None) -> list[Callable[[], "object"]]:
+    """One callable per raw log returning its :class:`learned.dataset.LogSource` (lazy).
+
+    The maps are the Navigator's own (:class:`LogReplay`): ``nav_config`` is the
+    :class:`~encomp.navigator.NavigatorConfig` whose perception, ATAVE, belief and
+    localization settings build them (default: the Navigator's defaults)."""
     raw = Path(raw_dir)
     files = sorted(raw.glob("world-*.h5"))
     if not files:
         raise InputError(f"{raw}: no raw logs (world-*.h5) found")
-    return [lambda f=f: _log_source(f, decision_dt_s, grid_resolution_m) for f in files]
+    return [lambda f=f: _log_source(f, decision_dt_s, nav_config) for f in files]
 
 
-def _log_source(path: Path, decision_dt_s: float, res: float):
-    import h5py
+@dataclass
+class RawLog:
+    """The sensor part of a raw log (what the robot measured), read from ``world-*.h5``."""
 
+    path: Path
+    t_s: np.ndarray
+    odom: np.ndarray
+    v_omega: np.ndarray
+    gps_t: np.ndarray
+    gps_xy: np.ndarray
+    gps_sigma: np.ndarray
+    scan_step: np.ndarray
+    scan_offsets: np.ndarray
+    scan_points: np.ndarray
+    scan_origin: np.ndarray
+    det_offsets: np.ndarray
+    det_xy: np.ndarray
+    threats: list
+    start: Pose2
+    bounds_m: tuple
+
+    @classmethod
+    def read(cls, path: str | os.PathLike) -> "RawLog":
+        import h5py
+
+        path = Path(path)
+        try:
+            with h5py.File(path, "r") as f:
+                if f.attrs.get("format") != FORMAT:
+                    raise InputError(f"{path}: attribute 'format' is {f.attrs.get('format')!r}, expected {FORMAT!r}")
+                ver = int(f.attrs.get("format_version", 1))
+                if ver < 2:
+                    raise InputError(f"{path}: raw log format_version {ver} lacks 'scans/origin_world' and "
+                                     f"'detections/*' (needed to rebuild the Navigator's maps); recollect it")
+                truth0 = np.asarray(f["truth/pose"][0])
+                out = cls(path=path, t_s=np.asarray(f["odom/t_s"]), odom=np.asarray(f["odom/pose"]),
+                          v_omega=np.asarray(f["odom/v_omega"]), gps_t=np.asarray(f["gps/t_s"]),
+                          gps_xy=np.asarray(f["gps/xy"]), gps_sigma=np.asarray(f["gps/sigma_m"]),
+                          scan_step=np.asarray(f["scans/step"]), scan_offsets=np.asarray(f["scans/offsets"]),
+                          scan_points=np.asarray(f["scans/points"], dtype=np.float32),
+                          scan_origin=np.asarray(f["scans/origin_world"]),
+                          det_offsets=np.asarray(f["detections/offsets"]), det_xy=np.asarray(f["detections/xy"]),
+                          threats=json.loads(f.attrs["threats"]), start=Pose2.from_array(truth0),
+                          bounds_m=tuple(float(b) for b in f.attrs["bounds_m"]))
+        except (OSError, KeyError) as exc:
+            raise InputError(f"{path}: unreadable raw log ({exc})") from None
+        if not (len(out.t_s) == len(out.odom) == len(out.det_offsets) - 1):
+            raise InputError(f"{path}: odom/t_s, odom/pose and detections/offsets disagree in length")
+        return out
+
+
+class LogReplay:
+    """The Navigator's stages replayed on a raw log: the same maps the closed loop builds.
+
+    A :class:`~encomp.navigator.Navigator` (its ``reset``, ``_localize``,
+    ``_perceive`` and ``_update_belief``) is fed the logged odometry, GPS, scans
+    (sensor frame, lifted with the logged sensor altitude as the Navigator does)
+    and the robot's own detections, cycle by cycle at the log's rate; at a decision
+    step the maps are ``fused.to_multimap`` + :func:`encomp.pipeline.threat_layers`
+    on the updated belief, exactly as in ``Navigator._plan`` (without a trajectory:
+    ρ = τ; the critic reads τ, cover and height). The known threats (the prior) are
+    the logged threats' first positions, as ``MissionContext.from_scenario`` gives them.
+    The fused window is sized to hold the whole world (the Navigator sizes it to hold
+    start and goal); the mission's goal is a placeholder that centres it (the
+    dataset's goals are relabelled later and enter only through the goal vector).
+    """
+
+    def __init__(self, log: RawLog, nav_config=None, with_maps: bool = True):
+        from encomp.evaluation.runner import MissionContext
+        from encomp.navigator import Navigator, NavigatorConfig
+
+        cfg = nav_config or NavigatorConfig()
+        x0, y0, x1, y1 = log.bounds_m
+        size = max(x1 - x0, y1 - y0) + 24.0
+        from dataclasses import replace
+
+        cfg = replace(cfg, planner="phi-grid", use_critic=False, map_size_m=size)
+        self.log, self.with_maps = log, with_maps
+        self.nav = Navigator(cfg)
+        centre = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
+        goal = 2.0 * centre - log.start.xy  # midpoint of start and goal = world centre
+        th = log.threats
+        dt = float(np.median(np.diff(log.t_s))) if len(log.t_s) > 1 else 0.1
+        ctx = MissionContext(tuple(goal), log.start, log.bounds_m,
+                             np.array([t["waypoints"][0] for t in th], float).reshape(-1, 2),
+                             np.array([t["range_m"] for t in th], float), np.array([t["eye_height_m"] for t in th], float),
+                             float(log.t_s[-1]) + 1.0, dt, 1.0, 0)
+        self.nav.reset(ctx)
+        self._scan_at = {int(s): k for k, s in enumerate(log.scan_step)}
+        self.i = -1  # last cycle replayed
+        self.est = np.zeros((len(log.t_s), 3))
+
+    def _observation(self, i: int):
+        from encomp.evaluation.runner import Observation
+        from encomp.sim import GpsFix, LidarScan, OdomReading
+
+        L = self.log
+        pose = Pose2.from_array(L.odom[i])
+        delta = Pose2.from_array(L.odom[i - 1]).between(pose) if i > 0 else Pose2(0.0, 0.0, 0.0)
+        odom = OdomReading(float(L.v_omega[i, 0]), float(L.v_omega[i, 1]), pose, delta)
+        g = np.nonzero(np.abs(L.gps_t - L.t_s[i]) < 1e-6)[0]
+        gps = (GpsFix(True, L.gps_xy[g[0]], float(L.gps_sigma[g[0]])) if len(g)
+               else GpsFix(False, np.full(2, np.nan), float("nan")))
+        scan = None
+        k = self._scan_at.get(i)
+        if k is not None and self.with_maps:
+            pts = L.scan_points[L.scan_offsets[k]:L.scan_offsets[k + 1]]
+            scan = LidarScan(pts, pts, L.scan_origin[k], pose, np.zeros(len(pts), np.int16), float(L.t_s[i]))
+        det = L.det_xy[L.det_offsets[i]:L.det_offsets[i + 1]]
+        return Observation(float(L.t_s[i]), odom, gps, scan, det)
+
+    def advance(self, i: int):
+        """Replay cycles up to ``i`` (inclusive); returns the last Observation."""
+        nav = self.nav
+        obs = None
+        while self.i < i:
+            self.i += 1
+            obs = self._observation(self.i)
+            nav._localize(obs)
+            self.est[self.i] = nav.est.as_array()
+            if obs.scan is not None and nav.k % nav.config.perceive_every == 0:
+                nav._perceive(obs)
+            nav.k += 1
+        return obs
+
+    def maps_at(self, i: int):
+        """The Navigator's planning maps at cycle ``i`` (perception layers + belief, τ, φ)."""
+        from encomp.pipeline import threat_layers
+
+        obs = self.advance(i) if i > self.i else self._observation(i)
+        nav = self.nav
+        maps = nav.fused.to_multimap(tuple(nav.goal))
+        nav._update_belief(obs, maps)
+        maps, _ = threat_layers(maps, nav.belief.p, None, nav._atave)
+        return maps
+
+
+def _log_source(path: Path, decision_dt_s: float, nav_config=None):
     from learned.dataset import LogSource
-    from learned.rawmaps import MapBuilder
 
-    try:
-        with h5py.File(path, "r") as f:
-            if f.attrs.get("format") != FORMAT:
-                raise InputError(f"{path}: attribute 'format' is {f.attrs.get('format')!r}, expected {FORMAT!r}")
-            t_s = np.asarray(f["odom/t_s"])
-            odom = np.asarray(f["odom/pose"])
-            gps_t = np.asarray(f["gps/t_s"])
-            gps_xy = np.asarray(f["gps/xy"])
-            steps = np.asarray(f["scans/step"])
-            offs = np.asarray(f["scans/offsets"])
-            pts = np.asarray(f["scans/points"], dtype=np.float32)
-            mount = float(f["scans/mount_height_m"][()])
-            threats = json.loads(f.attrs["threats"])
-            thr_xy = np.asarray(f["threats/xy"])
-            bounds = np.asarray(f.attrs["bounds_m"], float)
-    except (OSError, KeyError) as exc:
-        raise InputError(f"{path}: unreadable raw log ({exc})") from None
-    est = _gps_corrected(odom, t_s, gps_t, gps_xy)
-    est[:, 2] = odom[:, 2]
-    dt = float(np.median(np.diff(t_s)))
+    log = RawLog.read(path)
+    dt = float(np.median(np.diff(log.t_s)))
     every = max(1, int(round(decision_dt_s / dt)))
-    dec = np.arange(0, len(t_s), every)
-    scans = {int(s): pts[offs[k]:offs[k + 1]] for k, s in enumerate(steps)}
-    mb = MapBuilder(bounds, res, threats=threats, mount_height_m=mount)
-    cache = {"t": -1, "maps": None, "fused_upto": -1}
+    dec = np.arange(0, len(log.t_s), every)
+    # pass 1: the Navigator's pose estimates (localization only) for goal relabelling
+    loc = LogReplay(log, nav_config, with_maps=False)
+    loc.advance(len(log.t_s) - 1)
+    est = loc.est
+    replay = LogReplay(log, nav_config)
+    state = {"t": -1, "maps": None}
 
     def maps_at(t: int):
-        i = int(dec[t])
-        if cache["t"] != t:
-            for s in sorted(scans):
-                if cache["fused_upto"] < s <= i:
-                    mb.add_scan(scans[s], Pose2.from_array(est[s]))
-                    cache["fused_upto"] = s
-            cache["maps"] = mb.maps(threat_xy=thr_xy[i])
-            cache["t"] = t
-        return cache["maps"]
+        if state["t"] != t:
+            state["maps"] = replay.maps_at(int(dec[t]))
+            state["t"] = t
+        return state["maps"]
 
-    return LogSource(poses=est[dec], maps_at=maps_at, name=path.name)
+    # actions from odometry (the relative motion over a decision period), maps in the estimated frame
+    return LogSource(poses=est[dec], maps_at=maps_at, name=path.name, action_poses=log.odom[dec])

@@ -1,23 +1,35 @@
-"""Ranking value of the critic in closed loop: critic-ranked vs φ-cost-ranked candidates (top layer).
+"""Ranking value of the critic: critic-ranked vs φ-cost-ranked candidates (top layer).
 
-Per decision (1 s): fuse the LiDAR scan into maps (:class:`learned.rawmaps.MapBuilder`,
-estimated pose = wheel odometry), make ``K`` candidate paths (a via point 8 m out
-at a fan of bearings around the goal direction, then straight to the goal),
-keep those whose first 8 m clear the height map (both selectors choose among
-the same feasible set),
-pick one by
+Open-loop rollouts of the chosen candidate (the issue allows them; closed loop costs
+~40 ms per 10 Hz cycle for minutes of simulated time per run, which the shared 2-core
+machine does not afford for 30+ episodes × 3 selectors):
 
-* ``phi``: the smallest ``Σ τ·(1 − shelter)·Δs + w_len·length`` along the path
-  (a φ-style cost: exposure where there is no cover, plus length), or
-* ``critic``: the highest ``Q_min`` of the action the path implies,
+1. Episode ``(scenario, seed)``: the start is jittered (seeded; ≤ ``jitter_m`` from the
+   scenario's start, collision-free, heading within ±30° of the goal bearing) so the
+   episodes differ; the simulator runs with that seed.
+2. The :class:`~encomp.navigator.Navigator` (planner ``encomp``) stands still for
+   ``warm_s`` (LiDAR every cycle, fused at its 5 Hz, ATAVE + candidates every replan);
+   its last replan's candidate set, and the maps/pose/goal it planned on, are recorded
+   by a ranker that ranks by φ cost (so the Navigator is unaffected).
+3. Selectors choose among *the same* candidates, with the same inputs the Navigator's
+   ranker gets:
 
-and drive its action for one decision period. Detection does not end an
-episode (exposure is measured over the whole drive); ``success`` follows the
-paper (goal reached, no collision, never detected), ``reached`` ignores detection. Ground truth (exposure, collision,
-detection, goal) comes from the simulator. Until the planning issue's OMPL
-candidates and ``encomp.plan`` land, this is the stand-in harness.
+   * ``phi``: the cheapest by the planner's objective ``∫ length + φ`` (what ``encomp``
+     does without a critic);
+   * ``critic``: the highest ``Q_min`` of the action the path implies (the paper's pure
+     critic ranking; :class:`~encomp.pipeline.GatedCritic` with ``tolerance=inf``);
+   * ``gated``: :class:`~encomp.pipeline.GatedCritic` (the critic among candidates
+     within 10 % of the cheapest; what ``Navigator``/``plan()`` do by default).
+4. Each chosen path is driven open loop (no replanning) in a fresh simulator with the
+   same seed (so the threats move identically), pure pursuit (:func:`pursuit`) on the true pose at
+   ``speed_mps``, until the goal, a collision, the end of the path or the time limit.
+   Ground truth from the simulator: exposure (fraction of 10 Hz steps in some threat's
+   sight), detection, collision, goal. ``success`` = goal reached, no collision, never
+   detected (the paper's).
 
-Run: ``python -m encomp.critic_eval --episodes 10 --out FILE.json``.
+Run: ``python -m encomp.critic_eval --episodes 10 --out FILE.jsonl`` (appends; finished
+episodes are skipped, so it resumes); the summary (means with 95 % intervals, paired
+differences against ``phi``) is printed and written next to it as ``FILE.summary.json``.
 """
 from __future__ import annotations
 
@@ -25,112 +37,148 @@ import argparse
 import json
 import math
 import time
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
-from encomp.geometry import Pose2
+from encomp.geometry import Pose2, wrap_angle
+
+SELECTORS = ("phi", "critic", "gated")
 
 
-def candidates(pose: Pose2, goal, k: int = 9, via_m: float = 8.0) -> list[np.ndarray]:
-    g = np.asarray(goal, float)
-    base = math.atan2(g[1] - pose.y_m, g[0] - pose.x_m)
-    out = []
-    for d in np.linspace(-math.radians(80), math.radians(80), k):
-        via = pose.xy + via_m * np.array([math.cos(base + d), math.sin(base + d)])
-        n1 = np.linspace(0, 1, 9)[:, None]
-        seg1 = pose.xy[None] + n1 * (via - pose.xy)[None]
-        L = float(np.hypot(*(g - via)))
-        n2 = np.linspace(0, 1, max(2, int(L / 1.0)))[1:, None]
-        out.append(np.vstack([seg1, via[None] + n2 * (g - via)[None]]))
-    return out
+class RecordingRanker:
+    """Ranks by φ cost (``-cost``, the planner's own order) and keeps what it was given."""
+
+    def __init__(self):
+        self.state = None
+        self.candidates = ()
+
+    def rank(self, state, candidates):
+        self.state, self.candidates = state, tuple(candidates)
+        return -np.array([c.cost for c in candidates], dtype=np.float64)
 
 
-def feasible(mm, path: np.ndarray, horizon_m: float = 8.0, radius_m: float = 0.4, h_max_m: float = 0.5) -> bool:
-    """No cell taller than ``h_max_m`` within ``radius_m`` of the first ``horizon_m`` of the path."""
-    from learned.rewards import disc_cells
-
-    seg = np.hypot(*np.diff(path, axis=0).T)
-    s = np.r_[0.0, np.cumsum(seg)]
-    keep = s <= horizon_m
-    pts = path[keep]
-    if len(pts) < 2:
-        pts = path[:2]
-    L = np.r_[0.0, np.cumsum(np.hypot(*np.diff(pts, axis=0).T))]
-    q = np.arange(0.0, L[-1] + 1e-9, 0.25)
-    dense = np.stack([np.interp(q, L, pts[:, 0]), np.interp(q, L, pts[:, 1])], 1)
-    cells = disc_cells(mm.grid, dense, radius_m)
-    h = np.nan_to_num(mm["height"][cells[:, 0], cells[:, 1]], nan=0.0)
-    return not bool(np.any(h > h_max_m))
+def jittered_start(scenario, world, rng: np.random.Generator, jitter_m: float = 4.0) -> Pose2:
+    s = scenario.start
+    g = np.asarray(scenario.goal_xy, dtype=np.float64)
+    for _ in range(100):
+        r, a = jitter_m * math.sqrt(rng.random()), rng.uniform(-math.pi, math.pi)
+        xy = s.xy + r * np.array([math.cos(a), math.sin(a)])
+        if scenario.in_bounds(xy, 2.0) and world.clearance(xy[None])[0] > 1.0:
+            yaw = math.atan2(g[1] - xy[1], g[0] - xy[0]) + rng.uniform(-math.pi / 6, math.pi / 6)
+            return Pose2(float(xy[0]), float(xy[1]), float(wrap_angle(yaw)))
+    return s
 
 
-def phi_cost(mm, path: np.ndarray, w_len: float = 0.05) -> float:
-    seg = np.hypot(*np.diff(path, axis=0).T)
-    mid = 0.5 * (path[1:] + path[:-1])
-    tau = np.nan_to_num(mm.sample("tau", mid, fill=0.0))
-    sh = np.nan_to_num(mm.sample("shelter", mid, fill=0.0))
-    cov = np.nan_to_num(mm.sample("cover", mid, fill=0.0))
-    blocked = (cov > 0.3) * 50.0  # driving into cover is not an option
-    return float(np.sum((tau * (1.0 - sh) + blocked) * seg) + w_len * seg.sum())
+def decision(scenario, seed: int, world, warm_s: float = 1.0):
+    """The Navigator's candidate set after ``warm_s`` standing still; ``(RecordingRanker, Navigator)``."""
+    from encomp.evaluation.runner import MissionContext, Observation
+    from encomp.navigator import Navigator
+    from encomp.sim import Simulator
 
-
-def run_episode(name: str, seed: int, selector: str, critic=None, max_s: float | None = None) -> dict:
-    from encomp.sim import Simulator, load_scenario
-    from learned.observe import action_from_path
-    from learned.rawmaps import MapBuilder
-
-    sc = load_scenario(name)
-    sim = Simulator(sc, seed=seed)
-    thr = [dict(waypoints=[list(w) for w in t.waypoints], eye_height_m=t.eye_height_m, range_m=t.range_m)
-           for t in sc.threats]
-    mb = MapBuilder(sc.bounds_m, 0.5, threats=thr, mount_height_m=sim.config.lidar.mount_height_m)
+    sim = Simulator(scenario, seed=seed, world=world)
+    rec = RecordingRanker()
+    nav = Navigator(planner="encomp", critic=rec)
+    nav.reset(MissionContext.from_scenario(scenario, sim.config.dt_s, seed))
     step = sim.last
-    limit = sc.time_limit_s if max_s is None else min(max_s, sc.time_limit_s)
-    n_exposed = n = 0
-    per = int(round(1.0 / sim.config.dt_s))
-    # detection does not end the episode here, so exposure is measured over the whole drive
-    def over(st):
-        return st.goal_reached or st.collided or st.t_s >= limit
-
-    while not over(step):
-        pose = step.odom.pose
-        scan = sim.scan()
-        mb.add_scan(scan.points_sensor, pose)
-        threat_xy = np.array([t.position_at(0.0)[0] for t in sc.threats])  # the prior: known posts
-        mm = mb.maps(threat_xy)
-        cands = candidates(pose, sc.goal_xy)
-        ok = [c for c in cands if feasible(mm, c)]  # both selectors choose among the same feasible set
-        cands = ok or cands
-        if selector == "phi":
-            best = int(np.argmin([phi_cost(mm, c) for c in cands]))
-        else:
-            st = critic.observe(mm, pose, sc.goal_xy)
-            best = critic.rank(st, cands).best
-        for _ in range(per):
-            v, w = action_from_path(cands[best], step.odom.pose, speed_mps=1.0)
-            step = sim.step(v, w)
-            n += 1
-            n_exposed += step.exposed
-            if over(step):
-                break
-    success = bool(step.goal_reached and not step.collided and not step.detected)
-    return dict(scenario=name, seed=seed, selector=selector, success=success, exposure=n_exposed / max(n, 1),
-                collided=bool(step.collided), detected=bool(step.detected), reached=bool(step.goal_reached),
-                t_s=float(step.t_s))
+    n = int(round(warm_s / sim.config.dt_s)) + 1
+    for k in range(n):
+        nav.act(Observation(step.t_s, step.odom, step.gps, sim.scan(), step.detections_xy))
+        if k < n - 1:
+            step = sim.step(0.0, 0.0)
+    return rec, nav
 
 
-def _ci_mean(x):
+def pursuit(path: np.ndarray, pose: Pose2, speed_mps: float, lookahead_m: float = 1.5) -> tuple[float, float]:
+    """(v, ω) toward the point ``lookahead_m`` along ``path`` past the robot's projection on it."""
+    a, b = path[:-1], path[1:]
+    ab = b - a
+    L = np.hypot(ab[:, 0], ab[:, 1])
+    t = np.clip(((pose.xy - a) * ab).sum(1) / np.maximum(L ** 2, 1e-12), 0.0, 1.0)
+    proj = a + t[:, None] * ab
+    k = int(np.argmin(np.hypot(*(proj - pose.xy).T)))
+    s = np.r_[0.0, np.cumsum(L)]
+    s_t = min(s[k] + t[k] * L[k] + lookahead_m, s[-1])
+    tgt = np.array([np.interp(s_t, s, path[:, 0]), np.interp(s_t, s, path[:, 1])])
+    err = float(wrap_angle(math.atan2(tgt[1] - pose.y_m, tgt[0] - pose.x_m) - pose.yaw_rad))
+    w = float(np.clip(2.0 * err, -1.5, 1.5))
+    v = 0.0 if abs(err) > 1.0 else speed_mps * math.cos(err) ** 2
+    return v, w
+
+
+def drive(scenario, seed: int, world, path: np.ndarray, speed_mps: float = 1.0, max_s: float | None = None) -> dict:
+    """Pure pursuit along ``path`` on the true pose; ground-truth outcome."""
+    from encomp.sim import Simulator
+
+    sim = Simulator(scenario, seed=seed, world=world)
+    step = sim.last
+    limit = scenario.time_limit_s if max_s is None else min(max_s, scenario.time_limit_s)
+    end = np.asarray(path[-1], dtype=np.float64)
+    n = n_exp = 0
+    while not (step.goal_reached or step.collided or step.t_s >= limit):
+        if np.hypot(*(step.pose.xy - end)) < 0.3:
+            break  # end of the path short of the goal (a snapped goal): stop there
+        v, w = pursuit(path, step.pose, speed_mps)
+        step = sim.step(v, w)
+        n += 1
+        n_exp += bool(step.exposed)
+    return dict(exposure=n_exp / max(n, 1), reached=bool(step.goal_reached), collided=bool(step.collided),
+                detected=bool(step.detected), t_s=float(step.t_s),
+                success=bool(step.goal_reached and not step.collided and not step.detected))
+
+
+def run_episode(name: str, seed: int, critic, jitter_m: float = 4.0, warm_s: float = 1.0,
+                tolerance: float = 0.1, max_s: float | None = None, _cache: dict = {}) -> list[dict]:
+    """One episode: one candidate set, one open-loop drive per distinct choice; a row per selector."""
+    from encomp.pipeline import GatedCritic
+    from encomp.sim import World, load_scenario
+
+    if name not in _cache:
+        sc0 = load_scenario(name)
+        _cache[name] = (sc0, World(sc0))
+    sc0, world = _cache[name]
+    sc = replace(sc0, start=jittered_start(sc0, world, np.random.default_rng([seed, 31]), jitter_m))
+    t0 = time.perf_counter()
+    rec, nav = decision(sc, seed, world, warm_s)
+    if rec.state is None or not rec.candidates:
+        return [dict(scenario=name, seed=seed, selector=s, error="no candidates") for s in SELECTORS]
+    cands, st = rec.candidates, rec.state
+    cost = np.array([c.cost for c in cands])
+    scores = {"phi": -cost,
+              "critic": GatedCritic(critic, math.inf).rank(st, cands),
+              "gated": GatedCritic(critic, tolerance).rank(st, cands)}
+    plan_s = time.perf_counter() - t0
+    rows, done = [], {}
+    for sel in SELECTORS:
+        k = int(np.argmax(scores[sel]))
+        if k not in done:
+            done[k] = drive(sc, seed, world, np.asarray(cands[k].points_m, dtype=np.float64), max_s=max_s)
+        rows.append(dict(scenario=name, seed=seed, selector=sel, chosen=k, n_candidates=len(cands),
+                         chosen_cost_ratio=float(cost[k] / cost.min()), same_as_phi=bool(k == int(np.argmax(-cost))),
+                         start=list(sc.start.as_array()), plan_s=round(plan_s, 2), **done[k]))
+    return rows
+
+
+# ------------------------------------------------------------------------ statistics
+def _t95(n: int) -> float:
+    from scipy import stats
+
+    return float(stats.t.ppf(0.975, n - 1)) if n > 1 else float("nan")
+
+
+def _ci_mean(x) -> list[float]:
     x = np.asarray(x, float)
     if len(x) < 2:
         return [float(x.mean()) if len(x) else float("nan")] * 3
-    h = 1.96 * x.std(ddof=1) / math.sqrt(len(x))
+    h = _t95(len(x)) * x.std(ddof=1) / math.sqrt(len(x))
     return [float(x.mean()), float(x.mean() - h), float(x.mean() + h)]
 
 
-def _wilson(k, n):
+def _wilson(k: int, n: int) -> list[float]:
     if n == 0:
         return [float("nan")] * 3
-    p = k / n
-    z = 1.96
+    p, z = k / n, 1.96
     d = 1 + z * z / n
     c = (p + z * z / (2 * n)) / d
     h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
@@ -138,51 +186,66 @@ def _wilson(k, n):
 
 
 def summarize(rows: list[dict]) -> dict:
-    summary = {}
-    for sel in sorted({r["selector"] for r in rows}):
-        rs = [r for r in rows if r["selector"] == sel]
-        summary[sel] = dict(n=len(rs), exposure_mean_ci95=_ci_mean([r["exposure"] for r in rs]),
-                            success_rate_ci95=_wilson(sum(r["success"] for r in rs), len(rs)),
-                            reached_rate_ci95=_wilson(sum(r["reached"] for r in rs), len(rs)))
-    return summary
+    """Per selector (all scenarios and per scenario): exposure mean [95 % t-interval], success /
+    reached / detected / collided rates [Wilson 95 %], and the paired exposure and success
+    difference against ``phi`` (same episode, same candidates)."""
+    rows = [r for r in rows if "error" not in r]
+    out = {}
+    for scope in ["all"] + sorted({r["scenario"] for r in rows}):
+        rs = [r for r in rows if scope == "all" or r["scenario"] == scope]
+        phi = {(r["scenario"], r["seed"]): r for r in rs if r["selector"] == "phi"}
+        block = {}
+        for sel in [s for s in SELECTORS if any(r["selector"] == s for r in rs)]:
+            x = [r for r in rs if r["selector"] == sel]
+            n = len(x)
+            b = dict(n=n, exposure_mean_ci95=_ci_mean([r["exposure"] for r in x]))
+            for k in ("success", "reached", "detected", "collided", "same_as_phi"):
+                b[f"{k}_rate_ci95"] = _wilson(sum(bool(r[k]) for r in x), n)
+            pair = [(r, phi[(r["scenario"], r["seed"])]) for r in x if (r["scenario"], r["seed"]) in phi]
+            if sel != "phi" and pair:
+                b["exposure_minus_phi_ci95"] = _ci_mean([a["exposure"] - p["exposure"] for a, p in pair])
+                b["success_minus_phi_ci95"] = _ci_mean([float(a["success"]) - float(p["success"]) for a, p in pair])
+            block[sel] = b
+        out[scope] = block
+    return out
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m encomp.critic_eval")
-    ap.add_argument("--episodes", type=int, default=10, help="seeds per scenario")
+    ap = argparse.ArgumentParser(prog="python -m encomp.critic_eval", description=__doc__.split("\n")[0])
+    ap.add_argument("--episodes", type=int, default=10, help="seeds per scenario (0..N-1)")
     ap.add_argument("--scenarios", default="urban,forest,mixed")
-    ap.add_argument("--selectors", default="phi,critic")
     ap.add_argument("--critic", default=None, help="critic.json (default: the shipped one)")
-    ap.add_argument("--out", required=True, help="JSONL of episodes (appended; finished episodes are skipped)")
-    ap.add_argument("--max-s", type=float, default=None)
+    ap.add_argument("--out", required=True, help="JSONL of rows (appended; finished episodes are skipped)")
+    ap.add_argument("--jitter-m", type=float, default=4.0)
+    ap.add_argument("--max-s", type=float, default=None, help="cap on each drive's simulated time, s")
     a = ap.parse_args(argv)
-    from pathlib import Path
+    import torch
 
     from learned.critic import Critic, load_default_critic
 
-    import torch
-
     torch.set_num_threads(1)  # batch-1 inference: one thread is fastest and leaves a core to the sim
-    sels = a.selectors.split(",")
-    critic = None
-    if "critic" in sels:
-        critic = Critic.from_checkpoint(a.critic) if a.critic else load_default_critic()
+    critic = Critic.from_checkpoint(a.critic) if a.critic else load_default_critic()
     out = Path(a.out)
     rows = [json.loads(l) for l in out.read_text().splitlines() if l.strip()] if out.exists() else []
-    done = {(r["scenario"], r["seed"], r["selector"]) for r in rows}
+    done = {(r["scenario"], r["seed"]) for r in rows}
     for seed in range(a.episodes):
         for name in a.scenarios.split(","):
-            for sel in sels:
-                if (name, seed, sel) in done:
-                    continue
-                t0 = time.time()
-                r = run_episode(name, seed, sel, critic, a.max_s)
+            if (name, seed) in done:
+                continue
+            t0 = time.time()
+            new = run_episode(name, seed, critic, a.jitter_m, max_s=a.max_s)
+            for r in new:
                 r["wall_s"] = round(time.time() - t0, 1)
-                rows.append(r)
-                with open(out, "a") as f:
-                    f.write(json.dumps(r) + "\n")
-                print(json.dumps(r), flush=True)
-    print(json.dumps(summarize(rows), indent=1))
+            rows += new
+            with open(out, "a") as f:
+                f.writelines(json.dumps(r) + "\n" for r in new)
+            print(json.dumps([{k: r.get(k) for k in ("scenario", "seed", "selector", "chosen", "exposure", "success")}
+                              for r in new]), flush=True)
+    summary = summarize(rows)
+    from learned.checkpoint import atomic_write_text
+
+    atomic_write_text(out.with_suffix(".summary.json"), json.dumps(summary, indent=1) + "\n")
+    print(json.dumps(summary["all"], indent=1))
     return 0
 
 

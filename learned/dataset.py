@@ -97,11 +97,15 @@ class LogSource:
         maps_at: ``maps_at(t) -> MultiMap``: world maps of step ``t`` (perception + ATAVE,
             fused up to ``t``). Called with non-decreasing ``t``.
         name: for messages.
+        action_poses: optional ``(T, 3)`` odometry poses at the same steps: the actions come
+            from their relative motion (odometry is smooth over a decision period; a GPS-corrected
+            estimate can jump). Default: ``poses``.
     """
 
     poses: np.ndarray
     maps_at: Callable[[int], MultiMap]
     name: str = "log"
+    action_poses: np.ndarray | None = None
 
 
 @dataclass
@@ -184,6 +188,10 @@ def build_dataset(logs: Iterable[LogSource], cfg: BuildConfig, rng: np.random.Ge
             raise InputError(f"log '{log.name}': poses must have shape (T, 3), got {poses.shape}")
         if not np.all(np.isfinite(poses)):
             raise InputError(f"log '{log.name}': poses hold NaN or infinite values")
+        apos = poses if log.action_poses is None else np.asarray(log.action_poses, dtype=np.float64)
+        if apos.shape != poses.shape or not np.all(np.isfinite(apos)):
+            raise InputError(f"log '{log.name}': action_poses must be finite with the shape of poses {poses.shape}, "
+                             f"got {apos.shape}")
         segs = _segments(poses, cfg, rng)
         if not segs:
             if progress:
@@ -212,7 +220,8 @@ def build_dataset(logs: Iterable[LogSource], cfg: BuildConfig, rng: np.random.Ge
                 maps.append(robot_centric_crop(mm, pose, spec, transform=s["A"]).astype(np.float16))
                 if t < s["tg"]:
                     nxt = Pose2.from_array(poses[t + 1])
-                    a = action_from_poses(pose, nxt, cfg.decision_dt_s)
+                    a = action_from_poses(Pose2.from_array(apos[t]), Pose2.from_array(apos[t + 1]),
+                                          cfg.decision_dt_s)
                     goal = poses[s["tg"], :2]
                     rt = reward_terms(mm, pose, nxt, a, goal, cfg.decision_dt_s, cfg.rewards, transform=s["A"])
                     s["rows"].append(dict(t=t, action=a.as_array(), terms=rt.as_array(),

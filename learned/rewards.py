@@ -6,7 +6,9 @@
   executing ``a`` for one decision period (unicycle arc, robot disc),
 * threat ``−λ_t Σ_cells T_ij · 1[cell ∈ ξ(s)]`` over the cells the robot occupies in ``s``,
 * goal ``λ_g (d(s, g) − d(s', g))``,
-* collision ``−λ_o`` if a swept cell's height above the local ground exceeds ``h_max``.
+* collision ``−λ_o`` if the swept arc crosses a cell the perception marks not traversable
+  (``traversable`` == 0: already inflated by the robot radius, so the centre line is tested), or,
+  on maps without that layer, if a swept cell's height above the local ground exceeds ``h_max``.
 
 Where the paper is loose: the cover term reads the ``shelter`` layer when the
 map has it (cover spread around cover objects, per DESIGN.md: raw cover density
@@ -45,6 +47,8 @@ class RewardConfig:
     robot_radius_m: float = 0.3
     cover_layers: tuple[str, ...] = ("shelter", "cover")
     threat_layers: tuple[str, ...] = ("tau", "threat", "belief")
+    #: perception's traversability layer (1 free, 0 blocked, NaN unknown); "" = height rule only
+    collision_layer: str = "traversable"
 
     def __post_init__(self) -> None:
         check_fields(self, lambda_cover=non_negative, lambda_threat=non_negative, lambda_goal=non_negative,
@@ -133,7 +137,12 @@ def reward_terms(mm: MultiMap, pose: Pose2, next_pose: Pose2, action, goal_xy, d
     c_vals = _cells_values(mm, cover, swept, cfg.robot_radius_m, transform)
     t_vals = _cells_values(mm, threat, pose.xy[None], cfg.robot_radius_m, transform)
     collision = 0.0
-    if "height" in mm:
+    if cfg.collision_layer and cfg.collision_layer in mm:
+        tr = np.asarray(mm[cfg.collision_layer], dtype=np.float64)
+        vals = _cells_values(mm, tr, swept, 0.0, transform)
+        if np.any(vals[np.isfinite(vals)] < 0.5):
+            collision = -cfg.lambda_collision
+    elif "height" in mm:
         h = np.asarray(mm["height"], dtype=np.float64)
         h_vals = _cells_values(mm, h, swept, cfg.robot_radius_m, transform)
         ground = local_ground_m(mm, pose.xy, transform=transform)

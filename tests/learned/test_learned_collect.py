@@ -29,6 +29,9 @@ def test_raw_log_contents(raw_dir):
         assert T == 121 and f["odom/pose"].shape == (T, 3) and f["cmd"].shape == (T, 2)
         assert len(f["scans/step"]) == 13 and f["scans/offsets"][-1] == len(f["scans/points"])
         assert f["threats/xy"].shape[:2][0] == T
+        assert f.attrs["format_version"] == 2
+        assert f["scans/origin_world"].shape == (13, 3) and len(f["detections/offsets"]) == T + 1
+        assert f["detections/offsets"][-1] == len(f["detections/xy"])
         assert np.all(f["cmd"][:, 0] >= 0) and np.all(f["cmd"][:, 0] <= 2.0)
     assert not list(raw_dir.glob(".*tmp*"))  # no temporary files left behind
 
@@ -44,8 +47,10 @@ def test_build_from_raw_logs(raw_dir):
     src = raw_log_sources(raw_dir)
     log = src[0]()
     assert log.poses.shape == (13, 3)
+    assert log.action_poses.shape == (13, 3)  # odometry: actions come from its relative motion
     mm = log.maps_at(3)
-    assert {"height", "cover", "shelter", "tau"} <= set(mm.layers)
+    # the Navigator's layers: perception (height, cover, shelter, traversable, ground) + ATAVE (belief, tau, phi)
+    assert {"height", "cover", "shelter", "traversable", "ground", "belief", "tau", "phi"} <= set(mm.layers)
     cfg = BuildConfig(obs_spec=TINY_SPEC, goal_min_m=2.0, goal_max_m=10.0, segments_per_log=3)
     ds = build_dataset([log], cfg, np.random.default_rng(0))
     assert len(ds) > 0 and np.all(np.isfinite(ds.reward))
@@ -58,3 +63,38 @@ def test_bad_collect_inputs(tmp_path):
         collect(tmp_path, 0)
     with pytest.raises(InputError, match="no raw logs"):
         raw_log_sources(tmp_path)
+
+
+def test_maps_equal_the_navigators(raw_dir):
+    """The build's maps are the Navigator's: replaying the log through LogReplay twice gives
+    identical layers, and they equal a Navigator driven by hand on the same observations."""
+    from encomp.collect import LogReplay, RawLog
+    from encomp.pipeline import threat_layers
+
+    log = RawLog.read(raw_dir / "world-00000.h5")
+    a = LogReplay(log).maps_at(20)
+    ref = LogReplay(log)
+    nav = ref.nav
+    for i in range(21):  # the Navigator's act() order: localize, perceive every 2nd cycle with a scan
+        obs = ref._observation(i)
+        nav._localize(obs)
+        if obs.scan is not None and nav.k % nav.config.perceive_every == 0:
+            nav._perceive(obs)
+        nav.k += 1
+    maps = nav.fused.to_multimap(tuple(nav.goal))
+    nav._update_belief(obs, maps)
+    b, _ = threat_layers(maps, nav.belief.p, None, nav._atave)
+    for name in ("height", "cover", "tau", "belief"):
+        np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]))
+    assert np.nanmax(a["height"]) > np.nanmin(a["height"])  # the scans were fused
+
+
+def test_old_raw_log_format_is_refused(raw_dir, tmp_path):
+    import shutil
+
+    p = tmp_path / "world-00000.h5"
+    shutil.copy(raw_dir / "world-00000.h5", p)
+    with h5py.File(p, "r+") as f:
+        f.attrs["format_version"] = 1
+    with pytest.raises(InputError, match="format_version 1"):
+        raw_log_sources(tmp_path)[0]()

@@ -119,3 +119,27 @@ def test_crop_is_robot_centric():
     assert np.argwhere(facing_east[0] > 0).tolist() == [[13, 8]]  # 5.5 m ahead, 0.5 m left
     # facing north, that cell is 0.5 m ahead and 5.5 m to the right (-y)
     assert np.argwhere(facing_north[0] > 0).tolist() == [[8, 2]]
+
+
+def test_collision_reads_the_traversability_layer():
+    """With perception's ``traversable`` layer, a swept cell marked 0 is a collision; NaN (unknown) is not."""
+    import numpy as np
+
+    from encomp.geometry import Pose2
+    from encomp.grid import GridSpec
+    from encomp.maps import MultiMap
+    from learned.rewards import RewardConfig, reward_terms
+
+    g = GridSpec(0.0, 0.0, 0.5, (40, 40))
+    trav = np.ones(g.shape)
+    trav[g.world_to_cell(np.array([11.0, 10.0]))[0], :] = 0.0  # a wall 1 m ahead
+    base = dict(cover=np.zeros(g.shape), tau=np.zeros(g.shape), height=np.zeros(g.shape))
+    p0, p1 = Pose2(10.0, 10.0, 0.0), Pose2(11.5, 10.0, 0.0)
+    hit = reward_terms(MultiMap(g, dict(base, traversable=trav)), p0, p1, (1.5, 0.0), (15.0, 10.0), 1.0)
+    assert hit.collision == -5.0
+    unknown = np.where(trav == 0, np.nan, trav)
+    free = reward_terms(MultiMap(g, dict(base, traversable=unknown)), p0, p1, (1.5, 0.0), (15.0, 10.0), 1.0)
+    assert free.collision == 0.0
+    # without the layer: the height rule (flat ground: no collision)
+    legacy = reward_terms(MultiMap(g, base), p0, p1, (1.5, 0.0), (15.0, 10.0), 1.0, RewardConfig(collision_layer=""))
+    assert legacy.collision == 0.0
