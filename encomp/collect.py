@@ -417,7 +417,12 @@ class LogReplay:
         return obs
 
     def maps_at(self, i: int):
-        """The Navigator's planning maps at cycle ``i`` (perception layers + belief, τ, φ)."""
+        """The Navigator's planning maps at cycle ``i`` (perception layers + belief, τ, φ), plus
+        ``traversable_scan``: the traversability of cycle ``i``'s scan alone (same perception, same
+        grid) for the collision reward. Fused over scans taken at pose estimates ~1 m apart, the
+        Navigator's own ``traversable`` marked 42 % of the swept arcs of a log blocked where the
+        robot drove without a collision; one scan registered at one pose is self-consistent (0 %)."""
+        from encomp.perception import FusedMap
         from encomp.pipeline import threat_layers
 
         obs = self.advance(i) if i > self.i else self._observation(i)
@@ -425,6 +430,18 @@ class LogReplay:
         maps = nav.fused.to_multimap(tuple(nav.goal))
         nav._update_belief(obs, maps)
         maps, _ = threat_layers(maps, nav.belief.p, None, nav._atave)
+        if obs.scan is not None:
+            fused, g = nav.fused, nav.fused.grid
+            half = 0.5 * fused.n * fused.resolution_m
+            one = FusedMap(2 * half, fused.resolution_m, fused.config, recenter_m=fused.recenter_m,
+                           center_xy_m=(g.x_min_m + half, g.y_min_m + half))
+            nav.fused = one  # the Navigator's own _perceive (same transform and perception) into a fresh map
+            try:
+                nav._perceive(obs)
+            finally:
+                nav.fused = fused
+            if one.grid.same_as(g):
+                maps = maps.with_layers(traversable_scan=one.to_multimap()["traversable"])
         return maps
 
 

@@ -27,8 +27,9 @@ machine does not afford for 30+ episodes × 3 selectors):
    sight), detection, collision, goal. ``success`` = goal reached, no collision, never
    detected (the paper's).
 
-Run: ``python -m encomp.critic_eval --episodes 10 --out FILE.jsonl`` (appends; finished
-episodes are skipped, so it resumes); the summary (means with 95 % intervals, paired
+Run: ``python -m encomp.critic_eval --episodes 10 --out FILE.jsonl [--cache DIR]`` (appends;
+finished episodes are skipped, so it resumes; ``--cache`` keeps the candidate sets and drive
+outcomes, so a second critic is scored on the same decisions); the summary (means with 95 % intervals, paired
 differences against ``phi``) is printed and written next to it as ``FILE.summary.json``.
 """
 from __future__ import annotations
@@ -128,36 +129,103 @@ def drive(scenario, seed: int, world, path: np.ndarray, speed_mps: float = 1.0, 
                 success=bool(step.goal_reached and not step.collided and not step.detected))
 
 
+class _CachedObservation:
+    """A critic whose ``observe`` returns a stored state (so :class:`GatedCritic` runs unchanged)."""
+
+    def __init__(self, critic, state):
+        self.critic, self.state = critic, state
+
+    def observe(self, maps, pose, goal_xy):
+        return self.state
+
+    def rank(self, state, paths):
+        return self.critic.rank(state, paths)
+
+
+def _decide_cached(name: str, seed: int, sc, world, warm_s: float, cache: Path | None, spec) -> dict:
+    """The episode's candidate set and the critic's view of it (from ``cache`` when stored there)."""
+    from learned.observe import goal_vector, robot_centric_crop
+
+    f = cache / f"{name}-{seed:03d}.npz" if cache else None
+    if f is not None and f.exists():
+        z = np.load(f, allow_pickle=False)
+        if json.loads(str(z["obs_spec"])) != spec.to_dict():
+            raise ValueError(f"{f}: stored with another observation spec; use a new --cache")
+        n = int(z["n"])
+        return dict(crop=z["crop"], goal_r=z["goal_r"], pose=Pose2.from_array(z["pose"]), cost=z["cost"],
+                    paths=[z[f"path{k}"] for k in range(n)], plan_s=float(z["plan_s"]))
+    t0 = time.perf_counter()
+    rec, _ = decision(sc, seed, world, warm_s)
+    if rec.state is None or not rec.candidates:
+        return {}
+    st = rec.state
+    out = dict(crop=robot_centric_crop(st.maps, st.pose, spec), goal_r=goal_vector(st.pose, st.goal_xy),
+               pose=st.pose, cost=np.array([c.cost for c in rec.candidates]),
+               paths=[np.asarray(c.points_m, dtype=np.float64) for c in rec.candidates],
+               plan_s=time.perf_counter() - t0)
+    if f is not None:
+        f.parent.mkdir(parents=True, exist_ok=True)
+        tmp = f.with_name(f".{f.stem}.tmp.npz")
+        np.savez(tmp, crop=out["crop"], goal_r=out["goal_r"], pose=st.pose.as_array(), cost=out["cost"],
+                 n=len(out["paths"]), plan_s=out["plan_s"], obs_spec=json.dumps(spec.to_dict()),
+                 **{f"path{k}": p for k, p in enumerate(out["paths"])})
+        tmp.replace(f)
+    return out
+
+
 def run_episode(name: str, seed: int, critic, jitter_m: float = 4.0, warm_s: float = 1.0,
-                tolerance: float = 0.1, max_s: float | None = None, _cache: dict = {}) -> list[dict]:
-    """One episode: one candidate set, one open-loop drive per distinct choice; a row per selector."""
+                tolerance: float = 0.1, max_s: float | None = None, cache: str | Path | None = None,
+                _worlds: dict = {}) -> list[dict]:
+    """One episode: one candidate set, one open-loop drive per distinct choice; a row per selector.
+
+    ``cache``: a folder keeping each episode's candidate set and critic state (``.npz``)
+    and each drive's outcome (``.json``), so another critic is evaluated on the same
+    decisions without rerunning the Navigator or repeating a drive."""
     from encomp.pipeline import GatedCritic
     from encomp.sim import World, load_scenario
+    from learned.critic import CriticState
 
-    if name not in _cache:
+    if name not in _worlds:
         sc0 = load_scenario(name)
-        _cache[name] = (sc0, World(sc0))
-    sc0, world = _cache[name]
+        _worlds[name] = (sc0, World(sc0))
+    sc0, world = _worlds[name]
     sc = replace(sc0, start=jittered_start(sc0, world, np.random.default_rng([seed, 31]), jitter_m))
-    t0 = time.perf_counter()
-    rec, nav = decision(sc, seed, world, warm_s)
-    if rec.state is None or not rec.candidates:
+    cache = Path(cache) if cache else None
+    d = _decide_cached(name, seed, sc, world, warm_s, cache, critic.obs_spec)
+    if not d:
         return [dict(scenario=name, seed=seed, selector=s, error="no candidates") for s in SELECTORS]
-    cands, st = rec.candidates, rec.state
-    cost = np.array([c.cost for c in cands])
+    state = CriticState(np.asarray(d["crop"], np.float32), np.asarray(d["goal_r"], np.float32), d["pose"])
+    cands = [_Cand(p, c) for p, c in zip(d["paths"], d["cost"])]
+    view = _CachedObservation(critic, state)
+    cost = np.asarray(d["cost"], dtype=np.float64)
+    from planners.registry import RankState
+
+    rs = RankState(None, d["pose"], np.zeros(2))  # the stored critic state stands for the maps
     scores = {"phi": -cost,
-              "critic": GatedCritic(critic, math.inf).rank(st, cands),
-              "gated": GatedCritic(critic, tolerance).rank(st, cands)}
-    plan_s = time.perf_counter() - t0
+              "critic": GatedCritic(view, math.inf).rank(rs, cands),
+              "gated": GatedCritic(view, tolerance).rank(rs, cands)}
     rows, done = [], {}
     for sel in SELECTORS:
         k = int(np.argmax(scores[sel]))
         if k not in done:
-            done[k] = drive(sc, seed, world, np.asarray(cands[k].points_m, dtype=np.float64), max_s=max_s)
+            fd = cache / f"{name}-{seed:03d}-c{k:02d}-{max_s}.json" if cache else None
+            if fd is not None and fd.exists():
+                done[k] = json.loads(fd.read_text())
+            else:
+                done[k] = drive(sc, seed, world, d["paths"][k], max_s=max_s)
+                if fd is not None:
+                    from learned.checkpoint import atomic_write_text
+
+                    atomic_write_text(fd, json.dumps(done[k]))
         rows.append(dict(scenario=name, seed=seed, selector=sel, chosen=k, n_candidates=len(cands),
                          chosen_cost_ratio=float(cost[k] / cost.min()), same_as_phi=bool(k == int(np.argmax(-cost))),
-                         start=list(sc.start.as_array()), plan_s=round(plan_s, 2), **done[k]))
+                         start=[float(v) for v in sc.start.as_array()], plan_s=round(float(d["plan_s"]), 2), **done[k]))
     return rows
+
+
+class _Cand:
+    def __init__(self, points_m, cost):
+        self.points_m, self.cost = np.asarray(points_m, dtype=np.float64), float(cost)
 
 
 # ------------------------------------------------------------------------ statistics
@@ -218,6 +286,7 @@ def main(argv=None) -> int:
     ap.add_argument("--out", required=True, help="JSONL of rows (appended; finished episodes are skipped)")
     ap.add_argument("--jitter-m", type=float, default=4.0)
     ap.add_argument("--max-s", type=float, default=None, help="cap on each drive's simulated time, s")
+    ap.add_argument("--cache", default=None, help="folder for candidate sets and drive outcomes (reused across critics)")
     a = ap.parse_args(argv)
     import torch
 
@@ -233,7 +302,7 @@ def main(argv=None) -> int:
             if (name, seed) in done:
                 continue
             t0 = time.time()
-            new = run_episode(name, seed, critic, a.jitter_m, max_s=a.max_s)
+            new = run_episode(name, seed, critic, a.jitter_m, max_s=a.max_s, cache=a.cache)
             for r in new:
                 r["wall_s"] = round(time.time() - t0, 1)
             rows += new

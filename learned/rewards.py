@@ -7,7 +7,8 @@
 * threat ``−λ_t Σ_cells T_ij · 1[cell ∈ ξ(s)]`` over the cells the robot occupies in ``s``,
 * goal ``λ_g (d(s, g) − d(s', g))``,
 * collision ``−λ_o`` if the swept arc crosses a cell the perception marks not traversable
-  (``traversable`` == 0: already inflated by the robot radius, so the centre line is tested), or,
+  (``traversable_scan`` or ``traversable`` == 0: already inflated by the robot radius, so the
+  centre line is tested), or,
   on maps without that layer, if a swept cell's height above the local ground exceeds ``h_max``.
 
 Where the paper is loose: the cover term reads the ``shelter`` layer when the
@@ -47,19 +48,22 @@ class RewardConfig:
     robot_radius_m: float = 0.3
     cover_layers: tuple[str, ...] = ("shelter", "cover")
     threat_layers: tuple[str, ...] = ("tau", "threat", "belief")
-    #: perception's traversability layer (1 free, 0 blocked, NaN unknown); "" = height rule only
-    collision_layer: str = "traversable"
+    #: traversability layers (1 free, 0 blocked, NaN unknown), first present wins; () = height rule only.
+    #: ``traversable_scan`` (the latest scan alone, see encomp.collect.LogReplay) before the fused one.
+    collision_layers: tuple[str, ...] = ("traversable_scan", "traversable")
 
     def __post_init__(self) -> None:
         check_fields(self, lambda_cover=non_negative, lambda_threat=non_negative, lambda_goal=non_negative,
                      lambda_collision=non_negative, h_max_m=positive, robot_radius_m=positive)
         object.__setattr__(self, "cover_layers", tuple(self.cover_layers))
         object.__setattr__(self, "threat_layers", tuple(self.threat_layers))
+        object.__setattr__(self, "collision_layers", tuple(self.collision_layers))
 
     def to_dict(self) -> dict:
         d = asdict(self)
         d["cover_layers"] = list(self.cover_layers)
         d["threat_layers"] = list(self.threat_layers)
+        d["collision_layers"] = list(self.collision_layers)
         return d
 
 
@@ -137,8 +141,9 @@ def reward_terms(mm: MultiMap, pose: Pose2, next_pose: Pose2, action, goal_xy, d
     c_vals = _cells_values(mm, cover, swept, cfg.robot_radius_m, transform)
     t_vals = _cells_values(mm, threat, pose.xy[None], cfg.robot_radius_m, transform)
     collision = 0.0
-    if cfg.collision_layer and cfg.collision_layer in mm:
-        tr = np.asarray(mm[cfg.collision_layer], dtype=np.float64)
+    trav_name = next((n for n in cfg.collision_layers if n in mm), None)
+    if trav_name is not None:
+        tr = np.asarray(mm[trav_name], dtype=np.float64)
         vals = _cells_values(mm, tr, swept, 0.0, transform)
         if np.any(vals[np.isfinite(vals)] < 0.5):
             collision = -cfg.lambda_collision

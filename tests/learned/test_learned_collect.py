@@ -50,7 +50,8 @@ def test_build_from_raw_logs(raw_dir):
     assert log.action_poses.shape == (13, 3)  # odometry: actions come from its relative motion
     mm = log.maps_at(3)
     # the Navigator's layers: perception (height, cover, shelter, traversable, ground) + ATAVE (belief, tau, phi)
-    assert {"height", "cover", "shelter", "traversable", "ground", "belief", "tau", "phi"} <= set(mm.layers)
+    assert {"height", "cover", "shelter", "traversable", "ground", "belief", "tau", "phi",
+            "traversable_scan"} <= set(mm.layers)
     cfg = BuildConfig(obs_spec=TINY_SPEC, goal_min_m=2.0, goal_max_m=10.0, segments_per_log=3)
     ds = build_dataset([log], cfg, np.random.default_rng(0))
     assert len(ds) > 0 and np.all(np.isfinite(ds.reward))

@@ -140,6 +140,10 @@ def test_collision_reads_the_traversability_layer():
     unknown = np.where(trav == 0, np.nan, trav)
     free = reward_terms(MultiMap(g, dict(base, traversable=unknown)), p0, p1, (1.5, 0.0), (15.0, 10.0), 1.0)
     assert free.collision == 0.0
+    # the latest scan's layer wins over the fused one
+    both = reward_terms(MultiMap(g, dict(base, traversable=trav, traversable_scan=np.ones(g.shape))), p0, p1,
+                        (1.5, 0.0), (15.0, 10.0), 1.0)
+    assert both.collision == 0.0
     # without the layer: the height rule (flat ground: no collision)
-    legacy = reward_terms(MultiMap(g, base), p0, p1, (1.5, 0.0), (15.0, 10.0), 1.0, RewardConfig(collision_layer=""))
+    legacy = reward_terms(MultiMap(g, base), p0, p1, (1.5, 0.0), (15.0, 10.0), 1.0, RewardConfig(collision_layers=()))
     assert legacy.collision == 0.0
