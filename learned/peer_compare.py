@@ -165,13 +165,15 @@ def agreement(q_a: np.ndarray, q_b: np.ndarray, rng: np.random.Generator, k_subs
 
 
 def compare(dataset, ours: str | os.PathLike | None = None, steps: int | None = None, seed: int | None = None,
-            threads: int | None = None, progress: bool = False) -> dict:
+            threads: int | None = None, progress: bool = False, wait_s: float = 0.0) -> dict:
     """Train d3rlpy DiscreteCQL like our critic and compare both on the held-out transitions.
 
     Args:
         dataset: path (or :class:`~learned.dataset.OfflineDataset`) the critic ``ours`` was trained on.
         ours: our critic's ``critic.json`` (default: the shipped one).
         steps, seed: default to the ones recorded in ``ours``' training metadata.
+        wait_s: when ``ours`` does not exist yet (it trains side by side; give ``steps`` and
+            ``seed``), train the peer first and wait up to this long for it before evaluating.
     """
     if not d3rlpy_available():
         raise ImportError("d3rlpy is not installed: create the peer venv (see learned/README.md, 'Peer')")
@@ -186,16 +188,21 @@ def compare(dataset, ours: str | os.PathLike | None = None, steps: int | None = 
 
     if threads:
         torch.set_num_threads(threads)
+    from learned.spec import CQLConfig
+
     ours = Path(ours or DEFAULT_CHECKPOINT)
-    critic = Critic.from_checkpoint(ours)
-    meta = critic.meta.get("training", {})
+    later = not ours.exists() and wait_s > 0
+    if later and (steps is None or seed is None):
+        raise ValueError(f"{ours} does not exist yet: give steps and seed to train the peer first")
+    critic = None if later else Critic.from_checkpoint(ours)
+    meta = {} if later else critic.meta.get("training", {})
     steps = int(steps if steps is not None else meta.get("steps", 1500))
     seed = int(seed if seed is not None else meta.get("seed", 0))
     ds = dataset if not isinstance(dataset, (str, os.PathLike)) else load_dataset(dataset)
-    cfg = critic.config
+    cfg = CQLConfig() if later else critic.config  # the shipped critic uses the defaults (checked below)
     tr = Trainer(ds, cfg, TrainConfig(steps=max(steps, 1), seed=seed))
-    # the critic's own normalization (Trainer recomputes the same statistics from the same data)
-    tr.map_mean, tr.map_std = critic.files.map_mean, critic.files.map_std
+    if critic is not None:  # the critic's own normalization (Trainer computes the same from the same data)
+        tr.map_mean, tr.map_std = critic.files.map_mean, critic.files.map_std
     a_idx = cfg.action_space.nearest_index(ds.action).astype(np.int64)
     train_idx = np.sort(tr.train_idx.numpy())
     # episodes = training segments, rows in order (segment rows are contiguous in the file)
@@ -223,6 +230,15 @@ def compare(dataset, ours: str | os.PathLike | None = None, steps: int | None = 
     algo.fit(peer_ds, n_steps=steps, n_steps_per_epoch=steps, logger_adapter=NoopAdapterFactory(),
              show_progress=progress, save_interval=10 ** 9, experiment_name="encomp-peer", with_timestamp=False)
     train_s = time.perf_counter() - t0
+    if critic is None:
+        t_end = time.monotonic() + wait_s
+        while not ours.exists() and time.monotonic() < t_end:
+            time.sleep(10.0)
+        critic = Critic.from_checkpoint(ours)
+        if critic.config != cfg or critic.meta.get("training", {}).get("seed", seed) != seed:
+            raise ValueError(f"{ours}: trained with another CQLConfig or seed than the peer")
+        if not (torch.allclose(critic.files.map_mean, tr.map_mean) and torch.allclose(critic.files.map_std, tr.map_std)):
+            raise ValueError(f"{ours}: normalization differs from the dataset's (another dataset?)")
     hold = tr.hold_idx.numpy()
     r, d, mc = ds.reward[hold].astype(np.float64), ds.done[hold].astype(np.float64), ds.mc_return[hold]
     q_ours, q_ours_n = _qmin_ours(critic.twin, tr, hold), _qmin_ours(critic.twin, tr, hold, nxt=True)
@@ -251,8 +267,10 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--threads", type=int, default=None)
     ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--wait-s", type=float, default=0.0,
+                    help="train the peer while --ours is still training; wait this long for it")
     a = ap.parse_args(argv)
-    res = compare(a.dataset, a.ours, a.steps, a.seed, a.threads, a.progress)
+    res = compare(a.dataset, a.ours, a.steps, a.seed, a.threads, a.progress, a.wait_s)
     from learned.checkpoint import atomic_write_text
 
     atomic_write_text(Path(a.out), json.dumps(res, indent=1) + "\n")

@@ -282,6 +282,8 @@ def train(dataset: str | os.PathLike | OfflineDataset, out_dir: str | os.PathLik
         fcsv.close()
         if bar is not None:
             bar.close()
+    if not last_eval:  # resumed at (or past) the last step: evaluate what is saved
+        last_eval = tr.evaluate()
     wall = wall_before + time.perf_counter() - t0
     training = dict(command=command, seed=tcfg.seed, steps=tr.step, dataset=ckpt_meta["dataset"],
                     n_transitions=len(ds), n_frames=int(len(ds.maps)), n_train=int(len(tr.train_idx)),
