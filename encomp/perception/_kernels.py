@@ -305,11 +305,14 @@ def grid_cells(x, y, x0, y0, d, nx, ny, snap):
 
 
 @nb.njit(cache=True)
-def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate):
+def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
+                n_band_ground, ground_dilutes):
     """Height, cover, ground and traversability layers from cell statistics.
 
     ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
     around blocked cells. See :func:`encomp.perception.layers.traversability`.
+    ``ground_dilutes`` False: cover is ``n_cover / (n_band − n_band_ground)``
+    (0 where the band holds ground points only), see ``CoverConfig.ground_dilutes``.
     """
     nx, ny = n_all.shape
     height = np.full((nx, ny), np.nan)
@@ -320,7 +323,11 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
             if n_all[i, j] > 0:
                 height[i, j] = zmax[i, j]
             if n_band[i, j] > 0:
-                cover[i, j] = n_cover[i, j] / n_band[i, j]
+                if ground_dilutes:
+                    cover[i, j] = n_cover[i, j] / n_band[i, j]
+                else:
+                    den = n_band[i, j] - n_band_ground[i, j]
+                    cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
             if g_n[i, j] > 0:
                 ground[i, j] = g_sum[i, j] / g_n[i, j]
     blocked = np.zeros((nx, ny), dtype=np.bool_)
@@ -529,10 +536,12 @@ def cluster_reduce(points, hag, labels, m):
 
 @nb.njit(cache=True)
 def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
-                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
+                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
     and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
+    Points with ``skip_band`` set do not enter the cover counts (their object's
+    footprint is stamped instead, see :func:`stamp_discs`).
     Returns the number of points outside."""
     n_out = 0
     for k in range(points.shape[0]):
@@ -555,7 +564,7 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
                     obst_max[i, j] = h
         else:
             n_out += 1
-        if band_h[k] <= band_m:
+        if band_h[k] <= band_m and not skip_band[k]:
             bi = i
             bj = j
             if is_cover[k] and push > 0.0:
@@ -569,6 +578,8 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
                 n_band[bi, bj] += 1
                 if is_cover[k]:
                     n_cover[bi, bj] += 1
+                elif is_ground[k]:
+                    n_band_ground[bi, bj] += 1
     return n_out
 
 
@@ -655,3 +666,154 @@ def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
             if g_n[pi, pj] > 0:
                 out[i, j] = g_sum[pi, pj] / g_n[pi, pj]
     return out
+
+
+@nb.njit(cache=True)
+def grid2_labels(x, y, cell_m):
+    """8-connected components of the ``cell_m`` xy cells occupied by points ``x, y``.
+
+    Returns ``(N,)`` int64 labels ``0..M-1`` and ``M``.
+    """
+    n = x.shape[0]
+    if n == 0:
+        return np.zeros(0, dtype=np.int64), 0
+    x0 = x.min()
+    y0 = y.min()
+    vi = np.empty(n, dtype=np.int64)
+    vj = np.empty(n, dtype=np.int64)
+    vk = np.zeros(n, dtype=np.int64)
+    mi = 0
+    mj = 0
+    for k in range(n):
+        vi[k] = int((x[k] - x0) / cell_m)
+        vj[k] = int((y[k] - y0) / cell_m)
+        mi = max(mi, vi[k])
+        mj = max(mj, vj[k])
+    lab = dense_voxel_labels(vi, vj, vk, mi + 1, mj + 1, 1)
+    return lab, int(lab.max()) + 1
+
+
+@nb.njit(cache=True)
+def circle_fits(x, y, lab, m, ox, oy, max_radius, rms_max, rms_rel, min_points):
+    """Algebraic (Kåsa) circle fit of each labelled xy point set, and whether it is a column.
+
+    Accepted (``ok``) when the set has ``min_points``, the radius is at most
+    ``max_radius`` with an RMS radial residual of at most ``rms_max + rms_rel·R``,
+    and the centre lies beyond the points as seen from the sensor ``(ox, oy)``
+    (a return is on the near face of a solid). Returns ``cx, cy, r, n, ok``.
+    """
+    cnt = np.zeros(m)
+    sx = np.zeros(m)
+    sy = np.zeros(m)
+    for k in range(x.shape[0]):
+        l = lab[k]
+        cnt[l] += 1.0
+        sx[l] += x[k]
+        sy[l] += y[k]
+    mx = sx / np.maximum(cnt, 1.0)
+    my = sy / np.maximum(cnt, 1.0)
+    suu = np.zeros(m)
+    svv = np.zeros(m)
+    suv = np.zeros(m)
+    su3 = np.zeros(m)
+    sv3 = np.zeros(m)
+    suvv = np.zeros(m)
+    svuu = np.zeros(m)
+    for k in range(x.shape[0]):
+        l = lab[k]
+        u = x[k] - mx[l]
+        v = y[k] - my[l]
+        suu[l] += u * u
+        svv[l] += v * v
+        suv[l] += u * v
+        su3[l] += u * u * u
+        sv3[l] += v * v * v
+        suvv[l] += u * v * v
+        svuu[l] += v * u * u
+    cx = np.full(m, np.nan)
+    cy = np.full(m, np.nan)
+    r = np.full(m, np.nan)
+    ok = np.zeros(m, dtype=np.bool_)
+    for l in range(m):
+        if cnt[l] < min_points:
+            continue
+        det = suu[l] * svv[l] - suv[l] * suv[l]
+        if det <= 1e-12 * (suu[l] + svv[l] + 1e-12) ** 2:
+            continue  # collinear: a wall face, not a column
+        b1 = 0.5 * (su3[l] + suvv[l])
+        b2 = 0.5 * (sv3[l] + svuu[l])
+        uc = (b1 * svv[l] - b2 * suv[l]) / det
+        vc = (suu[l] * b2 - suv[l] * b1) / det
+        r2 = uc * uc + vc * vc + (suu[l] + svv[l]) / cnt[l]
+        cx[l] = mx[l] + uc
+        cy[l] = my[l] + vc
+        r[l] = np.sqrt(r2)
+    res = np.zeros(m)
+    for k in range(x.shape[0]):
+        l = lab[k]
+        if np.isnan(r[l]):
+            continue
+        d = np.sqrt((x[k] - cx[l]) ** 2 + (y[k] - cy[l]) ** 2) - r[l]
+        res[l] += d * d
+    for l in range(m):
+        if np.isnan(r[l]) or r[l] > max_radius:
+            continue
+        rms = np.sqrt(res[l] / cnt[l])
+        if rms > rms_max + rms_rel * r[l]:
+            continue
+        near = np.hypot(mx[l] - ox, my[l] - oy)
+        if np.hypot(cx[l] - ox, cy[l] - oy) <= near:
+            continue
+        ok[l] = True
+    return cx, cy, r, cnt, ok
+
+
+@nb.njit(cache=True)
+def stamp_discs(cx, cy, r, weight, x0, y0, d, nx, ny, snap, min_fraction, n_band, n_cover):
+    """Add ``weight[k]`` cover points (numerator and denominator) to each cell whose
+    area is at least ``min_fraction`` inside disc ``k`` (4×4 sub-samples per cell;
+    the most covered cell when none reaches it). Returns the number of cells stamped."""
+    stamped = 0
+    for k in range(cx.shape[0]):
+        i_lo = int(np.floor((cx[k] - r[k] - x0) / d + snap))
+        i_hi = int(np.floor((cx[k] + r[k] - x0) / d + snap))
+        j_lo = int(np.floor((cy[k] - r[k] - y0) / d + snap))
+        j_hi = int(np.floor((cy[k] + r[k] - y0) / d + snap))
+        ni = i_hi - i_lo + 1
+        nj = j_hi - j_lo + 1
+        frac = np.zeros((ni, nj))
+        r2 = r[k] * r[k]
+        for a in range(ni):
+            for b in range(nj):
+                xs = x0 + (i_lo + a - snap) * d
+                ys = y0 + (j_lo + b - snap) * d
+                c = 0
+                for p in range(4):
+                    for q in range(4):
+                        dx = xs + (p + 0.5) * 0.25 * d - cx[k]
+                        dy = ys + (q + 0.5) * 0.25 * d - cy[k]
+                        if dx * dx + dy * dy <= r2:
+                            c += 1
+                frac[a, b] = c / 16.0
+        best = frac.max()
+        thr = min_fraction if best >= min_fraction else best
+        if thr <= 0.0:
+            thr = 1e-9
+            # a disc smaller than a sub-sample: its centre cell
+            a0 = int(np.floor((cx[k] - x0) / d + snap)) - i_lo
+            b0 = int(np.floor((cy[k] - y0) / d + snap)) - j_lo
+            frac[a0, b0] = 1.0
+        w = weight[k]
+        for a in range(ni):
+            ii = i_lo + a
+            if ii < 0 or ii >= nx:
+                continue
+            for b in range(nj):
+                jj = j_lo + b
+                if jj < 0 or jj >= ny:
+                    continue
+                if frac[a, b] >= thr:
+                    n_band[ii, jj] += w
+                    n_cover[ii, jj] += w
+                    stamped += 1
+    return stamped

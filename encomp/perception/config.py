@@ -92,10 +92,22 @@ class ClusterConfig:
     ``cluster_dbscan`` after a ``voxel_xy_m`` voxel downsample (the labels are
     carried back to every point), the paper's stand-in for PCL.
 
+    Only non-ground points between ``min_height_m`` and ``max_height_m`` above
+    the local ground are clustered; the others get label ``-1`` (never cover).
+
     Attributes:
         method: ``"voxel"`` or ``"dbscan"``.
         voxel_xy_m, voxel_z_m: voxel edge along x/y and along z, m.
         eps_m, min_points: DBSCAN neighbourhood radius (m) and core size.
+        min_height_m: lower points are low clutter (grass, curbs, and ground on
+            slopes the surface estimate left a little above tolerance): they would
+            bridge a trunk or a bush to the ground around it, m. They still count
+            as obstacles for traversability.
+        max_height_m: higher points are overhang (canopies, eaves): in a forest the
+            canopies join every tree into one cluster whose bounding box is so
+            large that its density fails ``d_min`` (measured: the forest's bushes
+            were lost that way). They still count for the height map. ``inf``
+            clusters everything (the paper).
     """
 
     method: str = "voxel"
@@ -103,11 +115,21 @@ class ClusterConfig:
     voxel_z_m: float = 1.0
     eps_m: float = 0.6
     min_points: int = 3
+    min_height_m: float = 0.0
+    max_height_m: float = float("inf")
 
     def __post_init__(self) -> None:
         if self.method not in ("voxel", "dbscan"):
             raise ConfigError(f"ClusterConfig.method must be 'voxel' or 'dbscan', got {self.method!r}")
-        check_fields(self, voxel_xy_m=positive, voxel_z_m=positive, eps_m=positive, min_points=positive_int)
+        check_fields(self, voxel_xy_m=positive, voxel_z_m=positive, eps_m=positive, min_points=positive_int,
+                     min_height_m=non_negative)
+        try:
+            hi = float(self.max_height_m)
+        except (TypeError, ValueError):
+            raise ConfigError(f"ClusterConfig.max_height_m must be a number, got {self.max_height_m!r}") from None
+        if not hi > self.min_height_m:  # inf allowed, NaN rejected
+            raise ConfigError(f"ClusterConfig.max_height_m must exceed min_height_m={self.min_height_m} "
+                              f"(inf allowed), got {self.max_height_m!r}")
 
 
 @dataclass(frozen=True)
@@ -141,6 +163,27 @@ class CoverConfig:
             0.15 m: half a thin wall (0.3 m), inside a 0.15 m-radius trunk;
             measured on the simulated scenes (0.08 / 0.15 / 0.25 m: urban IoU
             0.86 / 0.87 / 0.83, forest 0.48 / 0.52 / 0.53).
+        column_max_radius_m: sub-cell footprints of thin round objects (trunks,
+            poles): when the sensor position is known, the cover points in the
+            band are split into xy-connected pieces (``column_link_m`` cells, 8
+            neighbours) and a circle is fitted to each (Kåsa); a piece whose
+            circle has a radius up to this, fits with an RMS radial residual of at
+            most ``column_rms_m + column_rms_rel·R`` and has its centre beyond the
+            points as seen from the sensor is a *column*: instead of its points,
+            its disc enters the cover map, stamped into the cells at least
+            ``column_min_fraction`` inside it (the most covered cell when none
+            is). A LiDAR sees a trunk's near face only; the points land in every
+            cell the face crosses, including cells the trunk barely touches, and
+            pushing them along the ray cannot tell a 5 % sliver from a 60 %
+            share. 0 disables it.
+        column_link_m, column_rms_m, column_rms_rel, column_min_points,
+        column_min_fraction: see ``column_max_radius_m``.
+        ground_dilutes: ``True`` gives ``c_ij = |P^c_ij| / |P_ij|`` over the band
+            points (the paper's ratio); ``False`` leaves the ground points out of
+            the denominator: a cell is cover by the share of its *above-ground*
+            band points that belong to cover, 0 where the band holds only ground.
+            A low LiDAR sees the ground under a bush's or a car's overhang; those
+            ground points say nothing against the object above them.
     """
 
     h_min_m: float = 0.5
@@ -150,10 +193,19 @@ class CoverConfig:
     max_base_height_m: float = 1.0
     band_m: float = 2.0
     push_m: float = 0.15
+    column_max_radius_m: float = 0.6
+    column_link_m: float = 0.25
+    column_rms_m: float = 0.03
+    column_rms_rel: float = 0.1
+    column_min_points: int = 8
+    column_min_fraction: float = 0.25
+    ground_dilutes: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
-                     min_points=positive_int, push_m=non_negative)
+                     min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
+                     column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
+                     column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))
         for name in ("max_base_height_m", "band_m"):
             v = getattr(self, name)
             try:

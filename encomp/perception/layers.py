@@ -32,6 +32,7 @@ class CellStats:
         zmax: max z, m (``-inf`` where empty).
         g_sum, g_n: sum of ground-point z (m) and their count.
         obst_max: max height above ground of body-height obstacle points, m (``-inf`` none).
+        n_band_ground: ground points among ``n_band``.
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -43,22 +44,25 @@ class CellStats:
     g_sum: np.ndarray
     g_n: np.ndarray
     obst_max: np.ndarray
+    n_band_ground: np.ndarray
     n_outside: int = 0
 
     @classmethod
     def empty(cls, grid: GridSpec) -> "CellStats":
         s = grid.shape
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
-                   np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf))
+                   np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
+                   np.zeros(s, np.int64))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max")}
+        return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
+                                              "n_band_ground")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
         if not self.grid.same_as(other.grid):
             raise InputError(f"other.grid {other.grid} differs from this grid {self.grid}")
-        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n"):
+        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground"):
             getattr(self, k).__iadd__(getattr(other, k))
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
@@ -103,7 +107,8 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
     ok = np.isfinite(g)
     _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
                                 np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
-                                math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d))
+                                math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d),
+                                z, True)
     return trav
 
 
@@ -157,7 +162,7 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     height, cover, ground, trav = base_layers(
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
-        _inflation(t.robot_radius_m, d))
+        _inflation(t.robot_radius_m, d), stats.n_band_ground, bool(config.cover.ground_dilutes))
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
               "count": stats.n_all.astype(np.float64)}

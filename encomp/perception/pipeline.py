@@ -1,6 +1,7 @@
 """One scan through the perception stage: ground, clusters, cover, cell statistics."""
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -9,14 +10,37 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import accumulate_scan, bbox3, crop_xy, point_cover_band
+from encomp.perception._kernels import (accumulate_scan, bbox3, circle_fits, crop_xy, grid2_labels,
+                                        point_cover_band, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
 from encomp.perception.config import PerceptionConfig
 from encomp.perception.ground import GroundResult, segment_ground
 from encomp.perception.layers import CellStats, build_layers
 
-__all__ = ["ScanResult", "process_scan", "scan_stats", "maps_from_points"]
+__all__ = ["ScanResult", "Columns", "find_columns", "process_scan", "scan_stats", "maps_from_points"]
+
+
+@dataclass(frozen=True)
+class Columns:
+    """Thin round cover objects (trunks, poles) of one scan, found by :func:`find_columns`.
+
+    Attributes:
+        center_xy_m: ``(K, 2)`` fitted circle centres, world frame, m.
+        radius_m: ``(K,)`` fitted radii, m.
+        n_points: ``(K,)`` band cover points of each column.
+        point_mask: ``(N,)`` bool over the scan's points: the point belongs to a column
+            (it is then left out of the per-point cover counts).
+    """
+
+    center_xy_m: np.ndarray
+    radius_m: np.ndarray
+    n_points: np.ndarray
+    point_mask: np.ndarray
+
+    @classmethod
+    def none(cls, n: int) -> "Columns":
+        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64), np.zeros(n, bool))
 
 
 @dataclass(frozen=True)
@@ -83,13 +107,44 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
                              f"GroundConfig.max_extent_m={config.ground.max_extent_m}; pass bounds_xy_m to crop")
     ground = segment_ground(p, config.ground, ground_prior)
-    p_ng = p[np.flatnonzero(~ground.is_ground)]
-    clusters = cluster_points(p_ng, config.cluster)
-    cstats = cluster_stats(p_ng, ground.height_above_ground_m[~ground.is_ground], clusters, config.cover)
+    ng = np.flatnonzero(~ground.is_ground)
+    p_ng = p[ng]
+    hag_ng = ground.height_above_ground_m[ng]
+    ccfg = config.cluster
+    if ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m):
+        inb = np.flatnonzero((hag_ng >= ccfg.min_height_m) & (hag_ng <= ccfg.max_height_m))
+        sub = cluster_points(p_ng[inb], ccfg)
+        labels = np.full(len(p_ng), -1, np.int64)
+        labels[inb] = sub.labels
+        clusters = Clusters(labels, sub.n_clusters)
+    else:
+        clusters = cluster_points(p_ng, ccfg)
+    cstats = cluster_stats(p_ng, hag_ng, clusters, config.cover)
     is_cover, band_h = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
                                         ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
     return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h)
+
+
+def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig()) -> Columns:
+    """Thin round cover objects of a scan taken from sensor position ``origin_xy_m``
+    (see ``CoverConfig.column_max_radius_m``); none when that is 0."""
+    cc = config.cover
+    n = len(result.points)
+    if cc.column_max_radius_m <= 0 or n == 0:
+        return Columns.none(n)
+    cand = np.flatnonzero(result.is_cover & (result.band_height_m <= cc.band_m))
+    if len(cand) < cc.column_min_points:
+        return Columns.none(n)
+    x = np.ascontiguousarray(result.points[cand, 0])
+    y = np.ascontiguousarray(result.points[cand, 1])
+    lab, m = grid2_labels(x, y, float(cc.column_link_m))
+    cx, cy, r, cnt, ok = circle_fits(x, y, lab, m, float(origin_xy_m[0]), float(origin_xy_m[1]),
+                                     float(cc.column_max_radius_m), float(cc.column_rms_m),
+                                     float(cc.column_rms_rel), int(cc.column_min_points))
+    mask = np.zeros(n, bool)
+    mask[cand[ok[lab]]] = True
+    return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
 
 
 def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
@@ -99,7 +154,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     Args:
         into: add to this accumulator (same grid) and return it.
         origin_xy_m: sensor position; when given, cover points count in the cover
-            map ``config.cover.push_m`` further along their ray (see :class:`CoverConfig`).
+            map ``config.cover.push_m`` further along their ray, and thin round
+            objects enter as fitted discs (see :class:`CoverConfig`).
     """
     stats = CellStats.empty(grid) if into is None else into
     p = result.points
@@ -107,12 +163,22 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         return stats
     push = float(config.cover.push_m) if origin_xy_m is not None else 0.0
     ox, oy = (float(origin_xy_m[0]), float(origin_xy_m[1])) if origin_xy_m is not None else (0.0, 0.0)
+    cols = find_columns(result, (ox, oy), config) if origin_xy_m is not None else Columns.none(len(p))
     t = config.traversability
     stats.n_outside += accumulate_scan(
         p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, result.is_cover,
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
         float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
-        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max)
+        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max,
+        cols.point_mask, stats.n_band_ground)
+    if len(cols.radius_m):
+        d = grid.resolution_m
+        # Spread a column's points over its disc's cells so it weighs like its points.
+        cells = np.maximum(1.0, np.pi * cols.radius_m ** 2 / (d * d))
+        w = np.maximum(1, np.round(cols.n_points / cells)).astype(np.int64)
+        stamp_discs(np.ascontiguousarray(cols.center_xy_m[:, 0]), np.ascontiguousarray(cols.center_xy_m[:, 1]),
+                    cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
+                    float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
     return stats
 
 
