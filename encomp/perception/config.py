@@ -55,6 +55,10 @@ class GroundConfig:
             an input error unless the caller crops it (``process_scan(bounds_xy_m=...)``,
             which :class:`~encomp.perception.FusedMap` and ``maps_from_points`` do).
         margin_m: how far beyond a map's bounds points are kept for ground estimation, m.
+        refine_tolerance_m: points within this (plus the slope rise across a cell) of the
+            lowest-point surface enter the per-cell mean that refines it, m. Smaller than
+            ``tolerance_m`` so the foot of a bush or a trunk does not lift the surface
+            (measured, forest cover IoU 0.630 / 0.639 at 0.2 / 0.1 m).
     """
 
     cell_m: float = 1.0
@@ -67,10 +71,11 @@ class GroundConfig:
     max_below_m: float = 1.0
     max_extent_m: float = 2000.0
     margin_m: float = 5.0
+    refine_tolerance_m: float = 0.1
 
     def __post_init__(self) -> None:
         check_fields(self, cell_m=positive, dh0_m=non_negative, max_cell_spread_m=positive, tolerance_m=positive,
-                     max_below_m=non_negative, max_extent_m=positive,
+                     max_below_m=non_negative, max_extent_m=positive, refine_tolerance_m=positive,
                      margin_m=non_negative,
                      max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0))
         w = self.windows_cells
@@ -115,8 +120,8 @@ class ClusterConfig:
     voxel_z_m: float = 1.0
     eps_m: float = 0.6
     min_points: int = 3
-    min_height_m: float = 0.0
-    max_height_m: float = float("inf")
+    min_height_m: float = 0.3
+    max_height_m: float = 3.0
 
     def __post_init__(self) -> None:
         if self.method not in ("voxel", "dbscan"):
@@ -199,7 +204,7 @@ class CoverConfig:
     column_rms_rel: float = 0.1
     column_min_points: int = 8
     column_min_fraction: float = 0.25
-    ground_dilutes: bool = True
+    ground_dilutes: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,

@@ -122,7 +122,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     gx = np.gradient(surface1, c, axis=0) if nx > 1 else np.zeros_like(surface1)
     gy = np.gradient(surface1, c, axis=1) if ny > 1 else np.zeros_like(surface1)
     rise = np.minimum(np.hypot(gx, gy), tan_s) * c
-    cand = ground_candidates(surface1, rise, x0, y0, c, x, y, z, ci, cj, keep, config.tolerance_m)
+    cand = ground_candidates(surface1, rise, x0, y0, c, x, y, z, ci, cj, keep, config.refine_tolerance_m)
     mean = bin_mean(ci, cj, z, cand, nx, ny)
     valid = np.isfinite(mean)
     if valid.any():

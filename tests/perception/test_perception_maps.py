@@ -43,14 +43,20 @@ def test_box_blocks_its_cells_and_the_robot_radius_around_them():
     assert np.all(trav[~expect] == 1.0)
 
 
-def test_box_is_one_cover_cluster_with_paper_quantities():
-    res = process_scan(box_scene())
+@pytest.mark.parametrize("min_height_m, z_min", [(0.0, 0.25), (0.3, 0.35)])
+def test_box_is_one_cover_cluster_with_paper_quantities(min_height_m, z_min):
+    from encomp.perception import ClusterConfig, PerceptionConfig
+
+    cfg = PerceptionConfig(cluster=ClusterConfig(min_height_m=min_height_m))
+    res = process_scan(box_scene(), cfg)
     st = res.cluster_stats
     assert res.n_cover_objects == 1
     k = int(np.flatnonzero(st.is_cover)[0])
-    # the lowest rows (within the 0.2 m ground tolerance) are ground: min z 0.25, max 1.0
-    assert st.height_m[k] == pytest.approx(0.75)
-    assert st.volume_m3[k] == pytest.approx(0.96 * 0.96 * 0.75)
+    # the lowest rows (within the 0.2 m ground tolerance) are ground and rows below
+    # ClusterConfig.min_height_m are not clustered: min z 0.25 (0.35 by default), max 1.0
+    h = 1.0 - z_min
+    assert st.height_m[k] == pytest.approx(h)
+    assert st.volume_m3[k] == pytest.approx(0.96 * 0.96 * h)
     assert st.density_per_m3[k] == pytest.approx(st.n_points[k] / st.volume_m3[k])
 
 

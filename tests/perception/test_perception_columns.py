@@ -1,0 +1,148 @@
+"""Thin round cover objects (trunks) as fitted discs, the cluster height window and the
+ground-excluding cover density: hand-checkable clouds and bad input."""
+import math
+
+import numpy as np
+import pytest
+
+from encomp.errors import ConfigError
+from encomp.geometry import Pose2
+from encomp.grid import GridSpec
+from encomp.perception import (ClusterConfig, CoverConfig, FusedMap, PerceptionConfig, build_layers, process_scan)
+from encomp.perception.layers import CellStats
+from encomp.perception.pipeline import find_columns
+from encomp.perception.synthetic import lattice_ground
+
+GRID_D = 0.5
+
+
+def trunk_face(cx, cy, r, ox, oy, z0=0.0, z1=1.8, dz=0.05, dang_deg=3.0):
+    """Points on the part of a vertical cylinder's surface that faces the sensor at (ox, oy)."""
+    toward = math.atan2(oy - cy, ox - cx)
+    ang = np.radians(np.arange(-80.0, 80.0 + 1e-9, dang_deg)) + toward
+    zs = np.arange(z0 + dz, z1 + 1e-9, dz)
+    A, Z = np.meshgrid(ang, zs)
+    return np.column_stack([cx + r * np.cos(A).ravel(), cy + r * np.sin(A).ravel(), Z.ravel()])
+
+
+def trunk_scene(cx=5.25, cy=5.25, r=0.3):
+    ground = lattice_ground(-2, 9, -2, 9, 0.1, exclude=[(cx - r, cx + r, cy - r, cy + r)])
+    return np.concatenate([ground, trunk_face(cx, cy, r, 0.0, 0.0)])
+
+
+def fused_cover(points, config=PerceptionConfig()):
+    fm = FusedMap(size_m=20.0, resolution_m=GRID_D, config=config, center_xy_m=(5.0, 5.0))
+    fm.update(points, Pose2(0.0, 0.0, 0.0))
+    return fm, fm.to_multimap()
+
+
+def test_trunk_in_one_cell_is_one_cover_cell_not_its_neighbours():
+    # r = 0.3 m centred in a 0.5 m cell: that cell is ~96 % inside the trunk, each
+    # edge neighbour ~5 %: only the centre cell is cover (the face crosses the neighbours).
+    pts = trunk_scene()
+    fm, mm = fused_cover(pts)
+    lab = np.nan_to_num(mm["cover"]) >= 0.5
+    ij = fm.grid.world_to_cell(np.array([5.25, 5.25]))
+    expect = np.zeros(fm.grid.shape, bool)
+    expect[ij[0], ij[1]] = True
+    np.testing.assert_array_equal(lab, expect)
+    # without the column fit the face's points spill into the neighbour cells
+    _, mm0 = fused_cover(pts, PerceptionConfig(cover=CoverConfig(column_max_radius_m=0.0)))
+    assert np.count_nonzero(np.nan_to_num(mm0["cover"]) >= 0.5) > 1
+
+
+def test_find_columns_fits_the_trunk_circle():
+    res = process_scan(trunk_scene(cx=4.0, cy=6.0, r=0.25))
+    cols = find_columns(res, (0.0, 0.0))
+    assert len(cols.radius_m) == 1
+    assert cols.radius_m[0] == pytest.approx(0.25, abs=0.01)
+    np.testing.assert_allclose(cols.center_xy_m[0], [4.0, 6.0], atol=0.01)
+    assert cols.point_mask.sum() == cols.n_points[0] > 0
+    assert np.all(res.is_cover[cols.point_mask])
+
+
+def test_concave_arc_and_straight_wall_are_not_columns():
+    ground = lattice_ground(-2, 9, -2, 9, 0.1)
+    # a sensor inside the circle sees its concave side: the centre is not beyond the points
+    inside = trunk_face(5.0, 5.0, 0.5, 5.0 + 10.0, 5.0)  # face toward a far point...
+    res = process_scan(np.concatenate([ground, inside]))
+    assert res.is_cover.any()
+    assert len(find_columns(res, (15.0, 5.0)).radius_m) == 1  # convex side: a column
+    assert len(find_columns(res, (5.0, 5.0)).radius_m) == 0  # ...but seen from the centre
+    xs = np.arange(3.0, 4.0, 0.03)
+    zs = np.arange(0.05, 1.8, 0.05)
+    X, Z = np.meshgrid(xs, zs)
+    wall = np.column_stack([X.ravel(), np.full(X.size, 5.0), Z.ravel()])
+    res = process_scan(np.concatenate([ground, wall]))
+    assert res.is_cover.any()
+    assert len(find_columns(res, (3.5, 0.0)).radius_m) == 0
+
+
+def test_a_wide_round_object_is_not_a_column():
+    res = process_scan(trunk_scene(cx=5.0, cy=5.0, r=1.0))
+    assert len(find_columns(res, (0.0, 0.0)).radius_m) == 0  # radius above column_max_radius_m
+    cfg = PerceptionConfig(cover=CoverConfig(column_max_radius_m=1.5))
+    assert len(find_columns(res, (0.0, 0.0), cfg).radius_m) == 1
+
+
+def test_no_columns_without_cover_or_when_disabled():
+    res = process_scan(lattice_ground(-2, 2, -2, 2, 0.1))
+    cols = find_columns(res, (0.0, 0.0))
+    assert len(cols.radius_m) == 0 and cols.point_mask.shape == (len(res.points),) and not cols.point_mask.any()
+    res = process_scan(trunk_scene())
+    off = PerceptionConfig(cover=CoverConfig(column_max_radius_m=0.0))
+    assert len(find_columns(res, (0.0, 0.0), off).radius_m) == 0
+
+
+def _stats_one_cell(n_band, n_cover, n_band_ground):
+    g = GridSpec(0.0, 0.0, 1.0, (1, 3))
+    s = CellStats.empty(g)
+    s.n_all[:] = [n_band[0], n_band[1], 0]
+    s.n_band[0, :] = n_band + [0]
+    s.n_cover[0, :] = n_cover + [0]
+    s.n_band_ground[0, :] = n_band_ground + [0]
+    return s
+
+
+@pytest.mark.parametrize("dilutes, expect", [(False, [1.0, 0.0]), (True, [0.25, 0.0])])
+def test_cover_density_with_and_without_ground_in_the_denominator(dilutes, expect):
+    # cell 0: one cover point over three ground points (a bush over the ground it
+    # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN)
+    s = _stats_one_cell([4, 3], [1, 0], [3, 3])
+    cfg = PerceptionConfig(cover=CoverConfig(ground_dilutes=dilutes))
+    c = build_layers(s, cfg)["cover"][0]
+    np.testing.assert_allclose(c[:2], expect)
+    assert np.isnan(c[2])
+
+
+def test_cluster_height_window_leaves_canopy_and_low_clutter_unclustered():
+    ground = lattice_ground(-3, 3, -3, 3, 0.1)
+    g = np.random.default_rng(0)
+    canopy = np.column_stack([g.uniform(-1, 1, 400), g.uniform(-1, 1, 400), g.uniform(4.0, 5.0, 400)])
+    low = np.column_stack([g.uniform(1.5, 2.5, 50), g.uniform(1.5, 2.5, 50), np.full(50, 0.26)])
+    res = process_scan(np.concatenate([ground, canopy, low]))
+    ng = ~res.ground.is_ground
+    hag = res.ground.height_above_ground_m[ng]
+    lab = res.clusters.labels
+    assert np.all(lab[hag > 3.0] == -1) and np.all(lab[hag < 0.3] == -1)
+    assert res.n_cover_objects == 0 and not res.is_cover.any()
+    # the paper's literal clustering (no window) makes the canopy one cluster
+    lit = process_scan(np.concatenate([ground, canopy, low]),
+                       PerceptionConfig(cluster=ClusterConfig(min_height_m=0.0, max_height_m=math.inf)))
+    assert lit.clusters.n_clusters >= 1 and np.all(lit.clusters.labels[lit.ground.height_above_ground_m[
+        ~lit.ground.is_ground] > 3.0] >= 0)
+
+
+@pytest.mark.parametrize("kw", [dict(column_min_fraction=0.0), dict(column_min_fraction=1.5),
+                                dict(column_max_radius_m=-1.0), dict(column_link_m=0.0),
+                                dict(column_min_points=0), dict(column_rms_m=float("nan"))])
+def test_bad_column_config(kw):
+    with pytest.raises(ConfigError, match=next(iter(kw))):
+        CoverConfig(**kw)
+
+
+@pytest.mark.parametrize("kw", [dict(max_height_m=0.2, min_height_m=0.3), dict(max_height_m=float("nan")),
+                                dict(max_height_m="high"), dict(min_height_m=-0.1)])
+def test_bad_cluster_height_window(kw):
+    with pytest.raises(ConfigError, match="height_m"):
+        ClusterConfig(**kw)
