@@ -72,7 +72,8 @@ def test_concave_arc_and_straight_wall_are_not_columns():
     xs = np.arange(3.0, 4.0, 0.03)
     zs = np.arange(0.05, 1.8, 0.05)
     X, Z = np.meshgrid(xs, zs)
-    wall = np.column_stack([X.ravel(), np.full(X.size, 5.0), Z.ravel()])
+    # a 1 m wall, 0.1 m thick (its points on both faces)
+    wall = np.column_stack([X.ravel(), 5.0 + 0.1 * (np.arange(X.size) % 2), Z.ravel()])
     res = process_scan(np.concatenate([ground, wall]))
     assert res.is_cover.any()
     assert len(find_columns(res, (3.5, 0.0)).radius_m) == 0
