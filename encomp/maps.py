@@ -10,6 +10,7 @@ A :class:`MultiMap` is a set of named float layers sharing one
 ``goal_dist``   distance to the goal normalized to [0, 1] over the map
 ``goal_angle``  angle to the goal, rad, ``atan2(y_j - y_g, x_i - x_g)``
 ``traversable`` 1 traversable, 0 not, NaN unknown
+``underside``   lowest non-ground return above the ground, m (canopy base); NaN none
 ``belief``      threat belief ``p_t(c)``
 ``tau``, ``phi`` ATAVE layers
 =============== ============================================================

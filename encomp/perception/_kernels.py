@@ -536,12 +536,14 @@ def cluster_reduce(points, hag, labels, m):
 
 @nb.njit(cache=True)
 def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
-                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground):
+                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground,
+                    zmin_ng):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
     and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
     Points with ``skip_band`` set do not enter the cover counts (their object's
-    footprint is stamped instead, see :func:`stamp_discs`).
+    footprint is stamped instead, see :func:`stamp_discs`). ``zmin_ng``: lowest z of
+    the non-ground points above the ground (``inf`` none).
     Returns the number of points outside."""
     n_out = 0
     for k in range(points.shape[0]):
@@ -559,8 +561,10 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
             if is_ground[k]:
                 g_sum[i, j] += z
                 g_n[i, j] += 1
-            elif h > 0.0 and h <= obst_hi_m:
-                if h > obst_max[i, j]:
+            elif h > 0.0:
+                if z < zmin_ng[i, j]:
+                    zmin_ng[i, j] = z
+                if h <= obst_hi_m and h > obst_max[i, j]:
                     obst_max[i, j] = h
         else:
             n_out += 1
@@ -817,3 +821,33 @@ def stamp_discs(cx, cy, r, weight, x0, y0, d, nx, ny, snap, min_fraction, n_band
                     n_cover[ii, jj] += w
                     stamped += 1
     return stamped
+
+
+@nb.njit(cache=True)
+def ray_ceiling(x, y, z, ox, oy, oz, x0, y0, c, nx, ny, stride, stop_m):
+    """Lowest height at which a LiDAR ray crossed each ``c`` cell (``inf`` none).
+
+    Every ``stride``-th return is walked from the sensor ``(ox, oy, oz)`` in half-cell
+    steps up to ``stop_m`` before its end point: the space a ray crossed is free, so
+    the ground of a cell lies below its ceiling.
+    """
+    ceil = np.full((nx, ny), np.inf)
+    h = 0.5 * c
+    for k in range(0, x.shape[0], stride):
+        dx = x[k] - ox
+        dy = y[k] - oy
+        dz = z[k] - oz
+        r = np.sqrt(dx * dx + dy * dy)
+        if r <= stop_m + h:
+            continue
+        steps = int((r - stop_m) / h)
+        for s in range(1, steps + 1):
+            t = s * h / r
+            i = int(np.floor((ox + t * dx - x0) / c))
+            j = int(np.floor((oy + t * dy - y0) / c))
+            if i < 0 or i >= nx or j < 0 or j >= ny:
+                continue
+            pz = oz + t * dz
+            if pz < ceil[i, j]:
+                ceil[i, j] = pz
+    return ceil

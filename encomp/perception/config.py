@@ -59,6 +59,12 @@ class GroundConfig:
             lowest-point surface enter the per-cell mean that refines it, m. Smaller than
             ``tolerance_m`` so the foot of a bush or a trunk does not lift the surface
             (measured, forest cover IoU 0.630 / 0.639 at 0.2 / 0.1 m).
+        carve_stride: free-space carving when the sensor position is known: every
+            ``carve_stride``-th return's ray is walked, and a cell whose lowest point
+            is more than ``dh0_m`` above the lowest ray that crossed it is not ground
+            (a canopy underside or an eave over shadowed ground). 0 disables it.
+        sensor_height_m: LiDAR height above the ground under the robot, m; gives the
+            sensor's z for the carving when only the robot's pose is known.
     """
 
     cell_m: float = 1.0
@@ -72,12 +78,17 @@ class GroundConfig:
     max_extent_m: float = 2000.0
     margin_m: float = 5.0
     refine_tolerance_m: float = 0.1
+    carve_stride: int = 2
+    sensor_height_m: float = 0.6
 
     def __post_init__(self) -> None:
         check_fields(self, cell_m=positive, dh0_m=non_negative, max_cell_spread_m=positive, tolerance_m=positive,
                      max_below_m=non_negative, max_extent_m=positive, refine_tolerance_m=positive,
+                     sensor_height_m=positive,
                      margin_m=non_negative,
                      max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0))
+        if isinstance(self.carve_stride, bool) or not isinstance(self.carve_stride, int) or self.carve_stride < 0:
+            raise ConfigError(f"GroundConfig.carve_stride must be an int >= 0, got {self.carve_stride!r}")
         w = self.windows_cells
         if (not isinstance(w, tuple)
                 or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 or k % 2 == 0 for k in w)

@@ -88,13 +88,18 @@ class FusedMap:
                 getattr(fresh, name)[si0 - di:si1 - di, sj0 - dj:sj1 - dj] = a[si0:si1, sj0:sj1]
         self.stats = fresh
 
-    def update(self, scan, pose: Pose2) -> ScanResult:
+    def update(self, scan, pose: Pose2, origin_m=None) -> ScanResult:
         """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud or a :class:`ScanResult`
         taken with the sensor above ``pose`` (its position orients ``CoverConfig.push_m``).
 
         The window is recentred on ``pose`` first; points beyond the window (plus
         ``config.ground.margin_m``) are dropped before processing. An empty or all-invalid scan
         leaves the map unchanged (and is still counted in ``n_scans``).
+
+        ``origin_m``: the sensor's world position ``(x, y, z)`` when known; otherwise
+        it is taken above ``pose`` at ``config.ground.sensor_height_m`` over the ground
+        there (the fused ground, else the scan's lowest returns near the robot). It
+        drives the free-space carving of the ground segmentation.
         """
         if not isinstance(pose, Pose2):
             raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")
@@ -106,13 +111,41 @@ class FusedMap:
             prior = None
             if self.ground_prior and self.n_scans > 0:
                 prior = (g, self.stats.g_sum, self.stats.g_n)
+            if origin_m is None and self.config.ground.carve_stride > 0:
+                origin_m = self._sensor_origin(scan, pose)
             res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m),
-                               ground_prior=prior)
+                               ground_prior=prior, origin_m=origin_m)
             self.stats.n_outside += res.n_cropped
         if len(res.points):
             scan_stats(res, self.grid, self.config, into=self.stats, origin_xy_m=(pose.x_m, pose.y_m))
         self.n_scans += 1
         return res
+
+    def _sensor_origin(self, scan, pose: Pose2):
+        """Sensor position over ``pose``: fused ground within 1.5 m, else the 10th
+        percentile z of the finite returns within 3 m, plus the sensor height; None
+        when neither exists."""
+        x, y = pose.x_m, pose.y_m
+        g = self.grid
+        d = g.resolution_m
+        ij = g.world_to_cell(np.array([x, y]))
+        k = int(math.ceil(1.5 / d))
+        i0, i1 = max(int(ij[0]) - k, 0), min(int(ij[0]) + k + 1, g.nx)
+        j0, j1 = max(int(ij[1]) - k, 0), min(int(ij[1]) + k + 1, g.ny)
+        z = None
+        if i0 < i1 and j0 < j1:
+            n = self.stats.g_n[i0:i1, j0:j1]
+            if n.sum() > 0:
+                z = float(self.stats.g_sum[i0:i1, j0:j1].sum() / n.sum())
+        if z is None:
+            a = np.asarray(scan, dtype=np.float64)
+            if a.ndim != 2 or a.shape[1] != 3 or len(a) == 0:
+                return None
+            near = (np.abs(a[:, 0] - x) <= 3.0) & (np.abs(a[:, 1] - y) <= 3.0) & np.isfinite(a[:, 2])
+            if not near.any():
+                return None
+            z = float(np.quantile(a[near, 2], 0.1))
+        return (x, y, z + self.config.ground.sensor_height_m)
 
     def to_multimap(self, goal_xy_m=None) -> MultiMap:
         """The fused layers (see :func:`~encomp.perception.layers.build_layers`)."""

@@ -13,7 +13,7 @@ import numpy as np
 
 from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (bilinear, bin_mean, bin_min_max, cell_index, chamfer_fill,
-                                         classify, cone_envelope, ground_candidates, sample_prior)
+                                         classify, cone_envelope, ground_candidates, ray_ceiling, sample_prior)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -56,7 +56,8 @@ def _fill_nearest(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return chamfer_fill(a, valid)
 
 
-def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), prior=None) -> GroundResult:
+def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), prior=None,
+                   origin_m=None) -> GroundResult:
     """Split ``points`` ``(N, 3)`` (finite, m) into ground and non-ground.
 
     Args:
@@ -65,6 +66,11 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             join the cone test as observed ground and fill cells this scan
             could not tell, so a canopy seen over shadowed ground is not taken
             for ground where the ground was seen before.
+        origin_m: optional sensor position ``(x, y, z)``, m: a cell whose lowest point
+            lies more than ``dh0_m`` above the lowest LiDAR ray that crossed it is not
+            ground (free-space carving: a canopy's underside seen over shadowed
+            ground, with returns beyond it that passed below it). See
+            ``GroundConfig.carve_stride``.
     An empty cloud gives empty arrays and an empty surface.
     """
     n = len(points)
@@ -83,6 +89,11 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
     flat = observed & (zmax - zmin <= config.max_cell_spread_m)
+    if origin_m is not None and config.carve_stride > 0:
+        o = np.asarray(origin_m, dtype=np.float64).ravel()
+        ceil = ray_ceiling(x, y, z, float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,
+                           int(config.carve_stride), float(c))
+        flat &= ~(zmin > ceil + config.dh0_m)
     keep = flat if flat.any() else observed.copy()
     tan_s = math.tan(math.radians(config.max_slope_deg))
     for w in config.windows_cells:

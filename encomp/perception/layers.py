@@ -33,6 +33,7 @@ class CellStats:
         g_sum, g_n: sum of ground-point z (m) and their count.
         obst_max: max height above ground of body-height obstacle points, m (``-inf`` none).
         n_band_ground: ground points among ``n_band``.
+        zmin_ng: lowest z of the non-ground points above the ground, m (``inf`` none).
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -45,6 +46,7 @@ class CellStats:
     g_n: np.ndarray
     obst_max: np.ndarray
     n_band_ground: np.ndarray
+    zmin_ng: np.ndarray
     n_outside: int = 0
 
     @classmethod
@@ -52,11 +54,11 @@ class CellStats:
         s = grid.shape
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
                    np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
-                   np.zeros(s, np.int64))
+                   np.zeros(s, np.int64), np.full(s, np.inf))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
-                                              "n_band_ground")}
+                                              "n_band_ground", "zmin_ng")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
@@ -66,6 +68,7 @@ class CellStats:
             getattr(self, k).__iadd__(getattr(other, k))
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
+        np.minimum(self.zmin_ng, other.zmin_ng, out=self.zmin_ng)
         self.n_outside += other.n_outside
 
     def copy(self) -> "CellStats":
@@ -154,7 +157,10 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
 
     Layers: ``height`` (max z), ``cover`` (``n_cover/n_band``; NaN where no
     point in the cover band), ``shelter``, ``traversable``, ``ground`` (mean ground z),
-    ``count`` (points per cell), and ``goal_dist``/``goal_angle`` when a goal is given.
+    ``count`` (points per cell), ``underside`` (lowest non-ground return above the
+    ground, world z, m; NaN where none: the base of a canopy or an eave, so
+    ``underside − ground`` is the head room under an overhang while ``height``
+    stays the paper's max z), and ``goal_dist``/``goal_angle`` when a goal is given.
     """
     grid = stats.grid
     t = config.traversability
@@ -165,7 +171,8 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
         _inflation(t.robot_radius_m, d), stats.n_band_ground, bool(config.cover.ground_dilutes))
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
-              "count": stats.n_all.astype(np.float64)}
+              "count": stats.n_all.astype(np.float64),
+              "underside": np.where(np.isfinite(stats.zmin_ng), stats.zmin_ng, np.nan)}
     if goal_xy_m is not None:
         layers.update(goal_layers(grid, goal_xy_m))
     return MultiMap(grid, layers)

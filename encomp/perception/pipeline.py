@@ -77,7 +77,7 @@ class ScanResult:
 
 
 def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None,
-                 ground_prior=None) -> ScanResult:
+                 ground_prior=None, origin_m=None) -> ScanResult:
     """Ground removal, Euclidean clustering and cover identification of one cloud.
 
     Args:
@@ -87,6 +87,8 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             dropped and counted in ``n_cropped`` before anything else.
         ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
             :func:`~encomp.perception.ground.segment_ground`).
+        origin_m: optional sensor position ``(x, y, z)`` (m) for free-space carving in
+            the ground segmentation (see ``GroundConfig.carve_stride``).
     Raises:
         InputError: ``points`` has the wrong shape or is not numeric, or (without
             bounds) spans more than ``config.ground.max_extent_m``.
@@ -106,7 +108,11 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         if float(span.max()) > config.ground.max_extent_m:
             raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
                              f"GroundConfig.max_extent_m={config.ground.max_extent_m}; pass bounds_xy_m to crop")
-    ground = segment_ground(p, config.ground, ground_prior)
+    if origin_m is not None:
+        o = np.asarray(origin_m, dtype=np.float64).ravel()
+        if o.shape != (3,) or not np.all(np.isfinite(o)):
+            raise InputError(f"origin_m must be three finite numbers (x, y, z), got {origin_m!r}")
+    ground = segment_ground(p, config.ground, ground_prior, origin_m)
     ng = np.flatnonzero(~ground.is_ground)
     p_ng = p[ng]
     hag_ng = ground.height_above_ground_m[ng]
@@ -170,7 +176,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
         float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max,
-        cols.point_mask, stats.n_band_ground)
+        cols.point_mask, stats.n_band_ground, stats.zmin_ng)
     if len(cols.radius_m):
         d = grid.resolution_m
         # Spread a column's points over its disc's cells so it weighs like its points.

@@ -15,7 +15,8 @@ from encomp.maps import MultiMap  # noqa: E402
 __all__ = ["save_layer_png", "save_layers_png", "save_comparison_png"]
 
 _CMAPS = {"height": "terrain", "cover": "viridis", "shelter": "magma", "traversable": "RdYlGn",
-          "goal_dist": "cividis", "goal_angle": "twilight", "ground": "terrain", "count": "gray_r"}
+          "goal_dist": "cividis", "goal_angle": "twilight", "ground": "terrain", "count": "gray_r",
+          "underside": "terrain"}
 _RANGES = {"cover": (0, 1), "shelter": (0, 1), "traversable": (0, 1), "goal_dist": (0, 1),
            "goal_angle": (-np.pi, np.pi)}
 

@@ -147,3 +147,75 @@ def test_bad_column_config(kw):
 def test_bad_cluster_height_window(kw):
     with pytest.raises(ConfigError, match="height_m"):
         ClusterConfig(**kw)
+
+
+def canopy_plate_scene():
+    ground = lattice_ground(-3, 3, -3, 3, 0.1)
+    xs = np.arange(-0.95, 1.0, 0.1)
+    X, Y = np.meshgrid(xs, xs)
+    plate = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, 3.0)])
+    return np.concatenate([ground, plate, plate + [0.0, 0.0, 0.4]])
+
+
+def test_underside_is_the_canopy_base_and_the_space_below_is_traversable():
+    from encomp.perception import maps_from_points
+
+    g = GridSpec(-3.0, -3.0, 0.5, (12, 12))
+    mm = maps_from_points(canopy_plate_scene(), g)
+    under, height, trav = mm["underside"], mm["height"], mm["traversable"]
+    X, Y = g.cell_centers()
+    inside = (np.abs(X) < 1.0) & (np.abs(Y) < 1.0)
+    np.testing.assert_allclose(under[inside], 3.0)
+    np.testing.assert_allclose(height[inside], 3.4)  # the height map stays max z
+    assert np.all(np.isnan(under[~inside]))
+    assert np.all(trav == 1.0)  # overhang 3 m up: not an obstacle
+    assert np.all(np.isnan(mm["cover"][inside]) | (mm["cover"][inside] == 0.0))
+
+
+def test_underside_fuses_as_the_minimum():
+    pts = canopy_plate_scene()
+    low = pts.copy()
+    low[:, 2] = np.where(pts[:, 2] > 2.5, pts[:, 2] - 0.5, pts[:, 2])
+    fm = FusedMap(size_m=6.0, resolution_m=0.5, ground_prior=False, config=PerceptionConfig(
+        ground=PerceptionConfig().ground.__class__(carve_stride=0)))
+    fm.update(pts, Pose2(0.0, 0.0, 0.0))
+    fm.update(low, Pose2(0.0, 0.0, 0.0))
+    u = fm.to_multimap()["underside"]
+    assert np.nanmin(u) == pytest.approx(2.5) and np.nanmax(u) == pytest.approx(2.5)
+
+
+def test_free_space_carving_rejects_a_canopy_underside_taken_for_ground():
+    # ground seen only near the sensor; far cells see only a plate 2.5 m up (its ground
+    # shadowed), but rays that passed under the plate ended on a wall beyond it
+    from encomp.perception import GroundConfig, segment_ground
+
+    near = lattice_ground(-2, 2, -2, 2, 0.1)
+    xs = np.arange(6.05, 12.0, 0.1)
+    X, Y = np.meshgrid(xs, np.arange(-2.95, 3.0, 0.1))
+    plate = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, 2.5)])
+    wall = np.column_stack([np.full(200, 15.0), np.linspace(-2.9, 2.9, 200), np.tile([0.6, 0.8], 100)])
+    pts = np.concatenate([near, plate, wall])
+    cfg_off = GroundConfig(carve_stride=0, cone_slope_deg=90.0)
+    cfg_on = GroundConfig(carve_stride=1, cone_slope_deg=90.0)
+    is_plate = np.zeros(len(pts), bool)
+    is_plate[len(near):len(near) + len(plate)] = True
+    off = segment_ground(pts, cfg_off, origin_m=(0.0, 0.0, 0.6))
+    on = segment_ground(pts, cfg_on, origin_m=(0.0, 0.0, 0.6))
+    assert off.is_ground[is_plate].mean() > 0.9  # without carving the plate reads as ground
+    assert not on.is_ground[is_plate].any()
+    assert on.is_ground[:len(near)].all()
+
+
+def test_bad_origin_and_carve_config():
+    from encomp.errors import InputError
+    from encomp.perception import GroundConfig
+
+    with pytest.raises(InputError, match="origin_m"):
+        process_scan(lattice_ground(-1, 1, -1, 1, 0.1), origin_m=(0.0, float("nan"), 0.6))
+    with pytest.raises(InputError, match="origin_m"):
+        process_scan(lattice_ground(-1, 1, -1, 1, 0.1), origin_m=(0.0, 0.6))
+    for bad in (-1, 1.5, True):
+        with pytest.raises(ConfigError, match="carve_stride"):
+            GroundConfig(carve_stride=bad)
+    with pytest.raises(ConfigError, match="sensor_height_m"):
+        GroundConfig(sensor_height_m=0.0)
