@@ -306,13 +306,14 @@ def grid_cells(x, y, x0, y0, d, nx, ny, snap):
 
 @nb.njit(cache=True)
 def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
-                n_band_ground, ground_dilutes):
+                n_band_ground, ground_dilutes, cover_block):
     """Height, cover, ground and traversability layers from cell statistics.
 
     ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
     around blocked cells. See :func:`encomp.perception.layers.traversability`.
     ``ground_dilutes`` False: cover is ``n_cover / (n_band − n_band_ground)``
     (0 where the band holds ground points only), see ``CoverConfig.ground_dilutes``.
+    Cells with cover at least ``cover_block`` are blocked (``> 1`` never).
     """
     nx, ny = n_all.shape
     height = np.full((nx, ny), np.nan)
@@ -333,7 +334,7 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
     blocked = np.zeros((nx, ny), dtype=np.bool_)
     for i in range(nx):
         for j in range(ny):
-            if obst_max[i, j] > step_max:
+            if obst_max[i, j] > step_max or cover[i, j] >= cover_block:  # NaN-safe
                 blocked[i, j] = True
                 continue
             g = ground[i, j]

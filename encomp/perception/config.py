@@ -62,7 +62,11 @@ class GroundConfig:
         carve_stride: free-space carving when the sensor position is known: every
             ``carve_stride``-th return's ray is walked, and a cell whose lowest point
             is more than ``dh0_m`` above the lowest ray that crossed it is not ground
-            (a canopy underside or an eave over shadowed ground). 0 disables it.
+            (a canopy underside or an eave over shadowed ground). 0 (default) disables
+            it: measured on the forest route, stride 2 raised the cover IoU 0.635 → 0.647
+            and cut falsely blocked cells 2.90 → 2.79 %, but cost ~30 ms per 57,600-point
+            scan (bench, under load), three times the perception budget; stride 4
+            gave 0.638, stride 16 nothing.
         sensor_height_m: LiDAR height above the ground under the robot, m; gives the
             sensor's z for the carving when only the robot's pose is known.
     """
@@ -78,7 +82,7 @@ class GroundConfig:
     max_extent_m: float = 2000.0
     margin_m: float = 5.0
     refine_tolerance_m: float = 0.1
-    carve_stride: int = 2
+    carve_stride: int = 0
     sensor_height_m: float = 0.6
 
     def __post_init__(self) -> None:
@@ -248,6 +252,12 @@ class TraversabilityConfig:
         clearance_m: extra head room above the robot, m.
         step_max_m: highest step the robot climbs (the paper's ``h_max``), m.
         max_slope_deg: steepest slope the robot drives, deg.
+        cover_blocks: cells labelled cover (``cover ≥ PerceptionConfig.shelter_cover_min``)
+            are blocked too: a cover object is a solid at least ``h_min_m`` tall; the
+            interior of a bush whose only returns were taken for ground (its top,
+            the ground under its rim) read as traversable without it (measured:
+            38 of 315 bush-footprint cells on the mixed route). Only in
+            :func:`~encomp.perception.layers.build_layers` (the cover map is needed).
     """
 
     robot_radius_m: float = 0.3
@@ -255,6 +265,7 @@ class TraversabilityConfig:
     clearance_m: float = 0.3
     step_max_m: float = 0.2
     max_slope_deg: float = 25.0
+    cover_blocks: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self, robot_radius_m=non_negative, robot_height_m=positive, clearance_m=non_negative,

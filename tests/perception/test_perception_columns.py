@@ -219,3 +219,32 @@ def test_bad_origin_and_carve_config():
             GroundConfig(carve_stride=bad)
     with pytest.raises(ConfigError, match="sensor_height_m"):
         GroundConfig(sensor_height_m=0.0)
+
+
+@pytest.mark.parametrize("cover_blocks", [True, False])
+def test_cover_cells_block_traversability(cover_blocks):
+    # a 5x5 grid at 1 m: the centre cell holds cover points and ground only (a bush whose
+    # body was not seen at robot height), every cell has flat ground
+    from encomp.perception import TraversabilityConfig
+
+    g = GridSpec(0.0, 0.0, 1.0, (5, 5))
+    s = CellStats.empty(g)
+    s.n_all[:] = 4
+    s.g_n[:] = 3
+    s.g_sum[:] = 0.0
+    s.n_band[:] = 3
+    s.n_band_ground[:] = 3
+    s.n_band[2, 2] = 4
+    s.n_cover[2, 2] = 1
+    cfg = PerceptionConfig(traversability=TraversabilityConfig(cover_blocks=cover_blocks))
+    mm = build_layers(s, cfg)
+    assert mm["cover"][2, 2] == 1.0
+    trav = mm["traversable"]
+    if cover_blocks:
+        expect = np.ones((5, 5))
+        # r = 0.3 m: the neighbours' centres are 0.5 m from the blocked cell, so the
+        # inflation (centres within r of the cell's area) stays in the cell
+        expect[2, 2] = 0.0
+        np.testing.assert_array_equal(trav, expect)
+    else:
+        assert np.all(trav == 1.0)
