@@ -195,7 +195,12 @@ class CoverConfig:
             is). A LiDAR sees a trunk's near face only; the points land in every
             cell the face crosses, including cells the trunk barely touches, and
             pushing them along the ray cannot tell a 5 % sliver from a 60 %
-            share. 0 disables it.
+            share. 0 disables it. Default 0.6 m: trunks (0.2–0.45 m in the scenarios),
+            not bushes. Measured (cover IoU urban / forest / mixed): 0 → 0.844 / 0.543 /
+            0.620 with the session-1 settings, 0.6 → 0.844 / 0.606 / 0.668; with the other
+            session-2 defaults 0.6 → 0.853 / 0.635 / 0.692 and 1.6 (round bushes too)
+            → 0.838 / 0.644 / 0.700 (with ``column_rms_rel`` 0.2: 0.836 / 0.658 / 0.690):
+            a gain in the forest bought with box corners fitted as discs in town.
         column_link_m, column_rms_m, column_rms_rel, column_min_points,
         column_min_fraction: see ``column_max_radius_m``.
         ground_dilutes: ``True`` gives ``c_ij = |P^c_ij| / |P_ij|`` over the band
@@ -203,7 +208,10 @@ class CoverConfig:
             the denominator: a cell is cover by the share of its *above-ground*
             band points that belong to cover, 0 where the band holds only ground.
             A low LiDAR sees the ground under a bush's or a car's overhang; those
-            ground points say nothing against the object above them.
+            ground points say nothing against the object above them. Default False:
+            measured cover IoU urban / forest / mixed 0.850 / 0.622 / 0.670 (True) →
+            0.835 / 0.639 / 0.712 (False), false cover on open ground in the forest
+            1.61 → 2.59 % (brought back to 1.60 % by ``ClusterConfig.min_height_m``).
     """
 
     h_min_m: float = 0.5
