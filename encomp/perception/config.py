@@ -201,6 +201,9 @@ class CoverConfig:
             session-2 defaults 0.6 → 0.853 / 0.635 / 0.692 and 1.6 (round bushes too)
             → 0.838 / 0.644 / 0.700 (with ``column_rms_rel`` 0.2: 0.836 / 0.658 / 0.690):
             a gain in the forest bought with box corners fitted as discs in town.
+            (Forest figures in these docstrings are from before main's 584c276, which
+            lowered the forest berm; after it, session-1 settings give 0.514 and the
+            session-2 defaults 0.648.)
         column_link_m, column_rms_m, column_rms_rel, column_min_points,
         column_min_fraction: see ``column_max_radius_m``.
         ground_dilutes: ``True`` gives ``c_ij = |P^c_ij| / |P_ij|`` over the band
@@ -264,7 +267,9 @@ class TraversabilityConfig:
             are blocked too: a cover object is a solid at least ``h_min_m`` tall; the
             interior of a bush whose only returns were taken for ground (its top,
             the ground under its rim) read as traversable without it (measured:
-            38 of 315 bush-footprint cells on the mixed route). Only in
+            38 of 315 bush-footprint cells on the mixed route). Trade-off, measured
+            on the forest route (lowered berm): traversable cells inside a solid 3.7 → 2.4 %,
+            falsely blocked free cells 3.39 → 4.48 % (false cover cells, inflated). Only in
             :func:`~encomp.perception.layers.build_layers` (the cover map is needed).
     """
 
