@@ -55,6 +55,20 @@ class GroundConfig:
             an input error unless the caller crops it (``process_scan(bounds_xy_m=...)``,
             which :class:`~encomp.perception.FusedMap` and ``maps_from_points`` do).
         margin_m: how far beyond a map's bounds points are kept for ground estimation, m.
+        refine_tolerance_m: points within this (plus the slope rise across a cell) of the
+            lowest-point surface enter the per-cell mean that refines it, m. Smaller than
+            ``tolerance_m`` so the foot of a bush or a trunk does not lift the surface
+            (measured, forest cover IoU 0.630 / 0.639 at 0.2 / 0.1 m).
+        carve_stride: free-space carving when the sensor position is known: every
+            ``carve_stride``-th return's ray is walked, and a cell whose lowest point
+            is more than ``dh0_m`` above the lowest ray that crossed it is not ground
+            (a canopy underside or an eave over shadowed ground). 0 (default) disables
+            it: measured on the forest route, stride 2 raised the cover IoU 0.635 → 0.647
+            and cut falsely blocked cells 2.90 → 2.79 %, but cost ~30 ms per 57,600-point
+            scan (bench, under load), three times the perception budget; stride 4
+            gave 0.638, stride 16 nothing.
+        sensor_height_m: LiDAR height above the ground under the robot, m; gives the
+            sensor's z for the carving when only the robot's pose is known.
     """
 
     cell_m: float = 1.0
@@ -67,12 +81,18 @@ class GroundConfig:
     max_below_m: float = 1.0
     max_extent_m: float = 2000.0
     margin_m: float = 5.0
+    refine_tolerance_m: float = 0.1
+    carve_stride: int = 0
+    sensor_height_m: float = 0.6
 
     def __post_init__(self) -> None:
         check_fields(self, cell_m=positive, dh0_m=non_negative, max_cell_spread_m=positive, tolerance_m=positive,
-                     max_below_m=non_negative, max_extent_m=positive,
+                     max_below_m=non_negative, max_extent_m=positive, refine_tolerance_m=positive,
+                     sensor_height_m=positive,
                      margin_m=non_negative,
                      max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0))
+        if isinstance(self.carve_stride, bool) or not isinstance(self.carve_stride, int) or self.carve_stride < 0:
+            raise ConfigError(f"GroundConfig.carve_stride must be an int >= 0, got {self.carve_stride!r}")
         w = self.windows_cells
         if (not isinstance(w, tuple)
                 or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 or k % 2 == 0 for k in w)
@@ -92,10 +112,22 @@ class ClusterConfig:
     ``cluster_dbscan`` after a ``voxel_xy_m`` voxel downsample (the labels are
     carried back to every point), the paper's stand-in for PCL.
 
+    Only non-ground points between ``min_height_m`` and ``max_height_m`` above
+    the local ground are clustered; the others get label ``-1`` (never cover).
+
     Attributes:
         method: ``"voxel"`` or ``"dbscan"``.
         voxel_xy_m, voxel_z_m: voxel edge along x/y and along z, m.
         eps_m, min_points: DBSCAN neighbourhood radius (m) and core size.
+        min_height_m: lower points are low clutter (grass, curbs, and ground on
+            slopes the surface estimate left a little above tolerance): they would
+            bridge a trunk or a bush to the ground around it, m. They still count
+            as obstacles for traversability.
+        max_height_m: higher points are overhang (canopies, eaves): in a forest the
+            canopies join every tree into one cluster whose bounding box is so
+            large that its density fails ``d_min`` (measured: the forest's bushes
+            were lost that way). They still count for the height map. ``inf``
+            clusters everything (the paper).
     """
 
     method: str = "voxel"
@@ -103,11 +135,21 @@ class ClusterConfig:
     voxel_z_m: float = 1.0
     eps_m: float = 0.6
     min_points: int = 3
+    min_height_m: float = 0.3
+    max_height_m: float = 3.0
 
     def __post_init__(self) -> None:
         if self.method not in ("voxel", "dbscan"):
             raise ConfigError(f"ClusterConfig.method must be 'voxel' or 'dbscan', got {self.method!r}")
-        check_fields(self, voxel_xy_m=positive, voxel_z_m=positive, eps_m=positive, min_points=positive_int)
+        check_fields(self, voxel_xy_m=positive, voxel_z_m=positive, eps_m=positive, min_points=positive_int,
+                     min_height_m=non_negative)
+        try:
+            hi = float(self.max_height_m)
+        except (TypeError, ValueError):
+            raise ConfigError(f"ClusterConfig.max_height_m must be a number, got {self.max_height_m!r}") from None
+        if not hi > self.min_height_m:  # inf allowed, NaN rejected
+            raise ConfigError(f"ClusterConfig.max_height_m must exceed min_height_m={self.min_height_m} "
+                              f"(inf allowed), got {self.max_height_m!r}")
 
 
 @dataclass(frozen=True)
@@ -141,6 +183,38 @@ class CoverConfig:
             0.15 m: half a thin wall (0.3 m), inside a 0.15 m-radius trunk;
             measured on the simulated scenes (0.08 / 0.15 / 0.25 m: urban IoU
             0.86 / 0.87 / 0.83, forest 0.48 / 0.52 / 0.53).
+        column_max_radius_m: sub-cell footprints of thin round objects (trunks,
+            poles): when the sensor position is known, the cover points in the
+            band are split into xy-connected pieces (``column_link_m`` cells, 8
+            neighbours) and a circle is fitted to each (Kåsa); a piece whose
+            circle has a radius up to this, fits with an RMS radial residual of at
+            most ``column_rms_m + column_rms_rel·R`` and has its centre beyond the
+            points as seen from the sensor is a *column*: instead of its points,
+            its disc enters the cover map, stamped into the cells at least
+            ``column_min_fraction`` inside it (the most covered cell when none
+            is). A LiDAR sees a trunk's near face only; the points land in every
+            cell the face crosses, including cells the trunk barely touches, and
+            pushing them along the ray cannot tell a 5 % sliver from a 60 %
+            share. 0 disables it. Default 0.6 m: trunks (0.2–0.45 m in the scenarios),
+            not bushes. Measured (cover IoU urban / forest / mixed): 0 → 0.844 / 0.543 /
+            0.620 with the session-1 settings, 0.6 → 0.844 / 0.606 / 0.668; with the other
+            session-2 defaults 0.6 → 0.853 / 0.635 / 0.692 and 1.6 (round bushes too)
+            → 0.838 / 0.644 / 0.700 (with ``column_rms_rel`` 0.2: 0.836 / 0.658 / 0.690):
+            a gain in the forest bought with box corners fitted as discs in town.
+            (Forest figures in these docstrings are from before main's 584c276, which
+            lowered the forest berm; after it, session-1 settings give 0.514 and the
+            session-2 defaults 0.648.)
+        column_link_m, column_rms_m, column_rms_rel, column_min_points,
+        column_min_fraction: see ``column_max_radius_m``.
+        ground_dilutes: ``True`` gives ``c_ij = |P^c_ij| / |P_ij|`` over the band
+            points (the paper's ratio); ``False`` leaves the ground points out of
+            the denominator: a cell is cover by the share of its *above-ground*
+            band points that belong to cover, 0 where the band holds only ground.
+            A low LiDAR sees the ground under a bush's or a car's overhang; those
+            ground points say nothing against the object above them. Default False:
+            measured cover IoU urban / forest / mixed 0.850 / 0.622 / 0.670 (True) →
+            0.835 / 0.639 / 0.712 (False), false cover on open ground in the forest
+            1.61 → 2.59 % (brought back to 1.60 % by ``ClusterConfig.min_height_m``).
     """
 
     h_min_m: float = 0.5
@@ -150,10 +224,19 @@ class CoverConfig:
     max_base_height_m: float = 1.0
     band_m: float = 2.0
     push_m: float = 0.15
+    column_max_radius_m: float = 0.6
+    column_link_m: float = 0.25
+    column_rms_m: float = 0.03
+    column_rms_rel: float = 0.1
+    column_min_points: int = 8
+    column_min_fraction: float = 0.25
+    ground_dilutes: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
-                     min_points=positive_int, push_m=non_negative)
+                     min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
+                     column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
+                     column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))
         for name in ("max_base_height_m", "band_m"):
             v = getattr(self, name)
             try:
@@ -180,6 +263,14 @@ class TraversabilityConfig:
         clearance_m: extra head room above the robot, m.
         step_max_m: highest step the robot climbs (the paper's ``h_max``), m.
         max_slope_deg: steepest slope the robot drives, deg.
+        cover_blocks: cells labelled cover (``cover ≥ PerceptionConfig.shelter_cover_min``)
+            are blocked too: a cover object is a solid at least ``h_min_m`` tall; the
+            interior of a bush whose only returns were taken for ground (its top,
+            the ground under its rim) read as traversable without it (measured:
+            38 of 315 bush-footprint cells on the mixed route). Trade-off, measured
+            on the forest route (lowered berm): traversable cells inside a solid 3.7 → 2.4 %,
+            falsely blocked free cells 3.39 → 4.48 % (false cover cells, inflated). Only in
+            :func:`~encomp.perception.layers.build_layers` (the cover map is needed).
     """
 
     robot_radius_m: float = 0.3
@@ -187,6 +278,7 @@ class TraversabilityConfig:
     clearance_m: float = 0.3
     step_max_m: float = 0.2
     max_slope_deg: float = 25.0
+    cover_blocks: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self, robot_radius_m=non_negative, robot_height_m=positive, clearance_m=non_negative,

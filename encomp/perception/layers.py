@@ -32,6 +32,8 @@ class CellStats:
         zmax: max z, m (``-inf`` where empty).
         g_sum, g_n: sum of ground-point z (m) and their count.
         obst_max: max height above ground of body-height obstacle points, m (``-inf`` none).
+        n_band_ground: ground points among ``n_band``.
+        zmin_ng: lowest z of the non-ground points above the ground, m (``inf`` none).
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -43,25 +45,30 @@ class CellStats:
     g_sum: np.ndarray
     g_n: np.ndarray
     obst_max: np.ndarray
+    n_band_ground: np.ndarray
+    zmin_ng: np.ndarray
     n_outside: int = 0
 
     @classmethod
     def empty(cls, grid: GridSpec) -> "CellStats":
         s = grid.shape
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
-                   np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf))
+                   np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
+                   np.zeros(s, np.int64), np.full(s, np.inf))
 
     def arrays(self) -> dict[str, np.ndarray]:
-        return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max")}
+        return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
+                                              "n_band_ground", "zmin_ng")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
         if not self.grid.same_as(other.grid):
             raise InputError(f"other.grid {other.grid} differs from this grid {self.grid}")
-        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n"):
+        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground"):
             getattr(self, k).__iadd__(getattr(other, k))
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
+        np.minimum(self.zmin_ng, other.zmin_ng, out=self.zmin_ng)
         self.n_outside += other.n_outside
 
     def copy(self) -> "CellStats":
@@ -103,7 +110,8 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
     ok = np.isfinite(g)
     _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
                                 np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
-                                math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d))
+                                math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d),
+                                z, True, 2.0)
     return trav
 
 
@@ -152,7 +160,10 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     ``obstacle`` (m above the ground of the highest body-height obstacle point, i.e. a
     non-ground point up to ``robot_height_m + clearance_m``; 0 where the cell was
     observed without one, NaN unobserved: canopy overhead is not an obstacle, a trunk
-    is), ``count`` (points per cell), and ``goal_dist``/``goal_angle`` when a goal is given.
+    is), ``count`` (points per cell), ``underside`` (lowest non-ground return above the
+    ground, world z, m; NaN where none: the base of a canopy or an eave, so
+    ``underside − ground`` is the head room under an overhang while ``height``
+    stays the paper's max z), and ``goal_dist``/``goal_angle`` when a goal is given.
     """
     grid = stats.grid
     t = config.traversability
@@ -160,11 +171,13 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     height, cover, ground, trav = base_layers(
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
-        _inflation(t.robot_radius_m, d))
+        _inflation(t.robot_radius_m, d), stats.n_band_ground, bool(config.cover.ground_dilutes),
+        float(config.shelter_cover_min) if t.cover_blocks else 2.0)
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     obstacle = np.where(np.isfinite(stats.obst_max), stats.obst_max, np.where(stats.n_all > 0, 0.0, np.nan))
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
-              "obstacle": obstacle, "count": stats.n_all.astype(np.float64)}
+              "obstacle": obstacle, "count": stats.n_all.astype(np.float64),
+              "underside": np.where(np.isfinite(stats.zmin_ng), stats.zmin_ng, np.nan)}
     if goal_xy_m is not None:
         layers.update(goal_layers(grid, goal_xy_m))
     return MultiMap(grid, layers)
