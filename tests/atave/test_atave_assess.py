@@ -59,7 +59,7 @@ def test_proposition_v1(r, c, gd, floor, mode):
     assert (phi(np.minimum(r + 0.1, 1), c, mg, S) >= f).all()
     assert (phi(r, np.minimum(c + 0.1, 1), mg, S) <= f).all()
     # the proposition: φ_max (ρ_max, no cover, M_g max) > φ_min = 0 (full cover), if ρ_max > 0 and M_g > 0
-    if r.max() > 1e-100 and mg.min() > 0:  # (tinier values underflow in the product)
+    if r.max() * mg.min() > 1e-200:  # (tinier products underflow to 0 in φ's arithmetic)
         k = np.unravel_index(np.argmax(r), S.shape)
         f0 = phi(r, np.zeros(S.shape), mg, S)
         assert f0[k] > phi(r, np.ones(S.shape), mg, S).max() == 0.0
