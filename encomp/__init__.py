@@ -27,6 +27,10 @@ __all__ = [
     "plan", "Navigator",
 ]
 
+from encomp import _gym_hook
+
+_gym_hook.install()  # encomp/CovertNav-v0 for gymnasium.make, without importing gymnasium here
+
 _LAZY = {"plan": ("encomp.pipeline", "plan"), "Navigator": ("encomp.navigator", "Navigator")}
 
 

@@ -78,12 +78,26 @@ class NavigatorConfig:
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     localization: LocalizerConfig = field(default_factory=LocalizerConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    #: safe degradation (a watchdog on the commands): slow to ``degraded_speed_mps`` (same
+    #: curvature) when no scan was fused for ``scan_timeout_s`` (at least two perception
+    #: periods) or the tracked path is older than ``path_stale_s``; stop when no scan was
+    #: fused for ``scan_stop_s`` (never drive blind, also before the first scan)
+    scan_timeout_s: float = 0.5
+    scan_stop_s: float = 3.0
+    path_stale_s: float = 3.0
+    degraded_speed_mps: float = 0.5
+    #: a replan whose planner call takes longer is discarded (the previous path is kept); None = no budget
+    planner_budget_ms: float | None = None
 
     def __post_init__(self) -> None:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
                        shelter_weight=(V.in_range, 0.0, 1.0))
+        V.check_fields(self, scan_timeout_s=V.positive, scan_stop_s=V.positive, path_stale_s=V.positive,
+                       degraded_speed_mps=V.non_negative)
+        if self.planner_budget_ms is not None:
+            V.positive("NavigatorConfig", "planner_budget_ms", self.planner_budget_ms)
         if self.map_size_m is not None:
             V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
         if not isinstance(self.planner, str) or not self.planner:
@@ -158,6 +172,11 @@ class Navigator:
         self.atave_result = None
         self.last_error: str | None = None
         self.n_errors = 0
+        self._dt_s = float(context.dt_s)
+        self.last_scan_t = -math.inf
+        self.path_t = -math.inf
+        self._over_budget = None
+        self.n_planner_timeouts = self.n_degraded = self.n_watchdog_stops = 0
 
     # ------------------------------------------------------------------ stages
     def _localize(self, obs: Observation) -> None:
@@ -209,14 +228,27 @@ class Navigator:
             maps = with_cover_attraction(maps, self.config.shelter_weight)
         timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
+        if self._over_budget is not None and self._over_budget(obs.t_s):
+            return self._planner_timeout(obs, maps, res)  # injected: the call is skipped, its result too late
         pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)
         timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
+        if self.config.planner_budget_ms is not None and timings["planner_ms"] > self.config.planner_budget_ms:
+            return self._planner_timeout(obs, maps, res)
         for k, v in pr.timings_ms.items():
             timings[f"planner.{k}"] = v
         self.maps, self.atave_result, self.last_plan = maps, res, pr
         if pr.status.has_path and len(pr.path_m) >= 2:
             self.path = np.asarray(pr.path_m, dtype=np.float64)
+            self.path_t = obs.t_s
         self.last_plan_t = obs.t_s
+        return True
+
+    def _planner_timeout(self, obs: Observation, maps: MultiMap, res) -> bool:
+        """Over budget: fresh maps for the supervisor, the previous path kept (stop when none)."""
+        self.n_planner_timeouts += 1
+        self.maps, self.atave_result = maps, res
+        self.last_plan_t = obs.t_s
+        return False
 
     def _control(self) -> tuple[tuple[float, float], str, dict]:
         if self.maps is None or len(self.path) < 2:
@@ -245,14 +277,15 @@ class Navigator:
                 t0 = time.perf_counter()
                 self._perceive(obs)
                 timings["perception_ms"] = (time.perf_counter() - t0) * 1e3
+                self.last_scan_t = obs.t_s
             except Exception as exc:
                 self._error("perception", exc)
         self.k += 1
         if obs.t_s - self.last_plan_t >= self.config.replan_period_s - 1e-9 or len(self.path) < 2:
             try:
-                self._plan(obs, timings)
-                mode = "replan"
-                plan_snap = self._snapshot(obs.t_s)
+                if self._plan(obs, timings) is not False:
+                    mode = "replan"
+                    plan_snap = self._snapshot(obs.t_s)
             except Exception as exc:
                 self._error("plan", exc)
                 self.last_plan_t = obs.t_s  # back off one period
@@ -264,9 +297,37 @@ class Navigator:
         except Exception as exc:
             self._error("control", exc)
             cmd, mode = (max(0.0, self.cmd[0] - 0.1), 0.0), "error"
+        cmd, mode = self._watchdog(cmd, mode, obs.t_s)
         self.cmd = (float(cmd[0]), float(cmd[1]))
         timings["cycle_ms"] = (time.perf_counter() - t_cycle) * 1e3
         return Action(self.cmd[0], self.cmd[1], mode, self.est, timings, plan_snap)
+
+    def _watchdog(self, cmd, mode: str, t_s: float):
+        """Safe degradation on stale sensing or planning (see ``NavigatorConfig.scan_timeout_s``)."""
+        cfg = self.config
+        scan_age = t_s - self.last_scan_t
+        if scan_age > cfg.scan_stop_s:
+            self.n_watchdog_stops += 1
+            return (0.0, 0.0), "stop"
+        stale = scan_age > max(cfg.scan_timeout_s, 2 * cfg.perceive_every * self._dt_s) or (
+            len(self.path) >= 2 and t_s - self.path_t > cfg.path_stale_s)
+        if stale and cmd[0] > cfg.degraded_speed_mps:
+            self.n_degraded += 1
+            f = cfg.degraded_speed_mps / cmd[0]
+            return (cmd[0] * f, cmd[1] * f), mode
+        return cmd, mode
+
+    def install_fault_hooks(self, mpc_wrapper=None, planner_over_budget=None) -> None:
+        """Fault injection (:mod:`encomp.evaluation.faults`) for the current episode; call after :meth:`reset`.
+
+        Args:
+            mpc_wrapper: ``mpc -> mpc-like``; this episode's supervisor solves through the wrapper.
+            planner_over_budget: ``t_s -> bool``; True declares that replan over its time budget.
+        """
+        if mpc_wrapper is not None:  # a fresh supervisor: a shared (cached) one is never mutated
+            self.supervisor = SafetySupervisor(self.supervisor.config, mpc=mpc_wrapper(self.supervisor.mpc))
+        if planner_over_budget is not None:
+            self._over_budget = planner_over_budget
 
     def _error(self, stage: str, exc: Exception) -> None:
         self.n_errors += 1

@@ -16,6 +16,10 @@ def register(sub) -> None:
     p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
     p.add_argument("--max-time", type=float, default=None, help="cap each run's time limit, s")
     p.add_argument("--cover-radius", type=float, default=3.0, help="m from a true cover object counting as cover")
+    p.add_argument("--faults", default="none",
+                   help="comma-separated faults to inject, each one more grid axis: gps-dropout (GPS off 60 s), "
+                        "lidar-blackout (LiDAR off 1 s), dropped-scans (20 %% lost), mpc-failure (10 %% of solves), "
+                        "planner-timeout (replans over budget for 10 s); the baseline 'none' always runs too")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-logs", action="store_true", help="do not write per-run replay logs")
     p.set_defaults(func=_run)
@@ -36,25 +40,31 @@ def _scenario_list(spec: str) -> list[str]:
 def _run(args) -> int:
     import json
 
-    from encomp.evaluation.harness import markdown_table, run_grid, summarize
+    from encomp.evaluation.faults import parse_faults
+    from encomp.evaluation.harness import markdown_table, run_grid, summarize, summarize_faults
     from encomp.errors import InputError
 
     if args.seeds < 1:
         raise InputError(f"--seeds must be >= 1, got {args.seeds}")
     scenarios = _scenario_list(args.scenarios)
     planners = [p for p in args.planners.split(",") if p]
+    faults = parse_faults(args.faults)  # an unknown name fails here, before any run
     out = Path(args.out)
     rows = run_grid(scenarios, planners, list(range(args.seed_offset, args.seed_offset + args.seeds)), out,
                     backend=args.backend, workers=args.workers, ray_address=args.address,
-                    cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs)
+                    cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs,
+                    faults=faults)
     summ = summarize(rows)
     (out / "summary.json").write_text(json.dumps(summ, indent=2))
-    table = markdown_table(summ)
+    by_fault = summarize_faults(rows)
+    if by_fault:
+        (out / "faults.json").write_text(json.dumps(by_fault, indent=2))
+    table = markdown_table(summ, by_fault)
     (out / "table.md").write_text(table)
     if not args.no_plots:
         from encomp.plots.eval import write_eval_plots
 
-        write_eval_plots(out, rows, summ)
+        write_eval_plots(out, [r for r in rows if (r.get("fault") or "none") == "none"], summ)
     print(table)
     failed = [r for r in rows if r.get("status") != "ok"]
     if failed:

@@ -4,13 +4,21 @@ Output folder layout::
 
     OUT/runs.jsonl                 one row per run, appended as each run finishes
     OUT/logs/<scenario>/<planner>/seed<k>.npz   the run's replay log (see encomp.evaluation.log)
-    OUT/summary.json               per scenario × planner: means and 95 % intervals
-    OUT/table.md                   the paper's table layout (metrics × methods × scenarios)
+    OUT/logs/<scenario>/<planner>/<fault>/seed<k>.npz   the same for a run with a fault
+    OUT/summary.json               per scenario × planner: means and 95 % intervals (no fault)
+    OUT/faults.json                per scenario × planner × fault: success and the other metrics
+    OUT/table.md                   the paper's table layout (metrics × methods × scenarios),
+                                   then success per fault when faults were run
     OUT/plots/                     trajectories and metric bar charts
 
 Re-running with the same ``OUT`` resumes: rows already in ``runs.jsonl`` are kept
 and their runs skipped; a torn last line (a kill mid-write) is dropped and redone.
 Only the parent process writes ``runs.jsonl``.
+
+Faults (:mod:`encomp.evaluation.faults`) are one more grid axis; every row carries
+``fault`` (``"none"`` is the baseline). The resume key is
+``scenario|planner|seed`` for the baseline (as before faults existed, so an older
+``OUT`` resumes) and ``scenario|planner|seed|fault`` otherwise.
 """
 from __future__ import annotations
 
@@ -25,7 +33,7 @@ import numpy as np
 
 from encomp.errors import InputError
 
-__all__ = ["EvalJob", "run_grid", "read_rows", "summarize", "markdown_table", "run_one"]
+__all__ = ["EvalJob", "run_grid", "read_rows", "summarize", "summarize_faults", "markdown_table", "run_one"]
 
 
 @dataclass(frozen=True)
@@ -33,26 +41,31 @@ class EvalJob:
     scenario: str  # name or path
     planner: str
     seed: int
+    fault: str = "none"
 
     @property
     def key(self) -> str:
-        return f"{Path(self.scenario).stem}|{self.planner}|{self.seed}"
+        base = f"{Path(self.scenario).stem}|{self.planner}|{self.seed}"
+        return base if self.fault == "none" else f"{base}|{self.fault}"
 
 
 def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_time_s: float | None = None) -> dict:
     """Run one job; never raises. Returns the JSONL row."""
+    from encomp.evaluation.faults import inject_faults
     from encomp.evaluation.log import save_run_log
     from encomp.evaluation.metrics import EvalConfig
     from encomp.evaluation.policies import make_policy
     from encomp.evaluation.runner import run_episode
     from encomp.sim import load_scenario
 
-    row = {"key": job.key, "scenario": Path(job.scenario).stem, "planner": job.planner, "seed": job.seed}
+    row = {"key": job.key, "scenario": Path(job.scenario).stem, "planner": job.planner, "seed": job.seed,
+           "fault": job.fault}
     try:
         scn = load_scenario(job.scenario)
         row["scenario"] = scn.name
-        policy = make_policy(job.planner)
-        every = getattr(getattr(policy, "config", None), "perceive_every", 1)  # scan only when it is used
+        nav = make_policy(job.planner)
+        every = getattr(getattr(nav, "config", None), "perceive_every", 1)  # scan only when it is used
+        policy = inject_faults(nav, job.fault, scn, job.seed, max_time_s=max_time_s)
         rec = run_episode(scn, policy, job.seed, EvalConfig(cover_radius_m=cover_radius_m), max_time_s=max_time_s,
                           scan_every=every)
     except Exception as exc:
@@ -64,8 +77,13 @@ def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_
     row["wall_s"] = round(rec.wall_s, 3)
     row["stage_ms_median"] = {k: float(np.median(v)) for k, v in rec.stage_ms.items()}
     row["cycle_ms_median"] = float(np.median(rec.cycle_ms)) if rec.cycle_ms else None
+    if policy is not nav:
+        row["fault_stats"] = policy.stats()
+        row["fault_stats"]["dwa_cycles"] = sum(m == "dwa" for m in rec.mode)
+        row["fault_stats"]["stop_cycles"] = sum(m == "stop" for m in rec.mode)
     if log_dir is not None:
-        path = Path(log_dir) / row["scenario"] / job.planner / f"seed{job.seed}.npz"
+        sub = Path(log_dir) / row["scenario"] / job.planner
+        path = (sub if job.fault == "none" else sub / job.fault) / f"seed{job.seed}.npz"
         save_run_log(rec, path)
         row["log"] = str(path)
     return row
@@ -109,8 +127,15 @@ def _repair_tail(path: Path) -> None:
 def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_dir: str | Path,
              backend: str = "local", workers: int = 1, ray_address: str | None = None,
              cover_radius_m: float = 3.0, max_time_s: float | None = None, progress: bool = True,
-             write_logs: bool = True) -> list[dict]:
-    """Run every scenario × planner × seed; append rows as runs finish; return all rows."""
+             write_logs: bool = True, faults: list[str] | tuple[str, ...] = ("none",)) -> list[dict]:
+    """Run every scenario × planner × fault × seed; append rows as runs finish; return all rows.
+
+    Raises:
+        InputError: a bad backend or worker count; an unknown fault name (before any run).
+    """
+    from encomp.evaluation.faults import check_fault
+
+    faults = [check_fault(f) for f in faults]
     if backend not in ("local", "ray"):
         raise InputError(f"backend must be 'local' or 'ray', got {backend!r}")
     if workers < 1:
@@ -120,7 +145,7 @@ def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_di
     rows_path = out / "runs.jsonl"
     _repair_tail(rows_path)
     done = {r["key"] for r in read_rows(rows_path)}
-    jobs = [EvalJob(s, p, int(k)) for s in scenarios for p in planners for k in seeds]
+    jobs = [EvalJob(s, p, int(k), f) for s in scenarios for p in planners for f in faults for k in seeds]
     todo = [j for j in jobs if j.key not in done]
     log_dir = str(out / "logs") if write_logs else None
     from tqdm import tqdm
@@ -185,33 +210,58 @@ def _mean_ci(x: list[float], bounds: tuple[float, float] | None = None) -> dict:
     return {"mean": m, "lo": lo, "hi": hi, "n": int(len(a))}
 
 
+def _fault_of(row: dict) -> str:
+    return row.get("fault") or "none"  # rows written before faults existed are baseline runs
+
+
 def summarize(rows: list[dict]) -> dict:
-    """Per scenario and planner: success rate (Wilson 95 %), and means with t 95 %
-    intervals of navigation time and length (successful runs), exposure and cover
-    (all completed runs). Failed runs (errors) count as unsuccessful."""
+    """Per scenario and planner, over the runs without a fault: success rate (Wilson 95 %),
+    and means with t 95 % intervals of navigation time and length (successful runs),
+    exposure and cover (all completed runs). Failed runs (errors) count as unsuccessful."""
     out: dict = {}
     for r in rows:
-        out.setdefault(r["scenario"], {}).setdefault(r["planner"], []).append(r)
+        if _fault_of(r) == "none":
+            out.setdefault(r["scenario"], {}).setdefault(r["planner"], []).append(r)
     summ: dict = {}
     for scn, by_p in sorted(out.items()):
         for p, rs in sorted(by_p.items()):
-            n = len(rs)
-            ok = [r for r in rs if r.get("status") == "ok"]
-            succ = [r for r in ok if r.get("success")]
-            lo, hi = _wilson(len(succ), n)
-            summ.setdefault(scn, {})[p] = {
-                "runs": n, "errors": n - len(ok),
-                "success_pct": {"mean": 100.0 * len(succ) / n if n else None, "lo": 100 * lo, "hi": 100 * hi, "n": n},
-                "time_s": _mean_ci([r["time_s"] for r in succ], (0.0, math.inf)),
-                "length_m": _mean_ci([r["length_m"] for r in succ], (0.0, math.inf)),
-                "exposure_pct": _mean_ci([r["exposure_pct"] for r in ok], (0.0, 100.0)),
-                "cover_pct": _mean_ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
-                "detected_pct": 100.0 * sum(bool(r.get("detected")) for r in ok) / max(len(ok), 1),
-                "collided_pct": 100.0 * sum(bool(r.get("collided")) for r in ok) / max(len(ok), 1),
-                "cycle_ms_median": float(np.median([r["cycle_ms_median"] for r in ok if r.get("cycle_ms_median") is not None]))
-                if any(r.get("cycle_ms_median") is not None for r in ok) else None,
-            }
+            summ.setdefault(scn, {})[p] = _summary_of(rs)
     return summ
+
+
+def summarize_faults(rows: list[dict]) -> dict:
+    """``{scenario: {planner: {fault: summary}}}`` (the :func:`summarize` fields per fault,
+    ``none`` included), or ``{}`` when no run had a fault."""
+    if all(_fault_of(r) == "none" for r in rows):
+        return {}
+    out: dict = {}
+    for r in rows:
+        out.setdefault(r["scenario"], {}).setdefault(r["planner"], {}).setdefault(_fault_of(r), []).append(r)
+    from encomp.evaluation.faults import FAULT_NAMES
+
+    order = {f: k for k, f in enumerate(FAULT_NAMES)}
+    return {scn: {p: {f: _summary_of(by_f[f]) for f in sorted(by_f, key=lambda f: order.get(f, 99))}
+                  for p, by_f in sorted(by_p.items())} for scn, by_p in sorted(out.items())}
+
+
+def _summary_of(rs: list[dict]) -> dict:
+    """The summary fields of one group of rows (see :func:`summarize`)."""
+    n = len(rs)
+    ok = [r for r in rs if r.get("status") == "ok"]
+    succ = [r for r in ok if r.get("success")]
+    lo, hi = _wilson(len(succ), n)
+    return {
+        "runs": n, "errors": n - len(ok),
+        "success_pct": {"mean": 100.0 * len(succ) / n if n else None, "lo": 100 * lo, "hi": 100 * hi, "n": n},
+        "time_s": _mean_ci([r["time_s"] for r in succ], (0.0, math.inf)),
+        "length_m": _mean_ci([r["length_m"] for r in succ], (0.0, math.inf)),
+        "exposure_pct": _mean_ci([r["exposure_pct"] for r in ok], (0.0, 100.0)),
+        "cover_pct": _mean_ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
+        "detected_pct": 100.0 * sum(bool(r.get("detected")) for r in ok) / max(len(ok), 1),
+        "collided_pct": 100.0 * sum(bool(r.get("collided")) for r in ok) / max(len(ok), 1),
+        "cycle_ms_median": float(np.median([r["cycle_ms_median"] for r in ok if r.get("cycle_ms_median") is not None]))
+        if any(r.get("cycle_ms_median") is not None for r in ok) else None,
+    }
 
 
 _METRICS = [("success_pct", "Success rate (%) ↑"), ("time_s", "Navigation time (s) ↓"),
@@ -227,8 +277,9 @@ def _fmt(d: dict) -> str:
     return f"{d['mean']:.1f} [{d['lo']:.1f}, {d['hi']:.1f}]"
 
 
-def markdown_table(summary: dict) -> str:
-    """The paper's table: metrics × methods, one block per scenario; 95 % intervals in brackets."""
+def markdown_table(summary: dict, faults: dict | None = None) -> str:
+    """The paper's table: metrics × methods, one block per scenario; 95 % intervals in brackets.
+    With ``faults`` (:func:`summarize_faults`), a section of success per fault follows."""
     planners = sorted({p for s in summary.values() for p in s})
     lines = ["| Scenario | Metric | " + " | ".join(planners) + " |", "|---|---|" + "---|" * len(planners)]
     for scn, by_p in summary.items():
@@ -239,4 +290,30 @@ def markdown_table(summary: dict) -> str:
     lines.append("")
     lines.append("Runs per planner: " + ", ".join(f"{p}: {n}" for p, n in runs.items())
                  + ". Time and length over successful runs; exposure and cover over all completed runs.")
+    if faults:
+        lines += ["", _fault_table(faults)]
     return "\n".join(lines) + "\n"
+
+
+def _fault_table(faults: dict) -> str:
+    """Success per fault (rows: scenario × planner; columns: faults, ``none`` the baseline)."""
+    from encomp.evaluation.faults import FAULT_NAMES
+
+    names = [f for f in FAULT_NAMES if any(f in by_f for by_p in faults.values() for by_f in by_p.values())]
+    lines = ["### Success per fault", "",
+             "Success rate (%) [95 % interval]; below it: collided / detected / errored runs out of all runs.", "",
+             "| Scenario | Planner | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
+    for scn, by_p in faults.items():
+        for k, (p, by_f) in enumerate(by_p.items()):
+            cells = []
+            for f in names:
+                d = by_f.get(f)
+                if d is None:
+                    cells.append("–")
+                    continue
+                ok = d["runs"] - d["errors"]
+                col = round(d["collided_pct"] * ok / 100)
+                det = round(d["detected_pct"] * ok / 100)
+                cells.append(f"{_fmt(d['success_pct'])}<br>{col} / {det} / {d['errors']} of {d['runs']}")
+            lines.append(f"| {scn if k == 0 else ''} | {p} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
