@@ -51,7 +51,7 @@ class _AfterGymnasium(importlib.abc.MetaPathFinder):
 
 
 def install() -> None:
-    if "gymnasium" in sys.modules:
+    if sys.modules.get("gymnasium") is not None:
         _register()
     elif not any(isinstance(f, _AfterGymnasium) for f in sys.meta_path):
         if importlib.util.find_spec("gymnasium") is not None:

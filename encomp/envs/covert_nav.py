@@ -141,6 +141,7 @@ class CovertNavEnv(gym.Env):
                               f"{self._sim_config.dt_s} s, got {self.config.action_period_s!r}")
         self._fixed = None if self.config.procedural else load_scenario(self.config.scenario)
         self._world = None
+        self._render_base = None
         sp, a = self.config.obs_spec, self.config.action_space
         n_ch = sp.n_cnn_channels
         hi = np.ones((n_ch, sp.crop_cells, sp.crop_cells), np.float32)
@@ -166,6 +167,7 @@ class CovertNavEnv(gym.Env):
         if self.config.procedural:
             scn = generate(self.config.procedural, int(self.np_random.integers(2 ** 31)))
             self._world = World(scn)
+            self._render_base = None
         else:
             scn = self._fixed
             if self._world is None:  # the geometry of a fixed scenario is built once
@@ -182,7 +184,6 @@ class CovertNavEnv(gym.Env):
         self._mb = MapBuilder(scn.bounds_m, self.config.map_resolution_m, threats=self._threats,
                               mount_height_m=self._sim_config.robot.height_m, window_m=self.config.map_window_m,
                               margin_m=2.0)
-        self._render_base = None
         self._maps = self._build_maps()
         return self._observation(), self._info(self.sim.last, None, False)
 
@@ -246,7 +247,8 @@ class CovertNavEnv(gym.Env):
     def render(self):
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
-        from encomp.sim import COVER_KINDS, OBJECT_KINDS
+        from encomp.sim import COVER_KINDS
+        from encomp.sim.world import objects_clearance
 
         scn = self.scenario
         x0, y0, x1, y1 = scn.bounds_m
@@ -255,10 +257,13 @@ class CovertNavEnv(gym.Env):
         if self._render_base is None:
             img = np.empty(grid.shape + (3,), np.uint8)
             img[:] = _COLORS["free"]
-            solid = tuple(k for k in OBJECT_KINDS if k not in COVER_KINDS)
-            if solid:
-                img[self._world.footprint_mask(grid, kinds=solid)] = _COLORS["obstacle"]
-            img[self._world.footprint_mask(grid, kinds=COVER_KINDS)] = _COLORS["cover"]
+            if scn.objects:  # one sample per cell centre: a picture, not a measurement
+                X, Y = grid.cell_centers()
+                d, k = objects_clearance(scn.objects, np.column_stack([X.ravel(), Y.ravel()]))
+                cover = np.array([o.kind in COVER_KINDS for o in scn.objects])[np.maximum(k, 0)]
+                hit = (d <= 0.0) & (k >= 0)
+                img.reshape(-1, 3)[hit & ~cover] = _COLORS["obstacle"]
+                img.reshape(-1, 3)[hit & cover] = _COLORS["cover"]
             self._render_base = img
         img = self._render_base.copy()
         X, Y = grid.cell_centers()
