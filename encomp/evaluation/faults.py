@@ -190,6 +190,8 @@ class FailingMpc:
                               current_command=current_command, obstacles_xy_m=obstacles_xy_m)
 
     def __getattr__(self, name):
+        if name == "mpc":  # not set yet (copy, unpickling): no recursion
+            raise AttributeError(name)
         return getattr(self.mpc, name)
 
 

@@ -220,3 +220,27 @@ def test_fault_axis_rows_keys_resume_and_table(tmp_path):
     # rows from before faults existed count as baseline runs
     old = [{k: v for k, v in r.items() if k != "fault"} for r in again if r["fault"] == "none"]
     assert summarize(old) == summarize([r for r in again if r["fault"] == "none"])
+
+
+# ------------------------------------------------------------------ the command line
+def _encomp(*args):
+    import subprocess
+    import sys
+
+    return subprocess.run([sys.executable, "-m", "encomp", *args], capture_output=True, text=True, timeout=300)
+
+
+def test_cli_faults_table_and_unknown_name(tmp_path):
+    r = _encomp("eval", "--scenarios", "urban", "--planners", "straight-line", "--seeds", "1", "--out",
+                str(tmp_path / "bad"), "--faults", "gps-dropout,cosmic-ray")
+    assert r.returncode != 0 and "cosmic-ray" in r.stderr
+    out = tmp_path / "ev"
+    r = _encomp("eval", "--scenarios", "urban", "--planners", "straight-line", "--seeds", "1", "--out", str(out),
+                "--faults", "lidar-blackout", "--max-time", "2", "--no-plots")
+    assert r.returncode == 0, r.stderr
+    table = (out / "table.md").read_text()
+    assert "Success per fault" in table and "| Planner | none | lidar-blackout |" in table
+    import json
+
+    by = json.loads((out / "faults.json").read_text())["urban"]["straight-line"]
+    assert set(by) == {"none", "lidar-blackout"} and by["lidar-blackout"]["runs"] == 1
