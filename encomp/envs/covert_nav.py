@@ -34,7 +34,7 @@ simulator's truth. ``info["reward_terms"]`` holds the four terms.
 Episode end: ``terminated`` when the goal is reached (within the scenario's
 tolerance), the robot collides, or a threat detects it (the simulator's leaky
 exposure model); ``truncated`` when the time limit passes first. The two are never
-both true.
+both true; ``step`` after either raises :class:`~encomp.errors.InputError` until ``reset``.
 
 ``reset(seed=s)`` seeds the simulator (odometry, GPS, LiDAR noise, detections) from the
 environment's generator, so the same seed gives the same episode; with
@@ -185,11 +185,14 @@ class CovertNavEnv(gym.Env):
                               mount_height_m=self._sim_config.robot.height_m, window_m=self.config.map_window_m,
                               margin_m=2.0)
         self._maps = self._build_maps()
+        self._done = False
         return self._observation(), self._info(self.sim.last, None, False)
 
     def step(self, action):
         if self.sim is None:
             raise InputError("step() before reset(): call reset() first")
+        if self._done:
+            raise InputError("step() after the episode ended (terminated or truncated): call reset() first")
         a = np.asarray(action, dtype=np.float64).reshape(-1)
         if a.shape != (2,) or not np.all(np.isfinite(a)):
             raise InputError(f"action must be 2 finite numbers (v m/s, ω rad/s), got {action!r}")
@@ -211,6 +214,7 @@ class CovertNavEnv(gym.Env):
         reward = terms.cover + terms.threat + terms.goal + collision
         terminated = bool(st.goal_reached or st.collided or st.detected)
         truncated = bool(not terminated and st.t_s >= self.time_limit_s - 1e-9)
+        self._done = terminated or truncated
         self._maps = self._build_maps()
         info = self._info(st, {"cover": terms.cover, "threat": terms.threat, "goal": terms.goal,
                                "collision": collision}, was_clipped)

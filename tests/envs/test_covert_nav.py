@@ -103,6 +103,10 @@ def test_truncated_at_the_time_limit_not_terminated():
     assert not term and not trunc
     _, _, term, trunc, info = env.step([0.0, 0.0])
     assert trunc and not term and info["t_s"] == pytest.approx(2.0)
+    with pytest.raises(InputError, match="reset"):
+        env.step([0.0, 0.0])
+    env.reset()
+    env.step([0.0, 0.0])  # a new episode
 
 
 def test_terminated_on_goal_collision_and_detection(tmp_path):
