@@ -25,14 +25,17 @@ def _register() -> None:
 
 
 class _Loader(importlib.abc.Loader):
-    def __init__(self, inner):
+    def __init__(self, inner, finder):
         self.inner = inner
+        self.finder = finder
 
     def create_module(self, spec):
         return self.inner.create_module(spec)
 
     def exec_module(self, module):
         self.inner.exec_module(module)
+        if self.finder in sys.meta_path:  # one shot
+            sys.meta_path.remove(self.finder)
         _register()
 
     def __getattr__(self, name):
@@ -40,13 +43,21 @@ class _Loader(importlib.abc.Loader):
 
 
 class _AfterGymnasium(importlib.abc.MetaPathFinder):
+    """Finds gymnasium with the other finders and wraps its loader; stays in place until
+    gymnasium is actually imported (a bare ``find_spec`` probe does not use it up)."""
+
+    _busy = False
+
     def find_spec(self, fullname, path, target=None):
-        if fullname != "gymnasium":
+        if fullname != "gymnasium" or self._busy:
             return None
-        sys.meta_path.remove(self)  # one shot: find the real module with the other finders
-        spec = importlib.util.find_spec(fullname)
+        self._busy = True
+        try:
+            spec = importlib.util.find_spec(fullname)
+        finally:
+            self._busy = False
         if spec is not None and spec.loader is not None:
-            spec.loader = _Loader(spec.loader)
+            spec.loader = _Loader(spec.loader, self)
         return spec
 
 

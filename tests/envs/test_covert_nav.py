@@ -65,7 +65,8 @@ def test_passes_gymnasiums_env_checker():
 
 
 def test_make_by_id_after_import_encomp_without_importing_gymnasium():
-    code = ("import sys, encomp; assert 'gymnasium' not in sys.modules, 'imported too early'; "
+    code = ("import sys, importlib.util, encomp; assert 'gymnasium' not in sys.modules, 'imported too early'; "
+            "assert importlib.util.find_spec('gymnasium') is not None; "  # a probe does not use the hook up
             "import gymnasium; env = gymnasium.make('encomp/CovertNav-v0', lidar_azimuths=90, time_limit_s=1.0); "
             "o, _ = env.reset(seed=1); assert o['maps'].shape == (4, 32, 32); print('ok')")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=300)
