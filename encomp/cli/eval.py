@@ -55,12 +55,12 @@ def _run(args) -> int:
                     cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs,
                     faults=faults)
     summ = summarize(rows)
-    (out / "summary.json").write_text(json.dumps(summ, indent=2))
+    _write_atomic(out / "summary.json", json.dumps(summ, indent=2))
     by_fault = summarize_faults(rows)
     if by_fault:
-        (out / "faults.json").write_text(json.dumps(by_fault, indent=2))
+        _write_atomic(out / "faults.json", json.dumps(by_fault, indent=2))
     table = markdown_table(summ, by_fault)
-    (out / "table.md").write_text(table)
+    _write_atomic(out / "table.md", table)
     if not args.no_plots:
         from encomp.plots.eval import write_eval_plots
 
@@ -71,3 +71,11 @@ def _run(args) -> int:
         print(f"{len(failed)} run(s) failed; see 'error' in {out / 'runs.jsonl'}")
     print(out.resolve())
     return 0
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    import os
+
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from encomp.control import SafetySupervisor
-from encomp.errors import InputError
+from encomp.errors import ConfigError, InputError
 from encomp.evaluation import run_episode
 from encomp.evaluation.faults import (FAULT_NAMES, FailingMpc, FaultConfig, FaultInjector, FaultSchedule,
                                       UnknownFaultError, fault_horizon_s, inject_faults, parse_faults)
@@ -170,6 +170,16 @@ def test_planner_over_budget_stops_without_a_path_keeps_the_old_one_and_recovers
     assert np.array_equal(nav.path, old)  # kept tracking the previous path
     assert max(a.v_mps for a in acts[-10:]) <= nav.config.degraded_speed_mps + 1e-9  # stale path: slowed
     assert nav.n_degraded > 0 and nav.n_errors == 0
+
+
+def test_a_real_planner_budget_discards_late_plans(urban):
+    sim = Simulator(urban, seed=5)
+    nav = Navigator(planner="shortest", planner_budget_ms=1e-6)  # every real plan is late
+    nav.reset(MissionContext.from_scenario(urban, sim.config.dt_s, 5))
+    acts = _drive(nav, sim, 4)
+    assert all(a.v_mps == 0.0 and a.plan is None for a in acts) and nav.n_planner_timeouts == 4
+    with pytest.raises(ConfigError, match="planner_budget_ms"):
+        Navigator(planner="shortest", planner_budget_ms=0.0)
 
 
 def test_no_scans_means_no_driving_and_a_blackout_slows_then_recovers(urban):
