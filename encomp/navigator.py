@@ -89,6 +89,10 @@ class NavigatorConfig:
     degraded_speed_mps: float = 0.5
     #: a replan whose planner call takes longer is discarded (the previous path is kept); None = no budget
     planner_budget_ms: float | None = None
+    #: recovery: when the command stayed below 0.05 m/s this long away from the goal, the fused
+    #: map is cleared and rebuilt from new scans (measured: after a 60 s GPS outage on urban the
+    #: map held a phantom wall 2 m off the true one, across the robot's lane, for good)
+    stuck_clear_s: float = 8.0
 
     def __post_init__(self) -> None:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
@@ -96,7 +100,7 @@ class NavigatorConfig:
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
                        cover_weight=(V.in_range, 0.0, 1.0))
         V.check_fields(self, scan_timeout_s=V.positive, scan_stop_s=V.positive, path_stale_s=V.positive,
-                       degraded_speed_mps=V.non_negative)
+                       degraded_speed_mps=V.non_negative, stuck_clear_s=V.positive)
         if self.planner_budget_ms is not None:
             V.positive("NavigatorConfig", "planner_budget_ms", self.planner_budget_ms)
         if self.map_size_m is not None:
@@ -177,7 +181,8 @@ class Navigator:
         self.last_scan_t = -math.inf
         self.path_t = -math.inf
         self._over_budget = None
-        self.n_planner_timeouts = self.n_degraded = self.n_watchdog_stops = 0
+        self.n_planner_timeouts = self.n_degraded = self.n_watchdog_stops = self.n_map_clears = 0
+        self._slow_since: float | None = None
 
     # ------------------------------------------------------------------ stages
     def _localize(self, obs: Observation) -> None:
@@ -304,19 +309,37 @@ class Navigator:
         return Action(self.cmd[0], self.cmd[1], mode, self.est, timings, plan_snap)
 
     def _watchdog(self, cmd, mode: str, t_s: float):
-        """Safe degradation on stale sensing or planning (see ``NavigatorConfig.scan_timeout_s``)."""
+        """Safe degradation on stale sensing or planning (see ``NavigatorConfig.scan_timeout_s``)
+        and the stuck recovery (``NavigatorConfig.stuck_clear_s``)."""
         cfg = self.config
         scan_age = t_s - self.last_scan_t
-        if scan_age > cfg.scan_stop_s:
-            self.n_watchdog_stops += 1
-            return (0.0, 0.0), "stop"
         stale = scan_age > max(cfg.scan_timeout_s, 2 * cfg.perceive_every * self._dt_s) or (
             len(self.path) >= 2 and t_s - self.path_t > cfg.path_stale_s)
-        if stale and cmd[0] > cfg.degraded_speed_mps:
+        if scan_age > cfg.scan_stop_s:
+            self.n_watchdog_stops += 1
+            cmd, mode = (0.0, 0.0), "stop"
+        elif stale and cmd[0] > cfg.degraded_speed_mps:
             self.n_degraded += 1
             f = cfg.degraded_speed_mps / cmd[0]
-            return (cmd[0] * f, cmd[1] * f), mode
+            cmd = (cmd[0] * f, cmd[1] * f)
+        if abs(cmd[0]) >= 0.05:
+            self._slow_since = None
+        elif self._slow_since is None:
+            self._slow_since = t_s
+        elif t_s - self._slow_since >= cfg.stuck_clear_s - 1e-9:
+            self._clear_map()
+            self._slow_since = t_s
         return cmd, mode
+
+    def _clear_map(self) -> None:
+        """Forget the fused map (same window); new scans rebuild it. The belief is kept."""
+        f = self.fused
+        g = f.grid
+        self.fused = FusedMap(f.n * f.resolution_m, f.resolution_m, f.config, recenter_m=f.recenter_m,
+                              center_xy_m=(g.x_min_m + 0.5 * f.n * g.resolution_m,
+                                           g.y_min_m + 0.5 * f.n * g.resolution_m),
+                              ground_prior=f.ground_prior)
+        self.n_map_clears += 1
 
     def install_fault_hooks(self, mpc_wrapper=None, planner_over_budget=None) -> None:
         """Fault injection (:mod:`encomp.evaluation.faults`) for the current episode; call after :meth:`reset`.

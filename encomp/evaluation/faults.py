@@ -272,7 +272,7 @@ class FaultInjector:
         sup = getattr(self.inner, "supervisor", None)
         if sup is not None and hasattr(sup, "n_takeovers"):
             out["supervisor_takeovers"] = dict(sup.n_takeovers)
-        for k in ("n_degraded", "n_watchdog_stops", "n_planner_timeouts", "n_errors"):
+        for k in ("n_degraded", "n_watchdog_stops", "n_planner_timeouts", "n_map_clears", "n_errors"):
             if hasattr(self.inner, k):
                 out[k] = int(getattr(self.inner, k))
         return out

@@ -197,6 +197,25 @@ def test_no_scans_means_no_driving_and_a_blackout_slows_then_recovers(urban):
     assert sim.v > nav.config.degraded_speed_mps + 0.1 and not sim.collided  # recovered
 
 
+def test_held_still_too_long_the_fused_map_is_cleared_and_rebuilt(urban):
+    sim = Simulator(urban, seed=6)
+    nav = Navigator(planner="shortest", stuck_clear_s=2.0)
+    nav.reset(MissionContext.from_scenario(urban, sim.config.dt_s, 6))
+    _drive(nav, sim, 10)
+    old, grid = nav.fused, nav.fused.grid
+    assert old.n_scans >= 5
+    nav._control = lambda: ((0.0, 0.0), "dwa", {})  # e.g. a phantom obstacle holds the robot
+    _drive(nav, sim, 19)
+    assert nav.n_map_clears == 0 and nav.fused is old
+    _drive(nav, sim, 3)
+    assert nav.n_map_clears == 1 and nav.fused is not old and nav.fused.grid.same_as(grid)
+    _drive(nav, sim, 4)
+    assert 2 <= nav.fused.n_scans <= 3  # rebuilt from the scans since (every 2nd cycle)
+    del nav._control
+    _drive(nav, sim, 20)
+    assert sim.v > 0.3 and nav.n_map_clears == 1
+
+
 def test_hooks_do_not_touch_a_shared_supervisor(urban):
     nav = Navigator(planner="shortest")
     nav.reset(MissionContext.from_scenario(urban, 0.1, 0))
