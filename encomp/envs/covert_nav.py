@@ -57,7 +57,6 @@ from gymnasium import spaces
 
 from encomp import _validate as V
 from encomp.errors import ConfigError, InputError
-from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from learned.observe import goal_channel, goal_vector, robot_centric_crop
 from learned.rawmaps import MapBuilder

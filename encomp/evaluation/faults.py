@@ -31,7 +31,7 @@ function of ``(seed, salt, index)``, so a schedule is reproducible and frozen.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -204,7 +204,6 @@ class _Counts:
     mpc_forced_failures: int = 0
     planner_timeouts: int = 0
     hooks: bool = False
-    extra: dict = field(default_factory=dict)
 
 
 class FaultInjector:
