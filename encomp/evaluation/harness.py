@@ -259,6 +259,7 @@ def _summary_of(rs: list[dict]) -> dict:
         "cover_pct": _mean_ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
         "detected_pct": 100.0 * sum(bool(r.get("detected")) for r in ok) / max(len(ok), 1),
         "collided_pct": 100.0 * sum(bool(r.get("collided")) for r in ok) / max(len(ok), 1),
+        "timed_out_pct": 100.0 * sum(bool(r.get("timed_out")) for r in ok) / max(len(ok), 1),
         "cycle_ms_median": float(np.median([r["cycle_ms_median"] for r in ok if r.get("cycle_ms_median") is not None]))
         if any(r.get("cycle_ms_median") is not None for r in ok) else None,
     }
@@ -301,7 +302,7 @@ def _fault_table(faults: dict) -> str:
 
     names = [f for f in FAULT_NAMES if any(f in by_f for by_p in faults.values() for by_f in by_p.values())]
     lines = ["### Success per fault", "",
-             "Success rate (%) [95 % interval]; below it: collided / detected / errored runs out of all runs.", "",
+             "Success rate (%) [95 % interval]; below it: collided / detected / timed-out / errored runs out of all runs.", "",
              "| Scenario | Planner | " + " | ".join(names) + " |", "|---|---|" + "---|" * len(names)]
     for scn, by_p in faults.items():
         for k, (p, by_f) in enumerate(by_p.items()):
@@ -314,6 +315,7 @@ def _fault_table(faults: dict) -> str:
                 ok = d["runs"] - d["errors"]
                 col = round(d["collided_pct"] * ok / 100)
                 det = round(d["detected_pct"] * ok / 100)
-                cells.append(f"{_fmt(d['success_pct'])}<br>{col} / {det} / {d['errors']} of {d['runs']}")
+                late = round(d.get("timed_out_pct", 0.0) * ok / 100)
+                cells.append(f"{_fmt(d['success_pct'])}<br>{col} / {det} / {late} / {d['errors']} of {d['runs']}")
             lines.append(f"| {scn if k == 0 else ''} | {p} | " + " | ".join(cells) + " |")
     return "\n".join(lines)
