@@ -27,7 +27,8 @@ import numpy as np
 from encomp import _validate as V
 from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation, viewshed
 from encomp.control import SafetySupervisor, SupervisorConfig
-from encomp.errors import ConfigError
+from encomp.control.path import ReferencePath
+from encomp.errors import ConfigError, InputError
 from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
 from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig
@@ -69,6 +70,20 @@ class NavigatorConfig:
     seen_range_m: float = 40.0
     #: φ assumed on never-observed cells (the planner's ``CostConfig.unknown_phi``)
     unknown_phi: float = 0.5
+    #: keep the tracked path unless a new plan is cheaper by this fraction (replan hysteresis)
+    switch_margin: float = 0.1
+    #: ... and drop it when the robot is farther than this from it, m
+    switch_off_path_m: float = 2.0
+    #: LiDAR scan matching (ICP against the last keyframe) every this many s; 0 disables
+    scan_match_period_s: float = 1.0
+    scan_match_range_m: float = 30.0
+    #: relative-pose factor sigmas (x m, y m, yaw rad) of a converged ICP: its yaw is good to
+    #: ~0.1°, its translation is biased ~5 % short (ground rings move with the sensor), so
+    #: translation is left to odometry and GPS
+    scan_match_sigmas: tuple[float, float, float] = (1.0, 1.0, 0.004)
+    #: no progress of stuck_distance_m within stuck_time_s: drop the tracked path for a fresh plan
+    stuck_time_s: float = 5.0
+    stuck_distance_m: float = 0.5
     #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty): hidden routes beside
     #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`)
     cover_weight: float = 0.3
@@ -98,6 +113,9 @@ class NavigatorConfig:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
+                       switch_margin=V.non_negative, switch_off_path_m=V.positive,
+                       stuck_time_s=V.positive, stuck_distance_m=V.positive, scan_match_period_s=V.non_negative,
+                       scan_match_range_m=V.positive,
                        cover_weight=(V.in_range, 0.0, 1.0))
         V.check_fields(self, scan_timeout_s=V.positive, scan_stop_s=V.positive, path_stale_s=V.positive,
                        degraded_speed_mps=V.non_negative, stuck_clear_s=V.positive)
@@ -129,7 +147,8 @@ class Navigator:
         from planners.registry import get as get_planner
 
         self._get_planner = get_planner
-        self._planner = get_planner(self.config.planner, planner_config_for(self.config.unknown_phi))  # validates the name
+        self._planner_config = planner_config_for(self.config.unknown_phi)
+        self._planner = get_planner(self.config.planner, self._planner_config)  # validates the name
         self.name = self.config.planner
         self._critic = critic
         self._critic_loaded = critic is not None
@@ -166,13 +185,17 @@ class Navigator:
         else:
             self._atave = cfg.atave
         self.supervisor = SafetySupervisor(cfg.supervisor)
-        self._planner = self._get_planner(cfg.planner, planner_config_for(cfg.unknown_phi))
+        self._planner = self._get_planner(cfg.planner, self._planner_config)
         self.critic = self._critic_or_none()
         self.path = np.zeros((0, 2))
         self.last_plan_t = -math.inf
         self.last_belief_t = 0.0
         self.cmd = (0.0, 0.0)
         self.k = 0
+        self._anchor = (-math.inf, start.xy.copy())  # (t_s, xy): where the robot was when it last made progress
+        self.n_stuck = 0
+        self._keyframe = (-math.inf, -1, None, start)  # (t_s, pose index, sensor points, estimate)
+        self.n_scan_matches = 0
         self.maps: MultiMap | None = None
         self.atave_result = None
         self.last_error: str | None = None
@@ -188,9 +211,43 @@ class Navigator:
     def _localize(self, obs: Observation) -> None:
         if obs.t_s > 0:
             self.localizer.add_odometry(obs.t_s, obs.odom.delta)
+        if obs.scan is not None and self.config.scan_match_period_s > 0 \
+                and obs.t_s - self._keyframe[0] >= self.config.scan_match_period_s - 1e-9:
+            self._scan_match(obs)
         if obs.gps.available:
             self.localizer.add_gps(obs.gps.xy_m, obs.gps.sigma_m)
         self.est = self.localizer.update().pose
+
+    def _scan_match(self, obs: Observation) -> None:
+        """LiDAR odometry: ICP of this scan against the last keyframe, as a relative-pose factor.
+
+        GPS (σ 2 m) observes heading only through the track, so between fixes the heading
+        drifts with the gyro bias (measured: 3–9° within 40 s on ``mixed``), and every fused
+        scan is smeared by it (3° at 30 m is 1.6 m). One ICP per ``scan_match_period_s`` on
+        the scans' near points (≤ ``scan_match_range_m``, above the ground plane of the
+        sensor) gives the relative yaw to ~0.2° (measured on the three scenarios)."""
+        from encomp.localization.scan_match import icp_pose2
+
+        ps = np.asarray(obs.scan.points_sensor, dtype=np.float64)
+        keep = (np.hypot(ps[:, 0], ps[:, 1]) <= self.config.scan_match_range_m) & (ps[:, 2] > -0.4)
+        pts, k_now = ps[keep], self.localizer.index
+        t_prev, k_prev, pts_prev, est_prev = self._keyframe
+        self._keyframe = (obs.t_s, k_now, pts, self.est)
+        if pts_prev is None or len(pts) < 50 or len(pts_prev) < 50 or k_prev < self.localizer.first_live_index:
+            return
+        # the odometry-propagated guess of the current pose in the keyframe's frame
+        cur = self.est.compose(obs.odom.delta) if obs.t_s > 0 else self.est
+        init = est_prev.inverse().compose(cur)
+        try:
+            r = icp_pose2(pts, pts_prev, init, voxel_m=0.3, max_correspondence_m=1.0, min_fitness=0.6)
+        except Exception as exc:  # a bad scan never stops localization
+            self._error("scan_match", exc)
+            return
+        jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
+        if r.converged and jump < 2.0 and abs(float(np.angle(np.exp(1j * (r.delta.yaw_rad - init.yaw_rad))))) < 0.2:
+            self.localizer.add_relative_pose(k_prev, k_now, (r.delta.x_m, r.delta.y_m, r.delta.yaw_rad),
+                                             self.config.scan_match_sigmas)
+            self.n_scan_matches += 1
 
     def _perceive(self, obs: Observation) -> None:
         scan = obs.scan
@@ -222,7 +279,21 @@ class Navigator:
         det = det[g.contains(det)] if len(det) else det
         self.belief = self.belief.updated(ThreatObservation(np.clip(seen, 0, 1), det))
 
-    def _plan(self, obs: Observation, timings: dict) -> None:
+    def _stuck(self, t_s: float) -> bool:
+        """True once per ``stuck_time_s`` without ``stuck_distance_m`` of progress: the tracked
+        path is then replaced by a fresh plan whatever its cost (the controller can hold a
+        feasible zero command in front of an obstacle the map does not block)."""
+        t0, xy0 = self._anchor
+        if not math.isfinite(t0) or float(np.hypot(*(self.est.xy - xy0))) >= self.config.stuck_distance_m:
+            self._anchor = (t_s, self.est.xy.copy())
+            return False
+        if t_s - t0 < self.config.stuck_time_s:
+            return False
+        self._anchor = (t_s, self.est.xy.copy())
+        self.n_stuck += 1
+        return True
+
+    def _plan(self, obs: Observation, timings: dict, stuck: bool = False) -> None:
         t0 = time.perf_counter()
         maps = self.fused.to_multimap(tuple(self.goal))
         timings["maps_ms"] = (time.perf_counter() - t0) * 1e3
@@ -243,8 +314,9 @@ class Navigator:
         for k, v in pr.timings_ms.items():
             timings[f"planner.{k}"] = v
         self.maps, self.atave_result, self.last_plan = maps, res, pr
-        if pr.status.has_path and len(pr.path_m) >= 2:
+        if pr.status.has_path and len(pr.path_m) >= 2 and (stuck or not self._keep_current_path(maps, pr)):
             self.path = np.asarray(pr.path_m, dtype=np.float64)
+        if pr.status.has_path and len(pr.path_m) >= 2:  # a fresh plan confirmed a path (kept or new): not stale
             self.path_t = obs.t_s
         self.last_plan_t = obs.t_s
         return True
@@ -255,6 +327,33 @@ class Navigator:
         self.maps, self.atave_result = maps, res
         self.last_plan_t = obs.t_s
         return False
+
+    def _keep_current_path(self, maps: MultiMap, pr) -> bool:
+        """Hysteresis: keep tracking the current path unless the fresh plan is cheaper by more
+        than ``switch_margin`` on the current maps (both priced by the planner's objective).
+
+        Without it, near-equal candidates from a sampled roadmap alternate between replans and
+        the robot dithers on the spot (measured on forest: 40 s turning in place). A current
+        path that became blocked or more exposed costs more and is dropped at once."""
+        m = self.config.switch_margin
+        if m <= 0 or len(self.path) < 2:
+            return False
+        try:
+            ref = ReferencePath(self.path)
+        except InputError:
+            return False
+        if float(ref.distance(self.est.xy)) > self.config.switch_off_path_m:
+            return False
+        s = ref.project(self.est.xy)
+        rest = np.vstack([ref.point(s)[None], ref.xy[ref.s > s + 1e-6]])
+        if len(rest) < 2 or ref.length_m - s < 2.0:
+            return False
+        from planners.registry import path_cost
+
+        cost = self._planner_config.cost
+        old = path_cost(maps, rest, cost).cost
+        new = path_cost(maps, np.asarray(pr.path_m, dtype=np.float64), cost).cost
+        return math.isfinite(old) and old <= (1.0 + m) * new
 
     def _control(self) -> tuple[tuple[float, float], str, dict]:
         if self.maps is None or len(self.path) < 2:
@@ -287,9 +386,10 @@ class Navigator:
             except Exception as exc:
                 self._error("perception", exc)
         self.k += 1
-        if obs.t_s - self.last_plan_t >= self.config.replan_period_s - 1e-9 or len(self.path) < 2:
+        stuck = self._stuck(obs.t_s)
+        if stuck or obs.t_s - self.last_plan_t >= self.config.replan_period_s - 1e-9 or len(self.path) < 2:
             try:
-                if self._plan(obs, timings) is not False:
+                if self._plan(obs, timings, stuck) is not False:
                     mode = "replan"
                     plan_snap = self._snapshot(obs.t_s)
             except Exception as exc:
