@@ -16,10 +16,13 @@ Observation (``gymnasium.spaces.Dict``), the critic's state
 * ``goal``: ``(3,)`` float32 ``(x, y, distance)`` of the goal in the robot frame, m.
 * ``robot``: ``(2,)`` float32 the robot's current ``(v m/s, ω rad/s)``.
 
-The maps come from the LiDAR as in the offline dataset (:class:`learned.rawmaps.MapBuilder`,
-the latest scan placed at the robot's pose; ``threat`` is line of sight from the threats
-present over that height map). The environment gives the agent its true pose: it models
-sensing of the world, not localization (use :class:`encomp.Navigator` for the full stack).
+The maps are the Navigator's planning maps, built as the offline dataset builds them
+(:class:`encomp.collect.LogReplay`): the :class:`~encomp.navigator.Navigator`'s own
+perception fuses one LiDAR scan per step into its world-frame map, its threat belief
+(prior: the known threats' first positions) is updated from the robot's viewshed and
+its own detections, and ATAVE's τ is the ``threat`` channel
+(:func:`encomp.pipeline.threat_layers`). The environment gives the agent its true pose:
+it models sensing of the world, not localization (the Navigator runs the full stack).
 
 Action: ``Box([0, -1.5], [2, 1.5])`` (the Jackal's v, ω limits, from
 :class:`learned.spec.ActionSpace`). Out-of-box actions are clipped into the box
@@ -27,9 +30,9 @@ Action: ``Box([0, -1.5], [2, 1.5])`` (the Jackal's v, ω limits, from
 
 Reward: the paper's ``R_cover + R_threat + R_goal + R_collision``
 (:func:`learned.rewards.reward_terms` on the maps of the state the action was taken
-in, weights :class:`learned.rewards.RewardConfig`); when the robot really hits an
-obstacle and the map term missed it, the collision term ``−λ_o`` is applied from the
-simulator's truth. ``info["reward_terms"]`` holds the four terms.
+in, weights :class:`learned.rewards.RewardConfig`; collision from the fused
+``traversable`` layer); when the robot really hits an obstacle and the map term missed it,
+the collision term ``−λ_o`` is applied from the simulator's truth. ``info["reward_terms"]`` holds the four terms.
 
 Episode end: ``terminated`` when the goal is reached (within the scenario's
 tolerance), the robot collides, or a threat detects it (the simulator's leaky
@@ -59,7 +62,6 @@ from encomp import _validate as V
 from encomp.errors import ConfigError, InputError
 from encomp.grid import GridSpec
 from learned.observe import goal_channel, goal_vector, robot_centric_crop
-from learned.rawmaps import MapBuilder
 from learned.rewards import REWARD_TERM_NAMES, RewardConfig, reward_terms
 from learned.spec import ActionSpace, ObservationSpec
 
@@ -75,9 +77,8 @@ class CovertNavConfig:
         procedural: a :func:`encomp.sim.generate` kind; when set, every reset draws a new world.
         action_period_s: how long one action is applied (a multiple of the 0.1 s simulator step).
         time_limit_s: episode time limit; None = the scenario's.
-        map_window_m: half-edge of the window around the robot where cover/shelter/threat
-            layers are evaluated (the crop's half-diagonal plus margin is enough).
-        map_resolution_m: cell size of the maps the crop is sampled from.
+        map_resolution_m: cell size of the fused maps the crop is sampled from (the fused window
+            holds the whole world plus 12 m on each side).
         lidar_azimuths: azimuth steps of the VLP-32C model per revolution (default 900 = 0.4°,
             28,800 rays: half the simulator's default, still ~10 returns per 0.5 m crop cell at
             16 m; the LiDAR ray cast is the largest part of a step).
@@ -89,7 +90,6 @@ class CovertNavConfig:
     procedural: str | None = None
     action_period_s: float = 1.0
     time_limit_s: float | None = None
-    map_window_m: float = 14.0
     map_resolution_m: float = 0.5
     lidar_azimuths: int = 900
     obs_spec: ObservationSpec = field(default_factory=ObservationSpec)
@@ -97,7 +97,7 @@ class CovertNavConfig:
     rewards: RewardConfig = field(default_factory=RewardConfig)
 
     def __post_init__(self) -> None:
-        V.check_fields(self, action_period_s=V.positive, map_window_m=V.positive, map_resolution_m=V.positive,
+        V.check_fields(self, action_period_s=V.positive, map_resolution_m=V.positive,
                        lidar_azimuths=V.positive_int)
         if self.time_limit_s is not None:
             V.positive("CovertNavConfig", "time_limit_s", self.time_limit_s)
@@ -176,14 +176,9 @@ class CovertNavEnv(gym.Env):
                              world=self._world)
         self.goal = np.asarray(scn.goal_xy, dtype=np.float64)
         self.time_limit_s = float(self.config.time_limit_s or scn.time_limit_s)
-        self._threats = [{"waypoints": [list(w) for w in t.waypoints], "eye_height_m": t.eye_height_m,
-                          "range_m": t.range_m} for t in scn.threats]
         self._trail = [self.sim.pose.xy.copy()]
-        # one builder per episode; it keeps only the latest scan (per-step maps, as the dataset)
-        self._mb = MapBuilder(scn.bounds_m, self.config.map_resolution_m, threats=self._threats,
-                              mount_height_m=self._sim_config.robot.height_m, window_m=self.config.map_window_m,
-                              margin_m=2.0)
-        self._maps = self._build_maps()
+        self._nav_reset(scn)
+        self._maps = self._build_maps(self.sim.last)
         self._done = False
         return self._observation(), self._info(self.sim.last, None, False)
 
@@ -214,16 +209,40 @@ class CovertNavEnv(gym.Env):
         terminated = bool(st.goal_reached or st.collided or st.detected)
         truncated = bool(not terminated and st.t_s >= self.time_limit_s - 1e-9)
         self._done = terminated or truncated
-        self._maps = self._build_maps()
+        self._maps = self._build_maps(st)
         info = self._info(st, {"cover": terms.cover, "threat": terms.threat, "goal": terms.goal,
                                "collision": collision}, was_clipped)
         return self._observation(), float(reward), terminated, truncated, info
 
     # ------------------------------------------------------------------ observation
-    def _build_maps(self):
-        scan = self.sim.scan()
-        self._mb.add_scan(scan.points_sensor, self.sim.pose)
-        return self._mb.maps(threat_xy=self.sim.threat_states()[0])
+    def _nav_reset(self, scn) -> None:
+        """A Navigator whose stages build the maps (as :class:`encomp.collect.LogReplay`)."""
+        from dataclasses import replace
+
+        from encomp.evaluation.runner import MissionContext
+        from encomp.navigator import Navigator, NavigatorConfig
+
+        x0, y0, x1, y1 = scn.bounds_m
+        size = max(x1 - x0, y1 - y0) + 24.0
+        cfg = replace(NavigatorConfig(), planner="phi-grid", use_critic=False, map_size_m=size,
+                      map_resolution_m=self.config.map_resolution_m)
+        if getattr(self, "_nav", None) is None or self._nav.config != cfg:
+            self._nav = Navigator(cfg)
+        self._nav.reset(MissionContext.from_scenario(scn, self._sim_config.dt_s, 0))
+
+    def _build_maps(self, st):
+        """Fuse one scan at the true pose; belief and τ as the Navigator's ``_plan`` builds them."""
+        from encomp.evaluation.runner import Observation
+        from encomp.pipeline import threat_layers
+
+        nav = self._nav
+        nav.est = self.sim.pose
+        obs = Observation(st.t_s, st.odom, st.gps, self.sim.scan(), st.detections_xy)
+        nav._perceive(obs)
+        maps = nav.fused.to_multimap(tuple(nav.goal))
+        nav._update_belief(obs, maps)
+        maps, _ = threat_layers(maps, nav.belief.p, None, nav._atave)
+        return maps
 
     def _observation(self) -> dict[str, np.ndarray]:
         sp = self.config.obs_spec
