@@ -377,7 +377,10 @@ class Navigator:
         if float(np.hypot(*(self.goal - self.est.xy))) <= self.config.goal_tolerance_m:
             self.cmd = (0.0, 0.0)
             return Action(0.0, 0.0, "stop", self.est, timings)
-        if obs.scan is not None and self.k % self.config.perceive_every == 0:
+        # due by time since the last fused scan, not by cycle parity: cycles skipped at the goal
+        # (early return) would otherwise put the count out of phase with scans every N-th cycle
+        due = obs.t_s - self.last_scan_t >= self.config.perceive_every * self._dt_s - 1e-6
+        if obs.scan is not None and due:
             try:
                 t0 = time.perf_counter()
                 self._perceive(obs)

@@ -273,3 +273,19 @@ def test_cli_faults_table_and_unknown_name(tmp_path):
 
     by = json.loads((out / "faults.json").read_text())["urban"]["straight-line"]
     assert set(by) == {"none", "lidar-blackout"} and by["lidar-blackout"]["runs"] == 1
+
+
+def test_perception_stays_in_phase_after_cycles_at_the_goal(urban):
+    """Cycles spent at the goal are early returns; scans every 2nd cycle must still be fused after."""
+    sim = Simulator(urban, seed=7)
+    nav = Navigator(planner="shortest")
+    nav.reset(MissionContext.from_scenario(urban, sim.config.dt_s, 7))
+    step = sim.last
+    for k in range(12):
+        if k == 5:  # the estimate comes within tolerance of the goal for one cycle
+            nav.goal = nav.est.xy.copy()
+        if k == 6:
+            nav.goal = np.asarray(urban.goal_xy, float)
+        nav.act(Observation(step.t_s, step.odom, step.gps, sim.scan() if k % 2 == 0 else None, step.detections_xy))
+        step = sim.step(0.0, 0.0)
+    assert nav.fused.n_scans == 6 and nav.n_watchdog_stops == 0
