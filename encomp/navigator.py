@@ -94,6 +94,20 @@ class NavigatorConfig:
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     localization: LocalizerConfig = field(default_factory=LocalizerConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    #: safe degradation (a watchdog on the commands): slow to ``degraded_speed_mps`` (same
+    #: curvature) when no scan was fused for ``scan_timeout_s`` (at least two perception
+    #: periods) or the tracked path is older than ``path_stale_s``; stop when no scan was
+    #: fused for ``scan_stop_s`` (never drive blind, also before the first scan)
+    scan_timeout_s: float = 0.5
+    scan_stop_s: float = 3.0
+    path_stale_s: float = 3.0
+    degraded_speed_mps: float = 0.5
+    #: a replan whose planner call takes longer is discarded (the previous path is kept); None = no budget
+    planner_budget_ms: float | None = None
+    #: recovery: when the command stayed below 0.05 m/s this long away from the goal, the fused
+    #: map is cleared and rebuilt from new scans (measured: after a 60 s GPS outage on urban the
+    #: map held a phantom wall 2 m off the true one, across the robot's lane, for good)
+    stuck_clear_s: float = 8.0
 
     def __post_init__(self) -> None:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
@@ -103,6 +117,10 @@ class NavigatorConfig:
                        stuck_time_s=V.positive, stuck_distance_m=V.positive, scan_match_period_s=V.non_negative,
                        scan_match_range_m=V.positive,
                        cover_weight=(V.in_range, 0.0, 1.0))
+        V.check_fields(self, scan_timeout_s=V.positive, scan_stop_s=V.positive, path_stale_s=V.positive,
+                       degraded_speed_mps=V.non_negative, stuck_clear_s=V.positive)
+        if self.planner_budget_ms is not None:
+            V.positive("NavigatorConfig", "planner_budget_ms", self.planner_budget_ms)
         if self.map_size_m is not None:
             V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
         if not isinstance(self.planner, str) or not self.planner:
@@ -182,6 +200,12 @@ class Navigator:
         self.atave_result = None
         self.last_error: str | None = None
         self.n_errors = 0
+        self._dt_s = float(context.dt_s)
+        self.last_scan_t = -math.inf
+        self.path_t = -math.inf
+        self._over_budget = None
+        self.n_planner_timeouts = self.n_degraded = self.n_watchdog_stops = self.n_map_clears = 0
+        self._slow_since: float | None = None
 
     # ------------------------------------------------------------------ stages
     def _localize(self, obs: Observation) -> None:
@@ -281,14 +305,28 @@ class Navigator:
             maps = with_cover_attraction(maps, self.config.cover_weight)
         timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
+        if self._over_budget is not None and self._over_budget(obs.t_s):
+            return self._planner_timeout(obs, maps, res)  # injected: the call is skipped, its result too late
         pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)
         timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
+        if self.config.planner_budget_ms is not None and timings["planner_ms"] > self.config.planner_budget_ms:
+            return self._planner_timeout(obs, maps, res)
         for k, v in pr.timings_ms.items():
             timings[f"planner.{k}"] = v
         self.maps, self.atave_result, self.last_plan = maps, res, pr
         if pr.status.has_path and len(pr.path_m) >= 2 and (stuck or not self._keep_current_path(maps, pr)):
             self.path = np.asarray(pr.path_m, dtype=np.float64)
+        if pr.status.has_path and len(pr.path_m) >= 2:  # a fresh plan confirmed a path (kept or new): not stale
+            self.path_t = obs.t_s
         self.last_plan_t = obs.t_s
+        return True
+
+    def _planner_timeout(self, obs: Observation, maps: MultiMap, res) -> bool:
+        """Over budget: fresh maps for the supervisor, the previous path kept (stop when none)."""
+        self.n_planner_timeouts += 1
+        self.maps, self.atave_result = maps, res
+        self.last_plan_t = obs.t_s
+        return False
 
     def _keep_current_path(self, maps: MultiMap, pr) -> bool:
         """Hysteresis: keep tracking the current path unless the fresh plan is cheaper by more
@@ -339,20 +377,24 @@ class Navigator:
         if float(np.hypot(*(self.goal - self.est.xy))) <= self.config.goal_tolerance_m:
             self.cmd = (0.0, 0.0)
             return Action(0.0, 0.0, "stop", self.est, timings)
-        if obs.scan is not None and self.k % self.config.perceive_every == 0:
+        # due by time since the last fused scan, not by cycle parity: cycles skipped at the goal
+        # (early return) would otherwise put the count out of phase with scans every N-th cycle
+        due = obs.t_s - self.last_scan_t >= self.config.perceive_every * self._dt_s - 1e-6
+        if obs.scan is not None and due:
             try:
                 t0 = time.perf_counter()
                 self._perceive(obs)
                 timings["perception_ms"] = (time.perf_counter() - t0) * 1e3
+                self.last_scan_t = obs.t_s
             except Exception as exc:
                 self._error("perception", exc)
         self.k += 1
         stuck = self._stuck(obs.t_s)
         if stuck or obs.t_s - self.last_plan_t >= self.config.replan_period_s - 1e-9 or len(self.path) < 2:
             try:
-                self._plan(obs, timings, stuck)
-                mode = "replan"
-                plan_snap = self._snapshot(obs.t_s)
+                if self._plan(obs, timings, stuck) is not False:
+                    mode = "replan"
+                    plan_snap = self._snapshot(obs.t_s)
             except Exception as exc:
                 self._error("plan", exc)
                 self.last_plan_t = obs.t_s  # back off one period
@@ -364,9 +406,55 @@ class Navigator:
         except Exception as exc:
             self._error("control", exc)
             cmd, mode = (max(0.0, self.cmd[0] - 0.1), 0.0), "error"
+        cmd, mode = self._watchdog(cmd, mode, obs.t_s)
         self.cmd = (float(cmd[0]), float(cmd[1]))
         timings["cycle_ms"] = (time.perf_counter() - t_cycle) * 1e3
         return Action(self.cmd[0], self.cmd[1], mode, self.est, timings, plan_snap)
+
+    def _watchdog(self, cmd, mode: str, t_s: float):
+        """Safe degradation on stale sensing or planning (see ``NavigatorConfig.scan_timeout_s``)
+        and the stuck recovery (``NavigatorConfig.stuck_clear_s``)."""
+        cfg = self.config
+        scan_age = t_s - self.last_scan_t
+        stale = scan_age > max(cfg.scan_timeout_s, 2 * cfg.perceive_every * self._dt_s) or (
+            len(self.path) >= 2 and t_s - self.path_t > cfg.path_stale_s)
+        if scan_age > cfg.scan_stop_s:
+            self.n_watchdog_stops += 1
+            cmd, mode = (0.0, 0.0), "stop"
+        elif stale and cmd[0] > cfg.degraded_speed_mps:
+            self.n_degraded += 1
+            f = cfg.degraded_speed_mps / cmd[0]
+            cmd = (cmd[0] * f, cmd[1] * f)
+        if abs(cmd[0]) >= 0.05:
+            self._slow_since = None
+        elif self._slow_since is None:
+            self._slow_since = t_s
+        elif t_s - self._slow_since >= cfg.stuck_clear_s - 1e-9:
+            self._clear_map()
+            self._slow_since = t_s
+        return cmd, mode
+
+    def _clear_map(self) -> None:
+        """Forget the fused map (same window); new scans rebuild it. The belief is kept."""
+        f = self.fused
+        g = f.grid
+        self.fused = FusedMap(f.n * f.resolution_m, f.resolution_m, f.config, recenter_m=f.recenter_m,
+                              center_xy_m=(g.x_min_m + 0.5 * f.n * g.resolution_m,
+                                           g.y_min_m + 0.5 * f.n * g.resolution_m),
+                              ground_prior=f.ground_prior)
+        self.n_map_clears += 1
+
+    def install_fault_hooks(self, mpc_wrapper=None, planner_over_budget=None) -> None:
+        """Fault injection (:mod:`encomp.evaluation.faults`) for the current episode; call after :meth:`reset`.
+
+        Args:
+            mpc_wrapper: ``mpc -> mpc-like``; this episode's supervisor solves through the wrapper.
+            planner_over_budget: ``t_s -> bool``; True declares that replan over its time budget.
+        """
+        if mpc_wrapper is not None:  # a fresh supervisor: a shared (cached) one is never mutated
+            self.supervisor = SafetySupervisor(self.supervisor.config, mpc=mpc_wrapper(self.supervisor.mpc))
+        if planner_over_budget is not None:
+            self._over_budget = planner_over_budget
 
     def _error(self, stage: str, exc: Exception) -> None:
         self.n_errors += 1
