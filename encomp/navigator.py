@@ -53,7 +53,7 @@ class NavigatorConfig:
         map_size_m: fused window edge; None = sized to hold start and goal (+ margin).
         map_resolution_m: fused map cell size.
         threat_prior_sigma_m: position uncertainty of the known threats' prior.
-        goal_tolerance_m: stop within this distance of the goal.
+        goal_tolerance_m: stop within this distance of the goal (by the estimate).
         cruise_speed_mps: speed the critic assumes when turning paths into actions.
     """
 
@@ -65,7 +65,9 @@ class NavigatorConfig:
     map_size_m: float | None = None
     map_resolution_m: float = 0.5
     threat_prior_sigma_m: float = 1.5
-    goal_tolerance_m: float = 1.0
+    #: stop within this distance of the goal, by the estimate: well inside the mission's
+    #: tolerance (1.5 m in the scenarios), since the estimate itself is off by ~0.5–1 m
+    goal_tolerance_m: float = 0.5
     cruise_speed_mps: float = 1.0
     seen_range_m: float = 40.0
     #: φ assumed on never-observed cells (the planner's ``CostConfig.unknown_phi``)
