@@ -36,10 +36,15 @@ class StraightLinePolicy:
         return Action(v, 2.0 * err, mode="track", est_pose=p)
 
 
+#: Navigator variants evaluated under their own name: ``encomp-phi`` is ``encomp`` with its
+#: candidates ranked by the φ objective instead of the CQL critic (the critic's ranking value).
+ABLATIONS = {"encomp-phi": {"planner": "encomp", "use_critic": False}}
+
+
 def policy_names() -> list[str]:
     from planners.registry import names as planner_names
 
-    return ["straight-line", *planner_names()]
+    return ["straight-line", *planner_names(), *ABLATIONS]
 
 
 def make_policy(name: str, **kwargs):
@@ -51,4 +56,8 @@ def make_policy(name: str, **kwargs):
         raise InputError(f"planner {name!r} does not exist (known: {', '.join(known)})")
     from encomp.navigator import Navigator
 
+    if name in ABLATIONS:
+        nav = Navigator(**{**ABLATIONS[name], **kwargs})
+        nav.name = name
+        return nav
     return Navigator(planner=name, **kwargs)

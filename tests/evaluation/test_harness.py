@@ -86,3 +86,12 @@ def test_ray_backend_rows_equal_local(tmp_path):
     strip = lambda rs: sorted(({k: v for k, v in r.items() if k not in ("wall_s", "cycle_ms_median", "stage_ms_median")}
                                for r in rs), key=lambda r: r["key"])
     assert strip(local) == strip(ray_rows)
+
+
+def test_encomp_phi_ablation_is_encomp_without_the_critic():
+    from encomp.evaluation.policies import make_policy, policy_names
+
+    assert "encomp-phi" in policy_names()
+    nav = make_policy("encomp-phi")
+    assert nav.name == "encomp-phi" and nav.config.planner == "encomp" and not nav.config.use_critic
+    assert make_policy("encomp").config.use_critic
