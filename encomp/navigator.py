@@ -350,11 +350,9 @@ class Navigator:
         rest = np.vstack([ref.point(s)[None], ref.xy[ref.s > s + 1e-6]])
         if len(rest) < 2 or ref.length_m - s < 2.0:
             return False
-        from planners.registry import path_cost
+        from planners.registry import path_costs
 
-        cost = self._planner_config.cost
-        old = path_cost(maps, rest, cost).cost
-        new = path_cost(maps, np.asarray(pr.path_m, dtype=np.float64), cost).cost
+        old, new = (c.cost for c in path_costs(maps, [rest, pr.path_m], self._planner_config.cost))
         return math.isfinite(old) and old <= (1.0 + m) * new
 
     def _control(self) -> tuple[tuple[float, float], str, dict]:

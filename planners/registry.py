@@ -46,12 +46,12 @@ from encomp.geometry import Pose2
 from encomp.maps import MultiMap
 
 from planners.candidates import CandidateConfig, CandidateGenerator
-from planners.costs import CostConfig, inflate_blocked, polyline_cost, rate_field
+from planners.costs import CostConfig, PathCost, inflate_blocked, polyline_cost, rate_field
 from planners.grid_optimal import grid_optimal
 from planners.types import Candidate, PlannerResult, PlanStatus
 
 __all__ = [
-    "PlannerConfig", "RankState", "Ranker", "rank_scores", "Planner", "register", "get", "names", "path_cost",
+    "PlannerConfig", "RankState", "Ranker", "rank_scores", "Planner", "register", "get", "names", "path_costs",
     "ShortestPlanner", "CoverOnlyPlanner", "PhiGridPlanner", "EncompPlanner",
 ]
 
@@ -219,16 +219,21 @@ def _prepare(maps: MultiMap, start, goal_xy, cost: CostConfig, need_phi: bool) -
     return _Prepared(maps, pose.xy, goal, blocked, phi, rate)
 
 
-def path_cost(maps: MultiMap, path_xy_m, cost: CostConfig = CostConfig()):
-    """The objective of a world polyline ``(N, 2)`` on ``maps`` (``phi`` and ``traversable``),
-    evaluated exactly as the planners score their candidates (:class:`~planners.costs.PathCost`;
-    ``cost`` is ``inf`` where it crosses a blocked cell). Used to compare the path being
-    tracked with a fresh plan."""
-    pts = np.asarray(path_xy_m, dtype=np.float64)
-    if pts.ndim != 2 or pts.shape[1] != 2 or not np.all(np.isfinite(pts)):
-        raise InputError(f"path_xy_m must be a finite (N, 2) array, got shape {pts.shape}")
-    p = _prepare(maps, Pose2(float(pts[0, 0]), float(pts[0, 1]), 0.0), pts[-1], cost, need_phi="phi" in maps)
-    return polyline_cost(pts, maps.grid, p.rate, p.phi)
+def path_costs(maps: MultiMap, paths_xy_m, cost: CostConfig = CostConfig()) -> list[PathCost]:
+    """The objective of each world polyline ``(N, 2)`` in ``paths_xy_m`` on ``maps`` (``phi``
+    and ``traversable``), evaluated exactly as the planners score their candidates
+    (:class:`~planners.costs.PathCost` each; ``cost`` is ``inf`` where a path crosses a blocked
+    cell). The blocked mask and rate field are built once for all paths. Used to compare the
+    path being tracked with a fresh plan."""
+    pts = [np.asarray(q, dtype=np.float64) for q in paths_xy_m]
+    for k, q in enumerate(pts):
+        if q.ndim != 2 or q.shape[1] != 2 or len(q) == 0 or not np.all(np.isfinite(q)):
+            raise InputError(f"paths_xy_m[{k}] must be a finite (N>=1, 2) array, got shape {q.shape}")
+    if not pts:
+        return []
+    p = _prepare(maps, Pose2(float(pts[0][0, 0]), float(pts[0][0, 1]), 0.0), pts[0][-1], cost,
+                 need_phi="phi" in maps)
+    return [polyline_cost(q, maps.grid, p.rate, p.phi) for q in pts]
 
 
 def _fail(name: str, status: PlanStatus, p: _Prepared | None, start, goal, t0: float, msg: str) -> PlannerResult:
