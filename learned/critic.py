@@ -108,9 +108,26 @@ class Critic:
             raise InputError(f"state.goal_r must be two finite numbers, got {state.goal_r!r}")
 
     # -- scoring --------------------------------------------------------------------
-    @torch.no_grad()
+    #: intra-op threads for scoring: one state at a time is a few hundred µs of work, and on a
+    #: loaded machine a multi-threaded (OpenMP) op waits for a descheduled thread (measured on
+    #: the 2-core CI box: median 0.15 ms either way, 90th percentile 72 ms with 2 threads,
+    #: 0.3 ms with 1; results bitwise equal). None keeps torch's process setting.
+    inference_threads: int | None = 1
+
     def q_values(self, state: CriticState, actions) -> np.ndarray:
         """``(K, 2)`` twin Q values of actions ``(K, 2)`` (v m/s, ω rad/s) in ``state``."""
+        n_threads = torch.get_num_threads()
+        want = self.inference_threads
+        if want is None or want == n_threads:
+            return self._q_values(state, actions)
+        torch.set_num_threads(want)
+        try:
+            return self._q_values(state, actions)
+        finally:
+            torch.set_num_threads(n_threads)
+
+    @torch.no_grad()
+    def _q_values(self, state: CriticState, actions) -> np.ndarray:
         self.check_state(state)
         a = np.asarray(actions, dtype=np.float32).reshape(-1, 2)
         if not np.all(np.isfinite(a)):
