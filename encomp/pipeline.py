@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from encomp import _validate as V
+from encomp._memo import LastResults
 from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, assess
 from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
 from encomp.errors import ConfigError, InputError
@@ -145,12 +146,20 @@ def with_cover_attraction(maps: MultiMap, weight: float, near_m: float = 2.0, fa
     cover = np.nan_to_num(np.asarray(maps["cover"], dtype=np.float64), nan=0.0) >= cover_min
     if not cover.any():
         return maps
-    from scipy import ndimage
-
-    d_m = ndimage.distance_transform_edt(~cover) * maps.grid.resolution_m
-    a = np.clip((d_m - near_m) / (far_m - near_m), 0.0, 1.0)
+    a = _COVER_PENALTY(cover, float(maps.grid.resolution_m), float(near_m), float(far_m))
     phi = np.asarray(maps["phi"], dtype=np.float64)
     return maps.with_layers(phi_atave=phi, cover_attraction=1.0 - a, phi=np.clip(phi + weight * a, 0.0, 1.0))
+
+
+def _cover_penalty(cover: np.ndarray, resolution_m: float, near_m: float, far_m: float) -> np.ndarray:
+    from scipy import ndimage
+
+    d_m = ndimage.distance_transform_edt(~cover) * resolution_m
+    return np.clip((d_m - near_m) / (far_m - near_m), 0.0, 1.0)
+
+
+# the cover layer changes only when a scan is fused: its EDT is memoized on its content
+_COVER_PENALTY = LastResults(_cover_penalty, size=2)
 
 
 def planner_config_for(unknown_phi: float, base=None):

@@ -25,6 +25,7 @@ import numba as nb
 import numpy as np
 from scipy import ndimage
 
+from encomp._memo import LastResults
 from encomp._validate import check_fields, non_negative
 from encomp.errors import InputError
 from encomp.grid import GridSpec
@@ -74,8 +75,17 @@ def inflate_blocked(obstacle: np.ndarray, resolution_m: float, radius_m: float) 
     obstacle = np.asarray(obstacle, dtype=bool)
     if not obstacle.any() or radius_m <= 0:
         return obstacle.copy()
+    # the obstacle layer rarely changes between replans, and the planner and the replan
+    # hysteresis inflate the same one each cycle: the EDT is memoized on its content
+    return _INFLATE(obstacle, float(resolution_m), float(radius_m))
+
+
+def _inflate_uncached(obstacle: np.ndarray, resolution_m: float, radius_m: float) -> np.ndarray:
     d_cells = ndimage.distance_transform_edt(~obstacle)
     return d_cells * resolution_m < radius_m + 0.5 * resolution_m
+
+
+_INFLATE = LastResults(_inflate_uncached, size=2)
 
 
 def rate_field(phi: np.ndarray | None, blocked: np.ndarray, cfg: CostConfig, name: str = "phi") -> np.ndarray:
@@ -87,6 +97,14 @@ def rate_field(phi: np.ndarray | None, blocked: np.ndarray, cfg: CostConfig, nam
         InputError: φ has negative values or ``-inf`` (names the layer and the value).
     """
     blocked = np.asarray(blocked, dtype=bool)
+    if phi is not None and not isinstance(phi, np.ndarray):
+        phi = np.asarray(phi)
+    # built up to three times per replan from the same φ and mask (planner, candidate
+    # generator, replan hysteresis): memoized on their content
+    return _RATE(phi, blocked, cfg, name)
+
+
+def _rate_field_uncached(phi, blocked: np.ndarray, cfg: CostConfig, name: str) -> np.ndarray:
     if phi is None:
         p = np.zeros(blocked.shape)
     else:
@@ -101,6 +119,9 @@ def rate_field(phi: np.ndarray | None, blocked: np.ndarray, cfg: CostConfig, nam
     rate = cfg.length_weight + cfg.phi_weight * p
     rate[blocked | np.isposinf(p)] = np.inf
     return rate
+
+
+_RATE = LastResults(_rate_field_uncached, size=2)
 
 
 @nb.njit(cache=True)

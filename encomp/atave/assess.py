@@ -257,6 +257,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     exact = config.method == "exact"
     interp = config.sampling == "linear"
     global_min = 0.0
+    med_all = None
     while len(chosen) < config.max_vantage_points:
         c = int(np.argmax(queue))
         i, j = divmod(c, ny)
@@ -270,7 +271,11 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
             queue[i, j] = -1.0
             continue
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
-        g = float(observer_ground_m(gnd, np.array([[i, j]]))[0])
+        g = float(gnd[i, j])
+        if g != g:  # unknown cell: the module rule (a window's median, else the map's, computed once)
+            if med_all is None:
+                med_all = float(np.nanmedian(gnd))
+            g = float(observer_ground_m(gnd, np.array([[i, j]]), median_m=med_all)[0])
         if exact:
             _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis,
                        interp)

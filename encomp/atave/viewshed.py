@@ -486,16 +486,24 @@ def _check_underside(underside_m, ground_m, grid: GridSpec) -> np.ndarray | None
     return u
 
 
-def observer_ground_m(h: np.ndarray, ij: np.ndarray) -> np.ndarray:
-    """Surface height under each observer cell ``(M,)``, m (NaN rule in the module doc)."""
+def observer_ground_m(h: np.ndarray, ij: np.ndarray, median_m: float | None = None) -> np.ndarray:
+    """Surface height under each observer cell ``(M,)``, m (NaN rule in the module doc).
+
+    ``median_m``: ``np.nanmedian(h)`` when the caller already has it (it is only
+    needed for an observer with no known cell within 3 cells, and costs a pass over the map)."""
     g = h[ij[:, 0], ij[:, 1]].copy()
     bad = np.isnan(g)
     if bad.any():
-        med_all = float(np.nanmedian(h))
+        med_all = median_m
         for k in np.flatnonzero(bad):
             i, j = ij[k]
             win = h[max(0, i - 3): i + 4, max(0, j - 3): j + 4]
-            g[k] = float(np.nanmedian(win)) if np.isfinite(win).any() else med_all
+            if np.isfinite(win).any():
+                g[k] = float(np.nanmedian(win))
+            else:
+                if med_all is None:
+                    med_all = float(np.nanmedian(h))
+                g[k] = med_all
     return g
 
 
