@@ -52,6 +52,7 @@ from encomp._validate import check_fields, in_range, non_negative, positive, pos
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
+from encomp.atave._sweepcache import sweep_cache
 from encomp.atave.viewshed import _check_height, _check_underside, _exact_one, _sweep_one, observer_ground_m
 
 __all__ = [
@@ -218,28 +219,32 @@ def _fold(tau, vis, w, i0, i1, j0, j1, noisy_or):
 
 
 @nb.njit(cache=True)
-def _min_in_box(tau, i0, i1, j0, j1):
-    m = np.inf
+def _any_below(tau, i0, i1, j0, j1, w):
+    """Whether some cell of the box has τ < w (stops at the first: usually a hidden cell nearby)."""
     for i in range(i0, i1 + 1):
         for j in range(j0, j1 + 1):
-            if tau[i, j] < m:
-                m = tau[i, j]
-    return m
+            if tau[i, j] < w:
+                return True
+    return False
 
 
 def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(), ground_m=None,
-               underside_m=None) -> ThreatAssessment:
+               underside_m=None, reuse_sweeps: bool = True) -> ThreatAssessment:
     """τ over the map from belief ``p`` ``(nx, ny)`` (probabilities) and heights ``(nx, ny)``.
 
     Lazy, prioritized vantage points (module doc): the priority queue is the
     weight map itself, popped by argmax, so only the candidates actually
     considered cost anything. ``ground_m``, ``underside_m``: optional surface threats
     and the robot stand on, and overhang undersides (see
-    :func:`~encomp.atave.viewshed.viewshed_many`).
+    :func:`~encomp.atave.viewshed.viewshed_many`). ``reuse_sweeps``: reuse the previous
+    call's sweeps where the map did not change (:mod:`encomp.atave._sweepcache`; bitwise
+    the same τ, it only saves time when consecutive calls see similar maps).
     """
     h = _check_height(height_m, grid)
     gnd = h if ground_m is None else _check_height(ground_m, grid, "ground_m")
     under = _check_underside(underside_m, ground_m, grid)
+    if under is not None:
+        under = np.ascontiguousarray(under)
     has_under = under is not None
     uarr = under if has_under else h
     w = vantage_weights(p, grid, config)
@@ -258,6 +263,9 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     interp = config.sampling == "linear"
     global_min = 0.0
     med_all = None
+    cache = sweep_cache() if reuse_sweeps and not exact else None
+    if cache is not None:
+        cache.begin(h, gnd, under)
     while len(chosen) < config.max_vantage_points:
         c = int(np.argmax(queue))
         i, j = divmod(c, ny)
@@ -266,7 +274,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
             break  # nothing left in the queue can raise τ anywhere
         n_considered += 1
         i0, i1, j0, j1 = max(0, i - rb), min(nx - 1, i + rb), max(0, j - rb), min(ny - 1, j + rb)
-        if not noisy and _min_in_box(tau, i0, i1, j0, j1) >= wc:
+        if not noisy and not _any_below(tau, i0, i1, j0, j1, wc):
             n_skipped += 1  # late check: this vantage point cannot raise τ in its range
             queue[i, j] = -1.0
             continue
@@ -279,6 +287,9 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
         if exact:
             _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis,
                        interp)
+        elif cache is not None:
+            cache.sweep(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off,
+                        interp, config.sweep_rays)
         else:
             _sweep_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off,
                        interp, config.sweep_rays)
@@ -286,6 +297,8 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
         chosen.append((i, j, wc))
         if not noisy:
             global_min = float(tau.min())
+    if cache is not None:
+        cache.end()
     ij = np.array([[a, b] for a, b, _ in chosen], dtype=np.int64).reshape(-1, 2)
     vp = VantagePoints(ij=ij, xy_m=grid.cell_to_world(ij) if len(ij) else np.zeros((0, 2)),
                        weight=np.array([c for _, _, c in chosen], dtype=np.float64),
