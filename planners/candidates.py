@@ -52,7 +52,8 @@ from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
 from planners.grid_optimal import grid_optimal, nearest_free_cell
-from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, grow_roadmap, hausdorff_below,
+from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
+                              any_hausdorff_below, heuristic_to,
                               corridor_mask, penalise_near, refine, shortcut)
 from planners.types import Candidate, PlanStatus
 
@@ -382,10 +383,11 @@ class CandidateGenerator:
         scales = np.asarray(cfg.refine_scales_m, dtype=np.float64)
         escaped = not np.allclose(s_use, start)
         first_failed = False
+        hvec = heuristic_to(nodes2, gi, cfg.cost.length_weight)
         while len(kept) < cfg.k and searches < cfg.max_searches:
             if searches > 0 and time.perf_counter() > deadline:
                 break
-            path = dijkstra_path(indptr, nbr, eid, pen, si, gi, nodes2, cfg.cost.length_weight)
+            path = dijkstra_path_h(indptr, nbr, eid, pen, si, gi, hvec)
             searches += 1
             if path.shape[0] == 0:
                 first_failed = searches == 1
@@ -395,20 +397,21 @@ class CandidateGenerator:
             # a path found again gets a stronger push out of its corridor
             penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor ** (1 + dup), si, gi)
             d = _densify(pts, 1.0)
-            if any(hausdorff_below(d, o, cfg.min_separation_m) for o in dense):
+            if dense and any_hausdorff_below(d, dense_cat, dense_off, cfg.min_separation_m):
                 dup += 1
                 continue
             dup = 0
             pc = polyline_cost(pts, grid, rate, phi_f)
             if not pc.collision_free:
                 continue
-            d = _densify(pts, 1.0)
             length = pc.length_m
             if escaped:
                 # escape segment out of the obstacle the robot stands in
                 pts = np.vstack([start[None], pts])
                 length += float(np.hypot(*(s_use - start)))
             dense.append(d)
+            dense_cat = np.concatenate(dense)
+            dense_off = np.cumsum([0] + [len(x) for x in dense]).astype(np.int64)
             kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
         timings["search"] = (time.perf_counter() - tc) * 1e3
         # 6. local refinement of the cheapest few (the ones a cost ranking picks)
@@ -460,12 +463,14 @@ def _warm_kernels() -> None:
     w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0)
     indptr, nbr, eid = _csr(3, edges)
     path = dijkstra_path(indptr, nbr, eid, w.copy(), 0, 2, nodes, 1.0)
+    dijkstra_path_h(indptr, nbr, eid, w.copy(), 0, 2, heuristic_to(nodes, 2, 1.0))
     pts = np.ascontiguousarray(nodes[path])
     shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 4)
     penalise_near(nodes, edges, w, pts, 1.0, 2.0, 0, 2)
     polyline_cost(pts, g, rate, phi)
     d = _densify(pts, 1.0)
     hausdorff_below(d, d, 1.0)
+    any_hausdorff_below(d, d, np.array([0, len(d)], dtype=np.int64), 1.0)
     refine(pts, rate, phi, 0.0, 0.0, 1.0, 1.0, np.array([0.5]), 1)
     corridor_mask(pts, 4, 4, 0.0, 0.0, 1.0, 1.0)
     grid_optimal(np.zeros((3, 3)), (0, 0), (2, 2))

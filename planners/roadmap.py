@@ -189,6 +189,26 @@ def dijkstra_path(indptr, nbr, eid, w, src, dst, nodes, h_rate):
     A* with heuristic ``h_rate · |x_v - x_dst|`` (admissible when every edge costs at
     least ``h_rate`` per metre; ``h_rate = 0`` is plain Dijkstra).
     """
+    return dijkstra_path_h(indptr, nbr, eid, w, src, dst, heuristic_to(nodes, dst, h_rate))
+
+
+@nb.njit(cache=True)
+def heuristic_to(nodes, dst, h_rate):
+    """``(n,)`` A* heuristic ``h_rate · |x_v - x_dst|`` of every node (0 when ``h_rate <= 0``)."""
+    n = nodes.shape[0]
+    out = np.zeros(n)
+    if h_rate > 0.0:
+        gx = nodes[dst, 0]
+        gy = nodes[dst, 1]
+        for v in range(n):
+            out[v] = h_rate * math.hypot(nodes[v, 0] - gx, nodes[v, 1] - gy)
+    return out
+
+
+@nb.njit(cache=True)
+def dijkstra_path_h(indptr, nbr, eid, w, src, dst, hvec):
+    """:func:`dijkstra_path` with the heuristic precomputed (:func:`heuristic_to`): the
+    penalised searches of one query share it."""
     n = indptr.shape[0] - 1
     dist = np.full(n, np.inf)
     parent = np.full(n, -1, dtype=np.int64)
@@ -197,8 +217,6 @@ def dijkstra_path(indptr, nbr, eid, w, src, dst, nodes, h_rate):
     hk = np.empty(cap)
     hv = np.empty(cap, dtype=np.int64)
     dist[src] = 0.0
-    gx = nodes[dst, 0]
-    gy = nodes[dst, 1]
     h = _heap_push(hk, hv, 0, 0.0, src)
     while h > 0:
         _, u, h = _heap_pop(hk, hv, h)
@@ -219,10 +237,7 @@ def dijkstra_path(indptr, nbr, eid, w, src, dst, nodes, h_rate):
             if nd < dist[v]:
                 dist[v] = nd
                 parent[v] = u
-                hh = 0.0
-                if h_rate > 0.0:
-                    hh = h_rate * math.hypot(nodes[v, 0] - gx, nodes[v, 1] - gy)
-                h = _heap_push(hk, hv, h, nd + hh, v)
+                h = _heap_push(hk, hv, h, nd + hvec[v], v)
     if not math.isfinite(dist[dst]):
         return np.zeros(0, dtype=np.int64)
     m = 0
@@ -399,6 +414,16 @@ def hausdorff_below(a, b, thr):
             if not ok:
                 return False
     return True
+
+
+@nb.njit(cache=True)
+def any_hausdorff_below(a, cat, offsets, thr):
+    """Whether :func:`hausdorff_below` ``(a, b, thr)`` holds for any ``b`` of the point sets
+    stacked in ``cat`` (``b_k = cat[offsets[k]:offsets[k + 1]]``): one call for all kept candidates."""
+    for k in range(offsets.shape[0] - 1):
+        if hausdorff_below(a, cat[offsets[k]:offsets[k + 1]], thr):
+            return True
+    return False
 
 
 @nb.njit(cache=True)
