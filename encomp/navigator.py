@@ -262,6 +262,17 @@ class Navigator:
         pw[:, 2] = ps[:, 2] + float(scan.origin_world[2])
         self.fused.update(pw.astype(np.float32), self.est)
 
+    def _fused_maps(self) -> MultiMap:
+        """``fused.to_multimap(goal)``, rebuilt only when a scan was fused since (the layers are a
+        pure function of the fused statistics; perception fuses every ``perceive_every``-th scan)."""
+        key = (self.fused, self.fused.n_scans, tuple(self.goal))
+        cached = getattr(self, "_maps_cache", None)
+        if cached is not None and cached[0][0] is key[0] and cached[0][1:] == key[1:]:
+            return cached[1]
+        maps = self.fused.to_multimap(tuple(self.goal))
+        self._maps_cache = (key, maps)
+        return maps
+
     def _update_belief(self, obs: Observation, maps: MultiMap) -> None:
         g = maps.grid
         if not self.belief.grid.same_as(g):  # the fused window moved: rebuild the prior there
@@ -297,7 +308,7 @@ class Navigator:
 
     def _plan(self, obs: Observation, timings: dict, stuck: bool = False) -> None:
         t0 = time.perf_counter()
-        maps = self.fused.to_multimap(tuple(self.goal))
+        maps = self._fused_maps()
         timings["maps_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         self._update_belief(obs, maps)
