@@ -106,6 +106,12 @@ class NavigatorConfig:
     degraded_speed_mps: float = 0.5
     #: a replan whose planner call takes longer is discarded (the previous path is kept); None = no budget
     planner_budget_ms: float | None = None
+    #: wall-time budget of one candidate generation (``CandidateConfig.time_budget_s``), s.
+    #: None (default) = no wall-clock cut: searches stop at K candidates or ``max_searches``,
+    #: so the same seed gives the same run on any machine and load (measured: with the 0.1 s
+    #: budget two runs of forest seed 0 parted within 30 s on a loaded 2-core machine). On a
+    #: robot set it (e.g. 0.1) and use ``planner_budget_ms`` for the hard deadline.
+    planner_time_budget_s: float | None = None
     #: recovery: when the command stayed below 0.05 m/s this long away from the goal, the fused
     #: map is cleared and rebuilt from new scans (measured: after a 60 s GPS outage on urban the
     #: map held a phantom wall 2 m off the true one, across the robot's lane, for good)
@@ -123,6 +129,8 @@ class NavigatorConfig:
                        degraded_speed_mps=V.non_negative, stuck_clear_s=V.positive)
         if self.planner_budget_ms is not None:
             V.positive("NavigatorConfig", "planner_budget_ms", self.planner_budget_ms)
+        if self.planner_time_budget_s is not None:
+            V.positive("NavigatorConfig", "planner_time_budget_s", self.planner_time_budget_s)
         if self.map_size_m is not None:
             V.positive("NavigatorConfig", "map_size_m", self.map_size_m)
         if not isinstance(self.planner, str) or not self.planner:
@@ -149,7 +157,10 @@ class Navigator:
         from planners.registry import get as get_planner
 
         self._get_planner = get_planner
-        self._planner_config = planner_config_for(self.config.unknown_phi)
+        pc = planner_config_for(self.config.unknown_phi)
+        budget_s = self.config.planner_time_budget_s
+        self._planner_config = replace(pc, candidates=replace(
+            pc.candidates, time_budget_s=1e9 if budget_s is None else float(budget_s)))  # 1e9 s: no cut
         self._planner = get_planner(self.config.planner, self._planner_config)  # validates the name
         self.name = self.config.planner
         self._critic = critic
