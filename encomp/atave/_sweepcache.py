@@ -21,6 +21,7 @@ from __future__ import annotations
 import math
 import threading
 
+import numba as nb
 import numpy as np
 
 from encomp.atave.viewshed import _sweep_one
@@ -28,9 +29,14 @@ from encomp.atave.viewshed import _sweep_one
 __all__ = ["SweepCache", "sweep_cache"]
 
 
-def _changed(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Cells whose bits differ (NaN == NaN when the payloads match)."""
-    return a.view(np.uint64) != b.view(np.uint64)
+@nb.njit(cache=True)
+def _diff_into(new, stored, changed):
+    """``changed |= bits(new) != bits(stored)``, then ``stored = new`` (flat uint64 views, one pass)."""
+    for k in range(new.shape[0]):
+        a = new[k]
+        if a != stored[k]:
+            changed[k] = True
+            stored[k] = a
 
 
 class SweepCache:
@@ -59,15 +65,12 @@ class SweepCache:
         self._epoch += 1
         same_kind = (self._h is not None and self._h.shape == h.shape and (under is None) == (self._u is None))
         if same_kind:
-            ch = _changed(h, self._h)
-            ch |= _changed(gnd, self._g)
-            if under is not None:
-                ch |= _changed(under, self._u)
+            ch = np.zeros(h.shape, dtype=np.bool_)
+            flat = ch.reshape(-1)
+            pairs = [(h, self._h), (gnd, self._g)] + ([] if under is None else [(under, self._u)])
+            for a, b in pairs:
+                _diff_into(np.ascontiguousarray(a).reshape(-1).view(np.uint64), b.reshape(-1).view(np.uint64), flat)
             self._changed = ch
-            np.copyto(self._h, h)
-            np.copyto(self._g, gnd)
-            if under is not None:
-                np.copyto(self._u, under)
         else:
             self._entries.clear()
             self._changed = None
