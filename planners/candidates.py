@@ -53,7 +53,7 @@ from encomp.grid import GridSpec
 from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
 from planners.grid_optimal import grid_optimal, nearest_free_cell
 from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
-                              any_hausdorff_below, heuristic_to,
+                              any_hausdorff_below, dilate_square, heuristic_to,
                               corridor_mask, penalise_near, refine, shortcut)
 from planners.types import Candidate, PlanStatus
 
@@ -241,7 +241,7 @@ class CandidateGenerator:
         n_edge = 0
         if exposed.any():
             r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
-            near = ndimage.maximum_filter(exposed.view(np.uint8), size=2 * r + 1) > 0
+            near = dilate_square(exposed, r)
             edge_idx = np.flatnonzero(safe & near)
             if len(edge_idx):
                 n_edge = m // 2
@@ -473,6 +473,7 @@ def _warm_kernels() -> None:
     any_hausdorff_below(d, d, np.array([0, len(d)], dtype=np.int64), 1.0)
     refine(pts, rate, phi, 0.0, 0.0, 1.0, 1.0, np.array([0.5]), 1)
     corridor_mask(pts, 4, 4, 0.0, 0.0, 1.0, 1.0)
+    dilate_square(np.zeros((4, 4), dtype=bool), 1)
     grid_optimal(np.zeros((3, 3)), (0, 0), (2, 2))
     _WARM[0] = True
 

@@ -55,6 +55,58 @@ class Roadmap:
 
 
 def _csr(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    e = np.ascontiguousarray(edges, dtype=np.int64)
+    if e.ndim == 2 and e.shape[1] == 2 and (e.size == 0 or (e.min() >= 0 and e.max() < n)):
+        return _csr_counting(int(n), e)
+    return _csr_argsort(n, edges)
+
+
+@nb.njit(cache=True)
+def _csr_counting(n, edges):
+    """:func:`_csr_argsort` by a counting sort: the same (stable) order, without the sort."""
+    E = edges.shape[0]
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    for k in range(E):
+        indptr[edges[k, 0] + 1] += 1
+        indptr[edges[k, 1] + 1] += 1
+    for v in range(n):
+        indptr[v + 1] += indptr[v]
+    nxt = indptr[:n].copy()
+    nbr = np.empty(2 * E, dtype=np.int64)
+    eid = np.empty(2 * E, dtype=np.int64)
+    # sources in the order of concatenate([edges[:, 0], edges[:, 1]]): stable within each node
+    for side in range(2):
+        for k in range(E):
+            u = edges[k, side]
+            q = nxt[u]
+            nbr[q] = edges[k, 1 - side]
+            eid[q] = k
+            nxt[u] = q + 1
+    return indptr, nbr, eid
+
+
+@nb.njit(cache=True)
+def dilate_square(mask, r):
+    """``(nx, ny)`` bool: cells with a True cell of ``mask`` within the ``(2r+1)²`` square
+    around them (clipped at the map edge; equals ``maximum_filter(mask, 2r+1) > 0``)."""
+    nx, ny = mask.shape
+    tmp = np.zeros((nx, ny), dtype=np.bool_)
+    out = np.zeros((nx, ny), dtype=np.bool_)
+    pre = np.zeros(max(nx, ny) + 1, dtype=np.int64)
+    for i in range(nx):
+        for j in range(ny):
+            pre[j + 1] = pre[j] + (1 if mask[i, j] else 0)
+        for j in range(ny):
+            tmp[i, j] = pre[min(j + r, ny - 1) + 1] - pre[max(j - r, 0)] > 0
+    for j in range(ny):
+        for i in range(nx):
+            pre[i + 1] = pre[i] + (1 if tmp[i, j] else 0)
+        for i in range(nx):
+            out[i, j] = pre[min(i + r, nx - 1) + 1] - pre[max(i - r, 0)] > 0
+    return out
+
+
+def _csr_argsort(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     E = edges.shape[0]
     src = np.concatenate([edges[:, 0], edges[:, 1]])
     dst = np.concatenate([edges[:, 1], edges[:, 0]])

@@ -1,0 +1,48 @@
+"""The planner's speed-ups return exactly what the code they replace returned."""
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from planners.roadmap import (_csr, _csr_argsort, any_hausdorff_below, dijkstra_path, dijkstra_path_h, dilate_square,
+                              hausdorff_below, heuristic_to)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_dilate_square_equals_maximum_filter(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        nx, ny = rng.integers(1, 60, 2)
+        m = rng.random((nx, ny)) < rng.choice([0.001, 0.01, 0.1, 0.5])
+        r = int(rng.integers(1, 12))
+        np.testing.assert_array_equal(dilate_square(m, r), ndimage.maximum_filter(m.view(np.uint8), size=2 * r + 1) > 0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_counting_csr_equals_stable_argsort(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(50):
+        n = int(rng.integers(1, 50))
+        e = rng.integers(0, n, (int(rng.integers(0, 200)), 2))
+        for a, b in zip(_csr(n, e), _csr_argsort(n, e)):
+            assert a.dtype == b.dtype
+            np.testing.assert_array_equal(a, b)
+
+
+def test_shared_heuristic_search_and_batched_separation_equal_the_originals():
+    rng = np.random.default_rng(5)
+    nodes = rng.uniform(0, 50, (300, 2))
+    e = np.unique(np.sort(rng.integers(0, 300, (1500, 2)), axis=1), axis=0)
+    e = e[e[:, 0] != e[:, 1]]
+    w = np.hypot(*(nodes[e[:, 0]] - nodes[e[:, 1]]).T) * rng.uniform(1.0, 5.0, len(e))
+    indptr, nbr, eid = _csr(300, e)
+    for src, dst in rng.integers(0, 300, (20, 2)):
+        hv = heuristic_to(nodes, dst, 1.0)
+        np.testing.assert_array_equal(dijkstra_path_h(indptr, nbr, eid, w, src, dst, hv),
+                                      dijkstra_path(indptr, nbr, eid, w, src, dst, nodes, 1.0))
+    sets = [rng.uniform(0, 10, (int(rng.integers(2, 30)), 2)) for _ in range(6)]
+    cat = np.concatenate(sets)
+    off = np.cumsum([0] + [len(s) for s in sets]).astype(np.int64)
+    for _ in range(30):
+        a = rng.uniform(0, 10, (int(rng.integers(2, 30)), 2))
+        thr = float(rng.uniform(0.5, 6.0))
+        assert any_hausdorff_below(a, cat, off, thr) == any(hausdorff_below(a, s, thr) for s in sets)
