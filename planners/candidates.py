@@ -50,7 +50,7 @@ from encomp._validate import check_fields, in_range, non_negative, positive, pos
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
-from planners.costs import CostConfig, edge_costs, polyline_cost, rate_field
+from planners.costs import CostConfig, edge_costs, edge_costs_reusing, polyline_cost, rate_field
 from planners.grid_optimal import grid_optimal, nearest_free_cell
 from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
                               any_hausdorff_below, dilate_square, heuristic_to,
@@ -257,6 +257,23 @@ class CandidateGenerator:
         """Forget the roadmap (the next call grows a new one)."""
         self.roadmap = None
         self._tree = None
+        self._edge_memo = None
+
+    def _backbone_costs(self, rm: Roadmap, rate: np.ndarray, phi_f: np.ndarray, x0: float, y0: float,
+                        res: float) -> np.ndarray:
+        """Edge costs of the kept roadmap on this field; edges whose cells did not change since
+        the previous call keep their cost (exact: :func:`planners.costs.edge_costs_reusing`)."""
+        if not len(rm.edges):
+            return np.zeros(0)
+        prev = getattr(self, "_edge_memo", None)
+        rate = np.ascontiguousarray(rate, dtype=np.float64)
+        phi_f = np.ascontiguousarray(phi_f, dtype=np.float64)
+        if prev is not None and prev[0] is rm and prev[1].shape == rate.shape and prev[4] == (x0, y0, res):
+            w = edge_costs_reusing(rm.nodes, rm.edges, rate, phi_f, x0, y0, res, prev[1], prev[2], prev[3])
+        else:
+            w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res)
+        self._edge_memo = (rm, rate.copy(), phi_f.copy(), w.copy(), (x0, y0, res))
+        return w
 
     def generate(self, grid: GridSpec, phi: np.ndarray | None, blocked: np.ndarray, start_xy, goal_xy,
                  time_budget_s: float | None = None) -> CandidateSet:
@@ -333,7 +350,7 @@ class CandidateGenerator:
         # 2. edge costs on the current field, 3. join start and goal
         tb = time.perf_counter()
         x0, y0, res = grid.x_min_m, grid.y_min_m, grid.resolution_m
-        w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res) if len(rm.edges) else np.zeros(0)
+        w = self._backbone_costs(rm, rate, phi_f, x0, y0, res)
         n0 = rm.n_nodes
         # per-query milestones in the cells φ leaves safe (shadows behind cover are
         # often thin); the OMPL roadmap stays the reusable backbone
@@ -461,6 +478,7 @@ def _warm_kernels() -> None:
     nodes = np.array([[0.5, 0.5], [2.5, 0.5], [2.5, 2.5]])
     edges = np.array([[0, 1], [1, 2], [0, 2]], dtype=np.int64)
     w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0)
+    edge_costs_reusing(nodes, edges, rate, phi, 0.0, 0.0, 1.0, rate, phi, w)
     indptr, nbr, eid = _csr(3, edges)
     path = dijkstra_path(indptr, nbr, eid, w.copy(), 0, 2, nodes, 1.0)
     dijkstra_path_h(indptr, nbr, eid, w.copy(), 0, 2, heuristic_to(nodes, 2, 1.0))

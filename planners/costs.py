@@ -219,6 +219,53 @@ def edge_costs(nodes, edges, rate, phi, x0, y0, res):
     return out
 
 
+@nb.njit(cache=True)
+def edge_costs_reusing(nodes, edges, rate, phi, x0, y0, res, rate_prev, phi_prev, w_prev):
+    """:func:`edge_costs`, taking ``w_prev[e]`` for every edge whose cells (the box of its end
+    cells, three cells wider) hold the same ``rate`` and ``phi`` bits as ``rate_prev``/``phi_prev``:
+    a segment's integral reads no cell outside that box, so the reused values are exact."""
+    nx, ny = rate.shape
+    sat = np.zeros((nx + 1, ny + 1), dtype=np.int64)  # summed-area table of changed cells
+    rb = rate.reshape(-1).view(np.uint64)
+    pb = phi.reshape(-1).view(np.uint64)
+    rpb = rate_prev.reshape(-1).view(np.uint64)
+    ppb = phi_prev.reshape(-1).view(np.uint64)
+    for i in range(nx):
+        row = 0
+        for j in range(ny):
+            k = i * ny + j
+            row += 1 if (rb[k] != rpb[k] or pb[k] != ppb[k]) else 0
+            sat[i + 1, j + 1] = sat[i, j + 1] + row
+    E = edges.shape[0]
+    out = np.empty(E)
+    for e in range(E):
+        u = edges[e, 0]
+        v = edges[e, 1]
+        ax = nodes[u, 0]
+        ay = nodes[u, 1]
+        bx = nodes[v, 0]
+        by = nodes[v, 1]
+        ia = int(math.floor((ax - x0) / res))
+        ja = int(math.floor((ay - y0) / res))
+        ib = int(math.floor((bx - x0) / res))
+        jb = int(math.floor((by - y0) / res))
+        # the traversal may step past the end cell on rounding and checks the side cells of a
+        # corner crossing: three cells of margin cover both
+        i0 = max(0, min(ia, ib) - 3)
+        i1 = min(nx - 1, max(ia, ib) + 3)
+        j0 = max(0, min(ja, jb) - 3)
+        j1 = min(ny - 1, max(ja, jb) + 3)
+        if i0 > i1 or j0 > j1:
+            out[e] = _seg_integral(ax, ay, bx, by, rate, phi, x0, y0, res)[0]
+            continue
+        n_changed = sat[i1 + 1, j1 + 1] - sat[i0, j1 + 1] - sat[i1 + 1, j0] + sat[i0, j0]
+        if n_changed == 0:
+            out[e] = w_prev[e]
+        else:
+            out[e] = _seg_integral(ax, ay, bx, by, rate, phi, x0, y0, res)[0]
+    return out
+
+
 @dataclass(frozen=True)
 class PathCost:
     """Objective of a polyline: ``cost`` (J), ``phi_cost`` (∫φ ds), ``length_m``, ``collision_free``."""

@@ -46,3 +46,26 @@ def test_shared_heuristic_search_and_batched_separation_equal_the_originals():
         a = rng.uniform(0, 10, (int(rng.integers(2, 30)), 2))
         thr = float(rng.uniform(0.5, 6.0))
         assert any_hausdorff_below(a, cat, off, thr) == any(hausdorff_below(a, s, thr) for s in sets)
+
+
+def test_edge_costs_reusing_equals_edge_costs_after_edits():
+    from planners.costs import edge_costs, edge_costs_reusing
+
+    rng = np.random.default_rng(2)
+    n, res = 60, 0.5
+    nodes = rng.uniform(0.0, n * res, (400, 2))
+    e = np.sort(rng.integers(0, 400, (2500, 2)), axis=1)
+    e = e[e[:, 0] != e[:, 1]]
+    phi = rng.random((n, n))
+    rate = 1.0 + 10.0 * phi
+    rate[rng.random((n, n)) < 0.03] = np.inf
+    w = edge_costs(nodes, e, rate, phi, 0.0, 0.0, res)
+    for _ in range(10):
+        rate2, phi2 = rate.copy(), phi.copy()
+        for i, j in rng.integers(0, n, (int(rng.integers(1, 40)), 2)):
+            phi2[i, j] = rng.random()
+            rate2[i, j] = np.inf if rng.random() < 0.2 else 1.0 + 10.0 * phi2[i, j]
+        got = edge_costs_reusing(nodes, e, rate2, phi2, 0.0, 0.0, res, rate, phi, w)
+        want = edge_costs(nodes, e, rate2, phi2, 0.0, 0.0, res)
+        assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
+        rate, phi, w = rate2, phi2, want
