@@ -81,8 +81,25 @@ def inflate_blocked(obstacle: np.ndarray, resolution_m: float, radius_m: float) 
 
 
 def _inflate_uncached(obstacle: np.ndarray, resolution_m: float, radius_m: float) -> np.ndarray:
-    d_cells = ndimage.distance_transform_edt(~obstacle)
-    return d_cells * resolution_m < radius_m + 0.5 * resolution_m
+    # the offsets (di, dj) whose centre distance passes the test, evaluated as the EDT's
+    # sqrt(di² + dj²) would be: a few of them (the robot radius is under a cell or two) make
+    # the inflation a handful of shifted ORs, exactly the thresholded EDT
+    reach = int(math.ceil((radius_m + 0.5 * resolution_m) / resolution_m)) + 1
+    k = np.arange(-reach, reach + 1)
+    di, dj = np.meshgrid(k, k, indexing="ij")
+    d = np.sqrt((di * di + dj * dj).astype(np.float64))
+    ok = d * resolution_m < radius_m + 0.5 * resolution_m
+    if ok.sum() > 25:
+        d_cells = ndimage.distance_transform_edt(~obstacle)
+        return d_cells * resolution_m < radius_m + 0.5 * resolution_m
+    out = np.zeros_like(obstacle)
+    nx, ny = obstacle.shape
+    for a, b in zip(di[ok], dj[ok]):
+        a, b = int(a), int(b)
+        # out[i, j] |= obstacle[i - a, j - b] where both are on the map
+        out[max(a, 0): nx + min(a, 0), max(b, 0): ny + min(b, 0)] |= \
+            obstacle[max(-a, 0): nx + min(-a, 0), max(-b, 0): ny + min(-b, 0)]
+    return out
 
 
 _INFLATE = LastResults(_inflate_uncached, size=2)

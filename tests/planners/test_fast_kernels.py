@@ -69,3 +69,18 @@ def test_edge_costs_reusing_equals_edge_costs_after_edits():
         want = edge_costs(nodes, e, rate2, phi2, 0.0, 0.0, res)
         assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
         rate, phi, w = rate2, phi2, want
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_inflation_by_offsets_equals_the_thresholded_edt(seed):
+    from planners.costs import _inflate_uncached
+
+    rng = np.random.default_rng(seed)
+    for _ in range(100):
+        nx, ny = rng.integers(1, 50, 2)
+        m = rng.random((nx, ny)) < rng.choice([0.001, 0.02, 0.2, 0.7])
+        m[rng.integers(0, nx), rng.integers(0, ny)] = True
+        res = float(rng.choice([0.1, 0.25, 0.3, 0.5, 1.0]))
+        rad = float(rng.choice([0.1, 0.33, 0.5, 0.75, 1.0, rng.uniform(0.0, 2.0)]))
+        want = ndimage.distance_transform_edt(~m) * res < rad + 0.5 * res
+        np.testing.assert_array_equal(_inflate_uncached(m, res, rad), want)
