@@ -12,6 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from encomp import _validate as V
+from encomp._edt import bounded_sq_edt
 from encomp._memo import LastResults
 from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, assess
 from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
@@ -152,9 +153,16 @@ def with_cover_attraction(maps: MultiMap, weight: float, near_m: float = 2.0, fa
 
 
 def _cover_penalty(cover: np.ndarray, resolution_m: float, near_m: float, far_m: float) -> np.ndarray:
-    from scipy import ndimage
+    reach = int(math.ceil(far_m / resolution_m)) + 1  # beyond it the penalty is 1 whatever the distance
+    if reach <= 32:
+        # exact squared distances up to ``reach`` cells (encomp._edt), the root taken as the EDT does
+        d2 = bounded_sq_edt(cover, reach)
+        d_m = np.sqrt(d2.astype(np.float64)) * resolution_m
+        d_m[d2 > reach * reach] = np.inf
+    else:
+        from scipy import ndimage
 
-    d_m = ndimage.distance_transform_edt(~cover) * resolution_m
+        d_m = ndimage.distance_transform_edt(~cover) * resolution_m
     return np.clip((d_m - near_m) / (far_m - near_m), 0.0, 1.0)
 
 

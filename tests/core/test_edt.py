@@ -1,0 +1,37 @@
+"""encomp._edt.bounded_sq_edt and the cover penalty built on it equal scipy's exact EDT."""
+import numpy as np
+import pytest
+from scipy import ndimage
+
+from encomp._edt import bounded_sq_edt
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_bounded_sq_edt_is_exact_within_reach(seed):
+    rng = np.random.default_rng(seed)
+    for _ in range(60):
+        nx, ny = rng.integers(1, 70, 2)
+        m = rng.random((nx, ny)) < rng.choice([0.001, 0.01, 0.1, 0.5])
+        m[rng.integers(0, nx), rng.integers(0, ny)] = True
+        R = int(rng.integers(1, 12))
+        got = bounded_sq_edt(m, R)
+        want = np.rint(ndimage.distance_transform_edt(~m) ** 2).astype(np.int64)
+        inside = want <= R * R
+        np.testing.assert_array_equal(got[inside], want[inside])
+        assert np.all(got[~inside] > R * R)
+
+
+def test_cover_penalty_equals_the_edt_formula_bit_for_bit():
+    from encomp.pipeline import _cover_penalty
+
+    rng = np.random.default_rng(7)
+    for _ in range(150):
+        nx, ny = rng.integers(1, 80, 2)
+        m = rng.random((nx, ny)) < rng.choice([0.0005, 0.005, 0.05, 0.3])
+        m[rng.integers(0, nx), rng.integers(0, ny)] = True
+        res = float(rng.choice([0.1, 0.25, 0.3, 0.5, 1.0]))
+        near = float(rng.uniform(0.0, 3.0))
+        far = near + float(rng.uniform(0.1, 3.0))
+        want = np.clip((ndimage.distance_transform_edt(~m) * res - near) / (far - near), 0.0, 1.0)
+        got = _cover_penalty(m, res, near, far)
+        assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
