@@ -209,13 +209,19 @@ def _box_sum_clip(x, k, out):
 
 @nb.njit(cache=True)
 def _fold(tau, vis, w, i0, i1, j0, j1, noisy_or):
-    for i in range(i0, i1 + 1):
-        for j in range(j0, j1 + 1):
-            if vis[i, j]:
-                if noisy_or:
+    if noisy_or:
+        for i in range(i0, i1 + 1):
+            for j in range(j0, j1 + 1):
+                if vis[i, j]:
                     tau[i, j] = 1.0 - (1.0 - tau[i, j]) * (1.0 - w)
-                elif w > tau[i, j]:
-                    tau[i, j] = w
+        return
+    for i in range(i0, i1 + 1):
+        trow = tau[i]
+        vrow = vis[i]
+        for j in range(j0, j1 + 1):
+            t = trow[j]
+            # a select, not a branch: the loop vectorizes (same values as the branchy form)
+            trow[j] = w if (vrow[j] != 0) & (w > t) else t
 
 
 @nb.njit(cache=True)
