@@ -25,34 +25,72 @@ def bounded_sq_edt(mask, R):
     the root of)."""
     nx, ny = mask.shape
     cap = R + 1
-    g = np.empty((nx, ny), dtype=np.int64)
+    # gt[j, i]: distance along row i to its nearest True cell (capped), stored column-major so
+    # that the column pass below reads it contiguously
+    gt = np.empty((ny, nx), dtype=np.int64)
+    row = np.empty(ny, dtype=np.int64)
     for i in range(nx):
         last = -1
         for j in range(ny):
             if mask[i, j]:
                 last = j
-            g[i, j] = min(j - last, cap) if last >= 0 else cap
+            row[j] = min(j - last, cap) if last >= 0 else cap
         last = -1
         for j in range(ny - 1, -1, -1):
             if mask[i, j]:
                 last = j
-            if last >= 0:
-                d = last - j
-                if d < g[i, j]:
-                    g[i, j] = d
-    big = (R + 1) * (R + 1) + 1
-    out = np.empty((nx, ny), dtype=np.int64)
-    for i in range(nx):
-        a0 = max(0, i - R)
-        a1 = min(nx - 1, i + R)
+            if last >= 0 and last - j < row[j]:
+                row[j] = last - j
         for j in range(ny):
-            best = big
-            for a in range(a0, a1 + 1):
-                gg = g[a, j]
-                if gg < cap:
-                    di = a - i
-                    v = di * di + gg * gg
-                    if v < best:
-                        best = v
-            out[i, j] = best
+            gt[j, i] = row[j]
+    big = (R + 1) * (R + 1) + 1
+    R2 = R * R
+    out = np.empty((nx, ny), dtype=np.int64)
+    # per column: d²(i) = min over rows a with g(a) <= R of (i - a)² + g(a)², the lower envelope of
+    # parabolas (Felzenszwalb & Huttenlocher). Intersections of integer parabolas are rationals
+    # with denominators <= 2 nx, so their float values never straddle an integer wrongly, and
+    # an intersection exactly on a row gives both parabolas the same value there: exact.
+    v = np.empty(nx, dtype=np.int64)
+    z = np.empty(nx + 1)
+    col = np.empty(nx, dtype=np.int64)
+    for j in range(ny):
+        gc = gt[j]
+        k = -1
+        for a in range(nx):
+            gg = gc[a]
+            if gg >= cap:
+                continue
+            fa = gg * gg
+            if k < 0:
+                k = 0
+                v[0] = a
+                z[0] = -np.inf
+                z[1] = np.inf
+                continue
+            s = 0.0
+            while k >= 0:
+                b = v[k]
+                fb = gc[b] * gc[b]
+                s = ((fa + a * a) - (fb + b * b)) / (2.0 * (a - b))
+                if s <= z[k]:
+                    k -= 1
+                else:
+                    break
+            k += 1
+            v[k] = a
+            z[k] = -np.inf if k == 0 else s
+            z[k + 1] = np.inf
+        if k < 0:
+            for i in range(nx):
+                out[i, j] = big
+            continue
+        q = 0
+        for i in range(nx):
+            while z[q + 1] < i:
+                q += 1
+            b = v[q]
+            d = (i - b) * (i - b) + gc[b] * gc[b]
+            col[i] = d if d <= R2 else big
+        for i in range(nx):
+            out[i, j] = col[i]
     return out
