@@ -195,16 +195,21 @@ def _box_sum_clip(x, k, out):
             if j - k - 1 >= 0:
                 acc -= x[i, j - k - 1]
             tmp[i, j] = acc
-    for j in range(ny):
-        acc = 0.0
-        for i in range(min(k, nx)):
-            acc += tmp[i, j]
-        for i in range(nx):
-            if i + k < nx:
-                acc += tmp[i + k, j]
-            if i - k - 1 >= 0:
-                acc -= tmp[i - k - 1, j]
-            out[i, j] = min(max(acc, 0.0), 1.0)
+    # the column sums run for all columns at once, row by row (contiguous reads); each column's
+    # accumulator sees the same additions in the same order as a column-by-column loop
+    acc = np.zeros(ny)
+    for i in range(min(k, nx)):
+        for j in range(ny):
+            acc[j] += tmp[i, j]
+    for i in range(nx):
+        if i + k < nx:
+            for j in range(ny):
+                acc[j] += tmp[i + k, j]
+        if i - k - 1 >= 0:
+            for j in range(ny):
+                acc[j] -= tmp[i - k - 1, j]
+        for j in range(ny):
+            out[i, j] = min(max(acc[j], 0.0), 1.0)
 
 
 @nb.njit(cache=True)
