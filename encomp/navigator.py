@@ -34,7 +34,8 @@ from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
-from encomp.pipeline import default_critic, planner_config_for, supervised_command, threat_layers, with_cover_attraction
+from encomp.pipeline import (default_critic, planner_config_for, supervised_command, threat_layers,
+                             with_cover_attraction, with_predicted_unknown)
 
 __all__ = ["NavigatorConfig", "Navigator"]
 
@@ -70,8 +71,13 @@ class NavigatorConfig:
     goal_tolerance_m: float = 0.5
     cruise_speed_mps: float = 1.0
     seen_range_m: float = 40.0
-    #: φ assumed on never-observed cells (the planner's ``CostConfig.unknown_phi``)
+    #: φ assumed on never-observed cells (the planner's ``CostConfig.unknown_phi``) when
+    #: ``predict_unknown`` is off
     unknown_phi: float = 0.5
+    #: price never-observed cells by ATAVE's prediction from the known occluders,
+    #: ``max(unknown_phi_floor, φ)`` (:func:`~encomp.pipeline.with_predicted_unknown`)
+    predict_unknown: bool = True
+    unknown_phi_floor: float = 0.2
     #: keep the tracked path unless a new plan is cheaper by this fraction (replan hysteresis)
     switch_margin: float = 0.1
     #: ... and drop it when the robot is farther than this from it, m
@@ -83,6 +89,10 @@ class NavigatorConfig:
     #: ~0.1°, its translation is biased ~5 % short (ground rings move with the sensor), so
     #: translation is left to odometry and GPS
     scan_match_sigmas: tuple[float, float, float] = (1.0, 1.0, 0.004)
+    #: time constants (xy s, yaw s) of the pull of the navigation pose (odometry + ICP yaw)
+    #: towards the localizer's estimate (:meth:`Navigator._nav_pose`); (0, 0) = use the
+    #: localizer's estimate as is
+    nav_pose_tau_s: tuple[float, float] = (10.0, 20.0)
     #: no progress of stuck_distance_m within stuck_time_s: drop the tracked path for a fresh plan
     stuck_time_s: float = 5.0
     stuck_distance_m: float = 0.5
@@ -121,6 +131,7 @@ class NavigatorConfig:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
+                       unknown_phi_floor=(V.in_range, 0.0, 1.0),
                        switch_margin=V.non_negative, switch_off_path_m=V.positive,
                        stuck_time_s=V.positive, stuck_distance_m=V.positive, scan_match_period_s=V.non_negative,
                        scan_match_range_m=V.positive,
@@ -129,6 +140,9 @@ class NavigatorConfig:
                        degraded_speed_mps=V.non_negative, stuck_clear_s=V.positive)
         if self.planner_budget_ms is not None:
             V.positive("NavigatorConfig", "planner_budget_ms", self.planner_budget_ms)
+        taus = tuple(self.nav_pose_tau_s)
+        if len(taus) != 2 or not all(isinstance(t, (int, float)) and math.isfinite(t) and t >= 0 for t in taus):
+            raise ConfigError(f"NavigatorConfig.nav_pose_tau_s must be two finite times >= 0 (s), got {self.nav_pose_tau_s!r}")
         if self.planner_time_budget_s is not None:
             V.positive("NavigatorConfig", "planner_time_budget_s", self.planner_time_budget_s)
         if self.map_size_m is not None:
@@ -189,6 +203,8 @@ class Navigator:
         self.localizer = Localizer(cfg.localization)
         self.localizer.initialize(0.0, start)
         self.est = start
+        self.loc_est = start
+        self._nav_t = -math.inf
         known = [KnownThreat(tuple(xy), sigma_m=cfg.threat_prior_sigma_m) for xy in context.known_threats_xy]
         self.known = known
         self.belief = ThreatBelief.from_prior(self.fused.grid, known, cfg.belief)
@@ -224,12 +240,42 @@ class Navigator:
     def _localize(self, obs: Observation) -> None:
         if obs.t_s > 0:
             self.localizer.add_odometry(obs.t_s, obs.odom.delta)
-        if obs.scan is not None and self.config.scan_match_period_s > 0 \
-                and obs.t_s - self._keyframe[0] >= self.config.scan_match_period_s - 1e-9:
-            self._scan_match(obs)
+        icp = None
+        keyframe = obs.scan is not None and self.config.scan_match_period_s > 0 \
+            and obs.t_s - self._keyframe[0] >= self.config.scan_match_period_s - 1e-9
+        if keyframe:
+            icp = self._scan_match(obs)
         if obs.gps.available:
             self.localizer.add_gps(obs.gps.xy_m, obs.gps.sigma_m)
-        self.est = self.localizer.update().pose
+        self.loc_est = self.localizer.update().pose
+        self.est = self._nav_pose(obs, self.loc_est, icp)
+        if keyframe:  # the keyframe's pose is this step's navigation pose
+            self._keyframe = self._keyframe[:3] + (self.est,)
+
+    def _nav_pose(self, obs: Observation, loc: Pose2, icp) -> Pose2:
+        """The navigation pose: dead reckoning (odometry, with the ICP yaw at keyframes) pulled
+        towards the localizer's estimate ``loc`` with time constants ``nav_pose_tau_s``.
+
+        The fixed-lag smoother's current pose jumps with each GPS fix (σ 2 m): measured on
+        forest seed 1, its yaw swung by 2–4° within 1–3 s while ICP's relative yaw was right
+        to 0.25°, and every scan fused with it was smeared sideways (3° at 30 m is 1.6 m of
+        phantom obstacle). The map, the planner and the controller need a pose that is
+        smooth first and right on average second: high frequencies from odometry and ICP,
+        low frequencies from the localizer."""
+        tau_xy, tau_yaw = self.config.nav_pose_tau_s
+        if tau_xy <= 0 or obs.t_s <= 0 or not math.isfinite(self._nav_t):
+            self._nav_t = obs.t_s
+            return loc
+        dt = max(0.0, obs.t_s - self._nav_t)
+        self._nav_t = obs.t_s
+        p = self.est.compose(obs.odom.delta)
+        yaw = p.yaw_rad
+        if icp is not None:
+            kf_pose, delta = icp
+            yaw = kf_pose.compose(delta).yaw_rad
+        a_xy, a_yaw = min(1.0, dt / tau_xy), min(1.0, dt / max(tau_yaw, 1e-9))
+        dyaw = float(np.angle(np.exp(1j * (loc.yaw_rad - yaw))))
+        return Pose2(p.x_m + a_xy * (loc.x_m - p.x_m), p.y_m + a_xy * (loc.y_m - p.y_m), yaw + a_yaw * dyaw)
 
     def _scan_match(self, obs: Observation) -> None:
         """LiDAR odometry: ICP of this scan against the last keyframe, as a relative-pose factor.
@@ -245,9 +291,9 @@ class Navigator:
         keep = (np.hypot(ps[:, 0], ps[:, 1]) <= self.config.scan_match_range_m) & (ps[:, 2] > -0.4)
         pts, k_now = ps[keep], self.localizer.index
         t_prev, k_prev, pts_prev, est_prev = self._keyframe
-        self._keyframe = (obs.t_s, k_now, pts, self.est)
+        self._keyframe = (obs.t_s, k_now, pts, self.est)  # pose replaced after this step's update
         if pts_prev is None or len(pts) < 50 or len(pts_prev) < 50 or k_prev < self.localizer.first_live_index:
-            return
+            return None
         # the odometry-propagated guess of the current pose in the keyframe's frame
         cur = self.est.compose(obs.odom.delta) if obs.t_s > 0 else self.est
         init = est_prev.inverse().compose(cur)
@@ -255,12 +301,14 @@ class Navigator:
             r = icp_pose2(pts, pts_prev, init, voxel_m=0.3, max_correspondence_m=1.0, min_fitness=0.6)
         except Exception as exc:  # a bad scan never stops localization
             self._error("scan_match", exc)
-            return
+            return None
         jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
         if r.converged and jump < 2.0 and abs(float(np.angle(np.exp(1j * (r.delta.yaw_rad - init.yaw_rad))))) < 0.2:
             self.localizer.add_relative_pose(k_prev, k_now, (r.delta.x_m, r.delta.y_m, r.delta.yaw_rad),
                                              self.config.scan_match_sigmas)
             self.n_scan_matches += 1
+            return est_prev, r.delta
+        return None
 
     def _perceive(self, obs: Observation) -> None:
         scan = obs.scan
@@ -316,11 +364,13 @@ class Navigator:
         maps, res = threat_layers(maps, self.belief.p, traj, self._atave)
         if self.config.planner == "encomp":
             maps = with_cover_attraction(maps, self.config.cover_weight)
+        if self.config.predict_unknown:
+            maps = with_predicted_unknown(maps, res.phi, self.config.unknown_phi_floor)
         timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
         t0 = time.perf_counter()
         if self._over_budget is not None and self._over_budget(obs.t_s):
             return self._planner_timeout(obs, maps, res)  # injected: the call is skipped, its result too late
-        pr = self._planner.plan(maps, self.est, self.goal, ranker=self.critic)
+        pr = self._planner.plan(maps, self.est, self._goal_in(maps.grid), ranker=self.critic)
         timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
         if self.config.planner_budget_ms is not None and timings["planner_ms"] > self.config.planner_budget_ms:
             return self._planner_timeout(obs, maps, res)
@@ -333,6 +383,17 @@ class Navigator:
             self.path_t = obs.t_s
         self.last_plan_t = obs.t_s
         return True
+
+    def _goal_in(self, grid) -> np.ndarray:
+        """The goal, or when the rolling map window has left it behind (a detour far from
+        the start-goal line), the point of the window nearest to it, one cell inside: the
+        planner then leads towards the goal instead of failing with GOAL_OUTSIDE_MAP and
+        leaving the robot stopped (measured: forest seed 1 stood for 110 s)."""
+        if grid.contains(self.goal):
+            return self.goal
+        x0, x1, y0, y1 = grid.extent_m
+        m = grid.resolution_m
+        return np.array([min(max(self.goal[0], x0 + m), x1 - m), min(max(self.goal[1], y0 + m), y1 - m)])
 
     def _planner_timeout(self, obs: Observation, maps: MultiMap, res) -> bool:
         """Over budget: fresh maps for the supervisor, the previous path kept (stop when none)."""

@@ -20,7 +20,7 @@ from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "default_critic", "threat_layers", "control_inputs", "supervised_command", "planner_config_for",
+__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "default_critic", "threat_layers", "with_predicted_unknown", "control_inputs", "supervised_command", "planner_config_for",
            "with_cover_attraction"]
 
 
@@ -151,6 +151,32 @@ def with_cover_attraction(maps: MultiMap, weight: float, near_m: float = 2.0, fa
     a = np.clip((d_m - near_m) / (far_m - near_m), 0.0, 1.0)
     phi = np.asarray(maps["phi"], dtype=np.float64)
     return maps.with_layers(phi_atave=phi, cover_attraction=1.0 - a, phi=np.clip(phi + weight * a, 0.0, 1.0))
+
+
+def with_predicted_unknown(maps: MultiMap, phi_atave: np.ndarray, floor: float) -> MultiMap:
+    """Fill never-observed cells of ``maps["phi"]`` with ``max(floor, φ_ATAVE)``.
+
+    ATAVE's sight lines run over unknown cells as if they were open ground (they never
+    occlude), so on a never-observed cell its φ is what the *known* occluders alone
+    predict: a cell behind an observed wall or bush belt comes out hidden, one in the
+    open comes out seen. That keeps the planner from preferring an unexplored open
+    field to a known exposed strip, or a known exposed strip to the unexplored lee of
+    a belt of cover (both happened with a flat ``unknown_phi``). ``floor`` (in [0, 1])
+    is the premium for not having seen the cell: where the prediction says hidden, a
+    metre there still costs ``1 + phi_weight·floor``. Observed cells are unchanged.
+
+    Args:
+        maps: with a ``phi`` layer, NaN on never-observed cells.
+        phi_atave: ``maps.grid.shape`` ATAVE's φ on every cell (``AtaveResult.phi``).
+    """
+    if not 0.0 <= floor <= 1.0:
+        raise InputError(f"with_predicted_unknown needs floor in [0, 1], got {floor!r}")
+    phi = np.asarray(maps["phi"], dtype=np.float64)
+    unknown = np.isnan(phi)
+    if not unknown.any():
+        return maps
+    pred = np.maximum(floor, np.nan_to_num(np.asarray(phi_atave, dtype=np.float64), nan=1.0))
+    return maps.with_layers(phi=np.where(unknown, np.clip(pred, 0.0, 1.0), phi))
 
 
 def planner_config_for(unknown_phi: float, base=None):

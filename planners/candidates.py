@@ -89,6 +89,12 @@ class CandidateConfig:
         obstacle_band_m, obstacle_band_share: that share of the milestones is drawn
             from free cells within ``obstacle_band_m`` of an obstacle (covert routes
             hug cover; uniform sampling starves the narrow gaps between objects).
+        grid_seed: also search the whole grid for the 8-connected optimum (A*,
+            :func:`planners.grid_optimal`) and add it as a candidate (it replaces a
+            candidate in its corridor when cheaper). The sparse roadmap misses routes
+            through clutter: measured on the forest scenario, the roadmap's cheapest
+            candidate cost 653 where the grid optimum through the woods cost 318, and the
+            robot turned back onto an exposed strip. Costs one grid search per call.
         cost: the objective and robot footprint (:class:`CostConfig`).
     """
 
@@ -112,6 +118,7 @@ class CandidateConfig:
     corridor_radius_m: float = 8.0
     safe_phi: float = 0.5
     obstacle_band_share: float = 0.4
+    grid_seed: bool = True
     cost: CostConfig = field(default_factory=CostConfig)
 
     def __post_init__(self) -> None:
@@ -220,6 +227,22 @@ class CandidateGenerator:
         if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
             return q
         return pts
+
+    def _grid_seed(self, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
+                   start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
+        """The whole grid's optimal path from ``start`` to ``goal`` (free cells), shortcut on
+        the true cost; None when there is none or it is not collision-free."""
+        cfg = self.config.cost
+        r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), start, goal, grid=grid,
+                         free_mask=free, length_weight=cfg.length_weight, snap=False)
+        if not r.ok or len(r.points_m) < 2:
+            return None
+        q = np.vstack([start, r.points_m[1:-1], goal]) if len(r.points_m) > 2 else np.vstack([start, goal])
+        q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
+                     self.config.shortcut_window)
+        if not polyline_cost(q, grid, rate, phi).collision_free:
+            return None
+        return q
 
     def _query_nodes(self, free: np.ndarray, phi: np.ndarray, grid: GridSpec) -> np.ndarray:
         """``(query_nodes, 2)`` world points in free cells with φ <= ``safe_phi`` (any free
@@ -410,6 +433,24 @@ class CandidateGenerator:
                 length += float(np.hypot(*(s_use - start)))
             dense.append(d)
             kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
+        if cfg.grid_seed:
+            seed = self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
+            if seed is not None:
+                pc = polyline_cost(seed, grid, rate, phi_f)
+                if escaped:
+                    seed = np.vstack([start[None], seed])
+                cand = Candidate(seed, pc.cost, pc.phi_cost, pc.length_m + float(np.hypot(*(s_use - start))), True)
+                d = _densify(seed[1:] if escaped else seed, 1.0)
+                near = [n_ for n_, o in enumerate(dense) if hausdorff_below(d, o, cfg.min_separation_m)]
+                if near:  # the roadmap found this corridor: keep the cheaper of the two
+                    if cand.cost < kept[near[0]].cost:
+                        kept[near[0]], dense[near[0]] = cand, d
+                else:
+                    kept.append(cand)
+                    dense.append(d)
+                    if len(kept) > cfg.k:  # drop the dearest roadmap candidate
+                        worst = max(range(len(kept) - 1), key=lambda n_: kept[n_].cost)
+                        del kept[worst], dense[worst]
         timings["search"] = (time.perf_counter() - tc) * 1e3
         # 6. local refinement of the cheapest few (the ones a cost ranking picks)
         td = time.perf_counter()

@@ -123,3 +123,28 @@ def test_cover_attraction_penalises_distance_from_cover_only_beyond_near():
     np.testing.assert_array_equal(m["phi_atave"], phi)
     with pytest.raises(InputError, match="near_m"):
         with_cover_attraction(MultiMap(g, {"cover": cover, "phi": phi}), 0.3, near_m=3.0, far_m=2.0)
+
+
+def test_unknown_cells_take_atave_prediction_from_known_occluders():
+    from encomp.atave import AtaveConfig
+    from encomp.pipeline import threat_layers, with_predicted_unknown
+
+    g = GridSpec(0.0, 0.0, 1.0, (40, 20))
+    h = np.zeros(g.shape)
+    h[20, :] = 3.0  # a known 3 m wall across x = 20.5
+    h[22:, :10] = np.nan  # never observed, half behind the wall (y < 10) ...
+    h[5:15, 10:] = np.nan  # ... and half on the threat's side (x 5..15, y >= 10)
+    h[22:, 10:] = 0.0
+    belief = np.zeros(g.shape)
+    belief[2, 5] = 1.0  # the threat at (2.5, 5.5), west of the wall
+    cfg = AtaveConfig(max_range_m=100.0)
+    maps, res = threat_layers(MultiMap(g, {"height": h}), belief, None, cfg)
+    phi = maps["phi"]
+    assert np.isnan(phi[25:, 2:8]).all() and np.isnan(phi[6:14, 12:18]).all()  # unknown stays NaN here
+    out = with_predicted_unknown(maps, res.phi, floor=0.2)["phi"]
+    np.testing.assert_allclose(out[25:, 2:8], 0.2)  # behind the known wall: hidden, plus the floor
+    assert (out[6:14, 12:18] > 0.5).all()  # in the open on the threat's side: seen
+    known = ~np.isnan(phi)
+    np.testing.assert_array_equal(out[known], phi[known])  # observed cells unchanged
+    with pytest.raises(InputError, match="floor"):
+        with_predicted_unknown(maps, res.phi, floor=1.5)

@@ -1,5 +1,6 @@
-"""Regenerate tests/golden/urban_phi_grid_8s.json (run from the repository root):
-python tests/golden/make_golden.py — only after a deliberate behaviour change."""
+"""Regenerate the stored closed-loop runs (run from the repository root):
+``python tests/golden/make_golden.py`` — only after a deliberate behaviour change, and say
+so in the commit message."""
 import json
 from pathlib import Path
 
@@ -9,9 +10,17 @@ from encomp.evaluation import run_episode
 from encomp.navigator import Navigator
 from encomp.sim import load_scenario
 
+#: file stem -> (scenario, planner, seed, seconds). ``encomp`` is reproducible since the
+#: Navigator's candidate generation has no wall-clock cut by default.
+RUNS = {
+    "urban_phi_grid_8s": ("urban", "phi-grid", 3, 8.0),
+    "forest_encomp_12s": ("forest", "encomp", 0, 12.0),
+}
 
-def golden_run():
-    rec = run_episode(load_scenario("urban"), Navigator(planner="phi-grid"), seed=3, max_time_s=8.0, scan_every=2)
+
+def golden_run(stem: str = "urban_phi_grid_8s"):
+    scenario, planner, seed, seconds = RUNS[stem]
+    rec = run_episode(load_scenario(scenario), Navigator(planner=planner), seed=seed, max_time_s=seconds, scan_every=2)
     a = rec.arrays()
     return {"final_pose": a["pose"][-1].tolist(), "n_steps": int(len(a["t_s"])),
             "exposed_steps": int(a["exposed"].sum()), "length_m": rec.metrics.length_m,
@@ -19,6 +28,7 @@ def golden_run():
 
 
 if __name__ == "__main__":
-    out = Path(__file__).with_name("urban_phi_grid_8s.json")
-    out.write_text(json.dumps(golden_run(), indent=2))
-    print(out.read_text())
+    for stem in RUNS:
+        out = Path(__file__).with_name(f"{stem}.json")
+        out.write_text(json.dumps(golden_run(stem), indent=2))
+        print(out.name, out.read_text())
