@@ -9,7 +9,10 @@ Per seed:
 * ``ate_online_m``: RMSE of the estimate available at each step (what
   ``Localizer.update`` returned then) against the true pose, no alignment;
   ``ate_smoothed_m`` the same for ``Localizer.trajectory()`` at the end;
-  ``ate_dead_reckoning_m`` for integrated odometry.
+  ``ate_dead_reckoning_m`` for integrated odometry; ``yaw_err_median_deg`` /
+  ``yaw_err_p95_deg``: median and 95th percentile of the online heading error
+  ``|wrap(yaw_est − yaw_true)|`` over the no-dropout run (the Navigator fuses
+  scans with this heading, so it matters as much as the position error).
 * dropout: ``error_before_m`` (RMS error over the 30 s before the outage),
   ``dropout_peak_m`` (largest error during it), ``error_at_return_m`` (error at
   the step GPS comes back), ``sigma_at_return_m`` (reported σ there),
@@ -52,6 +55,12 @@ def _recovery(t: np.ndarray, gap: np.ndarray, t_return: float, bound: float, hol
     return float("nan")
 
 
+def yaw_errors_deg(online: np.ndarray, truth: np.ndarray) -> np.ndarray:
+    """``|wrap(yaw_est − yaw_true)|`` per step, degrees; ``online``, ``truth`` ``(N, 3)`` poses."""
+    d = np.asarray(online, dtype=float)[:, 2] - np.asarray(truth, dtype=float)[:, 2]
+    return np.degrees(np.abs(np.angle(np.exp(1j * d))))
+
+
 def gps_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m: float = 1.0) -> dict[str, float]:
     """Figures of one seed (see module docstring)."""
     d = sim_gps_drive(seed)
@@ -64,9 +73,11 @@ def gps_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m:
     before = e2[(t >= OUTAGE_S[0] - 30.0) & (t < OUTAGE_S[0])]
     rel = np.hypot(*(r2.online[:, :2] - r.online[:, :2]).T)
     ms = r.update_ms[1000:]
+    yaw = yaw_errors_deg(r.online, d.truth)
     return {
         "ate_online_m": r.ate_online_m, "ate_smoothed_m": r.ate_smoothed_m,
         "ate_dead_reckoning_m": r.ate_dead_reckoning_m,
+        "yaw_err_median_deg": float(np.median(yaw)), "yaw_err_p95_deg": float(np.percentile(yaw, 95)),
         "dropout_ate_online_m": r2.ate_online_m,
         "error_before_m": float(np.sqrt(np.mean(before ** 2))),
         "dropout_peak_m": float(e2[(t >= OUTAGE_S[0]) & (t < OUTAGE_S[1])].max()),

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from encomp.bench._loc_eval import _recovery
+from encomp.bench._loc_eval import _recovery, yaw_errors_deg
 from encomp.cli import main
 
 
@@ -23,3 +23,9 @@ def test_loc_eval_rejects_bad_arguments(capsys):
     assert "--seeds" in capsys.readouterr().err
     assert main(["loc-eval", "--recovery-bound", "-1"]) == 2
     assert "--recovery-bound" in capsys.readouterr().err
+
+
+def test_yaw_errors_wrap_around_pi():
+    est = np.array([[0.0, 0.0, math.radians(179.0)], [0.0, 0.0, 0.1], [0.0, 0.0, -3.0]])
+    tru = np.array([[0.0, 0.0, math.radians(-179.0)], [0.0, 0.0, 0.1], [0.0, 0.0, -3.0 + math.radians(5.0)]])
+    np.testing.assert_allclose(yaw_errors_deg(est, tru), [2.0, 0.0, 5.0], atol=1e-9)
