@@ -98,8 +98,7 @@ def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
     truth = [sim.pose.as_array()]
     odom, gk, gxy = [], [], []
     for k in range(n):
-        w = 0.25 * math.sin(2 * math.pi * k * dt / 60.0) + 0.1 * math.sin(2 * math.pi * k * dt / 23.0)
-        st = sim.step(speed_mps, w)
+        st = sim.step(speed_mps, _weave_omega(k, dt))
         t.append(st.t_s)
         truth.append(st.pose.as_array())
         odom.append(st.odom.delta.as_array())
@@ -110,10 +109,165 @@ def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
                  np.array(gxy).reshape(-1, 2))
 
 
+def _weave_omega(k: int, dt: float) -> float:
+    return 0.25 * math.sin(2 * math.pi * k * dt / 60.0) + 0.1 * math.sin(2 * math.pi * k * dt / 23.0)
+
+
+#: the Navigator's scan-matching settings (encomp/navigator.py ``NavigatorConfig`` / ``_scan_match``)
+SCAN_MATCH_PERIOD_S = 1.0
+SCAN_MATCH_RANGE_M = 30.0
+SCAN_MATCH_SIGMAS = (1.0, 1.0, 0.004)
+
+
+def courtyard_scenario(seed: int, path_xy: np.ndarray, clearance_m: float = 2.5) -> dict:
+    """A structured world around the weaving drive (a scenario dict for ``parse_scenario``).
+
+    The weave loops inside a ~15 × 24 m area. Around it: a courtyard of buildings
+    and walls with gaps (about 10–20 m from the route), and trees, boxes, bushes
+    and rocks scattered inside wherever they keep ``clearance_m`` from every point
+    of ``path_xy`` (so the fixed command sequence never collides). Layout seeded
+    by ``seed``.
+    """
+    rng = np.random.default_rng(10_000 + seed)
+    path = np.asarray(path_xy, dtype=float)
+    lo, hi = path.min(axis=0) - 9.0, path.max(axis=0) + 9.0
+    objs: list[dict] = []
+
+    def clear(c, r):
+        return float(np.min(np.hypot(*(path - np.asarray(c)).T))) >= r + clearance_m
+
+    # courtyard sides: buildings and walls with gaps
+    for axis in (0, 1):
+        for side, edge in ((-1, lo), (1, hi)):
+            a0, a1 = lo[1 - axis], hi[1 - axis]
+            u = a0 + rng.uniform(0.0, 3.0)
+            while u < a1:
+                length = float(rng.uniform(4.0, 12.0))
+                depth = float(rng.uniform(3.0, 8.0)) if rng.random() < 0.7 else 0.4
+                kind = "building" if depth > 1.0 else "wall"
+                c = [0.0, 0.0]
+                c[1 - axis] = min(u + length / 2, a1)
+                c[axis] = float(edge[axis] + side * (depth / 2 + rng.uniform(0.0, 3.0)))
+                size = [length, depth] if axis == 1 else [depth, length]
+                objs.append({"kind": kind, "center": c, "size": [*size, float(rng.uniform(2.4, 12.0))],
+                             "yaw_deg": float(rng.normal(0.0, 3.0))})
+                u += length + float(rng.uniform(2.0, 8.0))
+    # clutter inside the courtyard, off the route
+    for _ in range(400):
+        if sum(o["kind"] not in ("building", "wall") for o in objs) >= 30:
+            break
+        c = rng.uniform(lo, hi)
+        kind = str(rng.choice(["tree", "box", "bush", "rock"]))
+        if kind == "tree" and clear(c, 0.4):
+            objs.append({"kind": "tree", "center": c.tolist(), "trunk_radius_m": float(rng.uniform(0.15, 0.4)),
+                         "trunk_height_m": float(rng.uniform(3.0, 7.0)), "canopy_radius_m": float(rng.uniform(1.0, 2.5))})
+        elif kind == "box":
+            sz = rng.uniform([0.8, 0.8, 0.8], [2.5, 2.5, 2.0])
+            if clear(c, 0.5 * float(np.hypot(sz[0], sz[1]))):
+                objs.append({"kind": "box", "center": c.tolist(), "size": sz.tolist(),
+                             "yaw_deg": float(rng.uniform(0.0, 90.0))})
+        elif kind in ("bush", "rock"):
+            r = float(rng.uniform(0.4, 1.2))
+            if clear(c, r):
+                objs.append({"kind": kind, "center": c.tolist(), "radius_m": r, "height_m": float(rng.uniform(0.4, 1.5))})
+    return {
+        "name": "courtyard", "seed": seed, "time_limit_s": 10_000.0,
+        "world": {"bounds_m": [-300.0, -300.0, 300.0, 300.0]},
+        "robot": {"start": [0.0, 0.0, 0.0], "goal": [250.0, 0.0]},
+        "objects": objs,
+        "threats": [{"position": [290.0, 290.0], "eye_height_m": 1.7, "range_m": 1.0, "fov_deg": 10.0,
+                     "detection_time_s": 3.0}],
+    }
+
+
+@dataclass(frozen=True)
+class ScanDrive:
+    """A drive with LiDAR scan matching: the drive and its ICP relative-pose factors.
+
+    ``relative`` rows are ``(i, j, dx_m, dy_m, dyaw_rad)``: pose ``j`` in pose ``i``'s
+    frame, from ICP of the scan at ``j`` against the keyframe scan at ``i``.
+    """
+
+    drive: Drive
+    relative: np.ndarray   #: (M, 5)
+    n_attempts: int        #: keyframe pairs tried (accepted: len(relative))
+
+
+def sim_scan_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0) -> ScanDrive:
+    """The weaving drive of :func:`sim_gps_drive` through :func:`courtyard_scenario`, with LiDAR.
+
+    Every ``SCAN_MATCH_PERIOD_S`` a VLP-32C scan (``encomp.sim``) is matched to
+    the previous one as the Navigator does (``_scan_match``: points within
+    ``SCAN_MATCH_RANGE_M`` and above −0.4 m in the sensor frame, Open3D ICP with
+    0.3 m voxels, 1 m correspondences, fitness ≥ 0.6, accepted when within 2 m and
+    0.2 rad of the guess). The guess is the odometry between the two keyframes
+    (the Navigator uses its estimate; ICP converges from either). GPS outages
+    are applied afterwards with :func:`mask_gps` (the simulator draws the GPS
+    noise whether or not a fix is delivered, so the rest of the run is the same).
+    """
+    from encomp.geometry import Pose2
+    from encomp.localization.scan_match import icp_pose2
+    from encomp.sim.scenario import parse_scenario
+    from encomp.sim.simulator import SimConfig, Simulator
+
+    cfg = SimConfig()
+    dt = cfg.dt_s
+    n = int(round(length_m / speed_mps / dt))
+    # the true path depends only on the commands (no collisions): lay the world out around it
+    path = sim_gps_drive(seed, length_m=length_m, speed_mps=speed_mps).truth
+    sim = Simulator(parse_scenario(courtyard_scenario(seed, path[:, :2])), seed=seed, config=cfg)
+    every = int(round(SCAN_MATCH_PERIOD_S / dt))
+    t, truth = [0.0], [sim.pose.as_array()]
+    odom, gk, gxy, rel = [], [], [], []
+    attempts = 0
+    key = None  # (index, points, odometry pose)
+    for k in range(n + 1):
+        if k > 0:
+            st = sim.step(speed_mps, _weave_omega(k - 1, dt))
+            if st.collided:
+                raise RuntimeError(f"courtyard drive collided at step {k} (seed {seed})")
+            t.append(st.t_s)
+            truth.append(st.pose.as_array())
+            odom.append(st.odom.delta.as_array())
+            if st.gps.available:
+                gk.append(k)
+                gxy.append(np.asarray(st.gps.xy_m, dtype=float))
+        if k % every:
+            continue
+        ps = np.asarray(sim.scan().points_sensor, dtype=np.float64)
+        pts = ps[(np.hypot(ps[:, 0], ps[:, 1]) <= SCAN_MATCH_RANGE_M) & (ps[:, 2] > -0.4)]
+        opose = sim.odom_pose
+        if key is not None and len(pts) >= 50 and len(key[1]) >= 50:
+            attempts += 1
+            init = key[2].inverse().compose(opose)
+            r = icp_pose2(pts, key[1], init, voxel_m=0.3, max_correspondence_m=1.0, min_fitness=0.6)
+            jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
+            if r.converged and jump < 2.0 and abs(math.remainder(r.delta.yaw_rad - init.yaw_rad, 2 * math.pi)) < 0.2:
+                rel.append((key[0], k, r.delta.x_m, r.delta.y_m, r.delta.yaw_rad))
+        key = (k, pts, Pose2(*opose.as_array()))
+    d = Drive(np.array(t), np.array(truth), np.array(odom), np.array(gk, dtype=int), np.array(gxy).reshape(-1, 2))
+    return ScanDrive(d, np.array(rel, dtype=float).reshape(-1, 5), attempts)
+
+
+def mask_gps(drive: Drive, outages_s: tuple[tuple[float, float], ...]) -> Drive:
+    """The same drive without the GPS fixes inside the outages ``[t0, t1)``."""
+    tk = drive.t_s[drive.gps_k]
+    keep = np.ones(len(tk), dtype=bool)
+    for a, b in outages_s:
+        keep &= ~((tk >= a) & (tk < b))
+    return Drive(drive.t_s, drive.truth, drive.odom, drive.gps_k[keep], drive.gps_xy[keep])
+
+
 def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
                   dropout_s: tuple[float, float] | None = None, normal_band_m: float | None = None,
-                  baseline: "DriveResult | None" = None, converge_m: float = 0.25) -> DriveResult:
+                  baseline: "DriveResult | None" = None, converge_m: float = 0.25,
+                  relative: np.ndarray | None = None,
+                  relative_sigmas: tuple[float, float, float] = SCAN_MATCH_SIGMAS) -> DriveResult:
     """Localize a drive; with ``dropout_s``, also the dropout figures.
+
+    ``relative``: ``(M, 5)`` rows ``(i, j, dx, dy, dyaw)`` (:class:`ScanDrive`), added
+    with ``Localizer.add_relative_pose(i, j, ...)`` right after pose ``j``'s odometry
+    (the Navigator's order: odometry, scan match, GPS, update).
 
     Recovery time: seconds after GPS returns until the online estimate comes
     within ``converge_m`` of the ``baseline`` run's online estimate (the same drive
@@ -126,6 +280,7 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     loc.initialize(drive.t_s[0], drive.truth[0], sigmas=(0.5, 0.5, 0.05))
     n = len(drive.odom)
     gps = dict(zip(drive.gps_k.tolist(), drive.gps_xy))
+    rel = {} if relative is None else {int(r[1]): r for r in np.asarray(relative, dtype=float).reshape(-1, 5)}
     online = np.empty((n + 1, 3))
     online[0] = drive.truth[0]
     sig = np.zeros(n + 1)
@@ -134,6 +289,10 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     dr[0] = drive.truth[0]
     for k in range(n):
         loc.add_odometry(drive.t_s[k + 1], drive.odom[k])
+        if k + 1 in rel:
+            r = rel[k + 1]
+            if int(r[0]) >= loc.first_live_index:
+                loc.add_relative_pose(int(r[0]), k + 1, r[2:5], relative_sigmas)
         if k + 1 in gps:
             loc.add_gps(gps[k + 1])
         est = loc.update()
