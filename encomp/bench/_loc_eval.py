@@ -27,6 +27,16 @@ Per seed:
   (covariance included) over steps 1000 to the end of the no-dropout run;
   ``n_resets``: smoother restarts in both runs (0 expected).
 
+Courtyard drive with LiDAR (``scan_figures``, ``encomp loc-eval --scan-match``): the
+same weaving drive through a structured world (:func:`encomp.bench._drive.courtyard_scenario`:
+buildings and walls around it, clutter beside the route) with a VLP-32C scan every
+1 s matched by ICP to the previous one as the Navigator does
+(:func:`encomp.bench._drive.sim_scan_drive`). The same figures, prefixed
+``odom_gps_`` (the identical data without the ICP factors) and ``scan_`` (with
+them, sigmas ``(1 m, 1 m, 0.004 rad)`` as in ``NavigatorConfig.scan_match_sigmas``);
+the dropout twin is the same run with the outage's fixes removed. A separate figure:
+the GPS + odometry figure above is the open-world drive.
+
 Plaza (``plaza_figures``): the CMU Plaza1 log (odometry + ranges to 4 beacons)
 through :func:`encomp.localization.datasets.localize_plaza`: online and smoothed
 ATE, update time median over steps 1000–2000 and over the last 1000 steps.
@@ -40,7 +50,7 @@ import time
 
 import numpy as np
 
-from encomp.bench._drive import run_gps_drive, sim_gps_drive
+from encomp.bench._drive import mask_gps, run_gps_drive, sim_gps_drive, sim_scan_drive
 from encomp.localization import LocalizerConfig
 
 OUTAGE_S = (80.0, 140.0)
@@ -61,12 +71,11 @@ def yaw_errors_deg(online: np.ndarray, truth: np.ndarray) -> np.ndarray:
     return np.degrees(np.abs(np.angle(np.exp(1j * d))))
 
 
-def gps_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m: float = 1.0) -> dict[str, float]:
-    """Figures of one seed (see module docstring)."""
-    d = sim_gps_drive(seed)
-    r = run_gps_drive(d, config)
-    d2 = sim_gps_drive(seed, outages_s=(OUTAGE_S,))
-    r2 = run_gps_drive(d2, config)
+def _figures(d, d2, config: LocalizerConfig | None, recovery_bound_m: float,
+             relative: np.ndarray | None = None) -> dict[str, float]:
+    """Figures of one drive ``d`` and its dropout twin ``d2`` (see module docstring)."""
+    r = run_gps_drive(d, config, relative=relative)
+    r2 = run_gps_drive(d2, config, relative=relative)
     t = d2.t_s
     e2 = r2.errors_m
     i_ret = int(np.nonzero(t >= OUTAGE_S[1])[0][0])
@@ -90,6 +99,43 @@ def gps_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m:
     }
 
 
+def gps_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m: float = 1.0) -> dict[str, float]:
+    """Figures of one seed of the open-world GPS drive (see module docstring)."""
+    return _figures(sim_gps_drive(seed), sim_gps_drive(seed, outages_s=(OUTAGE_S,)), config, recovery_bound_m)
+
+
+def scan_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m: float = 1.0) -> dict[str, float]:
+    """Figures of one seed of the courtyard drive: ``odom_gps_*`` without, ``scan_*`` with the ICP factors."""
+    sd = sim_scan_drive(seed)
+    d2 = mask_gps(sd.drive, (OUTAGE_S,))
+    out = {f"odom_gps_{k}": v for k, v in _figures(sd.drive, d2, config, recovery_bound_m).items()}
+    out.update({f"scan_{k}": v for k, v in _figures(sd.drive, d2, config, recovery_bound_m, sd.relative).items()})
+    out["scan_factors"] = float(len(sd.relative))
+    out["scan_attempts"] = float(sd.n_attempts)
+    return out
+
+
+def _summary(per: dict, recovery_key: str, recovery_bound_m: float) -> dict:
+    keys = next(iter(per.values())).keys()
+    med = {k: float(np.nanmedian([p[k] for p in per.values()])) for k in keys}
+    mx = {k: float(np.nanmax([p[k] for p in per.values()])) for k in keys}
+    n_unrecovered = sum(1 for p in per.values() if math.isnan(p[recovery_key]))
+    return {"seeds": list(per), "per_seed": per, "median": med, "max": mx, "n_unrecovered": n_unrecovered,
+            "recovery_bound_m": recovery_bound_m}
+
+
+def scan_figures(seeds: range | list[int], config: LocalizerConfig | None = None,
+                 recovery_bound_m: float = 1.0, progress=None) -> dict:
+    """:func:`scan_seed` per seed and the medians / maxima over ``seeds`` (``n_unrecovered``: with scan matching)."""
+    per = {}
+    for s in seeds:
+        t0 = time.perf_counter()
+        per[int(s)] = scan_seed(int(s), config, recovery_bound_m)
+        if progress is not None:
+            progress(int(s), per[int(s)], time.perf_counter() - t0)
+    return _summary(per, "scan_recovery_s", recovery_bound_m)
+
+
 def gps_figures(seeds: range | list[int], config: LocalizerConfig | None = None,
                 recovery_bound_m: float = 1.0, progress=None) -> dict:
     """Per-seed figures and their medians / maxima over ``seeds``."""
@@ -99,12 +145,7 @@ def gps_figures(seeds: range | list[int], config: LocalizerConfig | None = None,
         per[int(s)] = gps_seed(int(s), config, recovery_bound_m)
         if progress is not None:
             progress(int(s), per[int(s)], time.perf_counter() - t0)
-    keys = next(iter(per.values())).keys()
-    med = {k: float(np.nanmedian([p[k] for p in per.values()])) for k in keys}
-    mx = {k: float(np.nanmax([p[k] for p in per.values()])) for k in keys}
-    n_unrecovered = sum(1 for p in per.values() if math.isnan(p["recovery_s"]))
-    return {"seeds": list(per), "per_seed": per, "median": med, "max": mx, "n_unrecovered": n_unrecovered,
-            "recovery_bound_m": recovery_bound_m}
+    return _summary(per, "recovery_s", recovery_bound_m)
 
 
 def plaza_figures(name: str = "Plaza1", max_steps: int | None = None, config: LocalizerConfig | None = None) -> dict:

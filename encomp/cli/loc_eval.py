@@ -1,7 +1,9 @@
-"""``encomp loc-eval [--seeds N] [--no-plaza] [--json]``: the localization figures of issue 7.
+"""``encomp loc-eval [--seeds N] [--scan-match] [--no-plaza] [--json]``: the localization figures of issue 7.
 
-See :mod:`encomp.bench._loc_eval` for what is measured (sim GPS drive ATE, 60 s
-dropout growth and recovery, Plaza1 ATE, update times), seeded, medians over seeds.
+See :mod:`encomp.bench._loc_eval` for what is measured (sim GPS drive ATE and yaw
+error, 60 s dropout growth and recovery, Plaza1 ATE, update times), seeded, medians
+over seeds. ``--scan-match`` adds the courtyard drive with LiDAR scan matching
+(GPS + odometry with and without the ICP factors on the same data; ~25 s a seed).
 """
 from __future__ import annotations
 
@@ -12,6 +14,9 @@ def register(sub) -> None:
     p.add_argument("--first-seed", type=int, default=0)
     p.add_argument("--recovery-bound", type=float, default=1.0, help="error bound of the recovery time, m")
     p.add_argument("--no-plaza", action="store_true", help="skip the Plaza1 log")
+    p.add_argument("--scan-match", action="store_true",
+                   help="also the courtyard drive with LiDAR scan matching (separate figure)")
+    p.add_argument("--no-gps", action="store_true", help="skip the open-world GPS + odometry drive")
     p.add_argument("--plaza-steps", type=int, default=None, help="only the first N Plaza1 steps")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_run)
@@ -21,7 +26,7 @@ def _run(args) -> int:
     import json
     import sys
 
-    from encomp.bench._loc_eval import gps_figures, plaza_figures
+    from encomp.bench._loc_eval import gps_figures, plaza_figures, scan_figures
     from encomp.errors import InputError
 
     if args.seeds < 1:
@@ -34,18 +39,25 @@ def _run(args) -> int:
             print(f"seed {seed}: " + " ".join(f"{k} {v:.3f}" for k, v in fig.items()) + f" [{wall:.0f} s]",
                   flush=True)
 
-    out = {"gps": gps_figures(range(args.first_seed, args.first_seed + args.seeds),
-                              recovery_bound_m=args.recovery_bound, progress=progress)}
+    seeds = range(args.first_seed, args.first_seed + args.seeds)
+    out = {}
+    if not args.no_gps:
+        out["gps"] = gps_figures(seeds, recovery_bound_m=args.recovery_bound, progress=progress)
+    if args.scan_match:
+        out["gps_scan_match"] = scan_figures(seeds, recovery_bound_m=args.recovery_bound, progress=progress)
     if not args.no_plaza:
         out["plaza1"] = plaza_figures(max_steps=args.plaza_steps)
     if args.json:
         json.dump(out, sys.stdout, indent=2)
         print()
         return 0
-    g = out["gps"]
-    print(f"median over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["median"].items()))
-    print(f"max    over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["max"].items()))
-    print(f"not recovered (bound {g['recovery_bound_m']} m): {g['n_unrecovered']}")
+    for name in ("gps", "gps_scan_match"):
+        if name not in out:
+            continue
+        g = out[name]
+        print(f"{name} median over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["median"].items()))
+        print(f"{name} max    over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["max"].items()))
+        print(f"{name} not recovered (bound {g['recovery_bound_m']} m): {g['n_unrecovered']}")
     if out.get("plaza1"):
         print("plaza1: " + " ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
                                     for k, v in out["plaza1"].items()))
