@@ -249,6 +249,23 @@ def sim_scan_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0
     return ScanDrive(d, np.array(rel, dtype=float).reshape(-1, 5), attempts)
 
 
+def relative_from_truth(drive: Drive, every_steps: int = 10, rng: np.random.Generator | None = None,
+                        yaw_sigma_rad: float = 0.0005) -> np.ndarray:
+    """ICP-like relative-pose rows ``(i, j, dx, dy, dyaw)`` from the true poses every ``every_steps``.
+
+    The yaw carries white noise ``yaw_sigma_rad`` (ICP in the courtyard: 0.03° rms); a
+    stand-in for :func:`sim_scan_drive` where a LiDAR simulation is too slow (bench, tests).
+    """
+    rows = []
+    for j in range(every_steps, len(drive.t_s), every_steps):
+        a, b = drive.truth[j - every_steps], drive.truth[j]
+        c, s = math.cos(a[2]), math.sin(a[2])
+        dx, dy = b[0] - a[0], b[1] - a[1]
+        dyaw = math.remainder(b[2] - a[2], 2 * math.pi) + (rng.normal(0.0, yaw_sigma_rad) if rng is not None else 0.0)
+        rows.append((j - every_steps, j, c * dx + s * dy, -s * dx + c * dy, dyaw))
+    return np.array(rows, dtype=float).reshape(-1, 5)
+
+
 def mask_gps(drive: Drive, outages_s: tuple[tuple[float, float], ...]) -> Drive:
     """The same drive without the GPS fixes inside the outages ``[t0, t1)``."""
     tk = drive.t_s[drive.gps_k]
