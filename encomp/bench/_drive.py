@@ -4,6 +4,10 @@
 error, 0.1 °/s gyro bias, white noise) and 1 Hz GPS (σ = 2 m), optionally with
 a GPS dropout window. ``run_gps_drive`` feeds it through the iSAM2 localizer
 and reports ATE, dropout growth and recovery.
+``sim_gps_drive`` is the same weave through ``encomp.sim`` on an open world;
+``sim_scan_drive`` drives it through a structured world (``courtyard_scenario``)
+with a LiDAR scan every 1 s matched by ICP as the Navigator does, and
+``run_gps_drive(..., relative=...)`` adds those relative-pose factors.
 ``closed_loop`` runs the MPC (or the supervisor) against a perfect unicycle.
 """
 from __future__ import annotations
