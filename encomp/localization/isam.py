@@ -121,9 +121,11 @@ class LocalizerConfig:
             ``RangeFactor2D`` on the corrected range ``(r − c) / a`` (keeps updates O(1)).
         relinearize_threshold: iSAM2 relinearization threshold.
         compute_covariance: compute the marginal covariance of the latest pose each update.
-        relinearize_skip: iSAM2 relinearizes every this many updates (10: the same
-            accuracy as 1 on the sim GPS drive and Plaza1, and with scan-matching
-            factors 0.33 instead of 1.07 ms per update, measured).
+        relinearize_skip: iSAM2 relinearizes every this many updates. 10 measured the same
+            accuracy as 1 on the loc-eval drives (Plaza1 0.51 vs 0.58 m) and cuts the update
+            with scan-matching factors from 1.07 to 0.33 ms, but it changes the Navigator's
+            closed loop (a little worse in the first seconds of the golden urban run), so 1
+            stays the default; opt in per use.
         smoother_lag_s: fixed-lag window, s (``math.inf``: keep every pose).
         estimate_odom_calibration: estimate the odometry calibration ``(a, g, b)``
             (distance scale, yaw-rate scale, yaw-rate bias in rad/s) as states (see module docstring).
@@ -150,7 +152,7 @@ class LocalizerConfig:
     range_calibration_count: int = 400
     range_bias_prior_sigma_m: float = 5.0
     relinearize_threshold: float = 0.01
-    relinearize_skip: int = 10
+    relinearize_skip: int = 1
     compute_covariance: bool = True
     smoother_lag_s: float = 3.0
     estimate_odom_calibration: bool = True
