@@ -81,3 +81,19 @@ def test_extra_iterations_relinearize_whatever_the_skip(skip):
     five = loc2.update(iterations=5)
     assert math.hypot(five.pose.x_m, five.pose.y_m) < 0.05
     assert math.hypot(five.pose.x_m, five.pose.y_m) <= math.hypot(one.pose.x_m, one.pose.y_m) + 1e-9
+
+
+def test_short_courtyard_drive_scan_matches_like_the_navigator():
+    """8 m of the courtyard drive: every 1 s keyframe pair is ICP-matched, relative yaw within 0.2 deg of the truth."""
+    pytest.importorskip("open3d")
+    from encomp.bench._drive import sim_scan_drive
+
+    sd = sim_scan_drive(0, length_m=8.0)
+    assert sd.n_attempts == 8 and len(sd.relative) >= 6
+    tr = sd.drive.truth
+    for i, j, dx, dy, dyaw in sd.relative:
+        a, b = tr[int(i)], tr[int(j)]
+        assert j - i == 10
+        assert abs(math.degrees(math.remainder(dyaw - (b[2] - a[2]), 2 * math.pi))) < 0.2
+        c, s = math.cos(a[2]), math.sin(a[2])
+        assert math.hypot(dx - (c * (b[0] - a[0]) + s * (b[1] - a[1])), dy - (-s * (b[0] - a[0]) + c * (b[1] - a[1]))) < 0.1
