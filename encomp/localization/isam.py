@@ -51,20 +51,20 @@ raise: the smoother restarts from the latest estimate with its covariance
 inflated (``n_resets`` counts them).
 
 Measured (``encomp loc-eval --scan-match``, medians over seeds 0–9 [10–19], under load):
-open-world GPS + odometry drive: online ATE 0.60 m [0.59] (max 0.92 [0.69]), yaw
+open-world GPS + odometry drive: online ATE 0.60 m [0.58] (max 0.92 [0.68]), yaw
 error median 2.3° [2.2], p95 7.1° [8.2]; with the simulator's true calibration
 given, the same filter gets 0.39 m, and no tuning of noise, priors, random walk,
 kernel or lag (3–90 s) moved the learned-calibration figure by 0.01 m: the gap is
-the information GPS (σ 2 m, 1 Hz) gives on the heading, chiefly the 2 % yaw-rate
-scale. 60 s dropout: peak 1.1 m [1.3], under 1 m for good within 1.1 s [0.0] of
+the information GPS (σ 2 m, 1 Hz) gives on the heading, chiefly on the 2 % yaw-rate
+scale. 60 s dropout: peak 1.1 m [1.3], under 1 m for good within 1.2 s [0.0] of
 GPS returning (max 19 s [26 s]: seeds whose error hovers near 1 m after the
 return; back under the seed's own no-dropout 95th-percentile error within 2.5 s
 on every seed). Courtyard drive with LiDAR scan matching every 1 s (relative-pose
 factors): online ATE 0.33 m [0.32] (0.57 [0.54] on the same data without them),
 yaw median 0.66° [0.74], p95 1.9° [2.3], dropout peak 0.50 m [0.38], recovery 0 s
-on every seed. ``update``: 0.18 ms median after step 1000 (0.35 ms with the scan
-factors; GPS steps, where iSAM2 also relinearizes, take ~1.5 ms); Plaza1 full log
-online ATE 0.51 m.
+on every seed. ``update``: 0.17 ms median after step 1000 without, 1.2 ms with the
+scan factors (``relinearize_skip=10``: 0.35 ms, same accuracy); Plaza1 full log
+online ATE 0.58 m.
 
 Bad input raises :class:`~encomp.errors.InputError` naming the value: NaN or
 infinite odometry / GPS / range, times going backwards, ranges ``<= 0``,
