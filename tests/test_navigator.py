@@ -128,3 +128,48 @@ def test_replan_hysteresis_keeps_an_equal_path_and_drops_a_blocked_one():
     trav2[g.world_to_cell(np.array([[10.0, 5.0]]))[0][0], :] = 0.0  # a wall across the current path
     blocked = MultiMap(g, {"traversable": trav2, "phi": np.zeros(g.shape)})
     assert not nav._keep_current_path(blocked, same_cost)
+
+
+def test_nav_pose_follows_odometry_and_icp_and_pulls_slowly_to_the_localizer(urban):
+    from types import SimpleNamespace
+
+    from encomp.errors import ConfigError
+    from encomp.geometry import Pose2
+
+    nav = Navigator(planner="phi-grid", nav_pose_tau_s=(10.0, 20.0))
+    nav.reset(MissionContext.from_scenario(urban, 0.1, 0))
+    nav.est = Pose2(0.0, 0.0, 0.0)
+    step = SimpleNamespace(delta=Pose2(0.1, 0.0, 0.0))
+    assert nav._nav_pose(SimpleNamespace(t_s=0.0, odom=step), Pose2(0.0, 0.0, 0.0), None) == Pose2(0.0, 0.0, 0.0)
+    # a 2 m sideways jump of the localizer (a GPS fix) moves the pose by dt/tau of it, not 2 m
+    p = nav._nav_pose(SimpleNamespace(t_s=0.1, odom=step), Pose2(0.1, 2.0, 0.1), None)
+    assert p.x_m == pytest.approx(0.1) and p.y_m == pytest.approx(0.02) and p.yaw_rad == pytest.approx(0.0005)
+    # ICP's relative yaw from the last keyframe replaces the odometry yaw (0.3 rad, not 0)
+    nav.est = p
+    kf = Pose2(0.0, 0.0, 0.0)
+    q = nav._nav_pose(SimpleNamespace(t_s=0.2, odom=step), p, (kf, Pose2(0.2, 0.0, 0.3)))
+    assert q.yaw_rad == pytest.approx(0.3 + (0.1 / 20.0) * (p.yaw_rad - 0.3))  # then the same slow pull
+    # held for many time constants, the pose converges to the localizer's
+    loc = Pose2(5.0, -3.0, 0.5)
+    nav.est, still = q, SimpleNamespace(delta=Pose2(0.0, 0.0, 0.0))
+    for k in range(3, 3000):
+        nav.est = nav._nav_pose(SimpleNamespace(t_s=0.1 * k, odom=still), loc, None)
+    assert nav.est.x_m == pytest.approx(5.0, abs=1e-3) and nav.est.yaw_rad == pytest.approx(0.5, abs=1e-3)
+    # (0, 0) = the localizer's pose as is
+    nav = Navigator(planner="phi-grid", nav_pose_tau_s=(0.0, 0.0))
+    nav.reset(MissionContext.from_scenario(urban, 0.1, 0))
+    assert nav._nav_pose(SimpleNamespace(t_s=0.1, odom=step), loc, None) == loc
+    with pytest.raises(ConfigError, match="nav_pose_tau_s"):
+        Navigator(nav_pose_tau_s=(-1.0, 2.0))
+
+
+def test_planning_goal_is_clamped_into_the_map_window(urban):
+    from encomp.grid import GridSpec
+
+    nav = Navigator(planner="phi-grid")
+    nav.reset(MissionContext.from_scenario(urban, 0.1, 0))
+    g = GridSpec(-50.0, -60.0, 0.5, (256, 256))  # x -50..78, y -60..68
+    nav.goal = np.array([112.0, 58.0])
+    np.testing.assert_allclose(nav._goal_in(g), [77.5, 58.0])
+    nav.goal = np.array([10.0, 20.0])  # inside: unchanged
+    np.testing.assert_allclose(nav._goal_in(g), [10.0, 20.0])
