@@ -266,14 +266,16 @@ def grid_optimal(
     if free_mask is not None and np.asarray(free_mask).shape != shape:
         raise GridError(f"grid_optimal: free_mask has shape {np.asarray(free_mask).shape}, cost has {shape}")
     finite = np.isfinite(c)
-    if np.any(c[finite] < 0):
+    if np.any((c < 0) & finite):  # (no boolean gather: a pass less over the grid)
         raise InputError(f"grid_optimal: cost must be >= 0 where finite, min is {float(c[finite].min())!r}")
     for name, w in (("length_weight", length_weight), ("cost_weight", cost_weight)):
         if not (math.isfinite(w) and w >= 0):
             raise InputError(f"grid_optimal: {name} must be finite and >= 0, got {w!r}")
     if length_weight == 0 and cost_weight == 0:
         raise InputError("grid_optimal: length_weight and cost_weight are both 0")
-    free = free_mask_from(c, shape, free_mask)
+    free = finite.copy()
+    if free_mask is not None:
+        free &= np.asarray(free_mask, dtype=bool)  # = free_mask_from(c, shape, free_mask)
     cz = np.where(finite, c, 0.0)
 
     scale = grid.resolution_m if grid is not None else 1.0
@@ -300,7 +302,8 @@ def grid_optimal(
             return fail(PlanStatus.GOAL_BLOCKED)
         g_cell, snapped = g_new, True
 
-    cmin = float(cz[free].min()) if free.any() else 0.0
+    # the same minimum as cz[free].min() without the gather (a min does not depend on the order)
+    cmin = float(np.min(cz, where=free, initial=np.inf)) if free.any() else 0.0
     hrate = float(length_weight + cost_weight * cmin)
     g, parent, expanded = _astar(free, cz, int(s_cell[0]), int(s_cell[1]), int(g_cell[0]), int(g_cell[1]),
                                  float(length_weight), float(cost_weight), hrate, bool(heuristic))
