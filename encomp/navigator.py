@@ -27,6 +27,7 @@ import numpy as np
 from encomp import _validate as V
 from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation, viewshed
 from encomp.control import SafetySupervisor, SupervisorConfig
+from encomp.control.mpc import MpcConfig
 from encomp.control.path import ReferencePath
 from encomp.errors import ConfigError, InputError
 from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
@@ -97,15 +98,20 @@ class NavigatorConfig:
     stuck_time_s: float = 5.0
     stuck_distance_m: float = 0.5
     #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty): hidden routes beside
-    #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`)
-    cover_weight: float = 0.3
+    #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`). 0.1: with 0.3 the
+    #: forest robot left the hidden corridor along the bush belt (which perception labels as
+    #: cover only in part) for the deep woods and ran out of time
+    cover_weight: float = 0.1
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # a cost field for the planner (rho_reading="field"), and vantage points that gather a
     # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
     atave: AtaveConfig = field(default_factory=lambda: AtaveConfig(rho_reading="field", vantage_radius_m=2.0))
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     localization: LocalizerConfig = field(default_factory=LocalizerConfig)
-    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
+    #: the MPC's reference speed is 1.3 m/s (the controller's default is 1.0): f_v still caps
+    #: it (0.7 m/s at threat 1, half that in dense clutter); at 1.0 m/s the hidden forest
+    #: routes (130–190 m of woods) did not fit the 200 s mission limit
+    supervisor: SupervisorConfig = field(default_factory=lambda: SupervisorConfig(mpc=MpcConfig(v_nominal_mps=1.3)))
     #: safe degradation (a watchdog on the commands): slow to ``degraded_speed_mps`` (same
     #: curvature) when no scan was fused for ``scan_timeout_s`` (at least two perception
     #: periods) or the tracked path is older than ``path_stale_s``; stop when no scan was

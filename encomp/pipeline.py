@@ -54,7 +54,7 @@ class PlanConfig:
     #: φ assumed on never-observed cells (see :func:`threat_layers`); used unless planner_config is given
     unknown_phi: float = 0.5
     #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty) (see :func:`with_cover_attraction`)
-    cover_weight: float = 0.3
+    cover_weight: float = 0.1
 
     def __post_init__(self) -> None:
         V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive,
@@ -135,7 +135,7 @@ def with_cover_attraction(maps: MultiMap, weight: float, near_m: float = 2.0, fa
     to 1 at ``far_m`` and stays 1 beyond (centre distances, m): among hidden routes the
     one beside cover is cheaper (the paper's cover reward and its cover-utilization
     metric), and being closer than ``near_m`` earns nothing, so the robot does not
-    scrape walls. With w = 0.3 and ``phi_weight`` 10 a metre away from cover costs 4 m
+    scrape walls. With w = 0.1 (the default) and ``phi_weight`` 10 a metre away from cover costs 2 m
     of travel beside it. ATAVE's φ stays in ``phi_atave``. No cover cell: unchanged.
     """
     if weight <= 0 or "cover" not in maps:
