@@ -31,7 +31,7 @@ from encomp.control.mpc import MpcConfig
 from encomp.control.path import ReferencePath
 from encomp.errors import ConfigError, InputError
 from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
-from encomp.geometry import Pose2
+from encomp.geometry import Pose2, wrap_angle
 from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
@@ -232,6 +232,7 @@ class Navigator:
         self._keyframe = (-math.inf, -1, None, start)  # (t_s, pose index, sensor points, estimate)
         self.n_scan_matches = 0
         self.maps: MultiMap | None = None
+        self._maps_cache = None  # ((fused map, n_scans, goal), its MultiMap): see _fused_maps
         self.atave_result = None
         self.last_error: str | None = None
         self.n_errors = 0
@@ -280,7 +281,7 @@ class Navigator:
             kf_pose, delta = icp
             yaw = kf_pose.compose(delta).yaw_rad
         a_xy, a_yaw = min(1.0, dt / tau_xy), min(1.0, dt / max(tau_yaw, 1e-9))
-        dyaw = float(np.angle(np.exp(1j * (loc.yaw_rad - yaw))))
+        dyaw = float(wrap_angle(loc.yaw_rad - yaw))
         return Pose2(p.x_m + a_xy * (loc.x_m - p.x_m), p.y_m + a_xy * (loc.y_m - p.y_m), yaw + a_yaw * dyaw)
 
     def _scan_match(self, obs: Observation) -> None:
@@ -309,7 +310,7 @@ class Navigator:
             self._error("scan_match", exc)
             return None
         jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
-        if r.converged and jump < 2.0 and abs(float(np.angle(np.exp(1j * (r.delta.yaw_rad - init.yaw_rad))))) < 0.2:
+        if r.converged and jump < 2.0 and abs(float(wrap_angle(r.delta.yaw_rad - init.yaw_rad))) < 0.2:
             self.localizer.add_relative_pose(k_prev, k_now, (r.delta.x_m, r.delta.y_m, r.delta.yaw_rad),
                                              self.config.scan_match_sigmas)
             self.n_scan_matches += 1
@@ -331,7 +332,7 @@ class Navigator:
         """``fused.to_multimap(goal)``, rebuilt only when a scan was fused since (the layers are a
         pure function of the fused statistics; perception fuses every ``perceive_every``-th scan)."""
         key = (self.fused, self.fused.n_scans, tuple(self.goal))
-        cached = getattr(self, "_maps_cache", None)
+        cached = self._maps_cache
         if cached is not None and cached[0][0] is key[0] and cached[0][1:] == key[1:]:
             return cached[1]
         maps = self.fused.to_multimap(tuple(self.goal))

@@ -362,7 +362,7 @@ def rho(tau, grid: GridSpec, trajectory_xy=None, config: AtaveConfig = AtaveConf
         if len(t) == 1 and 0.0 < config.gamma <= 1.0 and not (np.any(t[0] < 0.0) or np.any(t[0] == np.inf)):
             # one τ for every step (static threats) in [0, inf) or NaN: γ^k τ (k >= 1) never
             # exceeds the k = 0 term, so the loop below is that term, bit for bit
-            np.maximum(out, (config.gamma ** 0) * t[0], out=out)
+            np.maximum(out, t[0], out=out)
             return out
         for k in range(len(xy)):
             np.maximum(out, (config.gamma ** k) * t[kidx[k]], out=out)

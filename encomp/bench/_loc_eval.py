@@ -51,6 +51,7 @@ import time
 import numpy as np
 
 from encomp.bench._drive import mask_gps, run_gps_drive, sim_gps_drive, sim_scan_drive
+from encomp.geometry import wrap_angle
 from encomp.localization import LocalizerConfig
 
 OUTAGE_S = (80.0, 140.0)
@@ -68,7 +69,7 @@ def _recovery(t: np.ndarray, gap: np.ndarray, t_return: float, bound: float, hol
 def yaw_errors_deg(online: np.ndarray, truth: np.ndarray) -> np.ndarray:
     """``|wrap(yaw_est − yaw_true)|`` per step, degrees; ``online``, ``truth`` ``(N, 3)`` poses."""
     d = np.asarray(online, dtype=float)[:, 2] - np.asarray(truth, dtype=float)[:, 2]
-    return np.degrees(np.abs(np.angle(np.exp(1j * d))))
+    return np.degrees(np.abs(wrap_angle(d)))
 
 
 def _figures(d, d2, config: LocalizerConfig | None, recovery_bound_m: float,
