@@ -188,11 +188,14 @@ def with_predicted_unknown(maps: MultiMap, phi_atave: np.ndarray, floor: float) 
     """
     if not 0.0 <= floor <= 1.0:
         raise InputError(f"with_predicted_unknown needs floor in [0, 1], got {floor!r}")
+    phi_atave = np.asarray(phi_atave, dtype=np.float64)
+    if phi_atave.shape != maps.grid.shape:
+        raise InputError(f"with_predicted_unknown needs phi_atave of shape {maps.grid.shape}, got {phi_atave.shape}")
     phi = np.asarray(maps["phi"], dtype=np.float64)
     unknown = np.isnan(phi)
     if not unknown.any():
         return maps
-    pred = np.maximum(floor, np.nan_to_num(np.asarray(phi_atave, dtype=np.float64), nan=1.0))
+    pred = np.maximum(floor, np.nan_to_num(phi_atave, nan=1.0))
     return maps.with_layers(phi=np.where(unknown, np.clip(pred, 0.0, 1.0), phi))
 
 

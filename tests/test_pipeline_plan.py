@@ -148,3 +148,12 @@ def test_unknown_cells_take_atave_prediction_from_known_occluders():
     np.testing.assert_array_equal(out[known], phi[known])  # observed cells unchanged
     with pytest.raises(InputError, match="floor"):
         with_predicted_unknown(maps, res.phi, floor=1.5)
+
+
+def test_predicted_unknown_rejects_a_phi_of_another_shape():
+    from encomp.pipeline import with_predicted_unknown
+
+    g = GridSpec(0.0, 0.0, 1.0, (4, 3))
+    m = MultiMap(g, {"phi": np.full(g.shape, np.nan)})
+    with pytest.raises(InputError, match="phi_atave"):
+        with_predicted_unknown(m, np.zeros((3, 4)), floor=0.2)
