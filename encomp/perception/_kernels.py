@@ -852,3 +852,108 @@ def ray_ceiling(x, y, z, ox, oy, oz, x0, y0, c, nx, ny, stride, stop_m):
             if pz < ceil[i, j]:
                 ceil[i, j] = pz
     return ceil
+
+
+@nb.njit(cache=True)
+def attach_feet(x, y, hag, labels, cell_m, lo_h, hi_h, link_m):
+    """Give unclustered low points the label of the cluster standing over them (in place).
+
+    A point with ``labels == -1`` and ``lo_h < hag < hi_h`` (below the clustering's
+    height window) joins the cluster whose lowest point in the same ``cell_m`` xy
+    cell is at most ``link_m`` above it. Returns the number of points attached.
+    """
+    n = x.shape[0]
+    if n == 0:
+        return 0
+    x0 = x.min()
+    y0 = y.min()
+    nx = int((x.max() - x0) / cell_m) + 1
+    ny = int((y.max() - y0) / cell_m) + 1
+    low = np.full((nx, ny), np.inf)
+    lab = np.full((nx, ny), -1, dtype=np.int64)
+    for k in range(n):
+        if labels[k] < 0:
+            continue
+        i = int((x[k] - x0) / cell_m)
+        j = int((y[k] - y0) / cell_m)
+        if hag[k] < low[i, j]:
+            low[i, j] = hag[k]
+            lab[i, j] = labels[k]
+    m = 0
+    for k in range(n):
+        if labels[k] >= 0 or not (hag[k] > lo_h and hag[k] < hi_h):
+            continue
+        i = int((x[k] - x0) / cell_m)
+        j = int((y[k] - y0) / cell_m)
+        if lab[i, j] >= 0 and low[i, j] - hag[k] <= link_m:
+            labels[k] = lab[i, j]
+            m += 1
+    return m
+
+
+@nb.njit(cache=True)
+def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, az_step, reach, min_gap):
+    """Ground returns seen *under* a cover object: mask ``(N,)``.
+
+    Points are binned by azimuth about the sensor ``(ox, oy, oz)`` (``az_step`` rad
+    bins: one firing column of a spinning LiDAR). A ground point ``g`` at horizontal
+    range ``r_g`` is under cover when a cover point ``c`` of its column (in the cover
+    band) lies nearer, ``min_gap ≤ r_g − r_c ≤ reach``, and above the ray to ``g``
+    (``z_c`` over the ray's height at ``r_c``): the ray passed beneath the object,
+    so ``g`` lies under its overhang (the bulge of a bush), inside its footprint.
+    Not flagged when a cover point of that span lies below the ray by more than
+    ``min_gap`` (the ray could not have passed: a solid down to the ground, as in
+    a cloud that is not one sensor's first returns). A wall's foot has
+    ``r_g ≈ r_c`` and is not flagged; ground seen over a low object has the
+    object below the ray.
+    """
+    n = points.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
+    # counting sort of the cover points by column
+    col = np.empty(n, dtype=np.int64)
+    r = np.empty(n)
+    cnt = np.zeros(nb_ + 1, dtype=np.int64)
+    for k in range(n):
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        r[k] = np.sqrt(dx * dx + dy * dy)
+        a = np.arctan2(dy, dx) + np.pi
+        col[k] = int(np.floor(a / az_step + 0.5)) % nb_
+        b = col[k]
+        if is_cover[k] and band_h[k] <= band_m:
+            cnt[b + 1] += 1
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    m = cnt[nb_]
+    if m == 0:
+        return out
+    idx = np.empty(m, dtype=np.int64)
+    fill = cnt[:nb_].copy()
+    for k in range(n):
+        if is_cover[k] and band_h[k] <= band_m:
+            b = col[k]
+            idx[fill[b]] = k
+            fill[b] += 1
+    for k in range(n):
+        if not is_ground[k]:
+            continue
+        b = col[k]
+        rg = r[k]
+        if rg <= 1e-9:
+            continue
+        above = False
+        below = False
+        for q in range(cnt[b], cnt[b + 1]):
+            c = idx[q]
+            gap = rg - r[c]
+            if gap < min_gap or gap > reach:
+                continue
+            ray = oz + (points[k, 2] - oz) * (r[c] / rg)
+            if points[c, 2] > ray:
+                above = True
+            elif points[c, 2] < ray - min_gap:
+                below = True
+                break
+        out[k] = above and not below
+    return out

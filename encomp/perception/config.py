@@ -128,6 +128,13 @@ class ClusterConfig:
             large that its density fails ``d_min`` (measured: the forest's bushes
             were lost that way). They still count for the height map. ``inf``
             clusters everything (the paper).
+        foot_link_m: after clustering, a non-ground point below ``min_height_m``
+            joins the cluster whose lowest point in the same ``voxel_xy_m`` xy
+            column is at most this far above it (the object's foot, cut off by the
+            height window: without it a bush's lowest 0.3 m neither counted in its
+            height ``h_j`` nor as cover, and diluted the cover density of the cells
+            at its rim). Low points with no cluster over them (grass, curbs) stay
+            unclustered. 0 disables it.
     """
 
     method: str = "voxel"
@@ -137,12 +144,13 @@ class ClusterConfig:
     min_points: int = 3
     min_height_m: float = 0.3
     max_height_m: float = 3.0
+    foot_link_m: float = 0.3
 
     def __post_init__(self) -> None:
         if self.method not in ("voxel", "dbscan"):
             raise ConfigError(f"ClusterConfig.method must be 'voxel' or 'dbscan', got {self.method!r}")
         check_fields(self, voxel_xy_m=positive, voxel_z_m=positive, eps_m=positive, min_points=positive_int,
-                     min_height_m=non_negative)
+                     min_height_m=non_negative, foot_link_m=non_negative)
         try:
             hi = float(self.max_height_m)
         except (TypeError, ValueError):
@@ -231,9 +239,13 @@ class CoverConfig:
     column_min_points: int = 8
     column_min_fraction: float = 0.25
     ground_dilutes: bool = False
+    overhang_reach_m: float = 0.8
+    overhang_az_deg: float = 0.2
+    overhang_min_gap_m: float = 0.1
 
     def __post_init__(self) -> None:
-        check_fields(self, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
+        check_fields(self, overhang_reach_m=non_negative, overhang_az_deg=(in_range, 1e-3, 10.0),
+                     overhang_min_gap_m=non_negative, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))

@@ -10,7 +10,7 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, bbox3, circle_fits, crop_xy, grid2_labels,
+from encomp.perception._kernels import (accumulate_scan, attach_feet, bbox3, ground_under_cover, circle_fits, crop_xy, grid2_labels,
                                         point_cover_band, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
@@ -60,6 +60,10 @@ class ScanResult:
             object's lowest point (plus that point's height above ground when
             positive), so a wrong ground estimate under a canopy seen from afar
             does not pull the canopy into the band.
+        under_cover: ``(N,)`` bool, ground point seen under a cover object's
+            overhang (the bulge of a bush; see ``CoverConfig.overhang_reach_m``):
+            it stays ground, and counts as a cover point in the cover map.
+            All False when the sensor position was not given.
     """
 
     points: np.ndarray
@@ -70,6 +74,7 @@ class ScanResult:
     cluster_stats: ClusterStats
     is_cover: np.ndarray
     band_height_m: np.ndarray
+    under_cover: np.ndarray
 
     @property
     def n_cover_objects(self) -> int:
@@ -88,7 +93,8 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
             :func:`~encomp.perception.ground.segment_ground`).
         origin_m: optional sensor position ``(x, y, z)`` (m) for free-space carving in
-            the ground segmentation (see ``GroundConfig.carve_stride``).
+            the ground segmentation (see ``GroundConfig.carve_stride``) and for the
+            ground seen under cover objects (``CoverConfig.overhang_reach_m``).
     Raises:
         InputError: ``points`` has the wrong shape or is not numeric, or (without
             bounds) spans more than ``config.ground.max_extent_m``.
@@ -117,19 +123,34 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     p_ng = p[ng]
     hag_ng = ground.height_above_ground_m[ng]
     ccfg = config.cluster
+    stat_labels = None
     if ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m):
         inb = np.flatnonzero((hag_ng >= ccfg.min_height_m) & (hag_ng <= ccfg.max_height_m))
         sub = cluster_points(p_ng[inb], ccfg)
         labels = np.full(len(p_ng), -1, np.int64)
         labels[inb] = sub.labels
         clusters = Clusters(labels, sub.n_clusters)
+        if ccfg.foot_link_m > 0 and ccfg.min_height_m > 0 and sub.n_clusters:
+            # the object's foot joins it for h_j, v_j, d_j and the base only (see ClusterConfig.foot_link_m)
+            stat_labels = labels.copy()
+            attach_feet(np.ascontiguousarray(p_ng[:, 0]), np.ascontiguousarray(p_ng[:, 1]),
+                        np.ascontiguousarray(hag_ng), stat_labels, float(ccfg.voxel_xy_m), 0.0,
+                        float(ccfg.min_height_m), float(ccfg.foot_link_m))
     else:
         clusters = cluster_points(p_ng, ccfg)
-    cstats = cluster_stats(p_ng, hag_ng, clusters, config.cover)
+    cstats = cluster_stats(p_ng, hag_ng, clusters if stat_labels is None else Clusters(stat_labels, clusters.n_clusters),
+                           config.cover)
     is_cover, band_h = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
                                         ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
-    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h)
+    cv = config.cover
+    if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
+        under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
+                                   float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
+                                   float(cv.overhang_min_gap_m))
+    else:
+        under = np.zeros(len(p), bool)
+    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under)
 
 
 def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig()) -> Columns:
@@ -171,8 +192,10 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     ox, oy = (float(origin_xy_m[0]), float(origin_xy_m[1])) if origin_xy_m is not None else (0.0, 0.0)
     cols = find_columns(result, (ox, oy), config) if origin_xy_m is not None else Columns.none(len(p))
     t = config.traversability
+    # ground seen under a cover object counts as cover here (and still as ground)
+    cover_pts = result.is_cover | result.under_cover if result.under_cover.any() else result.is_cover
     stats.n_outside += accumulate_scan(
-        p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, result.is_cover,
+        p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, cover_pts,
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
         float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max,

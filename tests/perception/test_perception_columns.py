@@ -27,7 +27,11 @@ def trunk_face(cx, cy, r, ox, oy, z0=0.0, z1=1.8, dz=0.05, dang_deg=3.0):
 
 def trunk_scene(cx=5.25, cy=5.25, r=0.3):
     ground = lattice_ground(-2, 9, -2, 9, 0.1, exclude=[(cx - r, cx + r, cy - r, cy + r)])
-    return np.concatenate([ground, trunk_face(cx, cy, r, 0.0, 0.0)])
+    # what a LiDAR at the origin returns: no ground in the trunk's shadow
+    d = math.hypot(cx, cy)
+    off = np.abs(np.arctan2(ground[:, 1], ground[:, 0]) - math.atan2(cy, cx))
+    shadow = (off <= math.asin(min(r / d, 1.0))) & (np.hypot(ground[:, 0], ground[:, 1]) >= d - r)
+    return np.concatenate([ground[~shadow], trunk_face(cx, cy, r, 0.0, 0.0)])
 
 
 def fused_cover(points, config=PerceptionConfig()):
