@@ -306,13 +306,14 @@ def grid_cells(x, y, x0, y0, d, nx, ny, snap):
 
 @nb.njit(cache=True)
 def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
-                n_band_ground, ground_dilutes, cover_block):
+                n_band_ground, ground_weight, cover_block):
     """Height, cover, ground and traversability layers from cell statistics.
 
     ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
     around blocked cells. See :func:`encomp.perception.layers.traversability`.
-    ``ground_dilutes`` False: cover is ``n_cover / (n_band − n_band_ground)``
-    (0 where the band holds ground points only), see ``CoverConfig.ground_dilutes``.
+    Cover is ``n_cover / (n_band − (1 − ground_weight)·n_band_ground)`` (0 where the
+    band holds ground points only and ``ground_weight`` is 0), see
+    ``CoverConfig.ground_weight``.
     Cells with cover at least ``cover_block`` are blocked (``> 1`` never).
     """
     nx, ny = n_all.shape
@@ -324,11 +325,8 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
             if n_all[i, j] > 0:
                 height[i, j] = zmax[i, j]
             if n_band[i, j] > 0:
-                if ground_dilutes:
-                    cover[i, j] = n_cover[i, j] / n_band[i, j]
-                else:
-                    den = n_band[i, j] - n_band_ground[i, j]
-                    cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
+                den = n_band[i, j] - (1.0 - ground_weight) * n_band_ground[i, j]
+                cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
             if g_n[i, j] > 0:
                 ground[i, j] = g_sum[i, j] / g_n[i, j]
     blocked = np.zeros((nx, ny), dtype=np.bool_)
@@ -956,4 +954,56 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
                 below = True
                 break
         out[k] = above and not below
+    return out
+
+
+@nb.njit(cache=True)
+def overhang_returns(points, ox, oy, oz, az_step, reach, min_gap, min_rise):
+    """Returns on a surface seen from below: mask ``(N,)``.
+
+    Points are binned by azimuth about the sensor ``(ox, oy, oz)`` (one firing
+    column of a spinning LiDAR per ``az_step`` rad bin). A return ``p`` above the
+    sensor (an upward ray) is flagged when a return of the same column at a higher
+    elevation lies nearer by ``min_gap`` to ``reach`` m: the surface comes toward the
+    sensor as it rises, i.e. it faces down (a canopy's underside, an eave). Terrain
+    seen uphill recedes as the beams rise and is not flagged.
+    """
+    n = points.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
+    col = np.empty(n, dtype=np.int64)
+    r = np.empty(n)
+    el = np.empty(n)
+    cnt = np.zeros(nb_ + 1, dtype=np.int64)
+    n_up = 0
+    for k in range(n):
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        r[k] = np.sqrt(dx * dx + dy * dy)
+        el[k] = np.arctan2(points[k, 2] - oz, r[k])
+        col[k] = int(np.floor((np.arctan2(dy, dx) + np.pi) / az_step + 0.5)) % nb_
+        cnt[col[k] + 1] += 1
+        if points[k, 2] > oz + min_rise:
+            n_up += 1
+    if n_up == 0:
+        return out
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(n, dtype=np.int64)
+    fill = cnt[:nb_].copy()
+    for k in range(n):
+        b = col[k]
+        idx[fill[b]] = k
+        fill[b] += 1
+    for k in range(n):
+        if points[k, 2] <= oz + min_rise:
+            continue
+        b = col[k]
+        for q in range(cnt[b], cnt[b + 1]):
+            c = idx[q]
+            if el[c] > el[k]:
+                gap = r[k] - r[c]
+                if gap >= min_gap and gap <= reach:
+                    out[k] = True
+                    break
     return out

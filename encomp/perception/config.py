@@ -69,6 +69,18 @@ class GroundConfig:
             gave 0.638, stride 16 nothing.
         sensor_height_m: LiDAR height above the ground under the robot, m; gives the
             sensor's z for the carving when only the robot's pose is known.
+        overhang_reach_m: when the sensor position is known, a return more than
+            ``overhang_min_rise_m`` above the sensor whose firing column (an
+            ``overhang_az_deg`` azimuth bin) holds a higher-elevation return nearer by
+            0.1 m to this reach is on a surface that faces down (a canopy's underside:
+            the surface comes toward the sensor as it rises; uphill terrain recedes)
+            and never defines the ground. 0 (default) disables it. Measured (seed 0,
+            with the other defaults; cover IoU / false cover / falsely blocked free
+            cells): 2.0 m lifts the forest 0.707 / 1.73 % / 4.36 % → 0.729 / 1.30 % /
+            3.92 % (far canopies over ground the berm shadows were taken for ground),
+            but on the mixed route the falsely blocked free cells rise 0.61 → 1.25 %
+            (cover unchanged, 0.731), so it is left off until that is understood.
+        overhang_az_deg, overhang_min_rise_m: see ``overhang_reach_m``.
     """
 
     cell_m: float = 1.0
@@ -84,13 +96,18 @@ class GroundConfig:
     refine_tolerance_m: float = 0.1
     carve_stride: int = 0
     sensor_height_m: float = 0.6
+    overhang_reach_m: float = 0.0
+    overhang_az_deg: float = 0.2
+    overhang_min_rise_m: float = 1.0
 
     def __post_init__(self) -> None:
         check_fields(self, cell_m=positive, dh0_m=non_negative, max_cell_spread_m=positive, tolerance_m=positive,
                      max_below_m=non_negative, max_extent_m=positive, refine_tolerance_m=positive,
                      sensor_height_m=positive,
                      margin_m=non_negative,
-                     max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0))
+                     max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0),
+                     overhang_reach_m=non_negative, overhang_az_deg=(in_range, 1e-3, 10.0),
+                     overhang_min_rise_m=non_negative)
         if isinstance(self.carve_stride, bool) or not isinstance(self.carve_stride, int) or self.carve_stride < 0:
             raise ConfigError(f"GroundConfig.carve_stride must be an int >= 0, got {self.carve_stride!r}")
         w = self.windows_cells
@@ -130,11 +147,15 @@ class ClusterConfig:
             clusters everything (the paper).
         foot_link_m: after clustering, a non-ground point below ``min_height_m``
             joins the cluster whose lowest point in the same ``voxel_xy_m`` xy
-            column is at most this far above it (the object's foot, cut off by the
-            height window: without it a bush's lowest 0.3 m neither counted in its
-            height ``h_j`` nor as cover, and diluted the cover density of the cells
-            at its rim). Low points with no cluster over them (grass, curbs) stay
-            unclustered. 0 disables it.
+            column is at most this far above it, for that cluster's ``h_j``, ``v_j``,
+            ``d_j`` and base only: the object's foot, which the height window cut off.
+            Without it a bush seen from 10–20 m whose rings above 0.3 m span 0.45 m
+            failed ``h_min`` although it stands 0.8 m tall. Low points with no
+            cluster over them (grass, curbs) stay unclustered, and the feet do not
+            enter the cover counts (as cover they turned the sliver cells along a
+            wall's foot into cover: urban IoU 0.853 → 0.835). 0 disables it.
+            Measured alone (cover IoU urban / forest / mixed): 0.853 / 0.648 / 0.692
+            → 0.855 / 0.663 / 0.692.
     """
 
     method: str = "voxel"
@@ -223,6 +244,33 @@ class CoverConfig:
             measured cover IoU urban / forest / mixed 0.850 / 0.622 / 0.670 (True) →
             0.835 / 0.639 / 0.712 (False), false cover on open ground in the forest
             1.61 → 2.59 % (brought back to 1.60 % by ``ClusterConfig.min_height_m``).
+            Since session 3 ``False`` means "ground points weigh ``ground_weight``".
+        ground_weight: with ``ground_dilutes`` False, each ground point of the band
+            counts this much in the denominator: ``c_ij = |P^c| / (|P_band| − (1 −
+            w)·|P_ground|)``. 0 is the session-2 rule; ground seen under an
+            overhang now counts as cover (``overhang_reach_m``), so the ground
+            that remains is mostly open ground beside an object, and a cell holding
+            40 ground returns and 3 returns of a wall face crossing its corner is
+            not cover. Measured with the other defaults (IoU / false cover, forest;
+            mixed IoU; urban IoU): 0 → 0.706 / 2.24 %, 0.733, 0.851; 0.1 → 0.707 /
+            1.99 %, 0.735, 0.849; 0.3 → 0.707 / 1.73 %, 0.731, 0.851; 0.5 → 0.700 /
+            1.61 %, 0.734; 1 (``ground_dilutes``) → 0.675 / 1.44 %, 0.726, 0.859.
+        overhang_reach_m: when the sensor position is known (fusion), a ground
+            return whose ray passed *under* a cover point of the same firing column
+            (an ``overhang_az_deg`` azimuth bin; the cover point nearer by
+            ``overhang_min_gap_m`` to this reach and above the ray, and no cover
+            point of that span below the ray) lies under the object's overhang,
+            inside its footprint (the ground under a bush's bulge, which the widest
+            disk of the bush covers): it stays ground and counts as a cover point
+            in the cover map. 0 disables it. Measured on the simulated routes:
+            97 % of the flagged returns lie inside a true footprint; reach 1.5 /
+            0.8 / 0.5 m → forest IoU 0.696 / 0.714 / 0.703 with false cover 3.09 /
+            2.39 / 2.00 % (``ground_weight`` 0, feet as cover), mixed 0.745 / 0.737
+            / 0.723; the flagged returns outside a footprint lie 0.7–1.5 m beyond
+            the nearest cover point of their column (rays grazing a bush's rim),
+            those inside 0.2–0.8 m.
+        overhang_az_deg, overhang_min_gap_m: see ``overhang_reach_m`` (the VLP-32C
+            fires every 0.2°; a return's azimuth is taken about the robot's position).
     """
 
     h_min_m: float = 0.5
@@ -239,13 +287,14 @@ class CoverConfig:
     column_min_points: int = 8
     column_min_fraction: float = 0.25
     ground_dilutes: bool = False
+    ground_weight: float = 0.3
     overhang_reach_m: float = 0.8
     overhang_az_deg: float = 0.2
     overhang_min_gap_m: float = 0.1
 
     def __post_init__(self) -> None:
         check_fields(self, overhang_reach_m=non_negative, overhang_az_deg=(in_range, 1e-3, 10.0),
-                     overhang_min_gap_m=non_negative, h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
+                     overhang_min_gap_m=non_negative, ground_weight=(in_range, 0.0, 1.0), h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))

@@ -111,7 +111,8 @@ class FusedMap:
             prior = None
             if self.ground_prior and self.n_scans > 0:
                 prior = (g, self.stats.g_sum, self.stats.g_n)
-            if origin_m is None and (self.config.ground.carve_stride > 0 or self.config.cover.overhang_reach_m > 0):
+            if origin_m is None and (self.config.ground.carve_stride > 0 or self.config.ground.overhang_reach_m > 0
+                                   or self.config.cover.overhang_reach_m > 0):
                 origin_m = self._sensor_origin(scan, pose)
             res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m),
                                ground_prior=prior, origin_m=origin_m)

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (bilinear, bin_mean, bin_min_max, cell_index, chamfer_fill,
-                                         classify, cone_envelope, ground_candidates, ray_ceiling, sample_prior)
+from encomp.perception._kernels import (bilinear, bin_mean, bin_min, bin_min_max, cell_index, chamfer_fill,
+                                         classify, cone_envelope, ground_candidates, overhang_returns, ray_ceiling,
+                                         sample_prior)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -85,6 +86,14 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     ci, cj, nx, ny = cell_index(x, y, x0, y0, c)
 
     zmin, zmax = bin_min_max(ci, cj, z, nx, ny)
+    if origin_m is not None and config.overhang_reach_m > 0:
+        o = np.asarray(origin_m, dtype=np.float64).ravel()
+        ov = overhang_returns(np.ascontiguousarray(points, dtype=np.float64), float(o[0]), float(o[1]), float(o[2]),
+                              math.radians(config.overhang_az_deg), float(config.overhang_reach_m), 0.1,
+                              float(config.overhang_min_rise_m))
+        if ov.any():
+            # a surface seen from below never defines the ground (see GroundConfig.overhang_reach_m)
+            zmin = bin_min(ci, cj, np.where(ov, np.inf, z), nx, ny)
     observed = np.isfinite(zmin)
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.

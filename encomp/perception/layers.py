@@ -111,7 +111,7 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
     _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
                                 np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
                                 math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d),
-                                z, True, 2.0)
+                                z, 1.0, 2.0)
     return trav
 
 
@@ -171,7 +171,8 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     height, cover, ground, trav = base_layers(
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
-        _inflation(t.robot_radius_m, d), stats.n_band_ground, bool(config.cover.ground_dilutes),
+        _inflation(t.robot_radius_m, d), stats.n_band_ground,
+        1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight),
         float(config.shelter_cover_min) if t.cover_blocks else 2.0)
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     obstacle = np.where(np.isfinite(stats.obst_max), stats.obst_max, np.where(stats.n_all > 0, 0.0, np.nan))

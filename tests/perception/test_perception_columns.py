@@ -109,12 +109,14 @@ def _stats_one_cell(n_band, n_cover, n_band_ground):
     return s
 
 
-@pytest.mark.parametrize("dilutes, expect", [(False, [1.0, 0.0]), (True, [0.25, 0.0])])
-def test_cover_density_with_and_without_ground_in_the_denominator(dilutes, expect):
+@pytest.mark.parametrize("dilutes, weight, expect", [(False, 0.0, [1.0, 0.0]), (True, 0.0, [0.25, 0.0]),
+                                                     (False, 0.3, [1 / 1.9, 0.0]), (True, 0.3, [0.25, 0.0])])
+def test_cover_density_with_and_without_ground_in_the_denominator(dilutes, weight, expect):
     # cell 0: one cover point over three ground points (a bush over the ground it
-    # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN)
+    # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN).
+    # ground_weight w: c = 1 / (4 - (1 - w)·3); ground_dilutes is w = 1
     s = _stats_one_cell([4, 3], [1, 0], [3, 3])
-    cfg = PerceptionConfig(cover=CoverConfig(ground_dilutes=dilutes))
+    cfg = PerceptionConfig(cover=CoverConfig(ground_dilutes=dilutes, ground_weight=weight))
     c = build_layers(s, cfg)["cover"][0]
     np.testing.assert_allclose(c[:2], expect)
     assert np.isnan(c[2])
