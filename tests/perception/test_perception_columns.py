@@ -242,7 +242,8 @@ def test_cover_cells_block_traversability(cover_blocks):
     s.n_band_ground[:] = 3
     s.n_band[2, 2] = 4
     s.n_cover[2, 2] = 1
-    cfg = PerceptionConfig(traversability=TraversabilityConfig(cover_blocks=cover_blocks))
+    cfg = PerceptionConfig(cover=CoverConfig(ground_weight=0.0),
+                           traversability=TraversabilityConfig(cover_blocks=cover_blocks))
     mm = build_layers(s, cfg)
     assert mm["cover"][2, 2] == 1.0
     trav = mm["traversable"]
