@@ -43,6 +43,15 @@ Added in session 2 (the figures above are unchanged, these are reported beside t
   solid footprint but labelled traversable; ``trav_blocked_free_under_canopy``
   counts the falsely blocked cells under a tree canopy.
 
+Added in session 3 (beside the figures above, which are unchanged):
+
+* ``height_median_abs_err_top_marked_m``: the height error over the observed cells
+  that perception itself marks as having a seen top (``top_unseen`` layer 0: the
+  cell's highest return was not above its scan's sensor, i.e. not hit from below).
+  Unlike ``..._top_seen_m`` it needs no truth to select the cells: a consumer of the
+  map knows which heights are only lower bounds (canopies, bush tops, facades
+  above the sensor). ``n_top_marked_cells`` counts them.
+
 Run ``python -m encomp.evaluation.perception [--out DIR]`` for all three scenarios.
 """
 from __future__ import annotations
@@ -84,6 +93,8 @@ class PerceptionScore:
     trav_blocked_free_rate: float = float("nan")
     trav_free_in_solid_rate: float = float("nan")
     trav_blocked_free_under_canopy: int = 0
+    height_median_abs_err_top_marked_m: float = float("nan")
+    n_top_marked_cells: int = 0
 
 
 def route_poses(scenario, n_scans: int) -> list[Pose2]:
@@ -148,6 +159,7 @@ def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, 
     union_c = np.count_nonzero((lab | truth_fp) & sc_)
     open_c = sc_ & ~truth_fp
     top_seen = _top_seen(world, grid, hs, np.array(eyes), lidar)
+    top_marked = hs & (mm["top_unseen"] == 0)
     tr = _trav_figures(world, grid, mm["traversable"], canopy, config)
     score = PerceptionScore(
         scenario=sc.name, n_scans=n_scans, n_points_mean=float(np.mean(npts)),
@@ -165,6 +177,9 @@ def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, 
         height_median_abs_err_top_seen_m=(float(np.median(np.abs(h[top_seen] - h_true[top_seen])))
                                           if top_seen.any() else float("nan")),
         n_top_seen_cells=int(np.count_nonzero(top_seen)),
+        height_median_abs_err_top_marked_m=(float(np.median(np.abs(h[top_marked] - h_true[top_marked])))
+                                            if top_marked.any() else float("nan")),
+        n_top_marked_cells=int(np.count_nonzero(top_marked)),
         **tr,
     )
     return score, mm, {"footprint": truth_fp, "height_truth": h_true}

@@ -1007,3 +1007,19 @@ def overhang_returns(points, ox, oy, oz, az_step, reach, min_gap, min_rise):
                     out[k] = True
                     break
     return out
+
+
+@nb.njit(cache=True)
+def bin_top_from_below(points, oz, x0, y0, d, nx, ny, snap, zmax_up, n_orig):
+    """Per cell (GridSpec rule): the highest z of the returns above the sensor height
+    ``oz`` (hit by a rising ray, from below; ``zmax_up``, ``-inf`` none) and the count
+    of returns whose sensor height is known (``n_orig``). In place."""
+    for k in range(points.shape[0]):
+        i = int(np.floor((points[k, 0] - x0) / d + snap))
+        j = int(np.floor((points[k, 1] - y0) / d + snap))
+        if i < 0 or i >= nx or j < 0 or j >= ny:
+            continue
+        n_orig[i, j] += 1
+        z = points[k, 2]
+        if z > oz and z > zmax_up[i, j]:
+            zmax_up[i, j] = z

@@ -99,7 +99,8 @@ class FusedMap:
         ``origin_m``: the sensor's world position ``(x, y, z)`` when known; otherwise
         it is taken above ``pose`` at ``config.ground.sensor_height_m`` over the ground
         there (the fused ground, else the scan's lowest returns near the robot). It
-        drives the free-space carving of the ground segmentation.
+        drives the free-space carving of the ground segmentation, the ground seen
+        under cover objects and the ``top_unseen`` layer.
         """
         if not isinstance(pose, Pose2):
             raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")
@@ -111,14 +112,16 @@ class FusedMap:
             prior = None
             if self.ground_prior and self.n_scans > 0:
                 prior = (g, self.stats.g_sum, self.stats.g_n)
-            if origin_m is None and (self.config.ground.carve_stride > 0 or self.config.ground.overhang_reach_m > 0
-                                   or self.config.cover.overhang_reach_m > 0):
+            if origin_m is None:
                 origin_m = self._sensor_origin(scan, pose)
             res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m),
                                ground_prior=prior, origin_m=origin_m)
             self.stats.n_outside += res.n_cropped
         if len(res.points):
-            scan_stats(res, self.grid, self.config, into=self.stats, origin_xy_m=(pose.x_m, pose.y_m))
+            oz = None
+            if origin_m is not None:
+                oz = float(np.asarray(origin_m, dtype=np.float64).ravel()[2])
+            scan_stats(res, self.grid, self.config, into=self.stats, origin_xy_m=(pose.x_m, pose.y_m), origin_z_m=oz)
         self.n_scans += 1
         return res
 

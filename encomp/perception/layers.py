@@ -34,6 +34,9 @@ class CellStats:
         obst_max: max height above ground of body-height obstacle points, m (``-inf`` none).
         n_band_ground: ground points among ``n_band``.
         zmin_ng: lowest z of the non-ground points above the ground, m (``inf`` none).
+        zmax_up: highest z of the returns above their scan's sensor height (seen from
+            below: the surface above them was not seen), m (``-inf`` none).
+        n_orig: returns whose scan's sensor height was known.
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -47,6 +50,8 @@ class CellStats:
     obst_max: np.ndarray
     n_band_ground: np.ndarray
     zmin_ng: np.ndarray
+    zmax_up: np.ndarray
+    n_orig: np.ndarray
     n_outside: int = 0
 
     @classmethod
@@ -54,21 +59,22 @@ class CellStats:
         s = grid.shape
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
                    np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
-                   np.zeros(s, np.int64), np.full(s, np.inf))
+                   np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
-                                              "n_band_ground", "zmin_ng")}
+                                              "n_band_ground", "zmin_ng", "zmax_up", "n_orig")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
         if not self.grid.same_as(other.grid):
             raise InputError(f"other.grid {other.grid} differs from this grid {self.grid}")
-        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground"):
+        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground", "n_orig"):
             getattr(self, k).__iadd__(getattr(other, k))
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
         np.minimum(self.zmin_ng, other.zmin_ng, out=self.zmin_ng)
+        np.maximum(self.zmax_up, other.zmax_up, out=self.zmax_up)
         self.n_outside += other.n_outside
 
     def copy(self) -> "CellStats":
@@ -163,7 +169,11 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     is), ``count`` (points per cell), ``underside`` (lowest non-ground return above the
     ground, world z, m; NaN where none: the base of a canopy or an eave, so
     ``underside − ground`` is the head room under an overhang while ``height``
-    stays the paper's max z), and ``goal_dist``/``goal_angle`` when a goal is given.
+    stays the paper's max z), ``top_unseen`` (1 where the cell's highest return lies
+    above the sensor of its scan, i.e. was hit by a rising ray from below, so ``height``
+    is only a lower bound of the cell's top — a canopy or a bush seen from a ground
+    robot; 0 where the highest return was seen level or from above; NaN where no return
+    came with a known sensor height), and ``goal_dist``/``goal_angle`` when a goal is given.
     """
     grid = stats.grid
     t = config.traversability
@@ -178,7 +188,8 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     obstacle = np.where(np.isfinite(stats.obst_max), stats.obst_max, np.where(stats.n_all > 0, 0.0, np.nan))
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
               "obstacle": obstacle, "count": stats.n_all.astype(np.float64),
-              "underside": np.where(np.isfinite(stats.zmin_ng), stats.zmin_ng, np.nan)}
+              "underside": np.where(np.isfinite(stats.zmin_ng), stats.zmin_ng, np.nan),
+              "top_unseen": np.where(stats.n_orig > 0, (stats.zmax_up >= stats.zmax).astype(np.float64), np.nan)}
     if goal_xy_m is not None:
         layers.update(goal_layers(grid, goal_xy_m))
     return MultiMap(grid, layers)

@@ -239,3 +239,24 @@ def test_foot_counts_in_the_cluster_height():
 def test_bad_new_settings_are_config_errors(make):
     with pytest.raises(ConfigError):
         make()
+
+
+def test_top_unseen_marks_heights_that_are_lower_bounds():
+    # a 1.8 m bush seen from a 0.6 m sensor: its highest returns came from rising rays,
+    # so the bush cells' height is a lower bound (1); open ground is seen from above (0)
+    from encomp.grid import GridSpec
+    from encomp.perception import maps_from_points
+
+    pts = cast(AZ, ellipsoids=[bush(6.0, 0.0)])
+    fm, res, mm = fuse(pts)
+    X, Y = fm.grid.cell_centers()
+    t = mm["top_unseen"]
+    seen = np.isfinite(mm["height"])
+    assert np.array_equal(np.isfinite(t), seen)
+    hi = seen & (mm["height"] > SENSOR_Z + 1e-9)
+    np.testing.assert_array_equal(t[seen], hi[seen].astype(float))
+    assert np.any(t[np.hypot(X - 6.0, Y) <= 1.2] == 1.0)
+    assert np.all(t[seen & (np.hypot(X - 6.0, Y) > 2.0)] == 0.0)
+    # without a sensor position the mark is unknown
+    g = GridSpec(-5.0, -10.0, 0.5, (40, 40))
+    assert np.all(np.isnan(maps_from_points(pts, g)["top_unseen"]))
