@@ -86,18 +86,19 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     ci, cj, nx, ny = cell_index(x, y, x0, y0, c)
 
     zmin, zmax = bin_min_max(ci, cj, z, nx, ny)
+    observed = np.isfinite(zmin)
+    # Cells with a tall column of points (a facade seen over an obstacle, a
+    # trunk, foliage) do not define the surface; their ground comes from the fill.
+    flat = observed & (zmax - zmin <= config.max_cell_spread_m)
     if origin_m is not None and config.overhang_reach_m > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         ov = overhang_returns(np.ascontiguousarray(points, dtype=np.float64), float(o[0]), float(o[1]), float(o[2]),
                               math.radians(config.overhang_az_deg), float(config.overhang_reach_m), 0.1,
                               float(config.overhang_min_rise_m))
         if ov.any():
-            # a surface seen from below never defines the ground (see GroundConfig.overhang_reach_m)
-            zmin = bin_min(ci, cj, np.where(ov, np.inf, z), nx, ny)
-    observed = np.isfinite(zmin)
-    # Cells with a tall column of points (a facade seen over an obstacle, a
-    # trunk, foliage) do not define the surface; their ground comes from the fill.
-    flat = observed & (zmax - zmin <= config.max_cell_spread_m)
+            # a cell whose lowest return lies on a surface seen from below never defines
+            # the ground (see GroundConfig.overhang_reach_m)
+            flat &= ~(bin_min(ci, cj, np.where(ov, np.inf, z), nx, ny) > zmin)
     if origin_m is not None and config.carve_stride > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         ceil = ray_ceiling(x, y, z, float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,

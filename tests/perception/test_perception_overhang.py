@@ -178,7 +178,7 @@ def test_overhang_returns_kernel_by_hand():
     assert not overhang_returns(low, 0.0, 0.0, 0.6, math.radians(0.2), 2.0, 0.1, 1.0).any()
 
 
-def test_canopy_seen_from_below_over_shadowed_ground_is_not_ground_with_the_option():
+def test_canopy_seen_from_below_over_shadowed_ground_is_not_ground():
     # a canopy slab 3 m up at 20-24 m whose ground is hidden (no ground returns there),
     # ground returns only up to 15 m: with the option the slab never defines the ground
     rng = np.random.default_rng(0)
@@ -191,10 +191,10 @@ def test_canopy_seen_from_below_over_shadowed_ground_is_not_ground_with_the_opti
         rows.append(np.column_stack([r * np.cos(az), r * np.sin(az), np.full(len(az), zz)]))
     slab = np.vstack(rows)
     pts = np.vstack([near, slab])
-    off = process_scan(pts, PerceptionConfig(), origin_m=(0.0, 0.0, SENSOR_Z))
-    on = process_scan(pts, PerceptionConfig(ground=GroundConfig(overhang_reach_m=2.0)), origin_m=(0.0, 0.0, SENSOR_Z))
+    off = process_scan(pts, PerceptionConfig(ground=GroundConfig(overhang_reach_m=0.0)), origin_m=(0.0, 0.0, SENSOR_Z))
+    on = process_scan(pts, PerceptionConfig(), origin_m=(0.0, 0.0, SENSOR_Z))
     far = np.hypot(pts[:, 0], pts[:, 1]) > 19.0
-    assert off.ground.is_ground[far].any(), "without the option part of the slab reads as ground"
+    assert off.ground.is_ground[far].any(), "without the test part of the slab reads as ground"
     assert not on.ground.is_ground[far].any()
     assert np.all(on.ground.height_above_ground_m[far] > 2.5)
 
