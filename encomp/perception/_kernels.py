@@ -903,42 +903,110 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
     ``min_gap`` (the ray could not have passed: a solid down to the ground, as in
     a cloud that is not one sensor's first returns). A wall's foot has
     ``r_g ≈ r_c`` and is not flagged; ground seen over a low object has the
-    object below the ray.
+    object below the ray. Only ground points within ``reach`` (plus one 1 m cell)
+    of a cover point in xy are binned.
     """
     n = points.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    # counting sort of the cover points by column
-    col = np.empty(n, dtype=np.int64)
-    r = np.empty(n)
-    cnt = np.zeros(nb_ + 1, dtype=np.int64)
+    # coarse 1 m occupancy of the cover points, dilated by the reach
+    m = 0
+    xlo = np.inf
+    ylo = np.inf
+    xhi = -np.inf
+    yhi = -np.inf
     for k in range(n):
-        dx = points[k, 0] - ox
-        dy = points[k, 1] - oy
-        r[k] = np.sqrt(dx * dx + dy * dy)
-        a = np.arctan2(dy, dx) + np.pi
-        col[k] = int(np.floor(a / az_step + 0.5)) % nb_
-        b = col[k]
         if is_cover[k] and band_h[k] <= band_m:
-            cnt[b + 1] += 1
-    for b in range(nb_):
-        cnt[b + 1] += cnt[b]
-    m = cnt[nb_]
+            m += 1
+            xlo = min(xlo, points[k, 0])
+            xhi = max(xhi, points[k, 0])
+            ylo = min(ylo, points[k, 1])
+            yhi = max(yhi, points[k, 1])
     if m == 0:
         return out
+    pad = int(np.ceil(reach)) + 1
+    gx0 = np.floor(xlo) - pad
+    gy0 = np.floor(ylo) - pad
+    gnx = int(xhi - gx0) + pad + 1
+    gny = int(yhi - gy0) + pad + 1
+    occ = np.zeros((gnx, gny), dtype=np.bool_)
+    col = np.full(n, -1, dtype=np.int64)
+    cnt = np.zeros(nb_ + 1, dtype=np.int64)
+    rlo = np.full(nb_, np.inf)
+    rhi = np.full(nb_, -np.inf)
+    for k in range(n):
+        if is_cover[k] and band_h[k] <= band_m:
+            i = int(points[k, 0] - gx0)
+            j = int(points[k, 1] - gy0)
+            for a in range(i - pad + 1, i + pad):
+                for b in range(j - pad + 1, j + pad):
+                    occ[a, b] = True
+            b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+            col[k] = b
+            cnt[b + 1] += 1
+            rk = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+            rlo[b] = min(rlo[b], rk)
+            rhi[b] = max(rhi[b], rk)
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    cr = np.empty(m)
+    fill = cnt[:nb_].copy()
+    for k in range(n):
+        if col[k] >= 0:
+            idx[fill[col[k]]] = k
+            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+            fill[col[k]] += 1
+    for k in range(n):
+        if not is_ground[k]:
+            continue
+        i = int(np.floor(points[k, 0] - gx0))
+        j = int(np.floor(points[k, 1] - gy0))
+        if i < 0 or i >= gnx or j < 0 or j >= gny or not occ[i, j]:
+            continue
+        b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+        if cnt[b + 1] == cnt[b]:
+            continue
+        rg = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
+        if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
+            continue
+        above = False
+        below = False
+        for q in range(cnt[b], cnt[b + 1]):
+            c = idx[q]
+            rc = cr[q]
+            gap = rg - rc
+            if gap < min_gap or gap > reach:
+                continue
+            ray = oz + (points[k, 2] - oz) * (rc / rg)
+            if points[c, 2] > ray:
+                above = True
+            elif points[c, 2] < ray - min_gap:
+                below = True
+                break
+        out[k] = above and not below
+    return out
     idx = np.empty(m, dtype=np.int64)
     fill = cnt[:nb_].copy()
+    rlo = np.full(nb_, np.inf)
+    rhi = np.full(nb_, -np.inf)
     for k in range(n):
         if is_cover[k] and band_h[k] <= band_m:
             b = col[k]
             idx[fill[b]] = k
             fill[b] += 1
+            if r[k] < rlo[b]:
+                rlo[b] = r[k]
+            if r[k] > rhi[b]:
+                rhi[b] = r[k]
     for k in range(n):
         if not is_ground[k]:
             continue
         b = col[k]
         rg = r[k]
-        if rg <= 1e-9:
+        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
+        if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
             continue
         above = False
         below = False
@@ -958,35 +1026,142 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
 
 
 @nb.njit(cache=True)
-def overhang_returns(points, ox, oy, oz, az_step, reach, min_gap, min_rise):
-    """Returns on a surface seen from below: mask ``(N,)``.
+def _column(x, y, ox, oy, az_step, nb_):
+    # float32 atan2 (error ~1e-7 rad against 3.5e-3 rad bins) is about twice as fast
+    a = np.float64(np.arctan2(np.float32(y - oy), np.float32(x - ox)))
+    return int(np.floor((a + np.pi) / az_step + 0.5)) % nb_
 
-    Points are binned by azimuth about the sensor ``(ox, oy, oz)`` (one firing
-    column of a spinning LiDAR per ``az_step`` rad bin). A return ``p`` above the
-    sensor (an upward ray) is flagged when a return of the same column at a higher
-    elevation lies nearer by ``min_gap`` to ``reach`` m: the surface comes toward the
-    sensor as it rises, i.e. it faces down (a canopy's underside, an eave). Terrain
-    seen uphill recedes as the beams rise and is not flagged.
+
+@nb.njit(cache=True)
+def overhang_returns(points, cand, ox, oy, oz, az_step, reach, min_gap, min_rise):
+    """Returns on a surface seen from below, among the candidate indices ``cand``: mask ``(N,)``.
+
+    Returns are binned by azimuth about the sensor ``(ox, oy, oz)`` (one firing column
+    of a spinning LiDAR per ``az_step`` rad bin). A candidate more than ``min_rise``
+    above the sensor (a rising ray) is flagged when a return of the same column at a
+    higher elevation lies nearer by ``min_gap`` to ``reach`` m: the surface comes
+    toward the sensor as it rises, i.e. it faces down (a canopy's underside, an
+    eave). Terrain seen uphill recedes as the beams rise and is not flagged. Only
+    returns above the sensor are binned (a higher-elevation return of a rising
+    ray's column is above it too).
     """
     n = points.shape[0]
     out = np.zeros(n, dtype=np.bool_)
+    if cand.shape[0] == 0:
+        return out
     nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    col = np.empty(n, dtype=np.int64)
-    r = np.empty(n)
-    el = np.empty(n)
+    # only returns within the reach (plus one 1 m cell) of a candidate in xy can matter
+    xlo = np.inf
+    ylo = np.inf
+    xhi = -np.inf
+    yhi = -np.inf
+    for q in range(cand.shape[0]):
+        a = cand[q]
+        xlo = min(xlo, points[a, 0])
+        xhi = max(xhi, points[a, 0])
+        ylo = min(ylo, points[a, 1])
+        yhi = max(yhi, points[a, 1])
+    pad = int(np.ceil(reach)) + 1
+    gx0 = np.floor(xlo) - pad
+    gy0 = np.floor(ylo) - pad
+    gnx = int(xhi - gx0) + pad + 1
+    gny = int(yhi - gy0) + pad + 1
+    occ = np.zeros((gnx, gny), dtype=np.bool_)
+    for q in range(cand.shape[0]):
+        i = int(points[cand[q], 0] - gx0)
+        j = int(points[cand[q], 1] - gy0)
+        for a in range(i - pad + 1, i + pad):
+            for b in range(j - pad + 1, j + pad):
+                occ[a, b] = True
+    col = np.full(n, -1, dtype=np.int64)
     cnt = np.zeros(nb_ + 1, dtype=np.int64)
-    n_up = 0
+    m = 0
     for k in range(n):
+        if points[k, 2] > oz:
+            i = int(np.floor(points[k, 0] - gx0))
+            j = int(np.floor(points[k, 1] - gy0))
+            if i < 0 or i >= gnx or j < 0 or j >= gny or not occ[i, j]:
+                continue
+            col[k] = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+            cnt[col[k] + 1] += 1
+            m += 1
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    cr = np.empty(m)
+    fill = cnt[:nb_].copy()
+    for k in range(n):
+        if col[k] >= 0:
+            idx[fill[col[k]]] = k
+            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+            fill[col[k]] += 1
+    for q in range(cand.shape[0]):
+        a = cand[q]
+        dza = points[a, 2] - oz
+        if dza <= min_rise or col[a] < 0:
+            continue
+        b = col[a]
+        ra = np.hypot(points[a, 0] - ox, points[a, 1] - oy)
+        ta = dza / max(ra, 1e-9)
+        for e in range(cnt[b], cnt[b + 1]):
+            c = idx[e]
+            rc = cr[e]
+            gap = ra - rc
+            if gap >= min_gap and gap <= reach and (points[c, 2] - oz) / max(rc, 1e-9) > ta:
+                out[a] = True
+                break
+    return out
+
+
+@nb.njit(cache=True)
+def bin_argmin(ci, cj, z, nx, ny):
+    """Index of the lowest point of each cell (``-1`` where empty)."""
+    lo = np.full((nx, ny), np.inf)
+    arg = np.full((nx, ny), -1, dtype=np.int64)
+    for k in range(z.shape[0]):
+        if z[k] < lo[ci[k], cj[k]]:
+            lo[ci[k], cj[k]] = z[k]
+            arg[ci[k], cj[k]] = k
+    return arg
+    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
+    sel = np.empty(m, dtype=np.int64)
+    col = np.empty(m, dtype=np.int64)
+    r = np.empty(m)
+    tn = np.empty(m)
+    cnt = np.zeros(nb_ + 1, dtype=np.int64)
+    q = 0
+    for k in range(n):
+        dz = points[k, 2] - oz
+        if dz <= 0.0:
+            continue
         dx = points[k, 0] - ox
         dy = points[k, 1] - oy
-        r[k] = np.sqrt(dx * dx + dy * dy)
-        el[k] = np.arctan2(points[k, 2] - oz, r[k])
-        col[k] = int(np.floor((np.arctan2(dy, dx) + np.pi) / az_step + 0.5)) % nb_
-        cnt[col[k] + 1] += 1
-        if points[k, 2] > oz + min_rise:
-            n_up += 1
-    if n_up == 0:
-        return out
+        sel[q] = k
+        r[q] = np.sqrt(dx * dx + dy * dy)
+        tn[q] = dz / max(r[q], 1e-9)  # tan(elevation): ordering by elevation
+        col[q] = int(np.floor((np.arctan2(dy, dx) + np.pi) / az_step + 0.5)) % nb_
+        cnt[col[q] + 1] += 1
+        q += 1
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    fill = cnt[:nb_].copy()
+    for a in range(m):
+        b = col[a]
+        idx[fill[b]] = a
+        fill[b] += 1
+    for a in range(m):
+        if points[sel[a], 2] - oz <= min_rise:
+            continue
+        b = col[a]
+        for e in range(cnt[b], cnt[b + 1]):
+            c = idx[e]
+            if tn[c] > tn[a]:
+                gap = r[a] - r[c]
+                if gap >= min_gap and gap <= reach:
+                    out[sel[a]] = True
+                    break
+    return out
     for b in range(nb_):
         cnt[b + 1] += cnt[b]
     idx = np.empty(n, dtype=np.int64)

@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (bilinear, bin_mean, bin_min, bin_min_max, cell_index, chamfer_fill,
+from encomp.perception._kernels import (bilinear, bin_argmin, bin_mean, bin_min_max, cell_index, chamfer_fill,
                                          classify, cone_envelope, ground_candidates, overhang_returns, ray_ceiling,
                                          sample_prior)
 from encomp.perception.config import GroundConfig
@@ -71,7 +71,8 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             lies more than ``dh0_m`` above the lowest LiDAR ray that crossed it is not
             ground (free-space carving: a canopy's underside seen over shadowed
             ground, with returns beyond it that passed below it). See
-            ``GroundConfig.carve_stride``.
+            ``GroundConfig.carve_stride``), and surfaces seen from below
+            (``GroundConfig.overhang_reach_m``).
     An empty cloud gives empty arrays and an empty surface.
     """
     n = len(points)
@@ -92,13 +93,16 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     flat = observed & (zmax - zmin <= config.max_cell_spread_m)
     if origin_m is not None and config.overhang_reach_m > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
-        ov = overhang_returns(np.ascontiguousarray(points, dtype=np.float64), float(o[0]), float(o[1]), float(o[2]),
-                              math.radians(config.overhang_az_deg), float(config.overhang_reach_m), 0.1,
-                              float(config.overhang_min_rise_m))
-        if ov.any():
-            # a cell whose lowest return lies on a surface seen from below never defines
-            # the ground (see GroundConfig.overhang_reach_m)
-            flat &= ~(bin_min(ci, cj, np.where(ov, np.inf, z), nx, ny) > zmin)
+        # only a cell's lowest return can make it define the ground: test those
+        arg = bin_argmin(ci, cj, z, nx, ny)
+        cand = arg[flat & (zmin > o[2] + config.overhang_min_rise_m)]
+        if len(cand):
+            ov = overhang_returns(points, cand, float(o[0]), float(o[1]), float(o[2]),
+                                  math.radians(config.overhang_az_deg), float(config.overhang_reach_m), 0.1,
+                                  float(config.overhang_min_rise_m))
+            # a cell whose lowest return lies on a surface seen from below never
+            # defines the ground (see GroundConfig.overhang_reach_m)
+            flat[ci[cand[ov[cand]]], cj[cand[ov[cand]]]] = False
     if origin_m is not None and config.carve_stride > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         ceil = ray_ceiling(x, y, z, float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,

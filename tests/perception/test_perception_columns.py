@@ -201,8 +201,9 @@ def test_free_space_carving_rejects_a_canopy_underside_taken_for_ground():
     plate = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, 2.5)])
     wall = np.column_stack([np.full(200, 15.0), np.linspace(-2.9, 2.9, 200), np.tile([0.6, 0.8], 100)])
     pts = np.concatenate([near, plate, wall])
-    cfg_off = GroundConfig(carve_stride=0, cone_slope_deg=90.0)
-    cfg_on = GroundConfig(carve_stride=1, cone_slope_deg=90.0)
+    # (the surface-seen-from-below test, GroundConfig.overhang_reach_m, is off to isolate the carving)
+    cfg_off = GroundConfig(carve_stride=0, cone_slope_deg=90.0, overhang_reach_m=0.0)
+    cfg_on = GroundConfig(carve_stride=1, cone_slope_deg=90.0, overhang_reach_m=0.0)
     is_plate = np.zeros(len(pts), bool)
     is_plate[len(near):len(near) + len(plate)] = True
     off = segment_ground(pts, cfg_off, origin_m=(0.0, 0.0, 0.6))

@@ -137,6 +137,14 @@ def test_trunk_and_canopy_over_sloped_ground_only_trunk_cells_are_cover(slope_de
     assert np.all(mm["traversable"][under & (np.hypot(X - tx, Y - ty) > 1.5)] == 1.0)
 
 
+def _guc(pts, is_ground, is_cover, band, oz):
+    return ground_under_cover(pts, is_ground, is_cover, band, 2.0, 0.0, 0.0, oz, math.radians(0.2), 0.8, 0.1)
+
+
+def _ovh(pts):
+    return overhang_returns(pts, np.arange(len(pts)), 0.0, 0.0, 0.6, math.radians(0.2), 2.0, 0.1, 1.0)
+
+
 def test_ground_under_cover_kernel_by_hand():
     # one firing column along +x from a sensor at (0, 0, 0.6); cover points at r = 5 m
     # from z = 0.5 to 1.5; ray heights at r = 5 toward ground at r = 5.5 / 7: 0.055 / 0.17
@@ -146,22 +154,21 @@ def test_ground_under_cover_kernel_by_hand():
     is_ground = np.array([False] * 3 + [True] * 4)
     is_cover = np.array([True] * 3 + [False] * 4)
     band = np.where(is_cover, pts[:, 2], 0.0)
-    out = ground_under_cover(pts, is_ground, is_cover, band, 2.0, 0.0, 0.0, 0.6, math.radians(0.2), 0.8, 0.1)
+    out = _guc(pts, is_ground, is_cover, band, 0.6)
     # in front: not under; 0.5 m behind, under the object: yes; 5 cm behind (a wall's
     # foot): no; 2 m behind (beyond the reach): no
     assert out.tolist() == [False, False, False, False, True, False, False]
     # the same ground point in another column (1° away) is not under it
     g2 = np.array([[5.5 * math.cos(math.radians(1.0)), 5.5 * math.sin(math.radians(1.0)), 0.0]])
-    out2 = ground_under_cover(np.vstack([c, g2]), np.array([False] * 3 + [True]), np.array([True] * 3 + [False]),
-                              np.array([0.5, 1.0, 1.5, 0.0]), 2.0, 0.0, 0.0, 0.6, math.radians(0.2), 0.8, 0.1)
+    out2 = _guc(np.vstack([c, g2]), np.array([False] * 3 + [True]), np.array([True] * 3 + [False]),
+                np.array([0.5, 1.0, 1.5, 0.0]), 0.6)
     assert not out2.any()
     # a sensor 2 m up: the ray to (5.5, 0, 0) is 0.18 m high at r = 5, under the object;
     # a cover point of the span below the ray (a solid down to the ground): not under
-    out3 = ground_under_cover(pts, is_ground, is_cover, band, 2.0, 0.0, 0.0, 2.0, math.radians(0.2), 0.8, 0.1)
+    out3 = _guc(pts, is_ground, is_cover, band, 2.0)
     assert out3[4]
     low = np.vstack([pts, [[5.0, 0.0, 0.02]]])
-    out4 = ground_under_cover(low, np.append(is_ground, False), np.append(is_cover, True), np.append(band, 0.02),
-                              2.0, 0.0, 0.0, 2.0, math.radians(0.2), 0.8, 0.1)
+    out4 = _guc(low, np.append(is_ground, False), np.append(is_cover, True), np.append(band, 0.02), 2.0)
     assert not out4[4]
 
 
@@ -172,13 +179,12 @@ def test_overhang_returns_kernel_by_hand():
     under = np.array([[30.0, 0.0, 2.0], [29.5, 0.0, 2.3], [29.0, 0.0, 2.6]])
     hill = np.array([[30.0, 1e-9, 2.0], [31.0, 1e-9, 2.2], [32.0, 1e-9, 2.4]])
     low = np.array([[10.0, 0.0, 1.2], [9.5, 0.0, 1.4]])
-    out = overhang_returns(under, 0.0, 0.0, 0.6, math.radians(0.2), 2.0, 0.1, 1.0)
-    assert out.tolist() == [True, True, False]  # the top one has nothing above it
-    assert not overhang_returns(hill, 0.0, 0.0, 0.6, math.radians(0.2), 2.0, 0.1, 1.0).any()
-    assert not overhang_returns(low, 0.0, 0.0, 0.6, math.radians(0.2), 2.0, 0.1, 1.0).any()
+    assert _ovh(under).tolist() == [True, True, False]  # the top one has nothing above it
+    assert not _ovh(hill).any()
+    assert not _ovh(low).any()
 
 
-def test_canopy_seen_from_below_over_shadowed_ground_is_not_ground():
+def test_canopy_seen_from_below_over_shadowed_ground_is_not_ground_with_the_option():
     # a canopy slab 3 m up at 20-24 m whose ground is hidden (no ground returns there),
     # ground returns only up to 15 m: with the option the slab never defines the ground
     rng = np.random.default_rng(0)
@@ -191,8 +197,8 @@ def test_canopy_seen_from_below_over_shadowed_ground_is_not_ground():
         rows.append(np.column_stack([r * np.cos(az), r * np.sin(az), np.full(len(az), zz)]))
     slab = np.vstack(rows)
     pts = np.vstack([near, slab])
-    off = process_scan(pts, PerceptionConfig(ground=GroundConfig(overhang_reach_m=0.0)), origin_m=(0.0, 0.0, SENSOR_Z))
-    on = process_scan(pts, PerceptionConfig(), origin_m=(0.0, 0.0, SENSOR_Z))
+    off = process_scan(pts, PerceptionConfig(), origin_m=(0.0, 0.0, SENSOR_Z))
+    on = process_scan(pts, PerceptionConfig(ground=GroundConfig(overhang_reach_m=2.0)), origin_m=(0.0, 0.0, SENSOR_Z))
     far = np.hypot(pts[:, 0], pts[:, 1]) > 19.0
     assert off.ground.is_ground[far].any(), "without the test part of the slab reads as ground"
     assert not on.ground.is_ground[far].any()
