@@ -536,15 +536,18 @@ def cluster_reduce(points, hag, labels, m):
 @nb.njit(cache=True)
 def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
                     obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground,
-                    zmin_ng):
+                    zmin_ng, oz, zmax_up, n_orig):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
     and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
     Points with ``skip_band`` set do not enter the cover counts (their object's
     footprint is stamped instead, see :func:`stamp_discs`). ``zmin_ng``: lowest z of
-    the non-ground points above the ground (``inf`` none).
+    the non-ground points above the ground (``inf`` none). When ``oz`` (the sensor's
+    z) is finite, ``zmax_up`` gets the highest z of the returns above it and
+    ``n_orig`` counts the returns (see ``CellStats.zmax_up``).
     Returns the number of points outside."""
     n_out = 0
+    has_oz = np.isfinite(oz)
     for k in range(points.shape[0]):
         x = points[k, 0]
         y = points[k, 1]
@@ -557,6 +560,10 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
             n_all[i, j] += 1
             if z > zmax[i, j]:
                 zmax[i, j] = z
+            if has_oz:
+                n_orig[i, j] += 1
+                if z > oz and z > zmax_up[i, j]:
+                    zmax_up[i, j] = z
             if is_ground[k]:
                 g_sum[i, j] += z
                 g_n[i, j] += 1
@@ -863,14 +870,25 @@ def attach_feet(x, y, hag, labels, cell_m, lo_h, hi_h, link_m):
     n = x.shape[0]
     if n == 0:
         return 0
-    x0 = x.min()
-    y0 = y.min()
-    nx = int((x.max() - x0) / cell_m) + 1
-    ny = int((y.max() - y0) / cell_m) + 1
+    top = hi_h + link_m  # clustered points higher than this cannot take a foot
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for k in range(n):
+        if hag[k] < top:
+            x0 = min(x0, x[k])
+            y0 = min(y0, y[k])
+            x1 = max(x1, x[k])
+            y1 = max(y1, y[k])
+    if not np.isfinite(x0):
+        return 0
+    nx = int((x1 - x0) / cell_m) + 1
+    ny = int((y1 - y0) / cell_m) + 1
     low = np.full((nx, ny), np.inf)
     lab = np.full((nx, ny), -1, dtype=np.int64)
     for k in range(n):
-        if labels[k] < 0:
+        if labels[k] < 0 or hag[k] >= top:
             continue
         i = int((x[k] - x0) / cell_m)
         j = int((y[k] - y0) / cell_m)
@@ -1123,78 +1141,3 @@ def bin_argmin(ci, cj, z, nx, ny):
             lo[ci[k], cj[k]] = z[k]
             arg[ci[k], cj[k]] = k
     return arg
-    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    sel = np.empty(m, dtype=np.int64)
-    col = np.empty(m, dtype=np.int64)
-    r = np.empty(m)
-    tn = np.empty(m)
-    cnt = np.zeros(nb_ + 1, dtype=np.int64)
-    q = 0
-    for k in range(n):
-        dz = points[k, 2] - oz
-        if dz <= 0.0:
-            continue
-        dx = points[k, 0] - ox
-        dy = points[k, 1] - oy
-        sel[q] = k
-        r[q] = np.sqrt(dx * dx + dy * dy)
-        tn[q] = dz / max(r[q], 1e-9)  # tan(elevation): ordering by elevation
-        col[q] = int(np.floor((np.arctan2(dy, dx) + np.pi) / az_step + 0.5)) % nb_
-        cnt[col[q] + 1] += 1
-        q += 1
-    for b in range(nb_):
-        cnt[b + 1] += cnt[b]
-    idx = np.empty(m, dtype=np.int64)
-    fill = cnt[:nb_].copy()
-    for a in range(m):
-        b = col[a]
-        idx[fill[b]] = a
-        fill[b] += 1
-    for a in range(m):
-        if points[sel[a], 2] - oz <= min_rise:
-            continue
-        b = col[a]
-        for e in range(cnt[b], cnt[b + 1]):
-            c = idx[e]
-            if tn[c] > tn[a]:
-                gap = r[a] - r[c]
-                if gap >= min_gap and gap <= reach:
-                    out[sel[a]] = True
-                    break
-    return out
-    for b in range(nb_):
-        cnt[b + 1] += cnt[b]
-    idx = np.empty(n, dtype=np.int64)
-    fill = cnt[:nb_].copy()
-    for k in range(n):
-        b = col[k]
-        idx[fill[b]] = k
-        fill[b] += 1
-    for k in range(n):
-        if points[k, 2] <= oz + min_rise:
-            continue
-        b = col[k]
-        for q in range(cnt[b], cnt[b + 1]):
-            c = idx[q]
-            if el[c] > el[k]:
-                gap = r[k] - r[c]
-                if gap >= min_gap and gap <= reach:
-                    out[k] = True
-                    break
-    return out
-
-
-@nb.njit(cache=True)
-def bin_top_from_below(points, oz, x0, y0, d, nx, ny, snap, zmax_up, n_orig):
-    """Per cell (GridSpec rule): the highest z of the returns above the sensor height
-    ``oz`` (hit by a rising ray, from below; ``zmax_up``, ``-inf`` none) and the count
-    of returns whose sensor height is known (``n_orig``). In place."""
-    for k in range(points.shape[0]):
-        i = int(np.floor((points[k, 0] - x0) / d + snap))
-        j = int(np.floor((points[k, 1] - y0) / d + snap))
-        if i < 0 or i >= nx or j < 0 or j >= ny:
-            continue
-        n_orig[i, j] += 1
-        z = points[k, 2]
-        if z > oz and z > zmax_up[i, j]:
-            zmax_up[i, j] = z

@@ -10,7 +10,7 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, attach_feet, bbox3, bin_top_from_below, ground_under_cover, circle_fits, crop_xy, grid2_labels,
+from encomp.perception._kernels import (accumulate_scan, attach_feet, bbox3, ground_under_cover, circle_fits, crop_xy, grid2_labels,
                                         point_cover_band, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
@@ -201,10 +201,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
         float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max,
-        cols.point_mask, stats.n_band_ground, stats.zmin_ng)
-    if origin_z_m is not None:
-        bin_top_from_below(p, float(origin_z_m), grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny,
-                           SNAP_CELLS, stats.zmax_up, stats.n_orig)
+        cols.point_mask, stats.n_band_ground, stats.zmin_ng,
+        float(origin_z_m) if origin_z_m is not None else np.nan, stats.zmax_up, stats.n_orig)
     if len(cols.radius_m):
         d = grid.resolution_m
         # Spread a column's points over its disc's cells so it weighs like its points.
