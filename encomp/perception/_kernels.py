@@ -908,7 +908,7 @@ def attach_feet(x, y, hag, labels, cell_m, lo_h, hi_h, link_m):
 
 
 @nb.njit(cache=True)
-def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, az_step, reach, min_gap):
+def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, az_step, reach, min_gap, max_range):
     """Ground returns seen *under* a cover object: mask ``(N,)``.
 
     Points are binned by azimuth about the sensor ``(ox, oy, oz)`` (``az_step`` rad
@@ -921,8 +921,8 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
     ``min_gap`` (the ray could not have passed: a solid down to the ground, as in
     a cloud that is not one sensor's first returns). A wall's foot has
     ``r_g ≈ r_c`` and is not flagged; ground seen over a low object has the
-    object below the ray. Only ground points within ``reach`` (plus one 1 m cell)
-    of a cover point in xy are binned.
+    object below the ray. Only ground points within ``max_range`` of the sensor
+    and within ``reach`` (plus one 1 m cell) of a cover point in xy are tested.
     """
     n = points.shape[0]
     out = np.zeros(n, dtype=np.bool_)
@@ -975,8 +975,13 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
             idx[fill[col[k]]] = k
             cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
             fill[col[k]] += 1
+    mr2 = max_range * max_range
     for k in range(n):
         if not is_ground[k]:
+            continue
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        if dx * dx + dy * dy > mr2:
             continue
         i = int(np.floor(points[k, 0] - gx0))
         j = int(np.floor(points[k, 1] - gy0))

@@ -276,6 +276,10 @@ class CoverConfig:
             / 0.723; the flagged returns outside a footprint lie 0.7–1.5 m beyond
             the nearest cover point of their column (rays grazing a bush's rim),
             those inside 0.2–0.8 m.
+        overhang_max_range_m: ground returns farther from the sensor are not tested
+            (measured: 90 % of the flagged returns inside a footprint lie within
+            9.4 m, while those outside reach 22 m; the cap keeps the test's cost in
+            ``perception_ms`` under 1 ms).
         overhang_az_deg, overhang_min_gap_m: see ``overhang_reach_m`` (the VLP-32C
             fires every 0.2°; a return's azimuth is taken about the robot's position).
     """
@@ -298,10 +302,12 @@ class CoverConfig:
     overhang_reach_m: float = 0.8
     overhang_az_deg: float = 0.2
     overhang_min_gap_m: float = 0.1
+    overhang_max_range_m: float = 30.0
 
     def __post_init__(self) -> None:
         check_fields(self, overhang_reach_m=non_negative, overhang_az_deg=(in_range, 1e-3, 10.0),
-                     overhang_min_gap_m=non_negative, ground_weight=(in_range, 0.0, 1.0), h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
+                     overhang_min_gap_m=non_negative, overhang_max_range_m=positive,
+                     ground_weight=(in_range, 0.0, 1.0), h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))

@@ -147,7 +147,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
         under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
                                    float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
-                                   float(cv.overhang_min_gap_m))
+                                   float(cv.overhang_min_gap_m), float(cv.overhang_max_range_m))
     else:
         under = np.zeros(len(p), bool)
     return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under)

@@ -138,7 +138,7 @@ def test_trunk_and_canopy_over_sloped_ground_only_trunk_cells_are_cover(slope_de
 
 
 def _guc(pts, is_ground, is_cover, band, oz):
-    return ground_under_cover(pts, is_ground, is_cover, band, 2.0, 0.0, 0.0, oz, math.radians(0.2), 0.8, 0.1)
+    return ground_under_cover(pts, is_ground, is_cover, band, 2.0, 0.0, 0.0, oz, math.radians(0.2), 0.8, 0.1, 30.0)
 
 
 def _ovh(pts):
@@ -239,7 +239,8 @@ def test_foot_counts_in_the_cluster_height():
 @pytest.mark.parametrize("make", [
     lambda: CoverConfig(ground_weight=1.5), lambda: CoverConfig(ground_weight=-0.1),
     lambda: CoverConfig(overhang_reach_m=-1.0), lambda: CoverConfig(overhang_az_deg=0.0),
-    lambda: CoverConfig(overhang_min_gap_m=float("nan")), lambda: ClusterConfig(foot_link_m=-0.1),
+    lambda: CoverConfig(overhang_min_gap_m=float("nan")), lambda: CoverConfig(overhang_max_range_m=0.0),
+    lambda: ClusterConfig(foot_link_m=-0.1),
     lambda: GroundConfig(overhang_reach_m=-1.0), lambda: GroundConfig(overhang_az_deg=20.0),
     lambda: GroundConfig(overhang_min_rise_m=-1.0)])
 def test_bad_new_settings_are_config_errors(make):
