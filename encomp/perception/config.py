@@ -160,9 +160,12 @@ class ClusterConfig:
             failed ``h_min`` although it stands 0.8 m tall. Low points with no
             cluster over them (grass, curbs) stay unclustered, and the feet do not
             enter the cover counts (as cover they turned the sliver cells along a
-            wall's foot into cover: urban IoU 0.853 → 0.835). 0 disables it.
-            Measured alone (cover IoU urban / forest / mixed): 0.853 / 0.648 / 0.692
-            → 0.855 / 0.663 / 0.692.
+            wall's foot into cover: urban IoU 0.853 → 0.835). 0 (default) disables
+            it. Measured alone (cover IoU urban / forest / mixed): 0.853 / 0.648 /
+            0.692 → 0.855 / 0.663 / 0.692 at 0.3 m. Off by default: with it the
+            urban closed loop (``tests/test_navigator.py``, 8 s from the start) took
+            a different route and turned back (2 m of progress instead of 7 m);
+            not understood yet.
     """
 
     method: str = "voxel"
@@ -172,7 +175,7 @@ class ClusterConfig:
     min_points: int = 3
     min_height_m: float = 0.3
     max_height_m: float = 3.0
-    foot_link_m: float = 0.3
+    foot_link_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in ("voxel", "dbscan"):
