@@ -76,8 +76,9 @@ class GroundConfig:
             underside: the surface comes toward the sensor as it rises; uphill
             terrain recedes). A cell whose lowest return is such a point never
             defines the ground (it is filled like a tall cell). 0 (default) disables
-            it. Measured (seed 0, with the other defaults; forest cover IoU / false
-            cover / falsely blocked free cells / of them under canopies): 0 → 0.707 /
+            it. Measured (seed 0, with ``ClusterConfig.foot_link_m`` 0.3 and the other
+            defaults; forest cover IoU / false cover / falsely blocked free cells / of
+            them under canopies): 0 → 0.707 /
             1.73 % / 4.36 % / 373, 2.0 m → 0.722 / 1.41 % / 3.63 % / 306 (far canopies
             over ground the berm shadows had been taken for ground); mixed and urban
             unchanged. Off by default for its cost in ``encomp bench``: about 0.5 ms
@@ -261,8 +262,9 @@ class CoverConfig:
             overhang now counts as cover (``overhang_reach_m``), so the ground
             that remains is mostly open ground beside an object, and a cell holding
             40 ground returns and 3 returns of a wall face crossing its corner is
-            not cover. Measured with the other defaults (IoU / false cover, forest;
-            mixed IoU; urban IoU): 0 → 0.706 / 2.24 %, 0.733, 0.851; 0.1 → 0.707 /
+            not cover. Measured with the other settings of the time, feet on
+            (``ClusterConfig.foot_link_m`` 0.3) (IoU / false cover, forest; mixed IoU;
+            urban IoU): 0 → 0.706 / 2.24 %, 0.733, 0.851; 0.1 → 0.707 /
             1.99 %, 0.735, 0.849; 0.3 → 0.707 / 1.73 %, 0.731, 0.851; 0.5 → 0.700 /
             1.61 %, 0.734; 1 (``ground_dilutes``) → 0.675 / 1.44 %, 0.726, 0.859.
         overhang_reach_m: when the sensor position is known (fusion), a ground
