@@ -306,13 +306,14 @@ def grid_cells(x, y, x0, y0, d, nx, ny, snap):
 
 @nb.njit(cache=True)
 def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
-                n_band_ground, ground_dilutes, cover_block):
+                n_band_ground, ground_weight, cover_block):
     """Height, cover, ground and traversability layers from cell statistics.
 
     ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
     around blocked cells. See :func:`encomp.perception.layers.traversability`.
-    ``ground_dilutes`` False: cover is ``n_cover / (n_band − n_band_ground)``
-    (0 where the band holds ground points only), see ``CoverConfig.ground_dilutes``.
+    Cover is ``n_cover / (n_band − (1 − ground_weight)·n_band_ground)`` (0 where the
+    band holds ground points only and ``ground_weight`` is 0), see
+    ``CoverConfig.ground_weight``.
     Cells with cover at least ``cover_block`` are blocked (``> 1`` never).
     """
     nx, ny = n_all.shape
@@ -324,11 +325,8 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
             if n_all[i, j] > 0:
                 height[i, j] = zmax[i, j]
             if n_band[i, j] > 0:
-                if ground_dilutes:
-                    cover[i, j] = n_cover[i, j] / n_band[i, j]
-                else:
-                    den = n_band[i, j] - n_band_ground[i, j]
-                    cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
+                den = n_band[i, j] - (1.0 - ground_weight) * n_band_ground[i, j]
+                cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
             if g_n[i, j] > 0:
                 ground[i, j] = g_sum[i, j] / g_n[i, j]
     blocked = np.zeros((nx, ny), dtype=np.bool_)
@@ -538,15 +536,18 @@ def cluster_reduce(points, hag, labels, m):
 @nb.njit(cache=True)
 def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
                     obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground,
-                    zmin_ng):
+                    zmin_ng, oz, zmax_up, n_orig):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
     and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
     Points with ``skip_band`` set do not enter the cover counts (their object's
     footprint is stamped instead, see :func:`stamp_discs`). ``zmin_ng``: lowest z of
-    the non-ground points above the ground (``inf`` none).
+    the non-ground points above the ground (``inf`` none). When ``oz`` (the sensor's
+    z) is finite, ``zmax_up`` gets the highest z of the returns above it and
+    ``n_orig`` counts the returns (see ``CellStats.zmax_up``).
     Returns the number of points outside."""
     n_out = 0
+    has_oz = np.isfinite(oz)
     for k in range(points.shape[0]):
         x = points[k, 0]
         y = points[k, 1]
@@ -559,6 +560,10 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
             n_all[i, j] += 1
             if z > zmax[i, j]:
                 zmax[i, j] = z
+            if has_oz:
+                n_orig[i, j] += 1
+                if z > oz and z > zmax_up[i, j]:
+                    zmax_up[i, j] = z
             if is_ground[k]:
                 g_sum[i, j] += z
                 g_n[i, j] += 1
@@ -852,3 +857,292 @@ def ray_ceiling(x, y, z, ox, oy, oz, x0, y0, c, nx, ny, stride, stop_m):
             if pz < ceil[i, j]:
                 ceil[i, j] = pz
     return ceil
+
+
+@nb.njit(cache=True)
+def attach_feet(x, y, hag, labels, cell_m, lo_h, hi_h, link_m):
+    """Give unclustered low points the label of the cluster standing over them (in place).
+
+    A point with ``labels == -1`` and ``lo_h < hag < hi_h`` (below the clustering's
+    height window) joins the cluster whose lowest point in the same ``cell_m`` xy
+    cell is at most ``link_m`` above it. Returns the number of points attached.
+    """
+    n = x.shape[0]
+    if n == 0:
+        return 0
+    top = hi_h + link_m  # clustered points higher than this cannot take a foot
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for k in range(n):
+        if hag[k] < top:
+            x0 = min(x0, x[k])
+            y0 = min(y0, y[k])
+            x1 = max(x1, x[k])
+            y1 = max(y1, y[k])
+    if not np.isfinite(x0):
+        return 0
+    nx = int((x1 - x0) / cell_m) + 1
+    ny = int((y1 - y0) / cell_m) + 1
+    low = np.full((nx, ny), np.inf)
+    lab = np.full((nx, ny), -1, dtype=np.int64)
+    for k in range(n):
+        if labels[k] < 0 or hag[k] >= top:
+            continue
+        i = int((x[k] - x0) / cell_m)
+        j = int((y[k] - y0) / cell_m)
+        if hag[k] < low[i, j]:
+            low[i, j] = hag[k]
+            lab[i, j] = labels[k]
+    m = 0
+    for k in range(n):
+        if labels[k] >= 0 or not (hag[k] > lo_h and hag[k] < hi_h):
+            continue
+        i = int((x[k] - x0) / cell_m)
+        j = int((y[k] - y0) / cell_m)
+        if lab[i, j] >= 0 and low[i, j] - hag[k] <= link_m:
+            labels[k] = lab[i, j]
+            m += 1
+    return m
+
+
+@nb.njit(cache=True)
+def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, az_step, reach, min_gap, max_range):
+    """Ground returns seen *under* a cover object: mask ``(N,)``.
+
+    Points are binned by azimuth about the sensor ``(ox, oy, oz)`` (``az_step`` rad
+    bins: one firing column of a spinning LiDAR). A ground point ``g`` at horizontal
+    range ``r_g`` is under cover when a cover point ``c`` of its column (in the cover
+    band) lies nearer, ``min_gap ≤ r_g − r_c ≤ reach``, and above the ray to ``g``
+    (``z_c`` over the ray's height at ``r_c``): the ray passed beneath the object,
+    so ``g`` lies under its overhang (the bulge of a bush), inside its footprint.
+    Not flagged when a cover point of that span lies below the ray by more than
+    ``min_gap`` (the ray could not have passed: a solid down to the ground, as in
+    a cloud that is not one sensor's first returns). A wall's foot has
+    ``r_g ≈ r_c`` and is not flagged; ground seen over a low object has the
+    object below the ray. Only ground points within ``max_range`` of the sensor
+    and within ``reach`` (plus one 1 m cell) of a cover point in xy are tested.
+    """
+    n = points.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
+    # coarse 1 m occupancy of the cover points, dilated by the reach
+    m = 0
+    xlo = np.inf
+    ylo = np.inf
+    xhi = -np.inf
+    yhi = -np.inf
+    for k in range(n):
+        if is_cover[k] and band_h[k] <= band_m:
+            m += 1
+            xlo = min(xlo, points[k, 0])
+            xhi = max(xhi, points[k, 0])
+            ylo = min(ylo, points[k, 1])
+            yhi = max(yhi, points[k, 1])
+    if m == 0:
+        return out
+    pad = int(np.ceil(reach)) + 1
+    gx0 = np.floor(xlo) - pad
+    gy0 = np.floor(ylo) - pad
+    gnx = int(xhi - gx0) + pad + 1
+    gny = int(yhi - gy0) + pad + 1
+    occ = np.zeros((gnx, gny), dtype=np.bool_)
+    col = np.full(n, -1, dtype=np.int64)
+    cnt = np.zeros(nb_ + 1, dtype=np.int64)
+    rlo = np.full(nb_, np.inf)
+    rhi = np.full(nb_, -np.inf)
+    for k in range(n):
+        if is_cover[k] and band_h[k] <= band_m:
+            i = int(points[k, 0] - gx0)
+            j = int(points[k, 1] - gy0)
+            for a in range(i - pad + 1, i + pad):
+                for b in range(j - pad + 1, j + pad):
+                    occ[a, b] = True
+            b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+            col[k] = b
+            cnt[b + 1] += 1
+            rk = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+            rlo[b] = min(rlo[b], rk)
+            rhi[b] = max(rhi[b], rk)
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    cr = np.empty(m)
+    fill = cnt[:nb_].copy()
+    for k in range(n):
+        if col[k] >= 0:
+            idx[fill[col[k]]] = k
+            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+            fill[col[k]] += 1
+    mr2 = max_range * max_range
+    for k in range(n):
+        if not is_ground[k]:
+            continue
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        if dx * dx + dy * dy > mr2:
+            continue
+        i = int(np.floor(points[k, 0] - gx0))
+        j = int(np.floor(points[k, 1] - gy0))
+        if i < 0 or i >= gnx or j < 0 or j >= gny or not occ[i, j]:
+            continue
+        b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+        if cnt[b + 1] == cnt[b]:
+            continue
+        rg = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
+        if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
+            continue
+        above = False
+        below = False
+        for q in range(cnt[b], cnt[b + 1]):
+            c = idx[q]
+            rc = cr[q]
+            gap = rg - rc
+            if gap < min_gap or gap > reach:
+                continue
+            ray = oz + (points[k, 2] - oz) * (rc / rg)
+            if points[c, 2] > ray:
+                above = True
+            elif points[c, 2] < ray - min_gap:
+                below = True
+                break
+        out[k] = above and not below
+    return out
+    idx = np.empty(m, dtype=np.int64)
+    fill = cnt[:nb_].copy()
+    rlo = np.full(nb_, np.inf)
+    rhi = np.full(nb_, -np.inf)
+    for k in range(n):
+        if is_cover[k] and band_h[k] <= band_m:
+            b = col[k]
+            idx[fill[b]] = k
+            fill[b] += 1
+            if r[k] < rlo[b]:
+                rlo[b] = r[k]
+            if r[k] > rhi[b]:
+                rhi[b] = r[k]
+    for k in range(n):
+        if not is_ground[k]:
+            continue
+        b = col[k]
+        rg = r[k]
+        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
+        if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
+            continue
+        above = False
+        below = False
+        for q in range(cnt[b], cnt[b + 1]):
+            c = idx[q]
+            gap = rg - r[c]
+            if gap < min_gap or gap > reach:
+                continue
+            ray = oz + (points[k, 2] - oz) * (r[c] / rg)
+            if points[c, 2] > ray:
+                above = True
+            elif points[c, 2] < ray - min_gap:
+                below = True
+                break
+        out[k] = above and not below
+    return out
+
+
+@nb.njit(cache=True)
+def _column(x, y, ox, oy, az_step, nb_):
+    # float32 atan2 (error ~1e-7 rad against 3.5e-3 rad bins) is about twice as fast
+    a = np.float64(np.arctan2(np.float32(y - oy), np.float32(x - ox)))
+    return int(np.floor((a + np.pi) / az_step + 0.5)) % nb_
+
+
+@nb.njit(cache=True)
+def overhang_returns(points, cand, ox, oy, oz, az_step, reach, min_gap, min_rise):
+    """Returns on a surface seen from below, among the candidate indices ``cand``: mask ``(N,)``.
+
+    Returns are binned by azimuth about the sensor ``(ox, oy, oz)`` (one firing column
+    of a spinning LiDAR per ``az_step`` rad bin). A candidate more than ``min_rise``
+    above the sensor (a rising ray) is flagged when a return of the same column at a
+    higher elevation lies nearer by ``min_gap`` to ``reach`` m: the surface comes
+    toward the sensor as it rises, i.e. it faces down (a canopy's underside, an
+    eave). Terrain seen uphill recedes as the beams rise and is not flagged. Only
+    returns above the sensor are binned (a higher-elevation return of a rising
+    ray's column is above it too).
+    """
+    n = points.shape[0]
+    out = np.zeros(n, dtype=np.bool_)
+    if cand.shape[0] == 0:
+        return out
+    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
+    # only returns within the reach (plus one 1 m cell) of a candidate in xy can matter
+    xlo = np.inf
+    ylo = np.inf
+    xhi = -np.inf
+    yhi = -np.inf
+    for q in range(cand.shape[0]):
+        a = cand[q]
+        xlo = min(xlo, points[a, 0])
+        xhi = max(xhi, points[a, 0])
+        ylo = min(ylo, points[a, 1])
+        yhi = max(yhi, points[a, 1])
+    pad = int(np.ceil(reach)) + 1
+    gx0 = np.floor(xlo) - pad
+    gy0 = np.floor(ylo) - pad
+    gnx = int(xhi - gx0) + pad + 1
+    gny = int(yhi - gy0) + pad + 1
+    occ = np.zeros((gnx, gny), dtype=np.bool_)
+    for q in range(cand.shape[0]):
+        i = int(points[cand[q], 0] - gx0)
+        j = int(points[cand[q], 1] - gy0)
+        for a in range(i - pad + 1, i + pad):
+            for b in range(j - pad + 1, j + pad):
+                occ[a, b] = True
+    col = np.full(n, -1, dtype=np.int64)
+    cnt = np.zeros(nb_ + 1, dtype=np.int64)
+    m = 0
+    for k in range(n):
+        if points[k, 2] > oz:
+            i = int(np.floor(points[k, 0] - gx0))
+            j = int(np.floor(points[k, 1] - gy0))
+            if i < 0 or i >= gnx or j < 0 or j >= gny or not occ[i, j]:
+                continue
+            col[k] = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+            cnt[col[k] + 1] += 1
+            m += 1
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    cr = np.empty(m)
+    fill = cnt[:nb_].copy()
+    for k in range(n):
+        if col[k] >= 0:
+            idx[fill[col[k]]] = k
+            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+            fill[col[k]] += 1
+    for q in range(cand.shape[0]):
+        a = cand[q]
+        dza = points[a, 2] - oz
+        if dza <= min_rise or col[a] < 0:
+            continue
+        b = col[a]
+        ra = np.hypot(points[a, 0] - ox, points[a, 1] - oy)
+        ta = dza / max(ra, 1e-9)
+        for e in range(cnt[b], cnt[b + 1]):
+            c = idx[e]
+            rc = cr[e]
+            gap = ra - rc
+            if gap >= min_gap and gap <= reach and (points[c, 2] - oz) / max(rc, 1e-9) > ta:
+                out[a] = True
+                break
+    return out
+
+
+@nb.njit(cache=True)
+def bin_argmin(ci, cj, z, nx, ny):
+    """Index of the lowest point of each cell (``-1`` where empty)."""
+    lo = np.full((nx, ny), np.inf)
+    arg = np.full((nx, ny), -1, dtype=np.int64)
+    for k in range(z.shape[0]):
+        if z[k] < lo[ci[k], cj[k]]:
+            lo[ci[k], cj[k]] = z[k]
+            arg[ci[k], cj[k]] = k
+    return arg

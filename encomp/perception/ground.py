@@ -12,8 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (bilinear, bin_mean, bin_min_max, cell_index, chamfer_fill,
-                                         classify, cone_envelope, ground_candidates, ray_ceiling, sample_prior)
+from encomp.perception._kernels import (bilinear, bin_argmin, bin_mean, bin_min_max, cell_index, chamfer_fill,
+                                         classify, cone_envelope, ground_candidates, overhang_returns, ray_ceiling,
+                                         sample_prior)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -70,7 +71,8 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             lies more than ``dh0_m`` above the lowest LiDAR ray that crossed it is not
             ground (free-space carving: a canopy's underside seen over shadowed
             ground, with returns beyond it that passed below it). See
-            ``GroundConfig.carve_stride``.
+            ``GroundConfig.carve_stride``), and surfaces seen from below
+            (``GroundConfig.overhang_reach_m``).
     An empty cloud gives empty arrays and an empty surface.
     """
     n = len(points)
@@ -89,6 +91,18 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
     flat = observed & (zmax - zmin <= config.max_cell_spread_m)
+    if origin_m is not None and config.overhang_reach_m > 0:
+        o = np.asarray(origin_m, dtype=np.float64).ravel()
+        # only a cell's lowest return can make it define the ground: test those
+        arg = bin_argmin(ci, cj, z, nx, ny)
+        cand = arg[flat & (zmin > o[2] + config.overhang_min_rise_m)]
+        if len(cand):
+            ov = overhang_returns(points, cand, float(o[0]), float(o[1]), float(o[2]),
+                                  math.radians(config.overhang_az_deg), float(config.overhang_reach_m), 0.1,
+                                  float(config.overhang_min_rise_m))
+            # a cell whose lowest return lies on a surface seen from below never
+            # defines the ground (see GroundConfig.overhang_reach_m)
+            flat[ci[cand[ov[cand]]], cj[cand[ov[cand]]]] = False
     if origin_m is not None and config.carve_stride > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         ceil = ray_ceiling(x, y, z, float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,

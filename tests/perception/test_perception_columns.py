@@ -27,7 +27,11 @@ def trunk_face(cx, cy, r, ox, oy, z0=0.0, z1=1.8, dz=0.05, dang_deg=3.0):
 
 def trunk_scene(cx=5.25, cy=5.25, r=0.3):
     ground = lattice_ground(-2, 9, -2, 9, 0.1, exclude=[(cx - r, cx + r, cy - r, cy + r)])
-    return np.concatenate([ground, trunk_face(cx, cy, r, 0.0, 0.0)])
+    # what a LiDAR at the origin returns: no ground in the trunk's shadow
+    d = math.hypot(cx, cy)
+    off = np.abs(np.arctan2(ground[:, 1], ground[:, 0]) - math.atan2(cy, cx))
+    shadow = (off <= math.asin(min(r / d, 1.0))) & (np.hypot(ground[:, 0], ground[:, 1]) >= d - r)
+    return np.concatenate([ground[~shadow], trunk_face(cx, cy, r, 0.0, 0.0)])
 
 
 def fused_cover(points, config=PerceptionConfig()):
@@ -105,12 +109,14 @@ def _stats_one_cell(n_band, n_cover, n_band_ground):
     return s
 
 
-@pytest.mark.parametrize("dilutes, expect", [(False, [1.0, 0.0]), (True, [0.25, 0.0])])
-def test_cover_density_with_and_without_ground_in_the_denominator(dilutes, expect):
+@pytest.mark.parametrize("dilutes, weight, expect", [(False, 0.0, [1.0, 0.0]), (True, 0.0, [0.25, 0.0]),
+                                                     (False, 0.3, [1 / 1.9, 0.0]), (True, 0.3, [0.25, 0.0])])
+def test_cover_density_with_and_without_ground_in_the_denominator(dilutes, weight, expect):
     # cell 0: one cover point over three ground points (a bush over the ground it
-    # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN)
+    # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN).
+    # ground_weight w: c = 1 / (4 - (1 - w)·3); ground_dilutes is w = 1
     s = _stats_one_cell([4, 3], [1, 0], [3, 3])
-    cfg = PerceptionConfig(cover=CoverConfig(ground_dilutes=dilutes))
+    cfg = PerceptionConfig(cover=CoverConfig(ground_dilutes=dilutes, ground_weight=weight))
     c = build_layers(s, cfg)["cover"][0]
     np.testing.assert_allclose(c[:2], expect)
     assert np.isnan(c[2])
@@ -195,8 +201,9 @@ def test_free_space_carving_rejects_a_canopy_underside_taken_for_ground():
     plate = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, 2.5)])
     wall = np.column_stack([np.full(200, 15.0), np.linspace(-2.9, 2.9, 200), np.tile([0.6, 0.8], 100)])
     pts = np.concatenate([near, plate, wall])
-    cfg_off = GroundConfig(carve_stride=0, cone_slope_deg=90.0)
-    cfg_on = GroundConfig(carve_stride=1, cone_slope_deg=90.0)
+    # (the surface-seen-from-below test, GroundConfig.overhang_reach_m, is off to isolate the carving)
+    cfg_off = GroundConfig(carve_stride=0, cone_slope_deg=90.0, overhang_reach_m=0.0)
+    cfg_on = GroundConfig(carve_stride=1, cone_slope_deg=90.0, overhang_reach_m=0.0)
     is_plate = np.zeros(len(pts), bool)
     is_plate[len(near):len(near) + len(plate)] = True
     off = segment_ground(pts, cfg_off, origin_m=(0.0, 0.0, 0.6))
@@ -236,7 +243,8 @@ def test_cover_cells_block_traversability(cover_blocks):
     s.n_band_ground[:] = 3
     s.n_band[2, 2] = 4
     s.n_cover[2, 2] = 1
-    cfg = PerceptionConfig(traversability=TraversabilityConfig(cover_blocks=cover_blocks))
+    cfg = PerceptionConfig(cover=CoverConfig(ground_weight=0.0),
+                           traversability=TraversabilityConfig(cover_blocks=cover_blocks))
     mm = build_layers(s, cfg)
     assert mm["cover"][2, 2] == 1.0
     trav = mm["traversable"]
