@@ -39,7 +39,10 @@ refinement, matches or beats the 8-connected grid optimum's cost.
 from __future__ import annotations
 
 import math
+import os
+import threading
 import time
+from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -96,6 +99,10 @@ class CandidateConfig:
             through clutter: measured on the forest scenario, the roadmap's cheapest
             candidate cost 653 where the grid optimum through the woods cost 318, and the
             robot turned back onto an exposed strip. Costs one grid search per call.
+        grid_seed_thread: run that grid search on a worker thread while the roadmap is
+            searched (it depends on the call's field only; the search kernel releases the
+            GIL), so on two or more cores it costs little wall time. Same candidates either
+            way; False (or a single-core machine) runs it in line.
         cost: the objective and robot footprint (:class:`CostConfig`).
     """
 
@@ -120,6 +127,7 @@ class CandidateConfig:
     safe_phi: float = 0.5
     obstacle_band_share: float = 0.4
     grid_seed: bool = True
+    grid_seed_thread: bool = True
     cost: CostConfig = field(default_factory=CostConfig)
 
     def __post_init__(self) -> None:
@@ -356,6 +364,11 @@ class CandidateGenerator:
                 return done(PlanStatus.GOAL_BLOCKED, msg=f"no free cell near goal_xy {goal.tolist()}")
             g_use, snapped = grid.cell_to_world(c), True
 
+        # the whole-grid search needs only this call's field: start it now beside the roadmap work
+        seed_job = None
+        if cfg.grid_seed and cfg.grid_seed_thread and (os.cpu_count() or 1) > 1:
+            seed_job = _seed_pool().submit(self._grid_seed, grid, rate, phi_f, free, s_use, g_use)
+
         # 1. roadmap (cold: grown now, warm: reused)
         cold = self.roadmap is None or not self.roadmap.grid.same_as(grid)
         ta = time.perf_counter()
@@ -454,7 +467,7 @@ class CandidateGenerator:
             dense_off = np.cumsum([0] + [len(x) for x in dense]).astype(np.int64)
             kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
         if cfg.grid_seed:
-            seed = self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
+            seed = seed_job.result() if seed_job is not None else self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
             if seed is not None:
                 pc = polyline_cost(seed, grid, rate, phi_f)
                 if escaped:
@@ -503,6 +516,20 @@ class CandidateGenerator:
                         msg="start and goal lie in different free regions", cold=cold, searches=searches)
         return done(PlanStatus.NO_CANDIDATES_IN_BUDGET, (), s_use, g_use, cold=cold, searches=searches,
                     msg=f"no collision-free candidate after {searches} searches in {budget:.3f} s")
+
+
+_POOL: list[ThreadPoolExecutor] = []
+_POOL_LOCK = threading.Lock()
+if hasattr(os, "register_at_fork"):  # a forked child has no worker thread: it starts its own
+    os.register_at_fork(after_in_child=_POOL.clear)
+
+
+def _seed_pool() -> ThreadPoolExecutor:
+    """One worker thread per process for the grid-seed search (``CandidateConfig.grid_seed_thread``)."""
+    with _POOL_LOCK:
+        if not _POOL:
+            _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="encomp-grid-seed"))
+        return _POOL[0]
 
 
 _WARM = [False]

@@ -358,7 +358,7 @@ def penalise_near(nodes, edges, w_pen, path_pts, radius, factor, exempt_a, exemp
             w_pen[e] *= factor
 
 
-@nb.njit(cache=True)
+@nb.njit(cache=True, nogil=True)
 def shortcut(pts, rate, phi, x0, y0, res, window):
     """Greedy shortcutting: from each kept vertex jump to the farthest vertex within
     ``window`` whose straight segment is free and no costlier than the path between."""

@@ -241,3 +241,23 @@ def test_roadmap_search_equals_the_previous_kernel():
                 hv = heuristic_to(nodes, dst, rate)
                 np.testing.assert_array_equal(dijkstra_path_h(indptr, nbr, eid, w, src, dst, hv),
                                               _ref_dijkstra(indptr, nbr, eid, w, src, dst, hv))
+
+
+def test_grid_seed_on_a_worker_thread_gives_the_same_candidates():
+    from planners.candidates import CandidateConfig, CandidateGenerator
+    from planners.costs import CostConfig, inflate_blocked
+    from planners.synthetic import synthetic_field
+
+    for seed in range(3):
+        f = synthetic_field(np.random.default_rng(seed), n=80)
+        blocked = inflate_blocked(f.obstacle, f.grid.resolution_m, CostConfig().robot_radius_m)
+        out = []
+        for threaded in (False, True):
+            gen = CandidateGenerator(CandidateConfig(k=6, roadmap_nodes=300, query_nodes=100, grid_seed_thread=threaded),
+                                     np.random.default_rng(seed))
+            out.append([gen.generate(f.grid, f.phi, blocked, f.start_xy, f.goal_xy) for _ in range(2)])
+        for a, b in zip(*out):
+            assert a.status == b.status and len(a.candidates) == len(b.candidates) > 0
+            for ca, cb in zip(a.candidates, b.candidates):
+                np.testing.assert_array_equal(ca.points_m, cb.points_m)
+                assert ca.cost == cb.cost
