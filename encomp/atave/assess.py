@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from encomp._memo import LastResults
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
@@ -239,6 +240,15 @@ def _any_below(tau, i0, i1, j0, j1, w):
     return False
 
 
+def _nanmedian(a: np.ndarray) -> float:
+    return float(np.nanmedian(a))
+
+
+# the map's median ground (observers on unknown cells): a pass over the map, which changes only
+# when a scan is fused; memoized on its content
+_NANMEDIAN = LastResults(_nanmedian, size=2)
+
+
 def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(), ground_m=None,
                underside_m=None, reuse_sweeps: bool = True) -> ThreatAssessment:
     """τ over the map from belief ``p`` ``(nx, ny)`` (probabilities) and heights ``(nx, ny)``.
@@ -293,7 +303,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
         g = float(gnd[i, j])
         if g != g:  # unknown cell: the module rule (a window's median, else the map's, computed once)
             if med_all is None:
-                med_all = float(np.nanmedian(gnd))
+                med_all = _NANMEDIAN(gnd)
             g = float(observer_ground_m(gnd, np.array([[i, j]]), median_m=med_all)[0])
         if exact:
             _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis,
