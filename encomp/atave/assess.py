@@ -285,8 +285,22 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     global_min = 0.0
     med_all = None
     cache = sweep_cache() if reuse_sweeps and not exact else None
+
+    def observer_ground(i: int, j: int) -> float:
+        nonlocal med_all
+        g = float(gnd[i, j])
+        if g != g:  # unknown cell: the module rule (a window's median, else the map's, computed once)
+            if med_all is None:
+                med_all = _NANMEDIAN(gnd)
+            g = float(observer_ground_m(gnd, np.array([[i, j]]), median_m=med_all)[0])
+        return g
+
     if cache is not None:
         cache.begin(h, gnd, under)
+        # the previous call's vantage points usually come back: sweep those the map change
+        # invalidated two at a time (same arguments as the loop's, so the loop takes them)
+        jobs = [(i, j, g + config.eye_height_m, g) for i, j in cache.previous_cells() for g in [observer_ground(i, j)]]
+        cache.prefetch(h, gnd, uarr, has_under, jobs, config.target_height_m, rc, interp, config.sweep_rays)
     while len(chosen) < config.max_vantage_points:
         c = int(np.argmax(queue))
         i, j = divmod(c, ny)
@@ -300,11 +314,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
             queue[i, j] = -1.0
             continue
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
-        g = float(gnd[i, j])
-        if g != g:  # unknown cell: the module rule (a window's median, else the map's, computed once)
-            if med_all is None:
-                med_all = _NANMEDIAN(gnd)
-            g = float(observer_ground_m(gnd, np.array([[i, j]]), median_m=med_all)[0])
+        g = observer_ground(i, j)
         if exact:
             _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis,
                        interp)
