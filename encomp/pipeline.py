@@ -13,6 +13,7 @@ import numpy as np
 
 from encomp import _validate as V
 from encomp._edt import bounded_sq_edt
+from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
 from encomp._memo import LastResults
 from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, assess
 from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
@@ -144,7 +145,7 @@ def with_cover_attraction(maps: MultiMap, weight: float, near_m: float = 2.0, fa
         return maps
     if not 0 <= near_m < far_m:
         raise InputError(f"with_cover_attraction needs 0 <= near_m < far_m, got near_m={near_m!r}, far_m={far_m!r}")
-    cover = np.nan_to_num(np.asarray(maps["cover"], dtype=np.float64), nan=0.0) >= cover_min
+    cover = nan_to_num(np.asarray(maps["cover"], dtype=np.float64), nan=0.0) >= cover_min
     if not cover.any():
         return maps
     a = _COVER_PENALTY(cover, float(maps.grid.resolution_m), float(near_m), float(far_m))
@@ -195,7 +196,7 @@ def with_predicted_unknown(maps: MultiMap, phi_atave: np.ndarray, floor: float) 
     unknown = np.isnan(phi)
     if not unknown.any():
         return maps
-    pred = np.maximum(floor, np.nan_to_num(phi_atave, nan=1.0))
+    pred = np.maximum(floor, nan_to_num(phi_atave, nan=1.0))
     return maps.with_layers(phi=np.where(unknown, np.clip(pred, 0.0, 1.0), phi))
 
 

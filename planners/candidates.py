@@ -49,6 +49,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
+from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
@@ -334,7 +335,7 @@ class CandidateGenerator:
         if blocked.shape != grid.shape:
             raise GridError(f"blocked has shape {blocked.shape}, grid needs {grid.shape}")
         rate = rate_field(phi, blocked, cfg.cost)
-        phi_f = np.zeros(grid.shape) if phi is None else np.nan_to_num(
+        phi_f = np.zeros(grid.shape) if phi is None else nan_to_num(
             np.asarray(phi, dtype=np.float64), nan=cfg.cost.unknown_phi, posinf=0.0)
         timings: dict[str, float] = {}
 

@@ -40,6 +40,7 @@ from typing import Callable, Protocol, Sequence, runtime_checkable
 
 import numpy as np
 
+from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
 from encomp._validate import check_fields, non_negative
 from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
@@ -215,7 +216,7 @@ def _prepare(maps: MultiMap, start, goal_xy, cost: CostConfig, need_phi: bool) -
     if phi_raw is None:
         phi = np.zeros(maps.grid.shape)
     else:
-        phi = np.nan_to_num(np.asarray(phi_raw, dtype=np.float64), nan=cost.unknown_phi, posinf=0.0)
+        phi = nan_to_num(np.asarray(phi_raw, dtype=np.float64), nan=cost.unknown_phi, posinf=0.0)
     return _Prepared(maps, pose.xy, goal, blocked, phi, rate)
 
 
