@@ -283,6 +283,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     exact = config.method == "exact"
     interp = config.sampling == "linear"
     global_min = 0.0
+    min_cell = -1
     med_all = None
     cache = sweep_cache() if reuse_sweeps and not exact else None
 
@@ -327,7 +328,11 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
         _fold(tau, vis, wc, i0, i1, j0, j1, noisy)
         chosen.append((i, j, wc))
         if not noisy:
-            global_min = float(tau.min())
+            # τ only rises (max-combine): while the cell that held the minimum kept its value the
+            # minimum is unchanged, bit for bit; else one pass finds the new one (and its cell)
+            if min_cell < 0 or tau.flat[min_cell] != global_min:
+                min_cell = int(np.argmin(tau))
+                global_min = float(tau.flat[min_cell])
     if cache is not None:
         cache.end()
     ij = np.array([[a, b] for a, b, _ in chosen], dtype=np.int64).reshape(-1, 2)
