@@ -452,6 +452,33 @@ def cone_envelope(z, rise_per_cell):
 
 
 @nb.njit(cache=True)
+def fused_ground_z(g_sum, g_n, g_min, spread, cone, rise_per_cell, dh0):
+    """Fused ground per cell (NaN unknown): the mean of the ground points, their lowest
+    where they span more than ``spread``; with ``cone``, cells above the slope cone
+    (:func:`cone_envelope` with ``rise_per_cell``) by more than ``dh0`` are unknown."""
+    nx, ny = g_n.shape
+    z = np.full((nx, ny), np.inf)
+    for i in range(nx):
+        for j in range(ny):
+            if g_n[i, j] > 0:
+                m = g_sum[i, j] / g_n[i, j]
+                z[i, j] = g_min[i, j] if m - g_min[i, j] > spread else m
+    out = np.full((nx, ny), np.nan)
+    if cone:
+        ref = cone_envelope(z, rise_per_cell)
+        for i in range(nx):
+            for j in range(ny):
+                if z[i, j] < np.inf and z[i, j] - ref[i, j] <= dh0:
+                    out[i, j] = z[i, j]
+    else:
+        for i in range(nx):
+            for j in range(ny):
+                if z[i, j] < np.inf:
+                    out[i, j] = z[i, j]
+    return out
+
+
+@nb.njit(cache=True)
 def chamfer_fill(values, valid):
     """Fill invalid cells with the value of the (chamfer-)nearest valid cell (two raster passes)."""
     nx, ny = values.shape
@@ -536,7 +563,7 @@ def cluster_reduce(points, hag, labels, m):
 @nb.njit(cache=True)
 def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
                     obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground,
-                    zmin_ng, oz, zmax_up, n_orig):
+                    zmin_ng, oz, zmax_up, n_orig, g_min, step_m, zobs_min):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
     and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
@@ -544,7 +571,9 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
     footprint is stamped instead, see :func:`stamp_discs`). ``zmin_ng``: lowest z of
     the non-ground points above the ground (``inf`` none). When ``oz`` (the sensor's
     z) is finite, ``zmax_up`` gets the highest z of the returns above it and
-    ``n_orig`` counts the returns (see ``CellStats.zmax_up``).
+    ``n_orig`` counts the returns (see ``CellStats.zmax_up``). ``g_min``: lowest z of
+    the ground points (``inf`` none). ``zobs_min``: lowest z of the points more than
+    ``step_m`` and at most ``obst_hi_m`` above the ground (``inf`` none).
     Returns the number of points outside."""
     n_out = 0
     has_oz = np.isfinite(oz)
@@ -567,11 +596,16 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
             if is_ground[k]:
                 g_sum[i, j] += z
                 g_n[i, j] += 1
+                if z < g_min[i, j]:
+                    g_min[i, j] = z
             elif h > 0.0:
                 if z < zmin_ng[i, j]:
                     zmin_ng[i, j] = z
-                if h <= obst_hi_m and h > obst_max[i, j]:
-                    obst_max[i, j] = h
+                if h <= obst_hi_m:
+                    if h > obst_max[i, j]:
+                        obst_max[i, j] = h
+                    if h > step_m and z < zobs_min[i, j]:
+                        zobs_min[i, j] = z
         else:
             n_out += 1
         if band_h[k] <= band_m and not skip_band[k]:

@@ -89,6 +89,20 @@ class GroundConfig:
             from the cell minimum let the canopy's top returns define the ground:
             mixed falsely blocked cells 0.61 → 1.25 %.)
         overhang_az_deg, overhang_min_rise_m: see ``overhang_reach_m``.
+        fused_spread_m: the fused map's ground (``build_layers``): a cell whose ground
+            points, over all fused scans, span more than this takes the lowest of them
+            instead of their mean. Ground labels err upwards only (a canopy's underside
+            taken for ground in a scan that did not see the ground under it), so the
+            lowest is the one seen right. ``inf`` disables. Measured on forest seed 0
+            at 40 s (Navigator): 524 of the 539 cells it changes had a mean more than
+            0.3 m above the true ground.
+        fused_cone: the slope-cone test (``cone_slope_deg``, ``dh0_m``) run again on the
+            fused ground: a cell lying above some fused ground cell by more than
+            ``dh0_m + tan(cone_slope)·distance`` has a wrong ground (unknown in the
+            fused map: its traversability comes from the cells around it). Measured
+            on the same map: it flags 994 cells, every one more than 0.3 m above the
+            true ground; blocked cells more than 1.5 m from any true object footprint
+            1,182 → 846.
     """
 
     cell_m: float = 1.0
@@ -107,8 +121,13 @@ class GroundConfig:
     overhang_reach_m: float = 0.0
     overhang_az_deg: float = 0.2
     overhang_min_rise_m: float = 1.0
+    fused_spread_m: float = 0.3
+    fused_cone: bool = True
 
     def __post_init__(self) -> None:
+        v = self.fused_spread_m
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:  # inf allowed (off)
+            raise ConfigError(f"GroundConfig.fused_spread_m must be > 0 (inf disables), got {v!r}")
         check_fields(self, cell_m=positive, dh0_m=non_negative, max_cell_spread_m=positive, tolerance_m=positive,
                      max_below_m=non_negative, max_extent_m=positive, refine_tolerance_m=positive,
                      sensor_height_m=positive,
@@ -350,6 +369,13 @@ class TraversabilityConfig:
             on the forest route (lowered berm): traversable cells inside a solid 3.7 → 2.4 %,
             falsely blocked free cells 3.39 → 4.48 % (false cover cells, inflated). Only in
             :func:`~encomp.perception.layers.build_layers` (the cover map is needed).
+        obstacle_fused_ground: in the fused map, a cell's body-height obstacle counts only
+            when its lowest obstacle return (``CellStats.zobs_min``) lies at most
+            ``robot_height_m + clearance_m`` above the fused ground
+            (``GroundConfig.fused_spread_m``/``fused_cone``). An obstacle's height is
+            measured per scan against that scan's ground; where a scan took a canopy's
+            underside for ground, the canopy a metre above read as a body-height
+            obstacle. Measured on forest seed 0 at 40 s: phantom blocked cells 846 → 737.
     """
 
     robot_radius_m: float = 0.3
@@ -358,6 +384,7 @@ class TraversabilityConfig:
     step_max_m: float = 0.2
     max_slope_deg: float = 25.0
     cover_blocks: bool = True
+    obstacle_fused_ground: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self, robot_radius_m=non_negative, robot_height_m=positive, clearance_m=non_negative,

@@ -15,10 +15,10 @@ from functools import lru_cache
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.perception._kernels import base_layers, stamp_shelter
+from encomp.perception._kernels import base_layers, fused_ground_z, stamp_shelter
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
 
-__all__ = ["CellStats", "build_layers", "goal_layers", "traversability", "shelter", "disk"]
+__all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk"]
 
 
 @dataclass
@@ -37,6 +37,9 @@ class CellStats:
         zmax_up: highest z of the returns above their scan's sensor height (seen from
             below: the surface above them was not seen), m (``-inf`` none).
         n_orig: returns whose scan's sensor height was known.
+        g_min: lowest z of the ground points, m (``inf`` none).
+        zobs_min: lowest z of the body-height obstacle points (more than ``step_max_m``
+            above their scan's ground), m (``inf`` none).
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -52,6 +55,8 @@ class CellStats:
     zmin_ng: np.ndarray
     zmax_up: np.ndarray
     n_orig: np.ndarray
+    g_min: np.ndarray
+    zobs_min: np.ndarray
     n_outside: int = 0
 
     @classmethod
@@ -59,11 +64,11 @@ class CellStats:
         s = grid.shape
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
                    np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
-                   np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64))
+                   np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, np.inf))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
-                                              "n_band_ground", "zmin_ng", "zmax_up", "n_orig")}
+                                              "n_band_ground", "zmin_ng", "zmax_up", "n_orig", "g_min", "zobs_min")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
@@ -74,6 +79,8 @@ class CellStats:
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
         np.minimum(self.zmin_ng, other.zmin_ng, out=self.zmin_ng)
+        np.minimum(self.g_min, other.g_min, out=self.g_min)
+        np.minimum(self.zobs_min, other.zobs_min, out=self.zobs_min)
         np.maximum(self.zmax_up, other.zmax_up, out=self.zmax_up)
         self.n_outside += other.n_outside
 
@@ -157,12 +164,27 @@ def _goal_cached(grid: GridSpec, xg: float, yg: float):
     return nd, ang
 
 
+def fused_ground(stats: CellStats, config: PerceptionConfig = PerceptionConfig()) -> np.ndarray:
+    """Ground height of the fused map, ``grid.shape``, m; NaN unknown.
+
+    The mean of the ground points per cell, except that a cell whose ground points
+    span more than ``config.ground.fused_spread_m`` takes their lowest, and (with
+    ``config.ground.fused_cone``) a cell above the slope cone of the fused ground
+    around it is unknown. See :class:`~encomp.perception.config.GroundConfig`.
+    """
+    gc = config.ground
+    return fused_ground_z(stats.g_sum, stats.g_n, stats.g_min, float(gc.fused_spread_m),
+                          bool(gc.fused_cone and gc.cone_slope_deg < 90.0),
+                          math.tan(math.radians(min(gc.cone_slope_deg, 89.9))) * stats.grid.resolution_m,
+                          float(gc.dh0_m))
+
+
 def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig(),
                  goal_xy_m=None) -> MultiMap:
     """Map layers from statistics. NaN marks unobserved cells.
 
     Layers: ``height`` (max z), ``cover`` (``n_cover/n_band``; NaN where no
-    point in the cover band), ``shelter``, ``traversable``, ``ground`` (mean ground z),
+    point in the cover band), ``shelter``, ``traversable``, ``ground`` (:func:`fused_ground`),
     ``obstacle`` (m above the ground of the highest body-height obstacle point, i.e. a
     non-ground point up to ``robot_height_m + clearance_m``; 0 where the cell was
     observed without one, NaN unobserved: canopy overhead is not an obstacle, a trunk
@@ -178,14 +200,22 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     grid = stats.grid
     t = config.traversability
     d = grid.resolution_m
+    gz = fused_ground(stats, config)
+    known = np.isfinite(gz)
+    obst = stats.obst_max
+    if t.obstacle_fused_ground:
+        # an obstacle measured against a scan's wrong (canopy) ground: its lowest
+        # return lies above the body over the fused ground
+        with np.errstate(invalid="ignore"):
+            obst = np.where(known & (stats.zobs_min - gz > t.robot_height_m + t.clearance_m), -np.inf, obst)
     height, cover, ground, trav = base_layers(
-        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max, d,
+        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, np.where(known, gz, 0.0), known.astype(np.int64), obst, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
         _inflation(t.robot_radius_m, d), stats.n_band_ground,
         1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight),
         float(config.shelter_cover_min) if t.cover_blocks else 2.0)
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
-    obstacle = np.where(np.isfinite(stats.obst_max), stats.obst_max, np.where(stats.n_all > 0, 0.0, np.nan))
+    obstacle = np.where(np.isfinite(obst), obst, np.where(stats.n_all > 0, 0.0, np.nan))
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
               "obstacle": obstacle, "count": stats.n_all.astype(np.float64),
               "underside": np.where(np.isfinite(stats.zmin_ng), stats.zmin_ng, np.nan),

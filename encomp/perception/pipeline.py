@@ -202,7 +202,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max,
         cols.point_mask, stats.n_band_ground, stats.zmin_ng,
-        float(origin_z_m) if origin_z_m is not None else np.nan, stats.zmax_up, stats.n_orig)
+        float(origin_z_m) if origin_z_m is not None else np.nan, stats.zmax_up, stats.n_orig, stats.g_min,
+        float(t.step_max_m), stats.zobs_min)
     if len(cols.radius_m):
         d = grid.resolution_m
         # Spread a column's points over its disc's cells so it weighs like its points.
