@@ -36,7 +36,7 @@ from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 from encomp.pipeline import (default_critic, planner_config_for, supervised_command, threat_layers,
-                             with_cover_attraction, with_predicted_unknown)
+                             with_cover_attraction, with_geofence, with_predicted_unknown)
 
 __all__ = ["NavigatorConfig", "Navigator"]
 
@@ -79,6 +79,9 @@ class NavigatorConfig:
     #: ``max(unknown_phi_floor, φ)`` (:func:`~encomp.pipeline.with_predicted_unknown`)
     predict_unknown: bool = True
     unknown_phi_floor: float = 0.2
+    #: cells outside the mission's area (``MissionContext.bounds_m``) are not traversable
+    #: (:func:`~encomp.pipeline.with_geofence`): unseen, they looked hidden and free
+    geofence: bool = True
     #: keep the tracked path unless a new plan is cheaper by this fraction (replan hysteresis)
     switch_margin: float = 0.1
     #: ... and drop it when the robot is farther than this from it, m
@@ -336,6 +339,8 @@ class Navigator:
         if cached is not None and cached[0][0] is key[0] and cached[0][1:] == key[1:]:
             return cached[1]
         maps = self.fused.to_multimap(tuple(self.goal))
+        if self.config.geofence and self.ctx.bounds_m is not None:
+            maps = with_geofence(maps, self.ctx.bounds_m)
         self._maps_cache = (key, maps)
         return maps
 

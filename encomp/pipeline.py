@@ -22,7 +22,7 @@ from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "default_critic", "threat_layers", "with_predicted_unknown", "control_inputs", "supervised_command", "planner_config_for",
+__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "default_critic", "threat_layers", "with_predicted_unknown", "with_geofence", "control_inputs", "supervised_command", "planner_config_for",
            "with_cover_attraction"]
 
 
@@ -197,6 +197,28 @@ def with_predicted_unknown(maps: MultiMap, phi_atave: np.ndarray, floor: float) 
         return maps
     pred = np.maximum(floor, np.nan_to_num(phi_atave, nan=1.0))
     return maps.with_layers(phi=np.where(unknown, np.clip(pred, 0.0, 1.0), phi))
+
+
+def with_geofence(maps: MultiMap, bounds_m) -> MultiMap:
+    """Cells whose centres lie outside the operating area are not traversable.
+
+    ``bounds_m``: ``(x_min, y_min, x_max, y_max)``, world frame, m (the mission's area,
+    ``MissionContext.bounds_m``). Beyond it the LiDAR sees nothing, so those cells stay
+    unknown, and where ATAVE predicts them hidden a route along the outside of the area
+    is cheap (measured: forest seeds 5 and 6 drove along the world's southern edge, at
+    y ≈ 0, until the time limit). The edge is not inflated: the robot's centre may come
+    up to it. Other layers are unchanged.
+    """
+    b = np.asarray(bounds_m, dtype=np.float64).ravel()
+    if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= b[0] or b[3] <= b[1]:
+        raise InputError(f"bounds_m must be finite (x_min, y_min, x_max, y_max) with x_min < x_max and "
+                         f"y_min < y_max, got {bounds_m!r}")
+    X, Y = maps.grid.cell_centers()
+    out = (X < b[0]) | (X > b[2]) | (Y < b[1]) | (Y > b[3])
+    if not out.any():
+        return maps
+    trav = np.asarray(maps["traversable"], dtype=np.float64)
+    return maps.with_layers(traversable=np.where(out, 0.0, trav))
 
 
 def planner_config_for(unknown_phi: float, base=None):

@@ -173,3 +173,21 @@ def test_planning_goal_is_clamped_into_the_map_window(urban):
     np.testing.assert_allclose(nav._goal_in(g), [77.5, 58.0])
     nav.goal = np.array([10.0, 20.0])  # inside: unchanged
     np.testing.assert_allclose(nav._goal_in(g), [10.0, 20.0])
+
+
+@pytest.mark.parametrize("geofence", [True, False])
+def test_cells_outside_the_mission_area_are_not_traversable(urban, geofence):
+    nav = Navigator(planner="phi-grid", geofence=geofence)
+    sim = Simulator(urban, seed=0)
+    nav.reset(MissionContext.from_scenario(urban, sim.config.dt_s, 0))
+    drive(nav, sim, 2)
+    m = nav._fused_maps()
+    X, Y = m.grid.cell_centers()
+    x0, y0, x1, y1 = urban.bounds_m
+    out = (X < x0) | (X > x1) | (Y < y0) | (Y > y1)
+    assert out.any() and (~out).any()
+    t = m["traversable"]
+    if geofence:
+        assert np.all(t[out] == 0.0)
+    else:
+        assert np.isnan(t[out]).any()  # nothing seen out there: unknown

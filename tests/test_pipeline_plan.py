@@ -157,3 +157,22 @@ def test_predicted_unknown_rejects_a_phi_of_another_shape():
     m = MultiMap(g, {"phi": np.full(g.shape, np.nan)})
     with pytest.raises(InputError, match="phi_atave"):
         with_predicted_unknown(m, np.zeros((3, 4)), floor=0.2)
+
+
+def test_geofence_blocks_cells_outside_the_mission_area_only():
+    from encomp.pipeline import with_geofence
+
+    g = GridSpec(-2.0, -2.0, 1.0, (6, 6))  # cell centres -1.5 .. 3.5
+    trav = np.full(g.shape, np.nan)  # never observed
+    trav[3, 3] = 0.0
+    m = MultiMap(g, {"traversable": trav, "height": np.zeros(g.shape)})
+    out = with_geofence(m, (0.0, 0.0, 3.0, 3.0))
+    t = out["traversable"]
+    assert np.all(t[:2, :] == 0.0) and np.all(t[:, :2] == 0.0) and np.all(t[5, :] == 0.0) and np.all(t[:, 5] == 0.0)
+    inside = t[2:5, 2:5]
+    assert inside[1, 1] == 0.0 and np.isnan(np.delete(inside.ravel(), 4)).all()  # inside unchanged
+    np.testing.assert_array_equal(out["height"], m["height"])
+    assert with_geofence(m, (-10.0, -10.0, 10.0, 10.0)) is m  # all inside: the same maps
+    for bad in ((0.0, 0.0, 3.0), (0.0, 0.0, -1.0, 3.0), (0.0, np.nan, 3.0, 3.0)):
+        with pytest.raises(InputError, match="bounds_m"):
+            with_geofence(m, bad)

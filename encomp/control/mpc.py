@@ -262,7 +262,7 @@ class MpcController:
             self._fallback = _build(config, "ipopt")[0]
         self._warm: _Warm | None = None
         self._s_progress = 0.0
-        self._path_id: int | None = None
+        self._path_xy: np.ndarray | None = None  # waypoints the progress refers to
         self.n_solves = 0
         self.n_fallbacks = 0
 
@@ -270,20 +270,21 @@ class MpcController:
         """Forget the warm start and path progress (new path or teleport)."""
         self._warm = None
         self._s_progress = 0.0
-        self._path_id = None
+        self._path_xy = None
 
     # -- reference --------------------------------------------------------------------
     def reference(self, path: ReferencePath, pose: np.ndarray, v_cap: float) -> tuple[np.ndarray, np.ndarray]:
         """``(N+1, 3)`` reference poses and ``(N,)`` reference speeds from the robot's projection on.
 
-        Progress is monotone along the path (no jumping back across loops); the
-        reference heading is unwrapped around the robot's heading; speeds ramp
+        Progress is monotone along the path (no jumping back across loops) and is kept
+        while the path's waypoints stay the same (the same path rebuilt as a new
+        :class:`ReferencePath` each cycle continues where it was); the reference heading is unwrapped around the robot's heading; speeds ramp
         to zero at the path end under the deceleration limit.
         """
         cfg = self.config
         N, dt = cfg.horizon_steps, cfg.dt_s
-        if self._path_id != id(path):
-            self._path_id = id(path)
+        if self._path_xy is None or self._path_xy.shape != path.xy.shape or not np.array_equal(self._path_xy, path.xy):
+            self._path_xy = path.xy.copy()
             self._s_progress = 0.0
         # search a window ahead of the last progress point
         s0 = path.project(pose[:2], s_min=self._s_progress, s_max=self._s_progress + 5.0 + 2 * v_cap * cfg.horizon_s)

@@ -95,3 +95,20 @@ def test_obstacle_clearance_keeps_robot_off_a_post_beside_the_path(supervisor):
         x = unicycle_step(x, v, w, 0.1)
         dmin = min(dmin, float(np.hypot(*(x[:2] - post[0]))))
     assert dmin > 0.4
+
+
+def test_progress_carries_over_a_rebuilt_path_and_resets_on_a_new_one():
+    # a U-turn: near the start, the return leg passes 1 m from the outgoing leg
+    wp = np.array([[0.0, 0.0], [10.0, 0.0], [10.0, 1.0], [0.0, 1.0]])
+    mpc = MpcController(MpcConfig())
+    path = ReferencePath(wp)
+    mpc.reference(path, np.array([4.0, 0.0, 0.0]), 1.0)
+    ref, _ = mpc.reference(path, np.array([10.0, 0.5, np.pi / 2]), 1.0)
+    assert ref[0] == pytest.approx([10.0, 0.5, np.pi / 2])
+    # the same waypoints as a new object (the supervisor rebuilds it each cycle): the robot
+    # at (6, 0.9) is on the return leg, not back on the outgoing one 0.9 m away
+    ref, _ = mpc.reference(ReferencePath(wp.copy()), np.array([6.0, 0.9, np.pi]), 1.0)
+    assert ref[0, :2] == pytest.approx([6.0, 1.0])
+    # a different path starts from its own projection
+    ref, _ = mpc.reference(ReferencePath(wp + [0.0, 0.01]), np.array([6.0, 0.9, np.pi]), 1.0)
+    assert ref[0, :2] == pytest.approx([6.0, 0.01])
