@@ -227,11 +227,25 @@ class CandidateGenerator:
         onto the thin safe strips the milestones missed."""
         cfg = self.config.cost
         mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
-        r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), pts[0], pts[-1], grid=grid,
-                         free_mask=mask & free, length_weight=cfg.length_weight, snap=False)
+        # the search on the corridor's bounding box only, start and goal as cells: the same free
+        # cells, costs, heuristic minimum and neighbour order as on the whole grid (so the same
+        # path, cell for cell), without whole-grid passes
+        rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+        sc, gc = grid.world_to_cell(pts[0]), grid.world_to_cell(pts[-1])
+        if not len(rows):
+            return pts
+        i0, i1, j0, j1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+        if not (i0 <= sc[0] < i1 and j0 <= sc[1] < j1 and i0 <= gc[0] < i1 and j0 <= gc[1] < j1):
+            return pts  # start or goal off the corridor: not free (the whole-grid search fails too)
+        sub = (slice(i0, i1), slice(j0, j1))
+        fr = free[sub]
+        r = grid_optimal(np.where(fr, (rate[sub] - cfg.length_weight), np.inf), (sc[0] - i0, sc[1] - j0),
+                         (gc[0] - i0, gc[1] - j0), free_mask=mask[sub] & fr, length_weight=cfg.length_weight,
+                         snap=False)
         if not r.ok:
             return pts
-        q = np.vstack([pts[0], r.points_m[1:-1], pts[-1]]) if len(r.points_m) > 2 else pts
+        pm = grid.cell_to_world(r.cells + np.array([i0, j0]))
+        q = np.vstack([pts[0], pm[1:-1], pts[-1]]) if len(pm) > 2 else pts
         q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
                      self.config.shortcut_window)
         if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:

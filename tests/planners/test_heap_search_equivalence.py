@@ -261,3 +261,51 @@ def test_grid_seed_on_a_worker_thread_gives_the_same_candidates():
             for ca, cb in zip(a.candidates, b.candidates):
                 np.testing.assert_array_equal(ca.points_m, cb.points_m)
                 assert ca.cost == cb.cost
+
+
+def _corridor_reference(gen, pts, grid, rate, phi, free, radius_m):
+    """CandidateGenerator._corridor as first written: the search on the whole grid."""
+    from planners.costs import polyline_cost
+    from planners.grid_optimal import grid_optimal
+    from planners.roadmap import corridor_mask, shortcut
+
+    cfg = gen.config.cost
+    mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
+    r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), pts[0], pts[-1], grid=grid,
+                     free_mask=mask & free, length_weight=cfg.length_weight, snap=False)
+    if not r.ok:
+        return pts
+    q = np.vstack([pts[0], r.points_m[1:-1], pts[-1]]) if len(r.points_m) > 2 else pts
+    q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
+                 gen.config.shortcut_window)
+    if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
+        return q
+    return pts
+
+
+def test_corridor_search_on_its_bounding_box_equals_the_whole_grid_search():
+    from planners.candidates import CandidateConfig, CandidateGenerator
+    from planners.costs import CostConfig, inflate_blocked, rate_field
+    from planners.synthetic import synthetic_field
+
+    n_improved = 0
+    for seed in range(4):
+        rng = np.random.default_rng(seed)
+        f = synthetic_field(rng, n=90)
+        cc = CostConfig()
+        blocked = inflate_blocked(f.obstacle, f.grid.resolution_m, cc.robot_radius_m)
+        rate = rate_field(f.phi, blocked, cc)
+        free = np.isfinite(rate)
+        gen = CandidateGenerator(CandidateConfig(k=4, roadmap_nodes=200))
+        for _ in range(6):
+            m = int(rng.integers(2, 6))
+            pts = np.vstack([f.start_xy, rng.uniform(2.0, 43.0, (m - 2, 2)), f.goal_xy]) if m > 2 else \
+                np.vstack([f.start_xy, f.goal_xy])
+            if rng.random() < 0.3:  # a corridor that leaves the start outside, or a start in an obstacle
+                pts[0] = rng.uniform(0.0, 45.0, 2)
+            for radius in (1.0, 4.0, 8.0):
+                got = gen._corridor(pts, f.grid, rate, f.phi, free, radius)
+                want = _corridor_reference(gen, pts, f.grid, rate, f.phi, free, radius)
+                np.testing.assert_array_equal(got, want)
+                n_improved += got is not pts
+    assert n_improved > 10  # the corridor search did replace paths (the test is not vacuous)
