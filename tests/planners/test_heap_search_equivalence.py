@@ -253,7 +253,8 @@ def test_grid_seed_on_a_worker_thread_gives_the_same_candidates():
         blocked = inflate_blocked(f.obstacle, f.grid.resolution_m, CostConfig().robot_radius_m)
         out = []
         for threaded in (False, True):
-            gen = CandidateGenerator(CandidateConfig(k=6, roadmap_nodes=300, query_nodes=100, grid_seed_thread=threaded),
+            gen = CandidateGenerator(CandidateConfig(k=6, roadmap_nodes=300, query_nodes=100, grid_seed_thread=threaded,
+                                                     time_budget_s=1e9),  # no wall-clock cut
                                      np.random.default_rng(seed))
             out.append([gen.generate(f.grid, f.phi, blocked, f.start_xy, f.goal_xy) for _ in range(2)])
         for a, b in zip(*out):
