@@ -55,7 +55,7 @@ from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, edge_costs_reusing, polyline_cost, rate_field
-from planners.grid_optimal import grid_optimal, nearest_free_cell
+from planners.grid_optimal import grid_optimal, grid_optimal_start, nearest_free_cell
 from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
                               any_hausdorff_below, dilate_square, heuristic_to,
                               corridor_mask, penalise_near, refine, shortcut)
@@ -253,12 +253,20 @@ class CandidateGenerator:
         return pts
 
     def _grid_seed(self, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
-                   start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
+                   start: np.ndarray, goal: np.ndarray, executor=None):
         """The whole grid's optimal path from ``start`` to ``goal`` (free cells), shortcut on
-        the true cost; None when there is none or it is not collision-free."""
+        the true cost; None when there is none or it is not collision-free. With ``executor``
+        the search kernel runs there: a callable returning that path is returned instead."""
         cfg = self.config.cost
-        r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), start, goal, grid=grid,
-                         free_mask=free, length_weight=cfg.length_weight, snap=False)
+        args = (np.where(free, (rate - cfg.length_weight), np.inf), start, goal)
+        kw = dict(grid=grid, free_mask=free, length_weight=cfg.length_weight, snap=False)
+        if executor is not None:
+            pending = grid_optimal_start(executor, *args, **kw)
+            return lambda: self._grid_seed_path(pending.result(), grid, rate, phi, start, goal)
+        return self._grid_seed_path(grid_optimal(*args, **kw), grid, rate, phi, start, goal)
+
+    def _grid_seed_path(self, r, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, start: np.ndarray,
+                        goal: np.ndarray) -> np.ndarray | None:
         if not r.ok or len(r.points_m) < 2:
             return None
         q = np.vstack([start, r.points_m[1:-1], goal]) if len(r.points_m) > 2 else np.vstack([start, goal])
@@ -382,7 +390,9 @@ class CandidateGenerator:
         # the whole-grid search needs only this call's field: start it now beside the roadmap work
         seed_job = None
         if cfg.grid_seed and cfg.grid_seed_thread and (os.cpu_count() or 1) > 1:
-            seed_job = _seed_pool().submit(self._grid_seed, grid, rate, phi_f, free, s_use, g_use)
+            # set-up here, only the (GIL-free) search kernel on the worker: the two threads do not
+            # contend for the GIL
+            seed_job = self._grid_seed(grid, rate, phi_f, free, s_use, g_use, executor=_seed_pool())
 
         # 1. roadmap (cold: grown now, warm: reused)
         cold = self.roadmap is None or not self.roadmap.grid.same_as(grid)
@@ -482,7 +492,7 @@ class CandidateGenerator:
             dense_off = np.cumsum([0] + [len(x) for x in dense]).astype(np.int64)
             kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
         if cfg.grid_seed:
-            seed = seed_job.result() if seed_job is not None else self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
+            seed = seed_job() if seed_job is not None else self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
             if seed is not None:
                 pc = polyline_cost(seed, grid, rate, phi_f)
                 if escaped:

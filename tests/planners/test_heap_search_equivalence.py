@@ -310,3 +310,26 @@ def test_corridor_search_on_its_bounding_box_equals_the_whole_grid_search():
                 np.testing.assert_array_equal(got, want)
                 n_improved += got is not pts
     assert n_improved > 10  # the corridor search did replace paths (the test is not vacuous)
+
+
+def test_grid_optimal_start_equals_grid_optimal():
+    from concurrent.futures import ThreadPoolExecutor
+
+    from encomp.errors import InputError
+    from planners.grid_optimal import grid_optimal, grid_optimal_start
+
+    rng = np.random.default_rng(11)
+    with ThreadPoolExecutor(1) as ex:
+        for _ in range(30):
+            nx, ny = (int(x) for x in rng.integers(2, 30, 2))
+            free, c = _field(rng, nx, ny)
+            c = np.where(free, c, np.inf)
+            s, g = (int(rng.integers(0, nx)), int(rng.integers(0, ny))), (int(rng.integers(0, nx)), int(rng.integers(0, ny)))
+            kw = dict(snap=bool(rng.random() < 0.5))
+            a = grid_optimal(c, s, g, **kw)
+            b = grid_optimal_start(ex, c, s, g, **kw).result()
+            assert a.status == b.status and a.expanded == b.expanded
+            assert a.cost == b.cost or (math.isinf(a.cost) and math.isinf(b.cost))
+            np.testing.assert_array_equal(a.cells, b.cells)
+        with pytest.raises(InputError):
+            grid_optimal_start(ex, -np.ones((3, 3)), (0, 0), (2, 2))
