@@ -419,12 +419,29 @@ def _check_height(height_m, grid: GridSpec, name: str = "height_m") -> np.ndarra
     h = np.asarray(height_m, dtype=np.float64)
     if h.shape != grid.shape:
         raise GridError(f"{name} has shape {h.shape}, grid needs {grid.shape}")
-    if np.isinf(h).any():
+    h = np.ascontiguousarray(h)
+    has_inf, all_nan = _inf_nan_scan(h.reshape(-1))  # one pass for both checks
+    if has_inf:
         i, j = np.argwhere(np.isinf(h))[0]
         raise InputError(f"{name} must be finite or NaN (unknown), got {h[i, j]} at cell ({i}, {j})")
-    if np.isnan(h).all():
+    if all_nan:
         raise InputError(f"{name} is NaN (unknown) everywhere: no ground to stand on")
-    return np.ascontiguousarray(h)
+    return h
+
+
+@nb.njit(cache=True)
+def _inf_nan_scan(a):
+    """``(any ±inf, all NaN)`` of a flat float64 array (``all`` of an empty array is True)."""
+    has_inf = False
+    all_nan = True
+    for k in range(a.shape[0]):
+        v = a[k]
+        if v == v:
+            all_nan = False
+            if v == np.inf or v == -np.inf:
+                has_inf = True
+                break
+    return has_inf, all_nan and not has_inf
 
 
 def _check_scalar(name: str, value, *, positive: bool = False, non_negative: bool = False) -> float:
@@ -480,7 +497,7 @@ def _check_underside(underside_m, ground_m, grid: GridSpec) -> np.ndarray | None
     u = np.asarray(underside_m, dtype=np.float64)
     if u.shape != grid.shape:
         raise GridError(f"underside_m has shape {u.shape}, grid needs {grid.shape}")
-    if np.isinf(u).any():
+    if _inf_nan_scan(np.ascontiguousarray(u).reshape(-1))[0]:
         i, j = np.argwhere(np.isinf(u))[0]
         raise InputError(f"underside_m must be finite or NaN (solid column), got {u[i, j]} at cell ({i}, {j})")
     return u

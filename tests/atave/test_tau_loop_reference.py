@@ -98,3 +98,24 @@ def test_the_minimum_rises_when_its_cell_is_seen_and_the_loop_stops_on_it():
     got = _check(h, gnd, under, grid, p, cfg)
     assert got.tau.min() > 0  # the minimum left 0 with the second vantage point ...
     assert got.vantage.n_considered == 2 and got.vantage.n_skipped == 0  # ... and the loop stopped on it
+
+
+def test_one_pass_layer_checks_name_the_bad_cell():
+    from encomp.errors import InputError
+
+    n = 12
+    grid = GridSpec(0.0, 0.0, 0.5, (n, n))
+    h = np.zeros((n, n))
+    p = np.zeros((n, n))
+    p[3, 3] = 0.5
+    bad = h.copy()
+    bad[4, 7] = -np.inf
+    with pytest.raises(InputError, match=r"height_m must be finite or NaN.*\(4, 7\)"):
+        A.threat_tau(bad, grid, p)
+    under = np.full((n, n), np.nan)
+    under[2, 9] = np.inf
+    with pytest.raises(InputError, match=r"underside_m must be finite or NaN.*\(2, 9\)"):
+        A.threat_tau(h, grid, p, ground_m=h, underside_m=under)
+    g = np.full((n, n), np.nan)
+    with pytest.raises(InputError, match="ground_m is NaN .*everywhere"):
+        A.threat_tau(h, grid, p, ground_m=g)
