@@ -6,10 +6,12 @@ pass bounded to ``R`` cells gives exactly in a fraction of that.
 """
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
 
-__all__ = ["bounded_sq_edt"]
+__all__ = ["bounded_sq_edt", "clipped_ramp"]
 
 
 @nb.njit(cache=True)
@@ -93,4 +95,26 @@ def bounded_sq_edt(mask, R):
             col[i] = d if d <= R2 else big
         for i in range(nx):
             out[i, j] = col[i]
+    return out
+
+
+@nb.njit(cache=True)
+def clipped_ramp(d2, R, resolution_m, near_m, far_m):
+    """``clip((√d2·res − near) / (far − near), 0, 1)`` with ``+inf`` distance where
+    ``d2 > R²`` (:func:`bounded_sq_edt`'s "farther" cells), ``(nx, ny)`` float64 in one pass:
+    bit for bit the numpy expression (IEEE square root; the clip sees no NaN or −0 here)."""
+    nx, ny = d2.shape
+    out = np.empty((nx, ny))
+    R2 = R * R
+    span = far_m - near_m
+    for i in range(nx):
+        for j in range(ny):
+            q = d2[i, j]
+            d = math.inf if q > R2 else math.sqrt(float(q)) * resolution_m
+            x = (d - near_m) / span
+            if x < 0.0:
+                x = 0.0
+            elif x > 1.0:
+                x = 1.0
+            out[i, j] = x
     return out

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from encomp import _validate as V
-from encomp._edt import bounded_sq_edt
+from encomp._edt import bounded_sq_edt, clipped_ramp
 from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
 from encomp._memo import LastResults
 from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, assess
@@ -157,9 +157,8 @@ def _cover_penalty(cover: np.ndarray, resolution_m: float, near_m: float, far_m:
     reach = int(math.ceil(far_m / resolution_m)) + 1  # beyond it the penalty is 1 whatever the distance
     if reach <= 32:
         # exact squared distances up to ``reach`` cells (encomp._edt), the root taken as the EDT does
-        d2 = bounded_sq_edt(cover, reach)
-        d_m = np.sqrt(d2.astype(np.float64)) * resolution_m
-        d_m[d2 > reach * reach] = np.inf
+        # (one pass: clip((sqrt(d2)·res - near) / (far - near), 0, 1), inf beyond reach)
+        return clipped_ramp(bounded_sq_edt(cover, reach), reach, resolution_m, near_m, far_m)
     else:
         from scipy import ndimage
 

@@ -35,3 +35,21 @@ def test_cover_penalty_equals_the_edt_formula_bit_for_bit():
         want = np.clip((ndimage.distance_transform_edt(~m) * res - near) / (far - near), 0.0, 1.0)
         got = _cover_penalty(m, res, near, far)
         assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
+
+
+def test_clipped_ramp_equals_the_numpy_expression_bitwise():
+    from encomp._edt import bounded_sq_edt, clipped_ramp
+
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        mask = rng.random(tuple(int(x) for x in rng.integers(1, 50, 2))) < rng.choice([0.0, 0.01, 0.1])
+        res = float(rng.choice([0.25, 0.5, 1.0]))
+        near, far = sorted(rng.uniform(0.0, 4.0, 2))
+        far += 0.1
+        reach = int(np.ceil(far / res)) + 1
+        d2 = bounded_sq_edt(mask, reach)
+        d_m = np.sqrt(d2.astype(np.float64)) * res
+        d_m[d2 > reach * reach] = np.inf
+        want = np.clip((d_m - near) / (far - near), 0.0, 1.0)
+        got = clipped_ramp(d2, reach, res, near, far)
+        np.testing.assert_array_equal(got.view(np.uint64), want.view(np.uint64))
