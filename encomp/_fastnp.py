@@ -10,7 +10,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-__all__ = ["nan_to_num"]
+__all__ = ["nan_to_num", "nanmedian"]
 
 _F64_MAX = float(np.finfo(np.float64).max)
 
@@ -44,3 +44,32 @@ def nan_to_num(a, nan: float = 0.0, posinf: float | None = None, neginf: float |
         _n2n(a.T.reshape(-1), out.T.reshape(-1), float(nan), pos, neg)
         return out
     return np.nan_to_num(a, nan=nan, posinf=posinf, neginf=neginf)
+
+
+@nb.njit(cache=True)
+def _finite_median(a):
+    """(median of the non-NaN values of flat ``a``, their count): numba's median takes the
+    same order statistics as numpy's and averages the two middle ones the same way (numpy's
+    mean adds them to 0.0 first, which only changes the sign of a zero)."""
+    buf = np.empty(a.shape[0])
+    n = 0
+    for k in range(a.shape[0]):
+        v = a[k]
+        if v == v:
+            buf[n] = v
+            n += 1
+    if n == 0:
+        return np.nan, 0
+    return np.median(buf[:n]), n
+
+
+def nanmedian(a) -> float:
+    """``float(np.nanmedian(a))`` over all elements of a float64 array (one pass to drop the
+    NaN, a selection for the middle); other inputs, all-NaN ones and a zero median (whose
+    sign numpy's averaging decides) go to numpy."""
+    if not (isinstance(a, np.ndarray) and type(a) is np.ndarray and a.dtype == np.float64 and a.size):
+        return float(np.nanmedian(a))
+    m, n = _finite_median(np.ascontiguousarray(a).reshape(-1))
+    if n == 0 or m == 0.0:
+        return float(np.nanmedian(a))
+    return float(m)

@@ -48,6 +48,7 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from encomp._fastnp import nanmedian
 from encomp._memo import LastResults
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
@@ -241,7 +242,7 @@ def _any_below(tau, i0, i1, j0, j1, w):
 
 
 def _nanmedian(a: np.ndarray) -> float:
-    return float(np.nanmedian(a))
+    return nanmedian(a)  # float(np.nanmedian(a)), bit for bit (encomp._fastnp)
 
 
 # the map's median ground (observers on unknown cells): a pass over the map, which changes only

@@ -28,3 +28,25 @@ def test_other_dtypes_go_to_numpy():
     a = np.array([np.nan, 1.0, np.inf], dtype=np.float32)
     np.testing.assert_array_equal(nan_to_num(a, nan=2.0), np.nan_to_num(a, nan=2.0))
     assert nan_to_num(a).dtype == np.float32
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_nanmedian_equals_numpy_bitwise(seed):
+    from encomp._fastnp import nanmedian
+
+    rng = np.random.default_rng(seed)
+    for _ in range(300):
+        shape = tuple(int(x) for x in rng.integers(1, 40, int(rng.integers(1, 3))))
+        a = rng.normal(size=shape) * rng.choice([1.0, 1e-3, 1e6])
+        if rng.random() < 0.3:
+            a = np.round(a, 1)  # ties
+        if rng.random() < 0.2:
+            a[rng.random(shape) < 0.5] = rng.choice([0.0, -0.0])  # signed zeros
+        if rng.random() < 0.1:
+            a[rng.random(shape) < 0.1] = rng.choice([np.inf, -np.inf])
+        a[rng.random(shape) < rng.choice([0.0, 0.5, 0.97])] = np.nan
+        if not np.isfinite(a).any():
+            continue
+        want = float(np.nanmedian(a))
+        assert np.float64(nanmedian(a)).view(np.uint64) == np.float64(want).view(np.uint64)
+    assert np.isnan(np.nanmedian(np.array([np.nan]))) and np.isnan(nanmedian(np.array([1.0, np.nan])[1:]))
