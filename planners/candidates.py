@@ -545,8 +545,16 @@ class CandidateGenerator:
 
 _POOL: list[ThreadPoolExecutor] = []
 _POOL_LOCK = threading.Lock()
-if hasattr(os, "register_at_fork"):  # a forked child has no worker thread: it starts its own
-    os.register_at_fork(after_in_child=_POOL.clear)
+
+
+def _after_fork_in_child() -> None:
+    global _POOL_LOCK  # a forked child has no worker thread (and maybe a lock held at the fork): start afresh
+    _POOL_LOCK = threading.Lock()
+    _POOL.clear()
+
+
+if hasattr(os, "register_at_fork"):
+    os.register_at_fork(after_in_child=_after_fork_in_child)
 
 
 def _seed_pool() -> ThreadPoolExecutor:
