@@ -67,6 +67,7 @@ class DriveResult:
     online: np.ndarray     #: (N+1, 3) online estimates
     update_ms: np.ndarray
     sigma_xy_m: np.ndarray  #: (N+1,) online sqrt max position variance
+    pos_var_m2: np.ndarray | None = None  #: (N+1,) online trace of the xy covariance (0 at the start), m²
     dropout_peak_m: float = float("nan")
     error_before_m: float = float("nan")
     recovery_s: float = float("nan")
@@ -279,6 +280,70 @@ def mask_gps(drive: Drive, outages_s: tuple[tuple[float, float], ...]) -> Drive:
     return Drive(drive.t_s, drive.truth, drive.odom, drive.gps_k[keep], drive.gps_xy[keep])
 
 
+def batch_smooth(drive: Drive, config: LocalizerConfig | None = None, initial: np.ndarray | None = None,
+                 relative: np.ndarray | None = None,
+                 relative_sigmas: tuple[float, float, float] = SCAN_MATCH_SIGMAS,
+                 init_sigmas: tuple[float, float, float] = (0.5, 0.5, 0.05)) -> np.ndarray:
+    """Full-batch (offline) smoothing of a whole drive: ``(N+1, 3)`` poses.
+
+    The same factors and noise models as :class:`~encomp.localization.Localizer`
+    with ``config`` (prior on the first pose with ``init_sigmas`` as
+    :func:`run_gps_drive` uses, calibrated odometry with one calibration variable
+    per ``calibration_segment_s`` joined by the random walk, GPS
+    ``PoseTranslationPrior2D`` with the configured robust kernel at width
+    ``gps_kernel_k``, the optional relative-pose rows) in one graph, solved by
+    Levenberg-Marquardt from ``initial`` (e.g. the online estimates; default: dead
+    reckoning). The "final estimate" of the drive that no online or fixed-lag
+    estimate can beat on average: what evo would score for an offline SLAM run.
+    No gate: meant for drives without gross GPS outliers.
+    """
+    import gtsam
+
+    from encomp.localization.isam import _calibrated_odometry_error, _robust
+
+    cfg = config or LocalizerConfig()
+    n = len(drive.odom)
+    X = lambda k: gtsam.symbol("x", k)  # noqa: E731
+    Q = lambda j: gtsam.symbol("q", j)  # noqa: E731
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    if initial is None:
+        initial = np.empty((n + 1, 3))
+        initial[0] = drive.truth[0]
+        for k in range(n):
+            p = gtsam.Pose2(*initial[k]).compose(gtsam.Pose2(*drive.odom[k]))
+            initial[k + 1] = (p.x(), p.y(), p.theta())
+    for k in range(n + 1):
+        values.insert(X(k), gtsam.Pose2(*np.asarray(initial[k], dtype=float)))
+    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(*drive.truth[0]), gtsam.noiseModel.Diagonal.Sigmas(
+        np.array(init_sigmas, dtype=float))))
+    odom_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.odom_sigmas, dtype=float))
+    t = drive.t_s
+    seg = np.floor((t - t[0]) / cfg.calibration_segment_s).astype(int)
+    if cfg.estimate_odom_calibration:
+        walk = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.calibration_walk_sigmas, dtype=float)
+                                                * math.sqrt(cfg.calibration_segment_s))
+        graph.add(gtsam.PriorFactorVector(Q(0), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
+            np.array(cfg.calibration_prior_sigmas, dtype=float))))
+        values.insert(Q(0), np.zeros(3))
+        for j in range(1, int(seg[-1]) + 1):
+            graph.add(gtsam.BetweenFactorVector(Q(j - 1), Q(j), np.zeros(3), walk))
+            values.insert(Q(j), np.zeros(3))
+    for k in range(n):
+        if cfg.estimate_odom_calibration:
+            graph.add(gtsam.CustomFactor(odom_noise, [X(k), X(k + 1), Q(int(seg[k + 1]))],
+                                         _calibrated_odometry_error(drive.odom[k], float(t[k + 1] - t[k]))))
+        else:
+            graph.add(gtsam.BetweenFactorPose2(X(k), X(k + 1), gtsam.Pose2(*drive.odom[k]), odom_noise))
+    gps_noise = _robust(cfg.gps_kernel, cfg.gps_kernel_k, gtsam.noiseModel.Isotropic.Sigma(2, cfg.gps_sigma_m))
+    for k, xy in zip(drive.gps_k.tolist(), drive.gps_xy):
+        graph.add(gtsam.PoseTranslationPrior2D(X(int(k)), gtsam.Point2(float(xy[0]), float(xy[1])), gps_noise))
+    rel_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(relative_sigmas, dtype=float))
+    for r in ([] if relative is None else np.asarray(relative, dtype=float).reshape(-1, 5)):
+        graph.add(gtsam.BetweenFactorPose2(X(int(r[0])), X(int(r[1])), gtsam.Pose2(*r[2:5]), rel_noise))
+    res = gtsam.LevenbergMarquardtOptimizer(graph, values, gtsam.LevenbergMarquardtParams()).optimize()
+    return np.array([[p.x(), p.y(), p.theta()] for p in (res.atPose2(X(k)) for k in range(n + 1))])
+
+
 def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
                   dropout_s: tuple[float, float] | None = None, normal_band_m: float | None = None,
                   baseline: "DriveResult | None" = None, converge_m: float = 0.25,
@@ -305,6 +370,7 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     online = np.empty((n + 1, 3))
     online[0] = drive.truth[0]
     sig = np.zeros(n + 1)
+    pvar = np.zeros(n + 1)
     ms = np.empty(n)
     dr = np.empty((n + 1, 3))
     dr[0] = drive.truth[0]
@@ -319,6 +385,7 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
         est = loc.update()
         online[k + 1] = est.pose.as_array()
         sig[k + 1] = est.sigma_xy_m if cfg.compute_covariance else np.nan
+        pvar[k + 1] = est.covariance[0, 0] + est.covariance[1, 1]
         ms[k] = est.update_ms
         c, s = math.cos(dr[k, 2]), math.sin(dr[k, 2])
         dx, dy, dth = drive.odom[k]
@@ -328,7 +395,7 @@ def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,
     res = dict(ate_online_m=ate_rmse(online, drive.truth).rmse_m,
                ate_smoothed_m=ate_rmse(smoothed, drive.truth).rmse_m,
                ate_dead_reckoning_m=ate_rmse(dr, drive.truth).rmse_m, errors_m=err, online=online, update_ms=ms, sigma_xy_m=sig,
-               n_resets=loc.n_resets)
+               pos_var_m2=pvar, n_resets=loc.n_resets)
     if dropout_s is not None:
         t = drive.t_s
         before = err[(t >= dropout_s[0] - 30.0) & (t < dropout_s[0])]

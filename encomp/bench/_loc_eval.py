@@ -9,7 +9,13 @@ Per seed:
 * ``ate_online_m``: RMSE of the estimate available at each step (what
   ``Localizer.update`` returned then) against the true pose, no alignment;
   ``ate_smoothed_m`` the same for ``Localizer.trajectory()`` at the end;
-  ``ate_dead_reckoning_m`` for integrated odometry; ``yaw_err_median_deg`` /
+  ``ate_dead_reckoning_m`` for integrated odometry; ``ate_batch_m`` for the
+  full-batch (offline) smoothing of the whole drive with the same factors
+  (:func:`encomp.bench._drive.batch_smooth`, the "final estimate"; about 3 s a run);
+  ``ate_online_predicted_m``: ``sqrt(mean(trace Σ_xy))`` over the run, the online
+  RMS error the localizer's own covariance predicts (with the simulator's noise
+  model in the config it is the Bayesian bound on the online error, see
+  :mod:`encomp.localization.isam`); ``yaw_err_median_deg`` /
   ``yaw_err_p95_deg``: median and 95th percentile of the online heading error
   ``|wrap(yaw_est − yaw_true)|`` over the no-dropout run (the Navigator fuses
   scans with this heading, so it matters as much as the position error).
@@ -50,7 +56,7 @@ import time
 
 import numpy as np
 
-from encomp.bench._drive import mask_gps, run_gps_drive, sim_gps_drive, sim_scan_drive
+from encomp.bench._drive import batch_smooth, mask_gps, run_gps_drive, sim_gps_drive, sim_scan_drive
 from encomp.geometry import wrap_angle
 from encomp.localization import LocalizerConfig
 
@@ -75,7 +81,10 @@ def yaw_errors_deg(online: np.ndarray, truth: np.ndarray) -> np.ndarray:
 def _figures(d, d2, config: LocalizerConfig | None, recovery_bound_m: float,
              relative: np.ndarray | None = None) -> dict[str, float]:
     """Figures of one drive ``d`` and its dropout twin ``d2`` (see module docstring)."""
+    from encomp.localization import ate_rmse
+
     r = run_gps_drive(d, config, relative=relative)
+    batch = batch_smooth(d, config, initial=r.online, relative=relative)
     r2 = run_gps_drive(d2, config, relative=relative)
     t = d2.t_s
     e2 = r2.errors_m
@@ -86,6 +95,8 @@ def _figures(d, d2, config: LocalizerConfig | None, recovery_bound_m: float,
     yaw = yaw_errors_deg(r.online, d.truth)
     return {
         "ate_online_m": r.ate_online_m, "ate_smoothed_m": r.ate_smoothed_m,
+        "ate_batch_m": ate_rmse(batch, d.truth).rmse_m,
+        "ate_online_predicted_m": float(np.sqrt(np.mean(r.pos_var_m2))),
         "ate_dead_reckoning_m": r.ate_dead_reckoning_m,
         "yaw_err_median_deg": float(np.median(yaw)), "yaw_err_p95_deg": float(np.percentile(yaw, 95)),
         "dropout_ate_online_m": r2.ate_online_m,
