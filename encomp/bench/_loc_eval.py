@@ -63,6 +63,32 @@ from encomp.localization import LocalizerConfig
 OUTAGE_S = (80.0, 140.0)
 
 
+def sim_matched_config(base: LocalizerConfig | None = None) -> LocalizerConfig:
+    """``base`` with the noise model of ``encomp.sim``'s default sensors (``SensorConfig``, 10 Hz).
+
+    Odometry per step: ``dx`` σ = ``odom_v_sigma_mps · dt``, ``dyaw`` σ =
+    ``odom_omega_sigma_radps · dt`` (white, as the simulator draws them), ``dy`` σ
+    a quarter of ``dx``'s (the simulator has no lateral slip: ``dy`` only follows
+    the arc); calibration prior ``(odom_scale_sigma, odom_scale_sigma,
+    odom_bias_sigma_radps)`` (a per-run draw in the simulator), a negligible random
+    walk (the simulator's calibration is constant); GPS ``gps_sigma_m`` with no
+    robust kernel (its noise is Gaussian). With this config the localizer's
+    covariance is the Bayesian error of the online estimate for these sensors, so
+    ``ate_online_predicted_m`` is the bound no online estimator of the same data
+    beats on average.
+    """
+    import dataclasses
+
+    from encomp.sim.simulator import SensorConfig, SimConfig
+
+    s, dt = SensorConfig(), SimConfig().dt_s
+    dx = s.odom_v_sigma_mps * dt
+    return dataclasses.replace(
+        base or LocalizerConfig(), odom_sigmas=(dx, 0.25 * dx, s.odom_omega_sigma_radps * dt),
+        calibration_prior_sigmas=(s.odom_scale_sigma, s.odom_scale_sigma, s.odom_bias_sigma_radps),
+        calibration_walk_sigmas=(1e-7, 1e-7, 1e-8), gps_sigma_m=s.gps_sigma_m, gps_kernel="none")
+
+
 def _recovery(t: np.ndarray, gap: np.ndarray, t_return: float, bound: float, hold_s: float = 10.0) -> float:
     dt = float(t[1] - t[0])
     n_hold = int(round(hold_s / dt))

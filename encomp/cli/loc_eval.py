@@ -1,9 +1,11 @@
-"""``encomp loc-eval [--seeds N] [--scan-match] [--no-plaza] [--json]``: the localization figures of issue 7.
+"""``encomp loc-eval [--seeds N] [--scan-match] [--sim-noise] [--no-plaza] [--json]``: the localization figures of issue 7.
 
 See :mod:`encomp.bench._loc_eval` for what is measured (sim GPS drive ATE and yaw
 error, 60 s dropout growth and recovery, Plaza1 ATE, update times), seeded, medians
 over seeds. ``--scan-match`` adds the courtyard drive with LiDAR scan matching
 (GPS + odometry with and without the ICP factors on the same data; ~25 s a seed).
+``--sim-noise`` runs the sim drives with the noise model of the simulator's sensors
+(:func:`encomp.bench._loc_eval.sim_matched_config`) instead of the defaults.
 """
 from __future__ import annotations
 
@@ -18,6 +20,9 @@ def register(sub) -> None:
                    help="also the courtyard drive with LiDAR scan matching (separate figure)")
     p.add_argument("--no-gps", action="store_true", help="skip the open-world GPS + odometry drive")
     p.add_argument("--plaza-steps", type=int, default=None, help="only the first N Plaza1 steps")
+    p.add_argument("--sim-noise", action="store_true",
+                   help="localizer noise model matched to encomp.sim's sensors (the Bayesian bound; "
+                        "sim drives only, Plaza keeps its own config)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_run)
 
@@ -26,7 +31,7 @@ def _run(args) -> int:
     import json
     import sys
 
-    from encomp.bench._loc_eval import gps_figures, plaza_figures, scan_figures
+    from encomp.bench._loc_eval import gps_figures, plaza_figures, scan_figures, sim_matched_config
     from encomp.errors import InputError
 
     if args.seeds < 1:
@@ -41,10 +46,11 @@ def _run(args) -> int:
 
     seeds = range(args.first_seed, args.first_seed + args.seeds)
     out = {}
+    cfg = sim_matched_config() if args.sim_noise else None
     if not args.no_gps:
-        out["gps"] = gps_figures(seeds, recovery_bound_m=args.recovery_bound, progress=progress)
+        out["gps"] = gps_figures(seeds, cfg, recovery_bound_m=args.recovery_bound, progress=progress)
     if args.scan_match:
-        out["gps_scan_match"] = scan_figures(seeds, recovery_bound_m=args.recovery_bound, progress=progress)
+        out["gps_scan_match"] = scan_figures(seeds, cfg, recovery_bound_m=args.recovery_bound, progress=progress)
     if not args.no_plaza:
         out["plaza1"] = plaza_figures(max_steps=args.plaza_steps)
     if args.json:

@@ -619,6 +619,7 @@ class Localizer:
         """
         self._require_init()
         t0 = time.perf_counter()
+        resets_before = self.n_resets
         self._solve()
         if int(iterations) > 1:
             g = self._g
@@ -632,7 +633,10 @@ class Localizer:
         if self.config.compute_covariance:
             cov = np.asarray(self._smoother.marginalCovariance(key))
             self._pred_cov_xy = float(max(cov[0, 0], cov[1, 1]))
-            self._last_cov = cov
+            if self.n_resets == resets_before:
+                # the restart prior inflates the last covariance of a regular update, never
+                # its own (restart after restart would double it each time: σ ~ 1e89 m seen)
+                self._last_cov = cov
         else:
             cov = np.full((3, 3), np.nan)
         if self.config.estimate_odom_calibration:
