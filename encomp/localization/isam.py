@@ -52,11 +52,20 @@ inflated (``n_resets`` counts them).
 
 Measured (``encomp loc-eval --scan-match``, medians over seeds 0–9 [10–19], under load):
 open-world GPS + odometry drive: online ATE 0.60 m [0.58] (max 0.92 [0.68]), yaw
-error median 2.3° [2.2], p95 7.1° [8.2]; with the simulator's true calibration
-given, the same filter gets 0.39 m, and no tuning of noise, priors, random walk,
-kernel or lag (3–90 s) moved the learned-calibration figure by 0.01 m: the gap is
-the information GPS (σ 2 m, 1 Hz) gives on the heading, chiefly on the 2 % yaw-rate
-scale. 60 s dropout: peak 1.1 m [1.3], under 1 m for good within 1.2 s [0.0] of
+error median 2.3° [2.2], p95 7.1° [8.2]; full-batch smoothing of the same factors
+(``ate_batch_m``, offline) 0.34 m [0.29]. The online figure is at the information
+bound of these sensors, not an estimator defect: with the noise model set to the
+simulator's (``loc-eval --sim-noise``: odometry σ per step 2 mm / 1 mrad, calibration
+prior 2 %, 2 %, 0.005 rad/s, Gaussian GPS) the localizer's own covariance predicts
+an online RMS error of 0.63 m on every seed (``ate_online_predicted_m``; it is the
+posterior, i.e. the Bayesian bound for a matched model) and gets 0.61 m [0.56]; the
+same with no fixed lag (plain iSAM2 over the whole drive), 3 Gauss-Newton steps per
+fix, or a 10× tighter relinearization threshold: within 0.02 m. What costs it is the
+unknown heading calibration: given the simulator's true yaw-rate scale and gyro bias
+the filter gets 0.41 m (all three: 0.39; the distance scale alone: 0.58), and GPS
+at σ 2 m, 1 Hz reveals a heading error only slowly (1° at 1 m/s is 1.7 cm/s of
+lateral drift). Measured GPS + odometry residuals match the simulator's model (white,
+σ as above). 60 s dropout: peak 1.1 m [1.3], under 1 m for good within 1.2 s [0.0] of
 GPS returning (max 19 s [26 s]: seeds whose error hovers near 1 m after the
 return; back under the seed's own no-dropout 95th-percentile error within 2.5 s
 on every seed). Courtyard drive with LiDAR scan matching every 1 s (relative-pose
