@@ -271,6 +271,20 @@ def relative_from_truth(drive: Drive, every_steps: int = 10, rng: np.random.Gene
     return np.array(rows, dtype=float).reshape(-1, 5)
 
 
+def relative_errors(drive: Drive, relative: np.ndarray) -> np.ndarray:
+    """``(M, 3)`` errors ``(dx_m, dy_m, dyaw_rad)`` of relative-pose rows ``(i, j, dx, dy, dyaw)`` against
+    the true relative pose of ``drive.truth[j]`` in ``drive.truth[i]``'s frame (yaw wrapped)."""
+    rel = np.asarray(relative, dtype=float).reshape(-1, 5)
+    i, j = rel[:, 0].astype(int), rel[:, 1].astype(int)
+    a, b = drive.truth[i], drive.truth[j]
+    c, s = np.cos(a[:, 2]), np.sin(a[:, 2])
+    dx, dy = b[:, 0] - a[:, 0], b[:, 1] - a[:, 1]
+    true = np.column_stack([c * dx + s * dy, -s * dx + c * dy, b[:, 2] - a[:, 2]])
+    err = rel[:, 2:5] - true
+    err[:, 2] = np.remainder(err[:, 2] + math.pi, 2 * math.pi) - math.pi
+    return err
+
+
 def mask_gps(drive: Drive, outages_s: tuple[tuple[float, float], ...]) -> Drive:
     """The same drive without the GPS fixes inside the outages ``[t0, t1)``."""
     tk = drive.t_s[drive.gps_k]

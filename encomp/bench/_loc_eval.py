@@ -40,7 +40,9 @@ buildings and walls around it, clutter beside the route) with a VLP-32C scan eve
 (:func:`encomp.bench._drive.sim_scan_drive`). The same figures, prefixed
 ``odom_gps_`` (the identical data without the ICP factors) and ``scan_`` (with
 them, sigmas ``(1 m, 1 m, 0.004 rad)`` as in ``NavigatorConfig.scan_match_sigmas``);
-the dropout twin is the same run with the outage's fixes removed. A separate figure:
+the dropout twin is the same run with the outage's fixes removed. ``icp_err_rms_*``:
+the accepted ICP matches' RMS error against the true relative poses (body frame of
+the older keyframe), to set against those sigmas. A separate figure:
 the GPS + odometry figure above is the open-world drive.
 
 Plaza (``plaza_figures``): the CMU Plaza1 log (odometry + ranges to 4 beacons)
@@ -56,7 +58,8 @@ import time
 
 import numpy as np
 
-from encomp.bench._drive import batch_smooth, mask_gps, run_gps_drive, sim_gps_drive, sim_scan_drive
+from encomp.bench._drive import (batch_smooth, mask_gps, relative_errors, run_gps_drive, sim_gps_drive,
+                                 sim_scan_drive)
 from encomp.geometry import wrap_angle
 from encomp.localization import LocalizerConfig
 
@@ -149,6 +152,10 @@ def scan_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m
     out = {f"odom_gps_{k}": v for k, v in _figures(sd.drive, d2, config, recovery_bound_m).items()}
     out.update({f"scan_{k}": v for k, v in _figures(sd.drive, d2, config, recovery_bound_m, sd.relative).items()})
     out["scan_factors"] = float(len(sd.relative))
+    if len(sd.relative):
+        e = relative_errors(sd.drive, sd.relative)
+        out["icp_err_rms_x_m"], out["icp_err_rms_y_m"] = (float(v) for v in np.sqrt(np.mean(e[:, :2] ** 2, axis=0)))
+        out["icp_err_rms_yaw_deg"] = float(np.degrees(np.sqrt(np.mean(e[:, 2] ** 2))))
     out["scan_attempts"] = float(sd.n_attempts)
     return out
 

@@ -96,3 +96,17 @@ def test_sim_matched_config_follows_the_simulator_sensors():
     assert math.isclose(c.odom_sigmas[2], s.odom_omega_sigma_radps * 0.1)
     assert c.calibration_prior_sigmas == (s.odom_scale_sigma, s.odom_scale_sigma, s.odom_bias_sigma_radps)
     assert c.gps_sigma_m == s.gps_sigma_m and c.gps_kernel == "none"
+
+
+def test_relative_errors_of_true_rows_are_zero_and_offsets_show():
+    from encomp.bench._drive import relative_errors, relative_from_truth
+
+    t = 0.1 * np.arange(41)
+    truth = np.column_stack([np.cos(t), np.sin(t), t + math.pi / 2])   # a circle, heading wraps past pi
+    d = Drive(t, truth, np.zeros((40, 3)), np.zeros(0, dtype=int), np.zeros((0, 2)))
+    rows = relative_from_truth(d, every_steps=10)
+    np.testing.assert_allclose(relative_errors(d, rows), 0.0, atol=1e-12)
+    rows[:, 2] += 0.1
+    rows[:, 4] += 2 * math.pi + 0.01
+    err = relative_errors(d, rows)
+    np.testing.assert_allclose(err, np.tile([0.1, 0.0, 0.01], (len(rows), 1)), atol=1e-12)
