@@ -48,7 +48,11 @@ estimate for the rest. ``smoother_lag_s = inf`` keeps every pose (plain iSAM2;
 cost grows with the log). A failed update (GTSAM's indeterminate-system error,
 which fixed-lag marginalization can raise on ill-conditioned windows) does not
 raise: the smoother restarts from the latest estimate with its covariance
-inflated (``n_resets`` counts them).
+inflated (2 × the σ of the last regular update, plus the odometry growth since;
+restarts in a row do not compound) and ``n_resets`` counts them. Very stiff
+relative-pose factors (σ ≈ 1e-4 m / 1e-5 rad, e.g. "robot at rest" constraints)
+make every update of GTSAM 4.3's fixed-lag smoother fail this way: keep such sigmas
+at millimetres / 0.1 mrad or above.
 
 Measured (``encomp loc-eval --scan-match``, medians over seeds 0–9 [10–19], under load):
 open-world GPS + odometry drive: online ATE 0.60 m [0.58] (max 0.92 [0.68]), yaw
