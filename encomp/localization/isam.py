@@ -48,15 +48,28 @@ estimate for the rest. ``smoother_lag_s = inf`` keeps every pose (plain iSAM2;
 cost grows with the log). A failed update (GTSAM's indeterminate-system error,
 which fixed-lag marginalization can raise on ill-conditioned windows) does not
 raise: the smoother restarts from the latest estimate with its covariance
-inflated (``n_resets`` counts them).
+inflated (2 × the σ of the last regular update, plus the odometry growth since;
+restarts in a row do not compound) and ``n_resets`` counts them. Very stiff
+relative-pose factors (σ ≈ 1e-4 m / 1e-5 rad, e.g. "robot at rest" constraints)
+make every update of GTSAM 4.3's fixed-lag smoother fail this way: keep such sigmas
+at millimetres / 0.1 mrad or above.
 
 Measured (``encomp loc-eval --scan-match``, medians over seeds 0–9 [10–19], under load):
 open-world GPS + odometry drive: online ATE 0.60 m [0.58] (max 0.92 [0.68]), yaw
-error median 2.3° [2.2], p95 7.1° [8.2]; with the simulator's true calibration
-given, the same filter gets 0.39 m, and no tuning of noise, priors, random walk,
-kernel or lag (3–90 s) moved the learned-calibration figure by 0.01 m: the gap is
-the information GPS (σ 2 m, 1 Hz) gives on the heading, chiefly on the 2 % yaw-rate
-scale. 60 s dropout: peak 1.1 m [1.3], under 1 m for good within 1.2 s [0.0] of
+error median 2.3° [2.2], p95 7.1° [8.2]; full-batch smoothing of the same factors
+(``ate_batch_m``, offline) 0.34 m [0.29]. The online figure is at the information
+bound of these sensors, not an estimator defect: with the noise model set to the
+simulator's (``loc-eval --sim-noise``: odometry σ per step 2 mm / 1 mrad, calibration
+prior 2 %, 2 %, 0.005 rad/s, Gaussian GPS) the localizer's own covariance predicts
+an online RMS error of 0.63 m on every seed (``ate_online_predicted_m``; it is the
+posterior, i.e. the Bayesian bound for a matched model) and gets 0.61 m [0.56]; the
+same with no fixed lag (plain iSAM2 over the whole drive), 3 Gauss-Newton steps per
+fix, or a 10× tighter relinearization threshold: within 0.02 m. What costs it is the
+unknown heading calibration: given the simulator's true yaw-rate scale and gyro bias
+the filter gets 0.41 m (all three: 0.39; the distance scale alone: 0.58), and GPS
+at σ 2 m, 1 Hz reveals a heading error only slowly (1° at 1 m/s is 1.7 cm/s of
+lateral drift). Measured GPS + odometry residuals match the simulator's model (white,
+σ as above). 60 s dropout: peak 1.1 m [1.3], under 1 m for good within 1.2 s [0.0] of
 GPS returning (max 19 s [26 s]: seeds whose error hovers near 1 m after the
 return; back under the seed's own no-dropout 95th-percentile error within 2.5 s
 on every seed). Courtyard drive with LiDAR scan matching every 1 s (relative-pose
@@ -619,6 +632,7 @@ class Localizer:
         """
         self._require_init()
         t0 = time.perf_counter()
+        resets_before = self.n_resets
         self._solve()
         if int(iterations) > 1:
             g = self._g
@@ -632,7 +646,10 @@ class Localizer:
         if self.config.compute_covariance:
             cov = np.asarray(self._smoother.marginalCovariance(key))
             self._pred_cov_xy = float(max(cov[0, 0], cov[1, 1]))
-            self._last_cov = cov
+            if self.n_resets == resets_before:
+                # the restart prior inflates the last covariance of a regular update, never
+                # its own (restart after restart would double it each time: σ ~ 1e89 m seen)
+                self._last_cov = cov
         else:
             cov = np.full((3, 3), np.nan)
         if self.config.estimate_odom_calibration:
