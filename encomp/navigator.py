@@ -131,6 +131,13 @@ class NavigatorConfig:
     #: budget two runs of forest seed 0 parted within 30 s on a loaded 2-core machine). On a
     #: robot set it (e.g. 0.1) and use ``planner_budget_ms`` for the hard deadline.
     planner_time_budget_s: float | None = None
+    #: the planners' own obstacle inflation (``CostConfig.robot_radius_m``), m. Perception's
+    #: ``traversable`` layer is already the robot's configuration space (blocked cells grown
+    #: by ``TraversabilityConfig.robot_radius_m``); the planners' default 0.33 m grew every
+    #: obstacle by a second ring of cells. Measured: on forest seed 3 at 65 s that closed
+    #: every gap between the robot and the goal (GOAL_UNREACHABLE for 75 s), while the
+    #: once-inflated map connected them.
+    planner_inflation_m: float = 0.0
     #: recovery: when the command stayed below 0.05 m/s this long away from the goal, the fused
     #: map is cleared and rebuilt from new scans (measured: after a 60 s GPS outage on urban the
     #: map held a phantom wall 2 m off the true one, across the robot's lane, for good)
@@ -144,7 +151,7 @@ class NavigatorConfig:
                        switch_margin=V.non_negative, switch_off_path_m=V.positive,
                        stuck_time_s=V.positive, stuck_distance_m=V.positive, scan_match_period_s=V.non_negative,
                        scan_match_range_m=V.positive,
-                       cover_weight=(V.in_range, 0.0, 1.0))
+                       cover_weight=(V.in_range, 0.0, 1.0), planner_inflation_m=V.non_negative)
         V.check_fields(self, scan_timeout_s=V.positive, scan_stop_s=V.positive, path_stale_s=V.positive,
                        degraded_speed_mps=V.non_negative, stuck_clear_s=V.positive)
         if self.planner_budget_ms is not None:
@@ -183,7 +190,8 @@ class Navigator:
         pc = planner_config_for(self.config.unknown_phi)
         budget_s = self.config.planner_time_budget_s
         self._planner_config = replace(pc, candidates=replace(
-            pc.candidates, time_budget_s=1e9 if budget_s is None else float(budget_s)))  # 1e9 s: no cut
+            pc.candidates, time_budget_s=1e9 if budget_s is None else float(budget_s),  # 1e9 s: no cut
+            cost=replace(pc.candidates.cost, robot_radius_m=float(self.config.planner_inflation_m))))
         self._planner = get_planner(self.config.planner, self._planner_config)  # validates the name
         self.name = self.config.planner
         self._critic = critic

@@ -191,3 +191,26 @@ def test_cells_outside_the_mission_area_are_not_traversable(urban, geofence):
         assert np.all(t[out] == 0.0)
     else:
         assert np.isnan(t[out]).any()  # nothing seen out there: unknown
+
+
+def test_planner_does_not_inflate_the_perception_c_space_again():
+    from encomp.errors import ConfigError
+    from encomp.geometry import Pose2
+    from encomp.grid import GridSpec
+    from encomp.maps import MultiMap
+
+    # perception's traversable is the C-space: a wall with a one-cell gap the robot's
+    # centre can pass (the wall cells already include the robot radius)
+    g = GridSpec(0.0, 0.0, 0.5, (24, 24))
+    trav = np.ones(g.shape)
+    trav[12, :] = 0.0
+    trav[12, 12] = 1.0
+    maps = MultiMap(g, {"traversable": trav, "phi": np.zeros(g.shape), "height": np.zeros(g.shape)})
+    start, goal = Pose2(1.0, 6.25, 0.0), np.array([11.0, 6.25])
+    for inflation_m, passes in ((None, True), (0.33, False)):
+        kw = {} if inflation_m is None else {"planner_inflation_m": inflation_m}
+        nav = Navigator(planner="phi-grid", **kw)
+        pr = nav._get_planner("phi-grid", nav._planner_config).plan(maps, start, goal)
+        assert pr.status.has_path == passes, (inflation_m, pr.status)
+    with pytest.raises(ConfigError, match="planner_inflation_m"):
+        Navigator(planner="phi-grid", planner_inflation_m=-0.1)
