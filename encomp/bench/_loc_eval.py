@@ -9,7 +9,13 @@ Per seed:
 * ``ate_online_m``: RMSE of the estimate available at each step (what
   ``Localizer.update`` returned then) against the true pose, no alignment;
   ``ate_smoothed_m`` the same for ``Localizer.trajectory()`` at the end;
-  ``ate_dead_reckoning_m`` for integrated odometry; ``yaw_err_median_deg`` /
+  ``ate_dead_reckoning_m`` for integrated odometry; ``ate_batch_m`` for the
+  full-batch (offline) smoothing of the whole drive with the same factors
+  (:func:`encomp.bench._drive.batch_smooth`, the "final estimate"; about 3 s a run);
+  ``ate_online_predicted_m``: ``sqrt(mean(trace Σ_xy))`` over the run, the online
+  RMS error the localizer's own covariance predicts (with the simulator's noise
+  model in the config it is the Bayesian bound on the online error, see
+  :mod:`encomp.localization.isam`); ``yaw_err_median_deg`` /
   ``yaw_err_p95_deg``: median and 95th percentile of the online heading error
   ``|wrap(yaw_est − yaw_true)|`` over the no-dropout run (the Navigator fuses
   scans with this heading, so it matters as much as the position error).
@@ -34,7 +40,9 @@ buildings and walls around it, clutter beside the route) with a VLP-32C scan eve
 (:func:`encomp.bench._drive.sim_scan_drive`). The same figures, prefixed
 ``odom_gps_`` (the identical data without the ICP factors) and ``scan_`` (with
 them, sigmas ``(1 m, 1 m, 0.004 rad)`` as in ``NavigatorConfig.scan_match_sigmas``);
-the dropout twin is the same run with the outage's fixes removed. A separate figure:
+the dropout twin is the same run with the outage's fixes removed. ``icp_err_rms_*``:
+the accepted ICP matches' RMS error against the true relative poses (body frame of
+the older keyframe), to set against those sigmas. A separate figure:
 the GPS + odometry figure above is the open-world drive.
 
 Plaza (``plaza_figures``): the CMU Plaza1 log (odometry + ranges to 4 beacons)
@@ -50,11 +58,38 @@ import time
 
 import numpy as np
 
-from encomp.bench._drive import mask_gps, run_gps_drive, sim_gps_drive, sim_scan_drive
+from encomp.bench._drive import (batch_smooth, mask_gps, relative_errors, run_gps_drive, sim_gps_drive,
+                                 sim_scan_drive)
 from encomp.geometry import wrap_angle
 from encomp.localization import LocalizerConfig
 
 OUTAGE_S = (80.0, 140.0)
+
+
+def sim_matched_config(base: LocalizerConfig | None = None) -> LocalizerConfig:
+    """``base`` with the noise model of ``encomp.sim``'s default sensors (``SensorConfig``, 10 Hz).
+
+    Odometry per step: ``dx`` σ = ``odom_v_sigma_mps · dt``, ``dyaw`` σ =
+    ``odom_omega_sigma_radps · dt`` (white, as the simulator draws them), ``dy`` σ
+    a quarter of ``dx``'s (the simulator has no lateral slip: ``dy`` only follows
+    the arc); calibration prior ``(odom_scale_sigma, odom_scale_sigma,
+    odom_bias_sigma_radps)`` (a per-run draw in the simulator), a negligible random
+    walk (the simulator's calibration is constant); GPS ``gps_sigma_m`` with no
+    robust kernel (its noise is Gaussian). With this config the localizer's
+    covariance is the Bayesian error of the online estimate for these sensors, so
+    ``ate_online_predicted_m`` is the bound no online estimator of the same data
+    beats on average.
+    """
+    import dataclasses
+
+    from encomp.sim.simulator import SensorConfig, SimConfig
+
+    s, dt = SensorConfig(), SimConfig().dt_s
+    dx = s.odom_v_sigma_mps * dt
+    return dataclasses.replace(
+        base or LocalizerConfig(), odom_sigmas=(dx, 0.25 * dx, s.odom_omega_sigma_radps * dt),
+        calibration_prior_sigmas=(s.odom_scale_sigma, s.odom_scale_sigma, s.odom_bias_sigma_radps),
+        calibration_walk_sigmas=(1e-7, 1e-7, 1e-8), gps_sigma_m=s.gps_sigma_m, gps_kernel="none")
 
 
 def _recovery(t: np.ndarray, gap: np.ndarray, t_return: float, bound: float, hold_s: float = 10.0) -> float:
@@ -75,7 +110,10 @@ def yaw_errors_deg(online: np.ndarray, truth: np.ndarray) -> np.ndarray:
 def _figures(d, d2, config: LocalizerConfig | None, recovery_bound_m: float,
              relative: np.ndarray | None = None) -> dict[str, float]:
     """Figures of one drive ``d`` and its dropout twin ``d2`` (see module docstring)."""
+    from encomp.localization import ate_rmse
+
     r = run_gps_drive(d, config, relative=relative)
+    batch = batch_smooth(d, config, initial=r.online, relative=relative)
     r2 = run_gps_drive(d2, config, relative=relative)
     t = d2.t_s
     e2 = r2.errors_m
@@ -86,6 +124,8 @@ def _figures(d, d2, config: LocalizerConfig | None, recovery_bound_m: float,
     yaw = yaw_errors_deg(r.online, d.truth)
     return {
         "ate_online_m": r.ate_online_m, "ate_smoothed_m": r.ate_smoothed_m,
+        "ate_batch_m": ate_rmse(batch, d.truth).rmse_m,
+        "ate_online_predicted_m": float(np.sqrt(np.mean(r.pos_var_m2))),
         "ate_dead_reckoning_m": r.ate_dead_reckoning_m,
         "yaw_err_median_deg": float(np.median(yaw)), "yaw_err_p95_deg": float(np.percentile(yaw, 95)),
         "dropout_ate_online_m": r2.ate_online_m,
@@ -112,6 +152,10 @@ def scan_seed(seed: int, config: LocalizerConfig | None = None, recovery_bound_m
     out = {f"odom_gps_{k}": v for k, v in _figures(sd.drive, d2, config, recovery_bound_m).items()}
     out.update({f"scan_{k}": v for k, v in _figures(sd.drive, d2, config, recovery_bound_m, sd.relative).items()})
     out["scan_factors"] = float(len(sd.relative))
+    if len(sd.relative):
+        e = relative_errors(sd.drive, sd.relative)
+        out["icp_err_rms_x_m"], out["icp_err_rms_y_m"] = (float(v) for v in np.sqrt(np.mean(e[:, :2] ** 2, axis=0)))
+        out["icp_err_rms_yaw_deg"] = float(np.degrees(np.sqrt(np.mean(e[:, 2] ** 2))))
     out["scan_attempts"] = float(sd.n_attempts)
     return out
 
