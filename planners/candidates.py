@@ -100,10 +100,11 @@ class CandidateConfig:
             through clutter: measured on the forest scenario, the roadmap's cheapest
             candidate cost 653 where the grid optimum through the woods cost 318, and the
             robot turned back onto an exposed strip. Costs one grid search per call.
-        grid_seed_thread: run that grid search on a worker thread while the roadmap is
-            searched (it depends on the call's field only; the search kernel releases the
-            GIL), so on two or more cores it costs little wall time. Same candidates either
-            way; False (or a single-core machine) runs it in line.
+        grid_seed_thread: run that grid search's kernel on a worker thread while the roadmap
+            is searched (it depends on the call's field only and releases the GIL). Same
+            candidates either way. Off by default: on the 2-vCPU evaluation box it measured no
+            faster (two such kernels in parallel take as long as one after the other there,
+            paired runs at load 1.2–5.4 within ±1 ms); for machines with cores to spare.
         cost: the objective and robot footprint (:class:`CostConfig`).
     """
 
@@ -128,7 +129,7 @@ class CandidateConfig:
     safe_phi: float = 0.5
     obstacle_band_share: float = 0.4
     grid_seed: bool = True
-    grid_seed_thread: bool = True
+    grid_seed_thread: bool = False
     cost: CostConfig = field(default_factory=CostConfig)
 
     def __post_init__(self) -> None:

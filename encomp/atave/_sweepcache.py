@@ -16,7 +16,7 @@ seen lines and the deciding line is not a function of the geometry alone.
 Entries are valid against the map of the previous call only: each call compares
 its layers with the stored copies and keeps the entries it used.
 
-Prefetch: on a call where the map changed (a scan was fused), the previous call's
+Prefetch (opt-in, ``SweepCache.prefetch_threads``): on a call where the map changed (a scan was fused), the previous call's
 vantage points usually come back, and their sweeps would all be recomputed one
 after the other in ATAVE's lazy loop. :meth:`SweepCache.prefetch` computes those
 (this call's arguments, so a later :meth:`sweep` with the same arguments takes the
@@ -56,8 +56,10 @@ class SweepCache:
     """
 
     max_entries = 32
-    #: prefetch on a worker thread (see the module doc); False: every sweep in ATAVE's loop
-    prefetch_threads = True
+    #: prefetch on a worker thread (see the module doc). Off by default: on the 2-vCPU
+    #: evaluation box two sweeps in parallel took as long as one after the other (8 sweeps:
+    #: 9.0 ms serial, 8.8 ms split, load 1.0); for machines with cores to spare
+    prefetch_threads = False
 
     def __init__(self):
         self._h = self._g = self._u = None
