@@ -49,4 +49,5 @@ def test_nanmedian_equals_numpy_bitwise(seed):
             continue
         want = float(np.nanmedian(a))
         assert np.float64(nanmedian(a)).view(np.uint64) == np.float64(want).view(np.uint64)
-    assert np.isnan(np.nanmedian(np.array([np.nan]))) and np.isnan(nanmedian(np.array([1.0, np.nan])[1:]))
+    with pytest.warns(RuntimeWarning, match="All-NaN"):  # numpy's answer and warning for no values
+        assert np.isnan(nanmedian(np.array([1.0, np.nan])[1:]))
