@@ -1146,3 +1146,291 @@ def bin_argmin(ci, cj, z, nx, ny):
             lo[ci[k], cj[k]] = z[k]
             arg[ci[k], cj[k]] = k
     return arg
+
+
+@nb.njit(cache=True)
+def _fit_segment(xs, ys, n, ox, oy, min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms):
+    """Kåsa circle fit of the silhouette points ``xs[:n], ys[:n]`` and the round-object
+    tests of :func:`round_discs`. Returns ``(ok, cx, cy, r)``."""
+    mx = 0.0
+    my = 0.0
+    for k in range(n):
+        mx += xs[k]
+        my += ys[k]
+    mx /= n
+    my /= n
+    suu = 0.0
+    svv = 0.0
+    suv = 0.0
+    su3 = 0.0
+    sv3 = 0.0
+    suvv = 0.0
+    svuu = 0.0
+    for k in range(n):
+        u = xs[k] - mx
+        v = ys[k] - my
+        suu += u * u
+        svv += v * v
+        suv += u * v
+        su3 += u * u * u
+        sv3 += v * v * v
+        suvv += u * v * v
+        svuu += v * u * u
+    det = suu * svv - suv * suv
+    if det <= 1e-12 * (suu + svv + 1e-12) ** 2:
+        return False, 0.0, 0.0, 0.0  # collinear: a wall face
+    b1 = 0.5 * (su3 + suvv)
+    b2 = 0.5 * (sv3 + svuu)
+    uc = (b1 * svv - b2 * suv) / det
+    vc = (suu * b2 - suv * b1) / det
+    r = np.sqrt(uc * uc + vc * vc + (suu + svv) / n)
+    cx = mx + uc
+    cy = my + vc
+    if not (r >= min_radius and r <= max_radius):
+        return False, cx, cy, r
+    # centre beyond the points: a LiDAR sees the near face of a solid
+    if np.hypot(cx - ox, cy - oy) <= np.hypot(mx - ox, my - oy):
+        return False, cx, cy, r
+    ss = 0.0
+    a_ref = np.arctan2(my - cy, mx - cx)
+    a_lo = 0.0
+    a_hi = 0.0
+    for k in range(n):
+        dx = xs[k] - cx
+        dy = ys[k] - cy
+        e = np.sqrt(dx * dx + dy * dy) - r
+        ss += e * e
+        a = np.arctan2(dy, dx) - a_ref
+        if a > np.pi:
+            a -= 2.0 * np.pi
+        elif a < -np.pi:
+            a += 2.0 * np.pi
+        a_lo = min(a_lo, a)
+        a_hi = max(a_hi, a)
+    rms = np.sqrt(ss / n)
+    if rms > rms_abs + rms_rel * r:
+        return False, cx, cy, r
+    span = a_hi - a_lo
+    if span < min_arc:
+        return False, cx, cy, r
+    # the arc must bow out of its chord by clearly more than the fit's noise
+    if r * (1.0 - np.cos(0.5 * span)) < min_sag_rms * rms:
+        return False, cx, cy, r
+    return True, cx, cy, r
+
+
+@nb.njit(cache=True)
+def _split_fit(xs, ys, rs, ns, i0, i1, ox, oy, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc,
+               min_sag_rms, kink_m, out_cx, out_cy, out_r, out_i0, out_i1, no):
+    """Split the silhouette run ``i0..i1-1`` at its interior range maxima (hysteresis
+    ``kink_m``: a convex object's near outline has one range minimum, so a maximum between
+    two minima is where two objects meet) and fit each piece (:func:`_fit_segment`).
+    Appends accepted discs (and their run bounds) to the outputs from index ``no``; returns the new count."""
+    start = i0
+    lo = rs[i0]
+    hi = rs[i0]
+    hi_at = i0
+    rising = False
+    for k in range(i0 + 1, i1 + 1):
+        cut = -1
+        if k < i1:
+            r = rs[k]
+            if not rising:
+                if r < lo:
+                    lo = r
+                elif r > lo + kink_m:
+                    rising = True
+                    hi = r
+                    hi_at = k
+            else:
+                if r > hi:
+                    hi = r
+                    hi_at = k
+                elif r < hi - kink_m:
+                    cut = hi_at  # a range maximum between two minima
+        if k == i1 or cut >= 0:
+            e = i1 if cut < 0 else cut
+            if e - start >= min_points and no < out_cx.shape[0]:
+                ok, cx, cy, rr = _fit_segment(xs[start:e], ys[start:e], e - start, ox, oy, min_radius, max_radius,
+                                              rms_abs, rms_rel, min_arc, min_sag_rms)
+                if ok:
+                    out_cx[no] = cx
+                    out_cy[no] = cy
+                    out_r[no] = rr
+                    out_i0[no] = start
+                    out_i1[no] = e
+                    no += 1
+            if cut >= 0:
+                start = cut
+                lo = rs[k]
+                for q in range(cut, k + 1):
+                    lo = min(lo, rs[q])
+                rising = False
+    return no
+
+
+@nb.njit(cache=True)
+def round_discs(x, y, cand, is_ground, labels_ng, m, ox, oy, az_step, gap_bins, jump_m, kink_m, min_points,
+                min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms):
+    """Round cover objects completed from their visible arc (see ``CoverConfig.round_max_radius_m``).
+
+    ``cand`` (N,) marks the candidate points (cover, in the band); ``labels_ng`` are the
+    cluster labels of the non-ground points in their order within the cloud (``m``
+    clusters). Per cluster, the returns are binned by azimuth about the sensor
+    ``(ox, oy)`` (``az_step`` rad) and the nearest return in xy of each bin kept: for a
+    convex object these lie on the near boundary of its footprint (the xy outline, e.g. a
+    bush's widest disk, whatever ring hit it). The run of bins is split at more than
+    ``gap_bins`` empty bins, at a range jump above ``jump_m`` (a depth edge) and at an
+    interior range maximum (``kink_m`` hysteresis: two objects side by side), and a circle
+    is fitted to each piece of at least ``min_points`` (:func:`_fit_segment`): radius in
+    ``[min_radius, max_radius]``, RMS residual at most ``rms_abs + rms_rel·R``, centre
+    beyond the points, arc of at least ``min_arc`` rad about the centre, sagitta at least
+    ``min_sag_rms`` RMS. Returns ``cx, cy, r, n`` (the candidate points in the accepted
+    pieces' bins) of the accepted discs.
+    """
+    n = x.shape[0]
+    idx = np.empty(n, dtype=np.int64)
+    lab = np.empty(n, dtype=np.int64)
+    rel = np.empty(n)
+    a0 = np.full(m, np.nan)
+    amin = np.zeros(m)
+    amax = np.zeros(m)
+    nc = 0
+    q = 0
+    for k in range(n):
+        if is_ground[k]:
+            continue
+        l = labels_ng[q]
+        q += 1
+        if l < 0 or not cand[k]:
+            continue
+        a = np.arctan2(y[k] - oy, x[k] - ox)
+        if np.isnan(a0[l]):
+            a0[l] = a
+        da = a - a0[l]
+        if da > np.pi:
+            da -= 2.0 * np.pi
+        elif da < -np.pi:
+            da += 2.0 * np.pi
+        if da < amin[l]:
+            amin[l] = da
+        if da > amax[l]:
+            amax[l] = da
+        idx[nc] = k
+        lab[nc] = l
+        rel[nc] = da
+        nc += 1
+    off = np.zeros(m + 1, dtype=np.int64)
+    for l in range(m):
+        nbin = int((amax[l] - amin[l]) / az_step) + 1 if not np.isnan(a0[l]) else 0
+        off[l + 1] = off[l] + nbin
+    tot = off[m]
+    best_r = np.full(tot, np.inf)
+    best_k = np.full(tot, -1, dtype=np.int64)
+    cnt = np.zeros(tot, dtype=np.int64)
+    for c in range(nc):
+        k = idx[c]
+        l = lab[c]
+        b = off[l] + int((rel[c] - amin[l]) / az_step)
+        cnt[b] += 1
+        r = np.hypot(x[k] - ox, y[k] - oy)
+        if r < best_r[b]:
+            best_r[b] = r
+            best_k[b] = k
+    cap = tot // max(min_points, 1) + 1
+    out_cx = np.empty(cap)
+    out_cy = np.empty(cap)
+    out_r = np.empty(cap)
+    out_i0 = np.empty(cap, dtype=np.int64)
+    out_i1 = np.empty(cap, dtype=np.int64)
+    no = 0
+    # the silhouette: one return per occupied bin, in azimuth order per cluster, with its bin's count
+    xs = np.empty(max(tot, 1))
+    ys = np.empty(max(tot, 1))
+    rs = np.empty(max(tot, 1))
+    cs = np.empty(max(tot, 1), dtype=np.int64)
+    ns = 0
+    for l in range(m):
+        seg0 = ns
+        gap = 0
+        for b in range(off[l], off[l + 1] + 1):
+            end = b == off[l + 1]
+            if not end and best_k[b] < 0:
+                gap += 1
+                if gap <= gap_bins:
+                    continue
+                end = True
+            elif not end and ns > seg0 and abs(best_r[b] - rs[ns - 1]) > jump_m:
+                end = True
+            if end:
+                if ns - seg0 >= min_points:
+                    no = _split_fit(xs, ys, rs, ns, seg0, ns, ox, oy, min_points, min_radius, max_radius, rms_abs,
+                                    rms_rel, min_arc, min_sag_rms, kink_m, out_cx, out_cy, out_r, out_i0, out_i1, no)
+                seg0 = ns
+                if b == off[l + 1] or best_k[b] < 0:
+                    continue
+            gap = 0
+            k = best_k[b]
+            xs[ns] = x[k]
+            ys[ns] = y[k]
+            rs[ns] = best_r[b]
+            cs[ns] = cnt[b]
+            ns += 1
+    out_n = np.zeros(no, dtype=np.int64)
+    for t in range(no):
+        for q in range(out_i0[t], out_i1[t]):
+            out_n[t] += cs[q]
+    return out_cx[:no], out_cy[:no], out_r[:no], out_n
+
+
+@nb.njit(cache=True)
+def disc_cell_weights(cx, cy, r, weight, x0, y0, d, nx, ny, snap, min_fraction, wcell):
+    """``wcell[i, j] = max(wcell, weight[k])`` over the cells at least ``min_fraction`` inside
+    disc ``k`` (4×4 sub-samples per cell). Returns the number of cells set."""
+    stamped = 0
+    for k in range(cx.shape[0]):
+        i_lo = max(int(np.floor((cx[k] - r[k] - x0) / d + snap)), 0)
+        i_hi = min(int(np.floor((cx[k] + r[k] - x0) / d + snap)), nx - 1)
+        j_lo = max(int(np.floor((cy[k] - r[k] - y0) / d + snap)), 0)
+        j_hi = min(int(np.floor((cy[k] + r[k] - y0) / d + snap)), ny - 1)
+        r2 = r[k] * r[k]
+        for ii in range(i_lo, i_hi + 1):
+            xs = x0 + (ii - snap) * d
+            for jj in range(j_lo, j_hi + 1):
+                ys = y0 + (jj - snap) * d
+                c = 0
+                for p in range(4):
+                    dx = xs + (p + 0.5) * 0.25 * d - cx[k]
+                    for q in range(4):
+                        dy = ys + (q + 0.5) * 0.25 * d - cy[k]
+                        if dx * dx + dy * dy <= r2:
+                            c += 1
+                if c >= min_fraction * 16.0 - 1e-9 and c > 0:
+                    if weight[k] > wcell[ii, jj]:
+                        if wcell[ii, jj] == 0:
+                            stamped += 1
+                        wcell[ii, jj] = weight[k]
+    return stamped
+
+
+@nb.njit(cache=True)
+def ground_in_cells(points, is_ground, band_h, band_m, wcell, x0, y0, d, nx, ny, snap, out):
+    """``out[k] = True`` for the ground points of the cover band whose cell has ``wcell > 0``."""
+    for k in range(points.shape[0]):
+        if not is_ground[k] or band_h[k] > band_m:
+            continue
+        i = int(np.floor((points[k, 0] - x0) / d + snap))
+        j = int(np.floor((points[k, 1] - y0) / d + snap))
+        if i >= 0 and i < nx and j >= 0 and j < ny and wcell[i, j] > 0:
+            out[k] = True
+
+
+@nb.njit(cache=True)
+def add_cell_weights(wcell, n_band, n_cover):
+    """``n_band += wcell`` and ``n_cover += wcell``."""
+    for i in range(wcell.shape[0]):
+        for j in range(wcell.shape[1]):
+            w = wcell[i, j]
+            if w > 0:
+                n_band[i, j] += w
+                n_cover[i, j] += w

@@ -308,8 +308,31 @@ class CoverConfig:
     overhang_az_deg: float = 0.2
     overhang_min_gap_m: float = 0.1
     overhang_max_range_m: float = 30.0
+    round_max_radius_m: float = 0.0
+    round_min_radius_m: float = 0.3
+    round_az_deg: float = 0.4
+    round_gap_bins: int = 2
+    round_jump_m: float = 0.3
+    round_kink_m: float = 0.05
+    round_min_points: int = 13
+    round_rms_m: float = 0.03
+    round_rms_rel: float = 0.02
+    round_min_arc_deg: float = 60.0
+    round_min_sag_rms: float = 3.0
+    round_weight: float = 1.0
 
     def __post_init__(self) -> None:
+        check_fields(self, round_max_radius_m=non_negative, round_min_radius_m=non_negative,
+                     round_az_deg=(in_range, 1e-3, 10.0), round_jump_m=positive,
+                     round_min_points=positive_int, round_rms_m=non_negative, round_rms_rel=non_negative,
+                     round_min_arc_deg=(in_range, 0.0, 360.0), round_min_sag_rms=non_negative, round_kink_m=positive,
+                     round_weight=positive)
+        g = self.round_gap_bins
+        if isinstance(g, bool) or not isinstance(g, int) or g < 0:
+            raise ConfigError(f"CoverConfig.round_gap_bins must be an int >= 0, got {g!r}")
+        if self.round_min_points < 3:
+            raise ConfigError(f"CoverConfig.round_min_points must be >= 3 (a circle needs three points), "
+                              f"got {self.round_min_points!r}")
         check_fields(self, overhang_reach_m=non_negative, overhang_az_deg=(in_range, 1e-3, 10.0),
                      overhang_min_gap_m=non_negative, overhang_max_range_m=positive,
                      ground_weight=(in_range, 0.0, 1.0), h_min_m=non_negative, d_min_per_m3=non_negative, v_min_m3=non_negative,

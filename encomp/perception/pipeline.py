@@ -10,15 +10,16 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, attach_feet, bbox3, ground_under_cover, circle_fits, crop_xy, grid2_labels,
-                                        point_cover_band, stamp_discs)
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, crop_xy,
+                                        disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
+                                        point_cover_band, round_discs, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
 from encomp.perception.config import PerceptionConfig
 from encomp.perception.ground import GroundResult, segment_ground
 from encomp.perception.layers import CellStats, build_layers
 
-__all__ = ["ScanResult", "Columns", "find_columns", "process_scan", "scan_stats", "maps_from_points"]
+__all__ = ["ScanResult", "Columns", "find_columns", "RoundObjects", "find_round_objects", "process_scan", "scan_stats", "maps_from_points"]
 
 
 @dataclass(frozen=True)
@@ -41,6 +42,26 @@ class Columns:
     @classmethod
     def none(cls, n: int) -> "Columns":
         return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64), np.zeros(n, bool))
+
+
+@dataclass(frozen=True)
+class RoundObjects:
+    """Round cover objects (bushes, shrubs) of one scan completed from their visible arc,
+    found by :func:`find_round_objects`.
+
+    Attributes:
+        center_xy_m: ``(K, 2)`` fitted circle centres, world frame, m.
+        radius_m: ``(K,)`` fitted radii, m.
+        n_points: ``(K,)`` band cover points of the fitted piece of each object.
+    """
+
+    center_xy_m: np.ndarray
+    radius_m: np.ndarray
+    n_points: np.ndarray
+
+    @classmethod
+    def none(cls) -> "RoundObjects":
+        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
 
 
 @dataclass(frozen=True)
@@ -174,6 +195,29 @@ def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = Per
     return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
 
 
+def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig(),
+                       exclude=None) -> RoundObjects:
+    """Round cover objects of a scan taken from sensor position ``origin_xy_m``, completed
+    from the visible arc of their footprint's outline (see ``CoverConfig.round_max_radius_m``);
+    none when that is 0. ``exclude``: ``(N,)`` bool, points left out (the columns' points)."""
+    cc = config.cover
+    n = len(result.points)
+    if cc.round_max_radius_m <= 0 or n == 0 or not result.cluster_stats.is_cover.any():
+        return RoundObjects.none()
+    cand = result.is_cover & (result.band_height_m <= cc.band_m)
+    if exclude is not None and exclude.any():
+        cand &= ~exclude
+    p = result.points
+    cx, cy, r, cnt = round_discs(
+        np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), cand, result.ground.is_ground,
+        result.clusters.labels, int(result.clusters.n_clusters), float(origin_xy_m[0]), float(origin_xy_m[1]),
+        math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m), float(cc.round_kink_m),
+        int(cc.round_min_points),
+        float(cc.round_min_radius_m), float(cc.round_max_radius_m), float(cc.round_rms_m), float(cc.round_rms_rel),
+        math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms))
+    return RoundObjects(np.column_stack([cx, cy]), r, cnt)
+
+
 def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
                into: CellStats | None = None, origin_xy_m=None, origin_z_m=None) -> CellStats:
     """Bin a processed scan into per-cell statistics on ``grid`` (points outside are skipped).
@@ -196,6 +240,24 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     t = config.traversability
     # ground seen under a cover object counts as cover here (and still as ground)
     cover_pts = result.is_cover | result.under_cover if result.under_cover.any() else result.is_cover
+    wcell = None
+    if origin_xy_m is not None and config.cover.round_max_radius_m > 0:
+        rounds = find_round_objects(result, (ox, oy), config, cols.point_mask)
+        if len(rounds.radius_m):
+            d = grid.resolution_m
+            # the completed disc weighs like the object's points spread over it
+            cells = np.maximum(1.0, np.pi * rounds.radius_m ** 2 / (d * d))
+            w = np.maximum(1, np.round(config.cover.round_weight * rounds.n_points / cells)).astype(np.int64)
+            wcell = np.zeros(grid.shape, np.int64)
+            disc_cell_weights(np.ascontiguousarray(rounds.center_xy_m[:, 0]),
+                              np.ascontiguousarray(rounds.center_xy_m[:, 1]), rounds.radius_m, w,
+                              grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
+                              float(config.cover.column_min_fraction), wcell)
+            # ground returns inside the footprint lie under the object's overhang
+            under = result.under_cover.copy()
+            ground_in_cells(p, result.ground.is_ground, result.band_height_m, float(config.cover.band_m), wcell,
+                            grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS, under)
+            cover_pts = result.is_cover | under
     stats.n_outside += accumulate_scan(
         p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, cover_pts,
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
@@ -211,6 +273,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         stamp_discs(np.ascontiguousarray(cols.center_xy_m[:, 0]), np.ascontiguousarray(cols.center_xy_m[:, 1]),
                     cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
                     float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
+    if wcell is not None:
+        add_cell_weights(wcell, stats.n_band, stats.n_cover)
     return stats
 
 
