@@ -639,12 +639,14 @@ def voxelize(points, vx, vy, vz):
 
 @nb.njit(cache=True)
 def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, z):
-    """Per-point cover flag and cover-band height (see ``ScanResult.band_height_m``).
+    """Per-point cover flag, cover-band height (see ``ScanResult.band_height_m``) and the
+    cluster label of each cover point (``-1`` for the other points).
 
     ``labels_ng`` labels the non-ground points in their order within the cloud.
     """
     n = is_ground.shape[0]
     is_cover = np.zeros(n, dtype=np.bool_)
+    cover_label = np.full(n, -1, dtype=np.int32)
     band_h = hag.copy()
     q = 0
     for k in range(n):
@@ -654,8 +656,9 @@ def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_
         q += 1
         if l >= 0 and cluster_cover[l]:
             is_cover[k] = True
+            cover_label[k] = l
             band_h[k] = (z[k] - cluster_zmin[l]) + max(cluster_base[l], 0.0)
-    return is_cover, band_h
+    return is_cover, band_h, cover_label
 
 
 @nb.njit(cache=True)
@@ -1270,41 +1273,40 @@ def _split_fit(xs, ys, rs, ns, i0, i1, ox, oy, min_points, min_radius, max_radiu
 
 
 @nb.njit(cache=True)
-def round_discs(x, y, cand, is_ground, labels_ng, m, ox, oy, az_step, gap_bins, jump_m, kink_m, min_points,
-                min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms):
+def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, ox, oy, az_step,
+                gap_bins, jump_m, kink_m, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms):
     """Round cover objects completed from their visible arc (see ``CoverConfig.round_max_radius_m``).
 
-    ``cand`` (N,) marks the candidate points (cover, in the band); ``labels_ng`` are the
-    cluster labels of the non-ground points in their order within the cloud (``m``
-    clusters). Per cluster, the returns are binned by azimuth about the sensor
-    ``(ox, oy)`` (``az_step`` rad) and the nearest return in xy of each bin kept: for a
-    convex object these lie on the near boundary of its footprint (the xy outline, e.g. a
-    bush's widest disk, whatever ring hit it). The run of bins is split at more than
-    ``gap_bins`` empty bins, at a range jump above ``jump_m`` (a depth edge) and at an
-    interior range maximum (``kink_m`` hysteresis: two objects side by side), and a circle
-    is fitted to each piece of at least ``min_points`` (:func:`_fit_segment`): radius in
-    ``[min_radius, max_radius]``, RMS residual at most ``rms_abs + rms_rel·R``, centre
+    The candidates are the cover points (``cover_label ≥ 0``: their cluster) of the band
+    (``band_h ≤ band_m``), not in ``exclude``, whose cluster is ``eligible`` (``(m,)``
+    bool; ``n_cand`` bounds their number; an empty ``exclude`` excludes nothing). Per cluster, the returns are binned by azimuth
+    about the sensor ``(ox, oy)`` (``az_step`` rad) and the nearest return in xy of each bin
+    kept: for a convex object these lie on the near boundary of its footprint (the xy
+    outline, e.g. a bush's widest disk, whatever ring hit it). The run of bins is split at
+    more than ``gap_bins`` empty bins, at a range jump above ``jump_m`` (a depth edge) and at
+    an interior range maximum (``kink_m`` hysteresis: two objects side by side), and a
+    circle is fitted to each piece of at least ``min_points`` (:func:`_fit_segment`): radius
+    in ``[min_radius, max_radius]``, RMS residual at most ``rms_abs + rms_rel·R``, centre
     beyond the points, arc of at least ``min_arc`` rad about the centre, sagitta at least
     ``min_sag_rms`` RMS. Returns ``cx, cy, r, n`` (the candidate points in the accepted
     pieces' bins) of the accepted discs.
     """
-    n = x.shape[0]
-    idx = np.empty(n, dtype=np.int64)
-    lab = np.empty(n, dtype=np.int64)
-    rel = np.empty(n)
+    n = points.shape[0]
+    m = eligible.shape[0]
+    idx = np.empty(n_cand, dtype=np.int64)
+    lab = np.empty(n_cand, dtype=np.int64)
+    rel = np.empty(n_cand)
     a0 = np.full(m, np.nan)
     amin = np.zeros(m)
     amax = np.zeros(m)
     nc = 0
-    q = 0
+    has_ex = exclude.shape[0] == n
     for k in range(n):
-        if is_ground[k]:
+        l = cover_label[k]
+        if l < 0 or not eligible[l] or band_h[k] > band_m or (has_ex and exclude[k]) or nc >= n_cand:
             continue
-        l = labels_ng[q]
-        q += 1
-        if l < 0 or not cand[k]:
-            continue
-        a = np.arctan2(y[k] - oy, x[k] - ox)
+        # float32 atan2: ~1e-7 rad error against 7e-3 rad bins
+        a = np.float64(np.arctan2(np.float32(points[k, 1] - oy), np.float32(points[k, 0] - ox)))
         if np.isnan(a0[l]):
             a0[l] = a
         da = a - a0[l]
@@ -1333,7 +1335,9 @@ def round_discs(x, y, cand, is_ground, labels_ng, m, ox, oy, az_step, gap_bins, 
         l = lab[c]
         b = off[l] + int((rel[c] - amin[l]) / az_step)
         cnt[b] += 1
-        r = np.hypot(x[k] - ox, y[k] - oy)
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        r = dx * dx + dy * dy
         if r < best_r[b]:
             best_r[b] = r
             best_k[b] = k
@@ -1360,7 +1364,7 @@ def round_discs(x, y, cand, is_ground, labels_ng, m, ox, oy, az_step, gap_bins, 
                 if gap <= gap_bins:
                     continue
                 end = True
-            elif not end and ns > seg0 and abs(best_r[b] - rs[ns - 1]) > jump_m:
+            elif not end and ns > seg0 and abs(np.sqrt(best_r[b]) - rs[ns - 1]) > jump_m:
                 end = True
             if end:
                 if ns - seg0 >= min_points:
@@ -1371,9 +1375,9 @@ def round_discs(x, y, cand, is_ground, labels_ng, m, ox, oy, az_step, gap_bins, 
                     continue
             gap = 0
             k = best_k[b]
-            xs[ns] = x[k]
-            ys[ns] = y[k]
-            rs[ns] = best_r[b]
+            xs[ns] = points[k, 0]
+            ys[ns] = points[k, 1]
+            rs[ns] = np.sqrt(best_r[b])
             cs[ns] = cnt[b]
             ns += 1
     out_n = np.zeros(no, dtype=np.int64)

@@ -308,7 +308,7 @@ class CoverConfig:
     overhang_az_deg: float = 0.2
     overhang_min_gap_m: float = 0.1
     overhang_max_range_m: float = 30.0
-    round_max_radius_m: float = 0.0
+    round_max_radius_m: float = 2.5
     round_min_radius_m: float = 0.3
     round_az_deg: float = 0.4
     round_gap_bins: int = 2

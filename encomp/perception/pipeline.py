@@ -85,6 +85,8 @@ class ScanResult:
             overhang (the bulge of a bush; see ``CoverConfig.overhang_reach_m``):
             it stays ground, and counts as a cover point in the cover map.
             All False when the sensor position was not given.
+        cover_label: ``(N,)`` int32, the cluster of each cover point, ``-1`` for the
+            other points (None when the result was built without it).
     """
 
     points: np.ndarray
@@ -96,6 +98,7 @@ class ScanResult:
     is_cover: np.ndarray
     band_height_m: np.ndarray
     under_cover: np.ndarray
+    cover_label: np.ndarray | None = None
 
     @property
     def n_cover_objects(self) -> int:
@@ -161,7 +164,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         clusters = cluster_points(p_ng, ccfg)
     cstats = cluster_stats(p_ng, hag_ng, clusters if stat_labels is None else Clusters(stat_labels, clusters.n_clusters),
                            config.cover)
-    is_cover, band_h = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
+    is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
                                         ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
     cv = config.cover
@@ -171,7 +174,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
                                    float(cv.overhang_min_gap_m), float(cv.overhang_max_range_m))
     else:
         under = np.zeros(len(p), bool)
-    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under)
+    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under, cover_label)
 
 
 def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig()) -> Columns:
@@ -202,19 +205,25 @@ def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig
     none when that is 0. ``exclude``: ``(N,)`` bool, points left out (the columns' points)."""
     cc = config.cover
     n = len(result.points)
-    if cc.round_max_radius_m <= 0 or n == 0 or not result.cluster_stats.is_cover.any():
+    if cc.round_max_radius_m <= 0 or n == 0:
         return RoundObjects.none()
-    cand = result.is_cover & (result.band_height_m <= cc.band_m)
-    if exclude is not None and exclude.any():
-        cand &= ~exclude
+    st = result.cluster_stats
+    # every cover cluster: a bush beside a wall is one cluster with it, its arc a piece of the silhouette
+    eligible = st.is_cover
+    if not eligible.any():
+        return RoundObjects.none()
     p = result.points
+    lab = result.cover_label
+    if lab is None:
+        lab = np.full(n, -1, np.int32)
+        lab[np.flatnonzero(~result.ground.is_ground)] = result.clusters.labels
+        lab[~result.is_cover] = -1
     cx, cy, r, cnt = round_discs(
-        np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]), cand, result.ground.is_ground,
-        result.clusters.labels, int(result.clusters.n_clusters), float(origin_xy_m[0]), float(origin_xy_m[1]),
-        math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m), float(cc.round_kink_m),
-        int(cc.round_min_points),
-        float(cc.round_min_radius_m), float(cc.round_max_radius_m), float(cc.round_rms_m), float(cc.round_rms_rel),
-        math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms))
+        p, lab, result.band_height_m, float(cc.band_m), np.zeros(0, bool) if exclude is None else exclude, eligible,
+        int(st.n_points[eligible].sum()), float(origin_xy_m[0]),
+        float(origin_xy_m[1]), math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m),
+        float(cc.round_kink_m), int(cc.round_min_points), float(cc.round_min_radius_m), float(cc.round_max_radius_m),
+        float(cc.round_rms_m), float(cc.round_rms_rel), math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms))
     return RoundObjects(np.column_stack([cx, cy]), r, cnt)
 
 
