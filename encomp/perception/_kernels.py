@@ -1223,11 +1223,13 @@ def _fit_segment(xs, ys, n, ox, oy, min_radius, max_radius, rms_abs, rms_rel, mi
 
 
 @nb.njit(cache=True)
-def _split_fit(xs, ys, rs, ns, i0, i1, ox, oy, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc,
-               min_sag_rms, kink_m, out_cx, out_cy, out_r, out_i0, out_i1, no):
+def _split_fit(xs, ys, rs, cut_above, ns, i0, i1, ox, oy, min_points, min_radius, max_radius, rms_abs, rms_rel,
+               min_arc, min_sag_rms, kink_m, cut_frac, out_cx, out_cy, out_r, out_i0, out_i1, no):
     """Split the silhouette run ``i0..i1-1`` at its interior range maxima (hysteresis
     ``kink_m``: a convex object's near outline has one range minimum, so a maximum between
-    two minima is where two objects meet) and fit each piece (:func:`_fit_segment`).
+    two minima is where two objects meet) and fit each piece (:func:`_fit_segment`) unless
+    more than ``cut_frac`` of its bins hold returns of its cluster above the band
+    (``cut_above``: the outline may be the band's cut through a taller object, a canopy).
     Appends accepted discs (and their run bounds) to the outputs from index ``no``; returns the new count."""
     start = i0
     lo = rs[i0]
@@ -1253,7 +1255,11 @@ def _split_fit(xs, ys, rs, ns, i0, i1, ox, oy, min_points, min_radius, max_radiu
                     cut = hi_at  # a range maximum between two minima
         if k == i1 or cut >= 0:
             e = i1 if cut < 0 else cut
-            if e - start >= min_points and no < out_cx.shape[0]:
+            n_cut = 0
+            for q in range(start, e):
+                if cut_above[q]:
+                    n_cut += 1
+            if e - start >= min_points and no < out_cx.shape[0] and n_cut <= cut_frac * (e - start):
                 ok, cx, cy, rr = _fit_segment(xs[start:e], ys[start:e], e - start, ox, oy, min_radius, max_radius,
                                               rms_abs, rms_rel, min_arc, min_sag_rms)
                 if ok:
@@ -1274,12 +1280,16 @@ def _split_fit(xs, ys, rs, ns, i0, i1, ox, oy, min_points, min_radius, max_radiu
 
 @nb.njit(cache=True)
 def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, ox, oy, az_step,
-                gap_bins, jump_m, kink_m, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms):
+                gap_bins, jump_m, kink_m, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms,
+                cut_frac):
     """Round cover objects completed from their visible arc (see ``CoverConfig.round_max_radius_m``).
 
     The candidates are the cover points (``cover_label ≥ 0``: their cluster) of the band
     (``band_h ≤ band_m``), not in ``exclude``, whose cluster is ``eligible`` (``(m,)``
-    bool; ``n_cand`` bounds their number; an empty ``exclude`` excludes nothing). Per cluster, the returns are binned by azimuth
+    bool; ``n_cand`` bounds the number of its cover points; an empty ``exclude`` excludes
+    nothing); a bin whose band returns reach within ``jump_m`` of the band's top and whose
+    cluster has returns above the band no farther than ``jump_m`` beyond its outline return
+    is marked as cut (see :func:`_split_fit`). Per cluster, the returns are binned by azimuth
     about the sensor ``(ox, oy)`` (``az_step`` rad) and the nearest return in xy of each bin
     kept: for a convex object these lie on the near boundary of its footprint (the xy
     outline, e.g. a bush's widest disk, whatever ring hit it). The run of bins is split at
@@ -1289,7 +1299,7 @@ def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, 
     in ``[min_radius, max_radius]``, RMS residual at most ``rms_abs + rms_rel·R``, centre
     beyond the points, arc of at least ``min_arc`` rad about the centre, sagitta at least
     ``min_sag_rms`` RMS. Returns ``cx, cy, r, n`` (the candidate points in the accepted
-    pieces' bins) of the accepted discs.
+    pieces' bins) and ``label`` (the cluster) of the accepted discs.
     """
     n = points.shape[0]
     m = eligible.shape[0]
@@ -1303,7 +1313,7 @@ def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, 
     has_ex = exclude.shape[0] == n
     for k in range(n):
         l = cover_label[k]
-        if l < 0 or not eligible[l] or band_h[k] > band_m or (has_ex and exclude[k]) or nc >= n_cand:
+        if l < 0 or not eligible[l] or (has_ex and exclude[k]) or nc >= n_cand:
             continue
         # float32 atan2: ~1e-7 rad error against 7e-3 rad bins
         a = np.float64(np.arctan2(np.float32(points[k, 1] - oy), np.float32(points[k, 0] - ox)))
@@ -1330,14 +1340,22 @@ def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, 
     best_r = np.full(tot, np.inf)
     best_k = np.full(tot, -1, dtype=np.int64)
     cnt = np.zeros(tot, dtype=np.int64)
+    above_r = np.full(tot, np.inf)
+    top_h = np.full(tot, -np.inf)
     for c in range(nc):
         k = idx[c]
         l = lab[c]
         b = off[l] + int((rel[c] - amin[l]) / az_step)
-        cnt[b] += 1
         dx = points[k, 0] - ox
         dy = points[k, 1] - oy
         r = dx * dx + dy * dy
+        if band_h[k] > band_m:
+            if r < above_r[b]:
+                above_r[b] = r
+            continue
+        cnt[b] += 1
+        if band_h[k] > top_h[b]:
+            top_h[b] = band_h[k]
         if r < best_r[b]:
             best_r[b] = r
             best_k[b] = k
@@ -1347,12 +1365,14 @@ def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, 
     out_r = np.empty(cap)
     out_i0 = np.empty(cap, dtype=np.int64)
     out_i1 = np.empty(cap, dtype=np.int64)
+    out_l = np.empty(cap, dtype=np.int64)
     no = 0
     # the silhouette: one return per occupied bin, in azimuth order per cluster, with its bin's count
     xs = np.empty(max(tot, 1))
     ys = np.empty(max(tot, 1))
     rs = np.empty(max(tot, 1))
     cs = np.empty(max(tot, 1), dtype=np.int64)
+    ab = np.zeros(max(tot, 1), dtype=np.bool_)
     ns = 0
     for l in range(m):
         seg0 = ns
@@ -1368,8 +1388,11 @@ def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, 
                 end = True
             if end:
                 if ns - seg0 >= min_points:
-                    no = _split_fit(xs, ys, rs, ns, seg0, ns, ox, oy, min_points, min_radius, max_radius, rms_abs,
-                                    rms_rel, min_arc, min_sag_rms, kink_m, out_cx, out_cy, out_r, out_i0, out_i1, no)
+                    no0 = no
+                    no = _split_fit(xs, ys, rs, ab, ns, seg0, ns, ox, oy, min_points, min_radius, max_radius, rms_abs,
+                                    rms_rel, min_arc, min_sag_rms, kink_m, cut_frac, out_cx, out_cy, out_r, out_i0, out_i1, no)
+                    for t in range(no0, no):
+                        out_l[t] = l
                 seg0 = ns
                 if b == off[l + 1] or best_k[b] < 0:
                     continue
@@ -1379,12 +1402,15 @@ def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, 
             ys[ns] = points[k, 1]
             rs[ns] = np.sqrt(best_r[b])
             cs[ns] = cnt[b]
+            # the object goes on above the band no farther than this outline point: a cut, not its outline
+            # and the bin's band returns reach the band's top (no gap: one surface cut by the band)
+            ab[ns] = np.sqrt(above_r[b]) <= rs[ns] + jump_m and top_h[b] >= band_m - jump_m
             ns += 1
     out_n = np.zeros(no, dtype=np.int64)
     for t in range(no):
         for q in range(out_i0[t], out_i1[t]):
             out_n[t] += cs[q]
-    return out_cx[:no], out_cy[:no], out_r[:no], out_n
+    return out_cx[:no], out_cy[:no], out_r[:no], out_n, out_l[:no]
 
 
 @nb.njit(cache=True)
@@ -1438,3 +1464,56 @@ def add_cell_weights(wcell, n_band, n_cover):
             if w > 0:
                 n_band[i, j] += w
                 n_cover[i, j] += w
+
+
+@nb.njit(cache=True)
+def seen_beneath(points, cx, cy, r, zmin, inner_frac, margin_m):
+    """Per disc ``k``, the returns within ``inner_frac·r[k]`` of its centre lying more than
+    ``margin_m`` below ``zmin[k]`` (the object's lowest return): ground seen under the
+    middle of the disc, which a solid object standing there would hide (a canopy's
+    underside has the ground in view beneath it). Returns ``(K,)`` int64 counts."""
+    kd = cx.shape[0]
+    out = np.zeros(kd, dtype=np.int64)
+    if kd == 0:
+        return out
+    c = 0.5
+    x0 = np.inf
+    y0 = np.inf
+    x1 = -np.inf
+    y1 = -np.inf
+    for k in range(kd):
+        q = inner_frac * r[k]
+        x0 = min(x0, cx[k] - q)
+        y0 = min(y0, cy[k] - q)
+        x1 = max(x1, cx[k] + q)
+        y1 = max(y1, cy[k] + q)
+    nx = int((x1 - x0) / c) + 1
+    ny = int((y1 - y0) / c) + 1
+    if nx * ny > 4_000_000:
+        c = np.sqrt((x1 - x0 + 1.0) * (y1 - y0 + 1.0) / 4_000_000.0) + 1e-6
+        nx = int((x1 - x0) / c) + 1
+        ny = int((y1 - y0) / c) + 1
+    # disc whose inner part touches each cell (the last one wins where two overlap; rare)
+    ids = np.full((nx, ny), -1, dtype=np.int64)
+    for k in range(kd):
+        q = inner_frac * r[k]
+        for i in range(int((cx[k] - q - x0) / c), int((cx[k] + q - x0) / c) + 1):
+            for j in range(int((cy[k] - q - y0) / c), int((cy[k] + q - y0) / c) + 1):
+                if i >= 0 and i < nx and j >= 0 and j < ny:
+                    ids[i, j] = k
+    for p in range(points.shape[0]):
+        x = points[p, 0]
+        y = points[p, 1]
+        if x < x0 or x > x1 or y < y0 or y > y1:
+            continue
+        i = int((x - x0) / c)
+        j = int((y - y0) / c)
+        if i >= nx or j >= ny:
+            continue
+        k = ids[i, j]
+        if k < 0 or points[p, 2] >= zmin[k] - margin_m:
+            continue
+        q = inner_frac * r[k]
+        if (x - cx[k]) ** 2 + (y - cy[k]) ** 2 <= q * q:
+            out[k] += 1
+    return out

@@ -320,12 +320,17 @@ class CoverConfig:
     round_min_arc_deg: float = 60.0
     round_min_sag_rms: float = 3.0
     round_weight: float = 1.0
+    round_cut_frac: float = 0.25
+    round_inner_frac: float = 0.5
+    round_beneath_m: float = 0.6
+    round_beneath_max: int = 3
 
     def __post_init__(self) -> None:
         check_fields(self, round_max_radius_m=non_negative, round_min_radius_m=non_negative,
                      round_az_deg=(in_range, 1e-3, 10.0), round_jump_m=positive,
                      round_min_points=positive_int, round_rms_m=non_negative, round_rms_rel=non_negative,
                      round_min_arc_deg=(in_range, 0.0, 360.0), round_min_sag_rms=non_negative, round_kink_m=positive,
+                     round_inner_frac=(in_range, 0.0, 1.0), round_cut_frac=(in_range, 0.0, 1.0), round_beneath_m=non_negative, round_beneath_max=positive_int,
                      round_weight=positive)
         g = self.round_gap_bins
         if isinstance(g, bool) or not isinstance(g, int) or g < 0:

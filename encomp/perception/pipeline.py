@@ -12,7 +12,7 @@ from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, crop_xy,
                                         disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
-                                        point_cover_band, round_discs, stamp_discs)
+                                        point_cover_band, round_discs, seen_beneath, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
 from encomp.perception.config import PerceptionConfig
@@ -218,12 +218,19 @@ def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig
         lab = np.full(n, -1, np.int32)
         lab[np.flatnonzero(~result.ground.is_ground)] = result.clusters.labels
         lab[~result.is_cover] = -1
-    cx, cy, r, cnt = round_discs(
+    cx, cy, r, cnt, cl = round_discs(
         p, lab, result.band_height_m, float(cc.band_m), np.zeros(0, bool) if exclude is None else exclude, eligible,
         int(st.n_points[eligible].sum()), float(origin_xy_m[0]),
         float(origin_xy_m[1]), math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m),
         float(cc.round_kink_m), int(cc.round_min_points), float(cc.round_min_radius_m), float(cc.round_max_radius_m),
-        float(cc.round_rms_m), float(cc.round_rms_rel), math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms))
+        float(cc.round_rms_m), float(cc.round_rms_rel), math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms),
+        float(cc.round_cut_frac))
+    if len(r) and cc.round_inner_frac > 0:
+        # ground seen beneath the disc's middle: an overhang (a canopy seen over a wrong ground), not a solid
+        under = seen_beneath(p, cx, cy, r, np.ascontiguousarray(st.bbox_min[cl, 2]), float(cc.round_inner_frac),
+                             float(cc.round_beneath_m))
+        ok = under < cc.round_beneath_max
+        cx, cy, r, cnt = cx[ok], cy[ok], r[ok], cnt[ok]
     return RoundObjects(np.column_stack([cx, cy]), r, cnt)
 
 
