@@ -1444,26 +1444,29 @@ def disc_cell_weights(cx, cy, r, weight, x0, y0, d, nx, ny, snap, min_fraction, 
 
 
 @nb.njit(cache=True)
-def ground_in_cells(points, is_ground, band_h, band_m, wcell, x0, y0, d, nx, ny, snap, out):
-    """``out[k] = True`` for the ground points of the cover band whose cell has ``wcell > 0``."""
+def ground_in_cells(points, is_ground, band_h, band_m, wcell, x0, y0, d, nx, ny, snap, gcell):
+    """``gcell[i, j] +=`` the ground points of the cover band in each cell with ``wcell > 0``."""
     for k in range(points.shape[0]):
         if not is_ground[k] or band_h[k] > band_m:
             continue
         i = int(np.floor((points[k, 0] - x0) / d + snap))
         j = int(np.floor((points[k, 1] - y0) / d + snap))
         if i >= 0 and i < nx and j >= 0 and j < ny and wcell[i, j] > 0:
-            out[k] = True
+            gcell[i, j] += 1
 
 
 @nb.njit(cache=True)
-def add_cell_weights(wcell, n_band, n_cover):
-    """``n_band += wcell`` and ``n_cover += wcell``."""
+def add_cell_weights(wcell, gcell, n_band, n_cover, n_band_ground):
+    """Stamp ``wcell`` cover points into the cells (``n_band``, ``n_cover``) and turn the
+    ``gcell`` ground points counted there into cover points (unpushed)."""
     for i in range(wcell.shape[0]):
         for j in range(wcell.shape[1]):
             w = wcell[i, j]
             if w > 0:
+                g = gcell[i, j]
                 n_band[i, j] += w
-                n_cover[i, j] += w
+                n_cover[i, j] += w + g
+                n_band_ground[i, j] -= g
 
 
 @nb.njit(cache=True)

@@ -269,11 +269,10 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
                               np.ascontiguousarray(rounds.center_xy_m[:, 1]), rounds.radius_m, w,
                               grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
                               float(config.cover.column_min_fraction), wcell)
-            # ground returns inside the footprint lie under the object's overhang
-            under = result.under_cover.copy()
+            # ground returns inside the footprint lie under the object's overhang: cover points there
+            gcell = np.zeros(grid.shape, np.int64)
             ground_in_cells(p, result.ground.is_ground, result.band_height_m, float(config.cover.band_m), wcell,
-                            grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS, under)
-            cover_pts = result.is_cover | under
+                            grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS, gcell)
     stats.n_outside += accumulate_scan(
         p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, cover_pts,
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
@@ -290,7 +289,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
                     cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
                     float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
     if wcell is not None:
-        add_cell_weights(wcell, stats.n_band, stats.n_cover)
+        add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground)
     return stats
 
 
