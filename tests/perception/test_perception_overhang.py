@@ -71,7 +71,8 @@ AZ = np.arange(-30.0, 30.0, 0.2)
 def test_ground_under_a_bush_bulge_is_flagged_inside_its_disk_and_stays_ground():
     cx, cy, r = 6.0, 0.0, 1.2
     pts = cast(AZ, ellipsoids=[bush(cx, cy, r)])
-    fm, res, mm = fuse(pts)
+    no_round = CoverConfig(round_max_radius_m=0.0)  # the overhang test alone (completion fills the disk)
+    fm, res, mm = fuse(pts, PerceptionConfig(cover=no_round))
     rho = np.hypot(res.points[:, 0] - cx, res.points[:, 1] - cy)
     under = res.under_cover
     assert under.any()
@@ -89,7 +90,7 @@ def test_ground_under_a_bush_bulge_is_flagged_inside_its_disk_and_stays_ground()
     X, Y = fm.grid.cell_centers()
     disk = np.hypot(X - cx, Y - cy) <= r - 0.25
     n_on = np.count_nonzero(disk & (np.nan_to_num(mm["cover"]) >= 0.5))
-    _, _, mm0 = fuse(pts, PerceptionConfig(cover=CoverConfig(overhang_reach_m=0.0)))
+    _, _, mm0 = fuse(pts, PerceptionConfig(cover=CoverConfig(overhang_reach_m=0.0, round_max_radius_m=0.0)))
     n_off = np.count_nonzero(disk & (np.nan_to_num(mm0["cover"]) >= 0.5))
     assert n_on > n_off
 

@@ -14,6 +14,7 @@ from encomp.perception.pipeline import find_columns, find_round_objects
 from encomp.perception.synthetic import lattice_ground
 
 from tests.perception.test_perception_columns import trunk_face
+from tests.perception.test_perception_overhang import AZ, bush, cast, fuse
 
 OFF = PerceptionConfig(cover=CoverConfig(round_max_radius_m=0.0))
 
@@ -99,6 +100,24 @@ def test_wall_and_box_corner_are_not_completed(corner):
     _, mm = fused(pts)
     _, mm0 = fused(pts, OFF)
     np.testing.assert_array_equal(mm["cover"], mm0["cover"])
+
+
+def test_ray_cast_bush_gives_its_widest_disk():
+    # an ellipsoid bush (r 1.2 m, 1.8 m tall) scanned by VLP-32C-like rings from 6 m: the
+    # fitted circle is its widest disk, and every cell well inside that disk is cover
+    cx, cy, r = 6.0, 0.0, 1.2
+    pts = cast(AZ, ellipsoids=[bush(cx, cy, r)])
+    fm, res, mm = fuse(pts)
+    ro = find_round_objects(res, (0.0, 0.0), PerceptionConfig(), find_columns(res, (0.0, 0.0)).point_mask)
+    assert len(ro.radius_m) == 1
+    np.testing.assert_allclose(ro.center_xy_m[0], [cx, cy], atol=0.08)
+    assert abs(ro.radius_m[0] - r) < 0.08
+    X, Y = fm.grid.cell_centers()
+    lab = np.nan_to_num(mm["cover"]) >= 0.5
+    assert lab[np.hypot(X - cx, Y - cy) <= r - 0.25].all()
+    assert not lab[np.hypot(X - cx, Y - cy) >= r + 0.4].any()
+    _, _, mm0 = fuse(pts, OFF)
+    assert np.count_nonzero(np.nan_to_num(mm0["cover"]) >= 0.5) < np.count_nonzero(lab)
 
 
 def test_no_completion_without_sensor_position_or_when_off():
