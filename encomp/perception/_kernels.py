@@ -1444,10 +1444,12 @@ def disc_cell_weights(cx, cy, r, weight, x0, y0, d, nx, ny, snap, min_fraction, 
 
 
 @nb.njit(cache=True)
-def ground_in_cells(points, is_ground, band_h, band_m, wcell, x0, y0, d, nx, ny, snap, gcell):
-    """``gcell[i, j] +=`` the ground points of the cover band in each cell with ``wcell > 0``."""
+def ground_in_cells(points, is_ground, skip, band_h, band_m, wcell, x0, y0, d, nx, ny, snap, gcell):
+    """``gcell[i, j] +=`` the ground points of the cover band in each cell with ``wcell > 0``,
+    except those in ``skip`` (already counted as cover points; empty: none)."""
+    has_skip = skip.shape[0] == points.shape[0]
     for k in range(points.shape[0]):
-        if not is_ground[k] or band_h[k] > band_m:
+        if not is_ground[k] or band_h[k] > band_m or (has_skip and skip[k]):
             continue
         i = int(np.floor((points[k, 0] - x0) / d + snap))
         j = int(np.floor((points[k, 1] - y0) / d + snap))

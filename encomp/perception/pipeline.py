@@ -271,7 +271,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
                               float(config.cover.column_min_fraction), wcell)
             # ground returns inside the footprint lie under the object's overhang: cover points there
             gcell = np.zeros(grid.shape, np.int64)
-            ground_in_cells(p, result.ground.is_ground, result.band_height_m, float(config.cover.band_m), wcell,
+            ground_in_cells(p, result.ground.is_ground, result.under_cover, result.band_height_m,
+                            float(config.cover.band_m), wcell,
                             grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS, gcell)
     stats.n_outside += accumulate_scan(
         p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, cover_pts,

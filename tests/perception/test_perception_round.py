@@ -116,6 +116,8 @@ def test_ray_cast_bush_gives_its_widest_disk():
     lab = np.nan_to_num(mm["cover"]) >= 0.5
     assert lab[np.hypot(X - cx, Y - cy) <= r - 0.25].all()
     assert not lab[np.hypot(X - cx, Y - cy) >= r + 0.4].any()
+    # the ground seen under the bulge is counted once (as cover), never twice: a density in [0, 1]
+    assert np.nanmax(mm["cover"]) <= 1.0 and fm.stats.n_band_ground.min() >= 0
     _, _, mm0 = fuse(pts, OFF)
     assert np.count_nonzero(np.nan_to_num(mm0["cover"]) >= 0.5) < np.count_nonzero(lab)
 
