@@ -287,6 +287,50 @@ class CoverConfig:
             ``perception_ms`` under 1 ms).
         overhang_az_deg, overhang_min_gap_m: see ``overhang_reach_m`` (the VLP-32C
             fires every 0.2°; a return's azimuth is taken about the robot's position).
+        round_max_radius_m: shape completion of round cover objects (bushes, shrubs,
+            drums) when the sensor position is known (fusion). A LiDAR sees an object's
+            near face only, so the cells of its far half and the ground under its bulge
+            read open or unknown. Per cover cluster, the band returns are binned by
+            azimuth about the sensor (``round_az_deg``) and the nearest return in xy of
+            each bin kept: for a convex object these lie on the near part of its footprint's
+            outline (a bush's widest disk, whichever ring hit it). The run of bins is split at
+            more than ``round_gap_bins`` empty bins, at range jumps above ``round_jump_m``
+            (depth edges) and at interior range maxima (``round_kink_m`` hysteresis: a convex
+            outline has a single range minimum, a maximum between two minima is where two
+            objects meet), and a circle is fitted to each piece of at least
+            ``round_min_points`` bins (Kåsa). *Assumption*: a piece whose points fit a circle
+            well is the near arc of a round object, whose footprint is the full disc. It is
+            accepted only when the radius lies in ``[round_min_radius_m, round_max_radius_m]``,
+            the RMS radial residual is at most ``round_rms_m + round_rms_rel·R`` (a box corner
+            seen diagonally fits a circle with an RMS of ~0.1·R: rejected), the centre lies
+            beyond the points, the arc spans at least ``round_min_arc_deg`` about the centre,
+            its sagitta is at least ``round_min_sag_rms`` RMS (a wall face, a line, never
+            bows out of its chord), at most ``round_cut_frac`` of its bins are *cut* (the
+            cluster goes on above the band no farther than ``round_jump_m`` beyond the
+            outline while the band's returns reach its top: the outline may be the band's
+            cut through a canopy), and fewer than ``round_beneath_max`` returns lie within
+            ``round_inner_frac·R`` of the centre more than ``round_beneath_m`` below the
+            object's lowest return (ground seen beneath the middle: an overhang, not a solid
+            standing there). Then every cell at least ``column_min_fraction`` inside the disc
+            gets ``round_weight × (the piece's band points / disc cells)`` cover points
+            (at least 1), and that scan's ground returns there count as cover points. 0
+            disables it. Default 2.5 m (bushes are 0.6–1.8 m in the simulated worlds).
+            Measured (``python -m encomp.evaluation.perception``, seed 0; IoU / false cover,
+            off → on): urban 0.849 / 0.28 % → 0.851 / 0.28 %, forest 0.693 / 1.65 % → 0.774 /
+            1.67 %, mixed 0.731 / 0.48 % → 0.779 / 0.48 %; on generated worlds
+            (``encomp.sim.generate``, straight start→goal route, 8 scans) forest-1 0.445 /
+            5.10 % → 0.478 / 5.49 %, forest-3 0.501 / 1.50 % → 0.549 / 1.54 %, mixed-2 0.398 /
+            2.80 % → 0.413 / 2.88 %, urban-4 0.820 / 1.24 % → 0.823 / 1.24 % (the false cover
+            it adds there: canopies over a wrongly high ground that pass every test). Earlier
+            variants (before the cut and beneath tests, forest / mixed IoU): without the kink
+            split 0.756 / 0.752, with 0.2° bins (one firing per bin) 0.723 / 0.776. The fits
+            on the forest route: 63 bushes and 1 canopy, centre error median 0.05 m (90th
+            percentile 0.20 m), radius median 0.055 m short (a ring rarely hits the widest
+            level exactly; the simulator's ellipsoids are 20-gons).
+        round_min_radius_m, round_az_deg, round_gap_bins, round_jump_m, round_kink_m,
+        round_min_points, round_rms_m, round_rms_rel, round_min_arc_deg, round_min_sag_rms,
+        round_weight, round_cut_frac, round_inner_frac, round_beneath_m, round_beneath_max:
+            see ``round_max_radius_m``.
     """
 
     h_min_m: float = 0.5
