@@ -1278,13 +1278,32 @@ def _split_fit(xs, ys, rs, cut_above, ns, i0, i1, ox, oy, min_points, min_radius
     return no
 
 
+@nb.njit(cache=True, inline="always")
+def _fast_atan2(y, x):
+    """atan2 to ~1e-5 rad (minimax polynomial on one octant; ~5x faster than libm's here)."""
+    ax = abs(x)
+    ay = abs(y)
+    if ax == 0.0 and ay == 0.0:
+        return 0.0
+    swap = ay > ax
+    t = ax / ay if swap else ay / ax
+    t2 = t * t
+    a = t * (0.99997726 + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332
+                                                                                        - 0.01172120 * t2)))))
+    if swap:
+        a = 0.5 * np.pi - a
+    if x < 0.0:
+        a = np.pi - a
+    return -a if y < 0.0 else a
+
+
 @nb.njit(cache=True)
-def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, ox, oy, az_step,
+def round_discs(points, cover_idx, cover_label, band_h, band_m, exclude, eligible, n_cand, ox, oy, az_step,
                 gap_bins, jump_m, kink_m, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms,
                 cut_frac):
     """Round cover objects completed from their visible arc (see ``CoverConfig.round_max_radius_m``).
 
-    The candidates are the cover points (``cover_label ≥ 0``: their cluster) of the band
+    The candidates are the cover points (indices ``cover_idx``, ``cover_label``: their cluster) of the band
     (``band_h ≤ band_m``), not in ``exclude``, whose cluster is ``eligible`` (``(m,)``
     bool; ``n_cand`` bounds the number of its cover points; an empty ``exclude`` excludes
     nothing); a bin whose band returns reach within ``jump_m`` of the band's top and whose
@@ -1311,12 +1330,13 @@ def round_discs(points, cover_label, band_h, band_m, exclude, eligible, n_cand, 
     amax = np.zeros(m)
     nc = 0
     has_ex = exclude.shape[0] == n
-    for k in range(n):
+    for c0 in range(cover_idx.shape[0]):
+        k = cover_idx[c0]
         l = cover_label[k]
         if l < 0 or not eligible[l] or (has_ex and exclude[k]) or nc >= n_cand:
             continue
-        # float32 atan2: ~1e-7 rad error against 7e-3 rad bins
-        a = np.float64(np.arctan2(np.float32(points[k, 1] - oy), np.float32(points[k, 0] - ox)))
+        # ~1e-5 rad error against 7e-3 rad bins
+        a = _fast_atan2(points[k, 1] - oy, points[k, 0] - ox)
         if np.isnan(a0[l]):
             a0[l] = a
         da = a - a0[l]

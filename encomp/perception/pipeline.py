@@ -219,7 +219,7 @@ def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig
         lab[np.flatnonzero(~result.ground.is_ground)] = result.clusters.labels
         lab[~result.is_cover] = -1
     cx, cy, r, cnt, cl = round_discs(
-        p, lab, result.band_height_m, float(cc.band_m), np.zeros(0, bool) if exclude is None else exclude, eligible,
+        p, np.flatnonzero(result.is_cover), lab, result.band_height_m, float(cc.band_m), np.zeros(0, bool) if exclude is None else exclude, eligible,
         int(st.n_points[eligible].sum()), float(origin_xy_m[0]),
         float(origin_xy_m[1]), math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m),
         float(cc.round_kink_m), int(cc.round_min_points), float(cc.round_min_radius_m), float(cc.round_max_radius_m),
