@@ -317,10 +317,12 @@ class CoverConfig:
             disables it. Default 2.5 m (bushes are 0.6–1.8 m in the simulated worlds).
             Measured (``python -m encomp.evaluation.perception``, seed 0; IoU / false cover,
             off → on): urban 0.849 / 0.28 % → 0.851 / 0.28 %, forest 0.693 / 1.65 % → 0.774 /
-            1.67 %, mixed 0.731 / 0.48 % → 0.779 / 0.48 %; on generated worlds
+            1.66 %, mixed 0.731 / 0.48 % → 0.780 / 0.48 %; on generated worlds
             (``encomp.sim.generate``, straight start→goal route, 8 scans) forest-1 0.445 /
-            5.10 % → 0.478 / 5.49 %, forest-3 0.501 / 1.50 % → 0.549 / 1.54 %, mixed-2 0.398 /
-            2.80 % → 0.413 / 2.88 %, urban-4 0.820 / 1.24 % → 0.823 / 1.24 % (the false cover
+            5.10 % → 0.480 / 5.46 %, forest-3 0.501 / 1.50 % → 0.550 / 1.54 %, mixed-2 0.398 /
+            2.80 % → 0.414 / 2.88 %, urban-4 0.820 / 1.24 % → 0.823 / 1.24 %. Cost: about
+            +0.3 ms in ``perception_ms`` (the bench's surface-sampled cloud, paired runs under
+            load; 0.6 ms before the polynomial atan2) (the false cover
             it adds there: canopies over a wrongly high ground that pass every test). Earlier
             variants (before the cut and beneath tests, forest / mixed IoU): without the kink
             split 0.756 / 0.752, with 0.2° bins (one firing per bin) 0.723 / 0.776. The fits
