@@ -320,10 +320,10 @@ class CoverConfig:
             1.66 %, mixed 0.731 / 0.48 % → 0.780 / 0.48 %; on generated worlds
             (``encomp.sim.generate``, straight start→goal route, 8 scans) forest-1 0.445 /
             5.10 % → 0.480 / 5.46 %, forest-3 0.501 / 1.50 % → 0.550 / 1.54 %, mixed-2 0.398 /
-            2.80 % → 0.414 / 2.88 %, urban-4 0.820 / 1.24 % → 0.823 / 1.24 %. Cost: about
-            +0.3 ms in ``perception_ms`` (the bench's surface-sampled cloud, paired runs under
-            load; 0.6 ms before the polynomial atan2) (the false cover
-            it adds there: canopies over a wrongly high ground that pass every test). Earlier
+            2.80 % → 0.414 / 2.88 %, urban-4 0.820 / 1.24 % → 0.823 / 1.24 % (the false cover
+            it adds there: canopies over a wrongly high ground that pass every test). Cost:
+            about +0.3 ms in ``perception_ms`` (the bench's surface-sampled cloud, paired runs
+            under load; 0.6 ms before the polynomial atan2). Earlier
             variants (before the cut and beneath tests, forest / mixed IoU): without the kink
             split 0.756 / 0.752, with 0.2° bins (one firing per bin) 0.723 / 0.776. The fits
             on the forest route: 63 bushes and 1 canopy, centre error median 0.05 m (90th
