@@ -314,7 +314,13 @@ class CoverConfig:
             standing there). Then every cell at least ``column_min_fraction`` inside the disc
             gets ``round_weight × (the piece's band points / disc cells)`` cover points
             (at least 1), and that scan's ground returns there count as cover points. 0
-            disables it. Default 2.5 m (bushes are 0.6–1.8 m in the simulated worlds).
+            (default) disables it; 2.5 m suits the simulated worlds (bushes 0.6–1.8 m).
+            Off by default for the closed loop: with it (2.5 m) the Navigator's forest runs
+            (full episodes, seeds 0 / 2 / 3) all ran out of the 200 s (248 / 244 / 202 m
+            driven, unexposed) where without it seeds 0 and 2 reached the goal in 120 / 144 s
+            (seed 1 reached it both ways, 135 / 125 s): completed bush discs are cover, and
+            cover cells are blocked (``TraversabilityConfig.cover_blocks``), which narrows the
+            corridors along the bush belts. Not yet understood which part matters.
             Measured (``python -m encomp.evaluation.perception``, seed 0; IoU / false cover,
             off → on): urban 0.849 / 0.28 % → 0.851 / 0.28 %, forest 0.693 / 1.65 % → 0.774 /
             1.66 %, mixed 0.731 / 0.48 % → 0.780 / 0.48 %; on generated worlds
@@ -354,7 +360,7 @@ class CoverConfig:
     overhang_az_deg: float = 0.2
     overhang_min_gap_m: float = 0.1
     overhang_max_range_m: float = 30.0
-    round_max_radius_m: float = 2.5
+    round_max_radius_m: float = 0.0
     round_min_radius_m: float = 0.3
     round_az_deg: float = 0.4
     round_gap_bins: int = 2

@@ -16,7 +16,8 @@ from encomp.perception.synthetic import lattice_ground
 from tests.perception.test_perception_columns import trunk_face
 from tests.perception.test_perception_overhang import AZ, bush, cast, fuse
 
-OFF = PerceptionConfig(cover=CoverConfig(round_max_radius_m=0.0))
+ON = PerceptionConfig(cover=CoverConfig(round_max_radius_m=2.5))  # opt-in
+OFF = PerceptionConfig()
 
 
 def shadowed(ground, blocker_xy, d_min):
@@ -36,7 +37,7 @@ def cylinder_scene(cx=6.25, cy=0.25, r=1.0):
     return np.concatenate([shadowed(ground, face, math.hypot(cx, cy) - r), face])
 
 
-def fused(points, config=PerceptionConfig()):
+def fused(points, config=ON):
     fm = FusedMap(size_m=20.0, resolution_m=0.5, config=config, center_xy_m=(5.0, 0.0))
     fm.update(points, Pose2(0.0, 0.0, 0.0), origin_m=(0.0, 0.0, 0.6))
     return fm, fm.to_multimap()
@@ -57,7 +58,7 @@ def test_half_seen_cylinder_gives_its_full_disc():
     pts = cylinder_scene()
     res = process_scan(pts, origin_m=(0.0, 0.0, 0.6))
     cols = find_columns(res, (0.0, 0.0))
-    ro = find_round_objects(res, (0.0, 0.0), PerceptionConfig(), cols.point_mask)
+    ro = find_round_objects(res, (0.0, 0.0), ON, cols.point_mask)
     assert len(ro.radius_m) == 1
     np.testing.assert_allclose(ro.center_xy_m[0], [6.25, 0.25], atol=0.05)
     assert abs(ro.radius_m[0] - 1.0) < 0.05
@@ -95,7 +96,7 @@ def test_wall_and_box_corner_are_not_completed(corner):
     pts = wall_scene(corner)
     res = process_scan(pts, origin_m=(0.0, 0.0, 0.6))
     assert res.n_cover_objects >= 1
-    ro = find_round_objects(res, (0.0, 0.0), PerceptionConfig())
+    ro = find_round_objects(res, (0.0, 0.0), ON)
     assert len(ro.radius_m) == 0
     _, mm = fused(pts)
     _, mm0 = fused(pts, OFF)
@@ -107,8 +108,8 @@ def test_ray_cast_bush_gives_its_widest_disk():
     # fitted circle is its widest disk, and every cell well inside that disk is cover
     cx, cy, r = 6.0, 0.0, 1.2
     pts = cast(AZ, ellipsoids=[bush(cx, cy, r)])
-    fm, res, mm = fuse(pts)
-    ro = find_round_objects(res, (0.0, 0.0), PerceptionConfig(), find_columns(res, (0.0, 0.0)).point_mask)
+    fm, res, mm = fuse(pts, ON)
+    ro = find_round_objects(res, (0.0, 0.0), ON, find_columns(res, (0.0, 0.0)).point_mask)
     assert len(ro.radius_m) == 1
     np.testing.assert_allclose(ro.center_xy_m[0], [cx, cy], atol=0.08)
     assert abs(ro.radius_m[0] - r) < 0.08
@@ -126,7 +127,7 @@ def test_no_completion_without_sensor_position_or_when_off():
     pts = cylinder_scene()
     res = process_scan(pts)
     assert len(find_round_objects(res, (0.0, 0.0), OFF).radius_m) == 0
-    assert len(find_round_objects(res, (0.0, 0.0)).radius_m) == 1
+    assert len(find_round_objects(res, (0.0, 0.0), ON).radius_m) == 1
 
 
 def test_seen_beneath_counts_returns_under_the_disc_middle():
