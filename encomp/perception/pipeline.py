@@ -10,15 +10,16 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, attach_feet, bbox3, ground_under_cover, circle_fits, crop_xy, grid2_labels,
-                                        point_cover_band, stamp_discs)
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, crop_xy,
+                                        disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
+                                        point_cover_band, round_discs, seen_beneath, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
 from encomp.perception.config import PerceptionConfig
 from encomp.perception.ground import GroundResult, segment_ground
 from encomp.perception.layers import CellStats, build_layers
 
-__all__ = ["ScanResult", "Columns", "find_columns", "process_scan", "scan_stats", "maps_from_points"]
+__all__ = ["ScanResult", "Columns", "find_columns", "RoundObjects", "find_round_objects", "process_scan", "scan_stats", "maps_from_points"]
 
 
 @dataclass(frozen=True)
@@ -44,6 +45,26 @@ class Columns:
 
 
 @dataclass(frozen=True)
+class RoundObjects:
+    """Round cover objects (bushes, shrubs) of one scan completed from their visible arc,
+    found by :func:`find_round_objects`.
+
+    Attributes:
+        center_xy_m: ``(K, 2)`` fitted circle centres, world frame, m.
+        radius_m: ``(K,)`` fitted radii, m.
+        n_points: ``(K,)`` band cover points of the fitted piece of each object.
+    """
+
+    center_xy_m: np.ndarray
+    radius_m: np.ndarray
+    n_points: np.ndarray
+
+    @classmethod
+    def none(cls) -> "RoundObjects":
+        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
+
+
+@dataclass(frozen=True)
 class ScanResult:
     """Everything perception derived from one cloud.
 
@@ -64,6 +85,8 @@ class ScanResult:
             overhang (the bulge of a bush; see ``CoverConfig.overhang_reach_m``):
             it stays ground, and counts as a cover point in the cover map.
             All False when the sensor position was not given.
+        cover_label: ``(N,)`` int32, the cluster of each cover point, ``-1`` for the
+            other points (None when the result was built without it).
     """
 
     points: np.ndarray
@@ -75,6 +98,7 @@ class ScanResult:
     is_cover: np.ndarray
     band_height_m: np.ndarray
     under_cover: np.ndarray
+    cover_label: np.ndarray | None = None
 
     @property
     def n_cover_objects(self) -> int:
@@ -140,7 +164,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         clusters = cluster_points(p_ng, ccfg)
     cstats = cluster_stats(p_ng, hag_ng, clusters if stat_labels is None else Clusters(stat_labels, clusters.n_clusters),
                            config.cover)
-    is_cover, band_h = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
+    is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
                                         ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
     cv = config.cover
@@ -150,7 +174,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
                                    float(cv.overhang_min_gap_m), float(cv.overhang_max_range_m))
     else:
         under = np.zeros(len(p), bool)
-    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under)
+    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under, cover_label)
 
 
 def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig()) -> Columns:
@@ -172,6 +196,42 @@ def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = Per
     mask = np.zeros(n, bool)
     mask[cand[ok[lab]]] = True
     return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
+
+
+def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig(),
+                       exclude=None) -> RoundObjects:
+    """Round cover objects of a scan taken from sensor position ``origin_xy_m``, completed
+    from the visible arc of their footprint's outline (see ``CoverConfig.round_max_radius_m``);
+    none when that is 0. ``exclude``: ``(N,)`` bool, points left out (the columns' points)."""
+    cc = config.cover
+    n = len(result.points)
+    if cc.round_max_radius_m <= 0 or n == 0:
+        return RoundObjects.none()
+    st = result.cluster_stats
+    # every cover cluster: a bush beside a wall is one cluster with it, its arc a piece of the silhouette
+    eligible = st.is_cover
+    if not eligible.any():
+        return RoundObjects.none()
+    p = result.points
+    lab = result.cover_label
+    if lab is None:
+        lab = np.full(n, -1, np.int32)
+        lab[np.flatnonzero(~result.ground.is_ground)] = result.clusters.labels
+        lab[~result.is_cover] = -1
+    cx, cy, r, cnt, cl = round_discs(
+        p, np.flatnonzero(result.is_cover), lab, result.band_height_m, float(cc.band_m), np.zeros(0, bool) if exclude is None else exclude, eligible,
+        int(st.n_points[eligible].sum()), float(origin_xy_m[0]),
+        float(origin_xy_m[1]), math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m),
+        float(cc.round_kink_m), int(cc.round_min_points), float(cc.round_min_radius_m), float(cc.round_max_radius_m),
+        float(cc.round_rms_m), float(cc.round_rms_rel), math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms),
+        float(cc.round_cut_frac))
+    if len(r) and cc.round_inner_frac > 0:
+        # ground seen beneath the disc's middle: an overhang (a canopy seen over a wrong ground), not a solid
+        under = seen_beneath(p, cx, cy, r, np.ascontiguousarray(st.bbox_min[cl, 2]), float(cc.round_inner_frac),
+                             float(cc.round_beneath_m))
+        ok = under < cc.round_beneath_max
+        cx, cy, r, cnt = cx[ok], cy[ok], r[ok], cnt[ok]
+    return RoundObjects(np.column_stack([cx, cy]), r, cnt)
 
 
 def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
@@ -196,6 +256,24 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     t = config.traversability
     # ground seen under a cover object counts as cover here (and still as ground)
     cover_pts = result.is_cover | result.under_cover if result.under_cover.any() else result.is_cover
+    wcell = None
+    if origin_xy_m is not None and config.cover.round_max_radius_m > 0:
+        rounds = find_round_objects(result, (ox, oy), config, cols.point_mask)
+        if len(rounds.radius_m):
+            d = grid.resolution_m
+            # the completed disc weighs like the object's points spread over it
+            cells = np.maximum(1.0, np.pi * rounds.radius_m ** 2 / (d * d))
+            w = np.maximum(1, np.round(config.cover.round_weight * rounds.n_points / cells)).astype(np.int64)
+            wcell = np.zeros(grid.shape, np.int64)
+            disc_cell_weights(np.ascontiguousarray(rounds.center_xy_m[:, 0]),
+                              np.ascontiguousarray(rounds.center_xy_m[:, 1]), rounds.radius_m, w,
+                              grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
+                              float(config.cover.column_min_fraction), wcell)
+            # ground returns inside the footprint lie under the object's overhang: cover points there
+            gcell = np.zeros(grid.shape, np.int64)
+            ground_in_cells(p, result.ground.is_ground, result.under_cover, result.band_height_m,
+                            float(config.cover.band_m), wcell,
+                            grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS, gcell)
     stats.n_outside += accumulate_scan(
         p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, cover_pts,
         grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
@@ -212,6 +290,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         stamp_discs(np.ascontiguousarray(cols.center_xy_m[:, 0]), np.ascontiguousarray(cols.center_xy_m[:, 1]),
                     cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
                     float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
+    if wcell is not None:
+        add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground)
     return stats
 
 
