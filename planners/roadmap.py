@@ -98,11 +98,21 @@ def dilate_square(mask, r):
             pre[j + 1] = pre[j] + (1 if mask[i, j] else 0)
         for j in range(ny):
             tmp[i, j] = pre[min(j + r, ny - 1) + 1] - pre[max(j - r, 0)] > 0
-    for j in range(ny):
-        for i in range(nx):
-            pre[i + 1] = pre[i] + (1 if tmp[i, j] else 0)
-        for i in range(nx):
-            out[i, j] = pre[min(i + r, nx - 1) + 1] - pre[max(i - r, 0)] > 0
+    # the column pass as running per-column counts advanced row by row (contiguous reads; the
+    # same window counts, so the same cells)
+    cnt = np.zeros(ny, dtype=np.int64)
+    for i in range(min(r, nx)):
+        for j in range(ny):
+            cnt[j] += tmp[i, j]
+    for i in range(nx):
+        if i + r < nx:
+            for j in range(ny):
+                cnt[j] += tmp[i + r, j]
+        if i - r - 1 >= 0:
+            for j in range(ny):
+                cnt[j] -= tmp[i - r - 1, j]
+        for j in range(ny):
+            out[i, j] = cnt[j] > 0
     return out
 
 
