@@ -327,7 +327,8 @@ class CandidateGenerator:
             w = edge_costs_reusing(rm.nodes, rm.edges, rate, phi_f, x0, y0, res, prev[1], prev[2], prev[3])
         else:
             w = edge_costs(rm.nodes, rm.edges, rate, phi_f, x0, y0, res)
-        self._edge_memo = (rm, rate.copy(), phi_f.copy(), w.copy(), (x0, y0, res))
+        # rate and phi_f uncopied: generate() makes them afresh each call and never writes to them
+        self._edge_memo = (rm, rate, phi_f, w.copy(), (x0, y0, res))
         return w
 
     def generate(self, grid: GridSpec, phi: np.ndarray | None, blocked: np.ndarray, start_xy, goal_xy,
