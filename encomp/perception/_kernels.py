@@ -463,19 +463,32 @@ def fused_ground_z(g_sum, g_n, g_min, spread, cone, rise_per_cell, dh0):
             if g_n[i, j] > 0:
                 m = g_sum[i, j] / g_n[i, j]
                 z[i, j] = g_min[i, j] if m - g_min[i, j] > spread else m
-    out = np.full((nx, ny), np.nan)
-    if cone:
-        ref = cone_envelope(z, rise_per_cell)
-        for i in range(nx):
-            for j in range(ny):
-                if z[i, j] < np.inf and z[i, j] - ref[i, j] <= dh0:
-                    out[i, j] = z[i, j]
-    else:
-        for i in range(nx):
-            for j in range(ny):
-                if z[i, j] < np.inf:
-                    out[i, j] = z[i, j]
-    return out
+    ref = cone_envelope(z, rise_per_cell) if cone else z
+    for i in range(nx):
+        for j in range(ny):
+            v = z[i, j]
+            z[i, j] = v if (v < np.inf and v - ref[i, j] <= dh0) else np.nan
+    return z
+
+
+@nb.njit(cache=True)
+def fused_obstacles(gz, zobs_min, obst_max, top_m):
+    """``obst_max`` with cells whose lowest obstacle return lies more than ``top_m`` above
+    the fused ground ``gz`` (finite) dropped (``-inf``); also ``gz`` with NaN as 0 and the
+    known-ground indicator, the inputs :func:`base_layers` takes."""
+    nx, ny = gz.shape
+    obst = obst_max.copy()
+    g0 = np.zeros((nx, ny))
+    known = np.zeros((nx, ny), np.int64)
+    for i in range(nx):
+        for j in range(ny):
+            v = gz[i, j]
+            if not np.isnan(v):
+                g0[i, j] = v
+                known[i, j] = 1
+                if zobs_min[i, j] < np.inf and zobs_min[i, j] - v > top_m:
+                    obst[i, j] = -np.inf
+    return obst, g0, known
 
 
 @nb.njit(cache=True)

@@ -15,7 +15,7 @@ from functools import lru_cache
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.perception._kernels import base_layers, fused_ground_z, stamp_shelter
+from encomp.perception._kernels import base_layers, fused_ground_z, fused_obstacles, stamp_shelter
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
 
 __all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk"]
@@ -201,15 +201,12 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     t = config.traversability
     d = grid.resolution_m
     gz = fused_ground(stats, config)
-    known = np.isfinite(gz)
-    obst = stats.obst_max
-    if t.obstacle_fused_ground:
-        # an obstacle measured against a scan's wrong (canopy) ground: its lowest
-        # return lies above the body over the fused ground
-        with np.errstate(invalid="ignore"):
-            obst = np.where(known & (stats.zobs_min - gz > t.robot_height_m + t.clearance_m), -np.inf, obst)
+    # an obstacle measured against a scan's wrong (canopy) ground: its lowest return
+    # lies above the body over the fused ground
+    top = t.robot_height_m + t.clearance_m if t.obstacle_fused_ground else np.inf
+    obst, g0, known = fused_obstacles(gz, stats.zobs_min, stats.obst_max, float(top))
     height, cover, ground, trav = base_layers(
-        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, np.where(known, gz, 0.0), known.astype(np.int64), obst, d,
+        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, g0, known, obst, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
         _inflation(t.robot_radius_m, d), stats.n_band_ground,
         1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight),

@@ -102,3 +102,10 @@ def test_bad_fused_spread_is_a_config_error():
     for bad in (0.0, -1.0, float("nan"), True, "0.3"):
         with pytest.raises(ConfigError, match="fused_spread_m"):
             GroundConfig(fused_spread_m=bad)
+
+
+def test_returns_below_the_step_keep_their_obstacle_height():
+    s = flat_stats()
+    s.obst_max[3, 3] = 0.1  # a curb-height return: no body-height obstacle point (zobs_min stays inf)
+    m = build_layers(s, cfg())
+    assert m["obstacle"][3, 3] == pytest.approx(0.1) and m["traversable"][3, 3] == 1.0
