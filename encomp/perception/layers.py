@@ -64,7 +64,8 @@ class CellStats:
         s = grid.shape
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
                    np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
-                   np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, np.inf))
+                   np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64),
+                   np.full(s, np.inf), np.full(s, np.inf))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
