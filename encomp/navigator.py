@@ -101,10 +101,11 @@ class NavigatorConfig:
     stuck_time_s: float = 5.0
     stuck_distance_m: float = 0.5
     #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty): hidden routes beside
-    #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`). 0.1: with 0.3 the
-    #: forest robot left the hidden corridor along the bush belt (which perception labels as
-    #: cover only in part) for the deep woods and ran out of time
-    cover_weight: float = 0.1
+    #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`). Measured on the
+    #: session-4 Navigator, 20 seeds per scenario: 0.1 gave forest cover 79.9 % at 1.24× the
+    #: shortest length, 0.15 gave 89.9 % at 1.30× (urban/mixed 98.0/96.5 %, 60/60 successes),
+    #: 0.2 gave 90.9 % at 1.35× with 2 forest timeouts
+    cover_weight: float = 0.15
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # a cost field for the planner (rho_reading="field"), and vantage points that gather a
     # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
