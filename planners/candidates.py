@@ -40,9 +40,7 @@ from __future__ import annotations
 
 import math
 import os
-import threading
 import time
-from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -50,6 +48,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
+from encomp._pool import SingleWorker
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
@@ -545,26 +544,8 @@ class CandidateGenerator:
                     msg=f"no collision-free candidate after {searches} searches in {budget:.3f} s")
 
 
-_POOL: list[ThreadPoolExecutor] = []
-_POOL_LOCK = threading.Lock()
-
-
-def _after_fork_in_child() -> None:
-    global _POOL_LOCK  # a forked child has no worker thread (and maybe a lock held at the fork): start afresh
-    _POOL_LOCK = threading.Lock()
-    _POOL.clear()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_after_fork_in_child)
-
-
-def _seed_pool() -> ThreadPoolExecutor:
-    """One worker thread per process for the grid-seed search (``CandidateConfig.grid_seed_thread``)."""
-    with _POOL_LOCK:
-        if not _POOL:
-            _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="encomp-grid-seed"))
-        return _POOL[0]
+#: one worker thread per process for the optional threaded path (fork-safe)
+_seed_pool = SingleWorker("encomp-grid-seed").get
 
 
 _WARM = [False]

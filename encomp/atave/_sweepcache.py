@@ -28,11 +28,11 @@ from __future__ import annotations
 import math
 import os
 import threading
-from concurrent.futures import ThreadPoolExecutor
 
 import numba as nb
 import numpy as np
 
+from encomp._pool import SingleWorker
 from encomp.atave.viewshed import _sweep_one
 
 __all__ = ["SweepCache", "sweep_cache"]
@@ -180,25 +180,8 @@ class SweepCache:
 
 
 _LOCAL = threading.local()
-_POOL: list[ThreadPoolExecutor] = []
-_POOL_LOCK = threading.Lock()
-
-
-def _after_fork_in_child() -> None:
-    global _POOL_LOCK  # a forked child has no worker thread (and maybe a lock held at the fork): start afresh
-    _POOL_LOCK = threading.Lock()
-    _POOL.clear()
-
-
-if hasattr(os, "register_at_fork"):
-    os.register_at_fork(after_in_child=_after_fork_in_child)
-
-
-def _worker() -> ThreadPoolExecutor:
-    with _POOL_LOCK:
-        if not _POOL:
-            _POOL.append(ThreadPoolExecutor(max_workers=1, thread_name_prefix="encomp-atave-sweep"))
-        return _POOL[0]
+#: one worker thread per process for the optional threaded path (fork-safe)
+_worker = SingleWorker("encomp-atave-sweep").get
 
 
 def sweep_cache() -> SweepCache:
