@@ -1015,16 +1015,7 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
             rk = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
             rlo[b] = min(rlo[b], rk)
             rhi[b] = max(rhi[b], rk)
-    for b in range(nb_):
-        cnt[b + 1] += cnt[b]
-    idx = np.empty(m, dtype=np.int64)
-    cr = np.empty(m)
-    fill = cnt[:nb_].copy()
-    for k in range(n):
-        if col[k] >= 0:
-            idx[fill[col[k]]] = k
-            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
-            fill[col[k]] += 1
+    idx, cr = _bucket_by_column(points, col, cnt, nb_, m, ox, oy)
     mr2 = max_range * max_range
     for k in range(n):
         if not is_ground[k]:
@@ -1099,6 +1090,25 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
 
 
 @nb.njit(cache=True)
+def _bucket_by_column(points, col, cnt, nb_, m, ox, oy):
+    """Counting sort of the ``m`` points with ``col >= 0`` by firing column: ``cnt[b + 1]``
+    holds column ``b``'s count on entry and becomes the column starts (prefix sums);
+    returns the point indices in column order and their horizontal ranges from ``(ox, oy)``."""
+    n = col.shape[0]
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    cr = np.empty(m)
+    fill = cnt[:nb_].copy()
+    for k in range(n):
+        if col[k] >= 0:
+            idx[fill[col[k]]] = k
+            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
+            fill[col[k]] += 1
+    return idx, cr
+
+
+@nb.njit(cache=True)
 def _column(x, y, ox, oy, az_step, nb_):
     # float32 atan2 (error ~1e-7 rad against 3.5e-3 rad bins) is about twice as fast
     a = np.float64(np.arctan2(np.float32(y - oy), np.float32(x - ox)))
@@ -1158,16 +1168,7 @@ def overhang_returns(points, cand, ox, oy, oz, az_step, reach, min_gap, min_rise
             col[k] = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
             cnt[col[k] + 1] += 1
             m += 1
-    for b in range(nb_):
-        cnt[b + 1] += cnt[b]
-    idx = np.empty(m, dtype=np.int64)
-    cr = np.empty(m)
-    fill = cnt[:nb_].copy()
-    for k in range(n):
-        if col[k] >= 0:
-            idx[fill[col[k]]] = k
-            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
-            fill[col[k]] += 1
+    idx, cr = _bucket_by_column(points, col, cnt, nb_, m, ox, oy)
     for q in range(cand.shape[0]):
         a = cand[q]
         dza = points[a, 2] - oz
