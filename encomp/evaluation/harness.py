@@ -71,7 +71,8 @@ def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_
     except Exception as exc:
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}", trace=traceback.format_exc(limit=3))
         return row
-    row.update(rec.metrics.as_dict())
+    # NaN (no estimate reported) as null: the rows stay standard JSON
+    row.update({k: (None if isinstance(v, float) and math.isnan(v) else v) for k, v in rec.metrics.as_dict().items()})
     row["status"] = "failed" if rec.error else "ok"
     row["error"] = rec.error
     row["wall_s"] = round(rec.wall_s, 3)
@@ -257,6 +258,7 @@ def _summary_of(rs: list[dict]) -> dict:
         "length_m": _mean_ci([r["length_m"] for r in succ], (0.0, math.inf)),
         "exposure_pct": _mean_ci([r["exposure_pct"] for r in ok], (0.0, 100.0)),
         "cover_pct": _mean_ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
+        "pose_rmse_m": _mean_ci([r.get("pose_rmse_m") for r in ok], (0.0, math.inf)),
         "detected_pct": 100.0 * sum(bool(r.get("detected")) for r in ok) / max(len(ok), 1),
         "collided_pct": 100.0 * sum(bool(r.get("collided")) for r in ok) / max(len(ok), 1),
         "timed_out_pct": 100.0 * sum(bool(r.get("timed_out")) for r in ok) / max(len(ok), 1),
@@ -267,7 +269,7 @@ def _summary_of(rs: list[dict]) -> dict:
 
 _METRICS = [("success_pct", "Success rate (%) ↑"), ("time_s", "Navigation time (s) ↓"),
             ("length_m", "Trajectory length (m) ↓"), ("exposure_pct", "Threat exposure (%) ↓"),
-            ("cover_pct", "Cover utilization (%) ↑")]
+            ("cover_pct", "Cover utilization (%) ↑"), ("pose_rmse_m", "Localization RMSE (m) ↓")]
 
 
 def _fmt(d: dict) -> str:

@@ -185,6 +185,6 @@ def run_episode(scenario: Scenario, policy: Policy, seed: int, eval_config: Eval
         a["t_s"], a["pose"][:, :2], a["exposed"], a["cover_clearance"],
         reached_goal=bool(step.goal_reached) and rec.error is None, collided=bool(sim.collided),
         detected=bool(step.detected), timed_out=bool(step.t_s >= limit and not step.goal_reached),
-        config=eval_config,
+        config=eval_config, est_xy_m=a["est_pose"][:, :2] if "est_pose" in a else None,
     )
     return rec

@@ -24,6 +24,15 @@ def test_metrics_hand_case():
     assert not compute_metrics(t, xy, [False] * 5, [9.0] * 5, True, False, True, False).success  # detected
 
 
+def test_pose_error_against_truth():
+    t = np.arange(4) * 0.1
+    xy = np.zeros((4, 2))
+    est = np.array([[0.0, 0.0], [3.0, 4.0], [np.nan, np.nan], [0.0, 0.0]])  # one 5 m error, one step without
+    m = compute_metrics(t, xy, [False] * 4, [9.0] * 4, True, False, False, False, est_xy_m=est)
+    assert m.pose_rmse_m == pytest.approx(np.sqrt(25.0 / 3)) and m.pose_max_err_m == pytest.approx(5.0)
+    assert np.isnan(compute_metrics(t, xy, [False] * 4, [9.0] * 4, True, False, False, False).pose_rmse_m)
+
+
 def test_resume_never_duplicates_or_loses_rows(tmp_path):
     out = tmp_path / "ev"
     rows = run_grid(["urban"], ["straight-line"], [0, 1], out, **FAST)
