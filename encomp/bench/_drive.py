@@ -351,7 +351,8 @@ def batch_smooth(drive: Drive, config: LocalizerConfig | None = None, initial: n
     gps_noise = _robust(cfg.gps_kernel, cfg.gps_kernel_k, gtsam.noiseModel.Isotropic.Sigma(2, cfg.gps_sigma_m))
     for k, xy in zip(drive.gps_k.tolist(), drive.gps_xy):
         graph.add(gtsam.PoseTranslationPrior2D(X(int(k)), gtsam.Point2(float(xy[0]), float(xy[1])), gps_noise))
-    rel_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(relative_sigmas, dtype=float))
+    rel_noise = _robust(cfg.relative_kernel, cfg.relative_kernel_k,
+                        gtsam.noiseModel.Diagonal.Sigmas(np.array(relative_sigmas, dtype=float)))
     for r in ([] if relative is None else np.asarray(relative, dtype=float).reshape(-1, 5)):
         graph.add(gtsam.BetweenFactorPose2(X(int(r[0])), X(int(r[1])), gtsam.Pose2(*r[2:5]), rel_noise))
     res = gtsam.LevenbergMarquardtOptimizer(graph, values, gtsam.LevenbergMarquardtParams()).optimize()

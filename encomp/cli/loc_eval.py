@@ -1,4 +1,4 @@
-"""``encomp loc-eval [--seeds N] [--scan-match] [--sim-noise] [--no-plaza] [--json]``: the localization figures of issue 7.
+"""``encomp loc-eval [--seeds N] [--scan-match] [--scenarios LIST] [--sim-noise] [--no-plaza] [--json]``: issue 7's localization figures.
 
 See :mod:`encomp.bench._loc_eval` for what is measured (sim GPS drive ATE and yaw
 error, 60 s dropout growth and recovery, Plaza1 ATE, update times), seeded, medians
@@ -6,6 +6,13 @@ over seeds. ``--scan-match`` adds the courtyard drive with LiDAR scan matching
 (GPS + odometry with and without the ICP factors on the same data; ~25 s a seed).
 ``--sim-noise`` runs the sim drives with the noise model of the simulator's sensors
 (:func:`encomp.bench._loc_eval.sim_matched_config`) instead of the defaults.
+``--scenarios urban,forest,mixed`` (or ``all``) adds the system as it runs: the
+Navigator's own localization (GPS + odometry + LiDAR scan matching, its default
+configuration) on a ~230 m out-and-back drive along each scenario's reference route
+with a 60 s GPS dropout, beside the same Navigator with scan matching off (GPS +
+odometry only); ``--scan-variants`` adds the opt-in scan-factor variants (sigmas from
+the measured ICP accuracy, without and with a Huber kernel). See
+:mod:`encomp.bench._loc_scenarios` (~30 s a seed and world for the two default variants).
 """
 from __future__ import annotations
 
@@ -23,6 +30,11 @@ def register(sub) -> None:
     p.add_argument("--sim-noise", action="store_true",
                    help="localizer noise model matched to encomp.sim's sensors (the Bayesian bound; "
                         "sim drives only, Plaza keeps its own config)")
+    p.add_argument("--scenarios", default=None,
+                   help="comma-separated scenario worlds (urban,forest,mixed or 'all'): the Navigator's "
+                        "localization with scan matching on a route drive with a 60 s GPS dropout")
+    p.add_argument("--scan-variants", action="store_true",
+                   help="with --scenarios: also the opt-in scan-factor variants (tight sigmas, Huber kernel)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_run)
 
@@ -45,12 +57,37 @@ def _run(args) -> int:
                   flush=True)
 
     seeds = range(args.first_seed, args.first_seed + args.seeds)
+    worlds = None
+    if args.scenarios is not None:
+        from encomp.bench._loc_scenarios import WORLDS
+
+        worlds = WORLDS if args.scenarios == "all" else tuple(w.strip() for w in args.scenarios.split(",") if w.strip())
+        if not worlds:
+            raise InputError(f"--scenarios must name scenario worlds (e.g. urban,forest,mixed or all), got {args.scenarios!r}")
+        from encomp.sim import load_scenario
+
+        for w in worlds:  # a bad name fails now, not after the other worlds ran
+            load_scenario(w)
+    elif args.scan_variants:
+        raise InputError("--scan-variants needs --scenarios")
     out = {}
     cfg = sim_matched_config() if args.sim_noise else None
     if not args.no_gps:
         out["gps"] = gps_figures(seeds, cfg, recovery_bound_m=args.recovery_bound, progress=progress)
     if args.scan_match:
         out["gps_scan_match"] = scan_figures(seeds, cfg, recovery_bound_m=args.recovery_bound, progress=progress)
+    if worlds is not None:
+        from encomp.bench._loc_scenarios import DEFAULT_VARIANTS, EXTRA_VARIANTS, scenario_figures
+
+        def sprogress(world, seed, figs, wall):
+            if not args.json:
+                for name, f in figs.items():
+                    print(f"{world} seed {seed} {name}: " + " ".join(f"{k} {v:.3f}" for k, v in f.items()), flush=True)
+                print(f"[{wall:.0f} s]", flush=True)
+
+        variants = DEFAULT_VARIANTS + (EXTRA_VARIANTS if args.scan_variants else ())
+        out["scenarios"] = scenario_figures(worlds, seeds, variants, recovery_bound_m=args.recovery_bound,
+                                            progress=sprogress)
     if not args.no_plaza:
         out["plaza1"] = plaza_figures(max_steps=args.plaza_steps)
     if args.json:
@@ -64,6 +101,14 @@ def _run(args) -> int:
         print(f"{name} median over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["median"].items()))
         print(f"{name} max    over {len(g['seeds'])} seeds: " + " ".join(f"{k} {v:.3f}" for k, v in g["max"].items()))
         print(f"{name} not recovered (bound {g['recovery_bound_m']} m): {g['n_unrecovered']}")
+    for world, per in out.get("scenarios", {}).items():
+        for name, g in per.items():
+            label = "GPS + odometry only" if not g["variant"]["scan_match"] else "GPS + odometry + scan matching"
+            print(f"{world} {name} ({label}) median over {len(g['seeds'])} seeds: "
+                  + " ".join(f"{k} {v:.3f}" for k, v in g["median"].items()))
+            print(f"{world} {name} max    over {len(g['seeds'])} seeds: "
+                  + " ".join(f"{k} {v:.3f}" for k, v in g["max"].items()))
+            print(f"{world} {name} not recovered (bound {g['recovery_bound_m']} m): {g['n_unrecovered']}")
     if out.get("plaza1"):
         print("plaza1: " + " ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
                                     for k, v in out["plaza1"].items()))

@@ -18,7 +18,8 @@ One pose variable ``x_k`` per odometry step. Factors:
 * ranges to known beacons: ``RangeFactor2D(x_k, b_id, r)`` with the beacon as
   a ``Point2`` variable pinned by a tight prior (robust Huber by default),
 * relative poses between keyframes (e.g. from Open3D ICP scan matching,
-  :func:`~encomp.localization.scan_match.icp_pose2`): ``BetweenFactorPose2``.
+  :func:`~encomp.localization.scan_match.icp_pose2`): ``BetweenFactorPose2``, with an
+  optional robust kernel (``relative_kernel``; default none, the plain Gaussian).
 
 :meth:`Localizer.update` runs one iSAM2 update per control cycle and returns
 the latest pose with its marginal covariance (x, y, yaw order, in the pose's
@@ -146,6 +147,11 @@ class LocalizerConfig:
             scale, about 0.5 °/s bias: a wheeled robot with a MEMS gyro).
         calibration_walk_sigmas: random-walk sigmas of ``(a, g, b)`` per √s.
         calibration_segment_s: one calibration variable per this many seconds.
+        relative_kernel, relative_kernel_k: robust kernel of the relative-pose (scan-matching)
+            factors ("none" default: a plain Gaussian, today's behaviour; "huber", "cauchy",
+            "tukey") and its width in sigmas of the whitened error. Opt-in: with tight sigmas
+            from the measured ICP accuracy (``encomp loc-eval --scenarios``) it keeps a wrong
+            ICP match from pulling the trajectory.
     """
 
     prior_sigmas: tuple[float, float, float] = (0.5, 0.5, 0.1)
@@ -172,6 +178,8 @@ class LocalizerConfig:
     calibration_prior_sigmas: tuple[float, float, float] = (0.03, 0.03, 0.01)
     calibration_walk_sigmas: tuple[float, float, float] = (1e-4, 1e-4, 1e-5)
     calibration_segment_s: float = 10.0
+    relative_kernel: str = "none"
+    relative_kernel_k: float = 1.345
 
     def __post_init__(self) -> None:
         for name in ("prior_sigmas", "odom_sigmas", "calibration_prior_sigmas", "calibration_walk_sigmas"):
@@ -185,11 +193,11 @@ class LocalizerConfig:
                        beacon_sigma_m=V.positive, relinearize_threshold=V.positive,
                        range_bias_prior_sigma_m=V.positive, range_scale_prior_sigma=V.positive,
                        range_calibration_count=V.positive_int, relinearize_skip=V.positive_int,
-                       calibration_segment_s=V.positive)
+                       calibration_segment_s=V.positive, relative_kernel_k=V.positive)
         lag = self.smoother_lag_s
         if not isinstance(lag, (int, float)) or math.isnan(lag) or lag <= 0:
             raise ConfigError(f"LocalizerConfig.smoother_lag_s must be > 0 (math.inf allowed), got {lag!r}")
-        for name in ("gps_kernel", "range_kernel"):
+        for name in ("gps_kernel", "range_kernel", "relative_kernel"):
             if getattr(self, name) not in _KERNELS:
                 raise ConfigError(f"LocalizerConfig.{name} must be one of {_KERNELS}, got {getattr(self, name)!r}")
 
@@ -564,8 +572,8 @@ class Localizer:
         s = _finite_array("relative pose sigmas", sigmas, 3)
         if np.any(s <= 0):
             raise InputError(f"relative pose sigmas must be > 0, got {s.tolist()}")
-        self._graph.add(g.BetweenFactorPose2(self._x(int(i)), self._x(int(j)), g.Pose2(*d),
-                                             g.noiseModel.Diagonal.Sigmas(s)))
+        noise = _robust(self.config.relative_kernel, self.config.relative_kernel_k, g.noiseModel.Diagonal.Sigmas(s))
+        self._graph.add(g.BetweenFactorPose2(self._x(int(i)), self._x(int(j)), g.Pose2(*d), noise))
 
     @property
     def first_live_index(self) -> int:
