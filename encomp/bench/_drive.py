@@ -487,7 +487,11 @@ def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.
 
 
 def report(seeds: int = 5) -> None:
-    """Print the issue-7 figures (``python -m encomp.bench._drive``)."""
+    """Print the issue-7 figures (``python -m encomp.bench._drive [--seeds N]``; ``--seeds 0``: tracking only).
+
+    Tracking: cross-track RMS / max of the supervisor (MPC + DWA) against a perfect
+    unicycle on :func:`reference_paths` at the controller's default 1.0 m/s, with
+    threat level 1 (speed against ``f_v``), at the Navigator's 1.3 m/s and at 2.0 m/s."""
     import time as _time
 
     print("closed-loop tracking, perfect unicycle, supervisor (MPC+DWA), nominal 1.0 m/s:")
@@ -499,11 +503,14 @@ def report(seeds: int = 5) -> None:
               f"time {free.travel_time_s:.1f} s | threat 1: rms {hot.rms_cross_track_m:.4f} m time "
               f"{hot.travel_time_s:.1f} s max v {hot.commands[:, 0].max():.3f} (f_v {hot.limits[0, 0]:.3f}) "
               f"sources {sorted(set(free.sources) | set(hot.sources))}")
-    fast = MpcConfig(v_nominal_mps=2.0)
-    sup2 = SafetySupervisor(SupervisorConfig(mpc=fast))
-    for name, p in reference_paths().items():
-        r = closed_loop(p, supervisor=sup2)
-        print(f"  at 2.0 m/s: {name:9s} rms {r.rms_cross_track_m:.4f} m  max {r.max_cross_track_m:.3f} m")
+    for v_nom, label in ((1.3, "the Navigator's nominal"), (2.0, "the robot's maximum")):
+        sup2 = SafetySupervisor(SupervisorConfig(mpc=MpcConfig(v_nominal_mps=v_nom)))
+        for name, p in reference_paths().items():
+            r = closed_loop(p, supervisor=sup2)
+            print(f"  at {v_nom:.1f} m/s ({label}): {name:9s} rms {r.rms_cross_track_m:.4f} m  "
+                  f"max {r.max_cross_track_m:.3f} m  reached {r.reached}  sources {sorted(set(r.sources))}")
+    if seeds <= 0:
+        return
     print("GPS drive through encomp.sim (200 m, GPS 1 Hz sigma 2 m, sim odometry drift):")
     for seed in range(seeds):
         t0 = _time.perf_counter()
@@ -522,4 +529,8 @@ def report(seeds: int = 5) -> None:
 
 
 if __name__ == "__main__":
-    report()
+    import argparse
+
+    ap = argparse.ArgumentParser(description="issue-7 control/localization figures (tracking; GPS drives)")
+    ap.add_argument("--seeds", type=int, default=5, help="GPS-drive seeds (0: the tracking figures only)")
+    report(ap.parse_args().seeds)
