@@ -30,6 +30,8 @@ noise whether or not a fix is delivered, so the rest of both runs is the same da
 Figures per seed and variant (:func:`run_figures`): ``ate_online_m`` (RMSE of the
 localizer's estimate at each cycle against the true pose, no alignment),
 ``ate_nav_m`` (the same for the navigation pose the map and the controller use),
+``ate_online_predicted_m`` (``sqrt(mean(trace Σ_xy))``: the RMS error the localizer's
+own covariance predicts; with ``sim_noise`` it is the Bayesian bound of those sensors),
 yaw error median / p95 (deg), the dropout figures (``error_before_m``: RMS over the
 30 s before it; ``dropout_peak_m``: largest error during it; ``error_at_60s_m``:
 error when GPS returns; ``sigma_at_return_m``: the localizer's σ then;
@@ -75,6 +77,9 @@ class LocVariant:
     sigmas: tuple[float, float, float] | None = None
     kernel: str = "none"
     kernel_k: float = 1.345
+    #: the localizer's noise model set to the simulator's sensors
+    #: (:func:`encomp.bench._loc_eval.sim_matched_config`): its covariance is then the Bayesian bound
+    sim_noise: bool = False
 
     def navigator_config(self, base=None):
         from encomp.navigator import NavigatorConfig
@@ -83,14 +88,22 @@ class LocVariant:
         kw = {"scan_match_period_s": cfg.scan_match_period_s if self.scan_match else 0.0}
         if self.sigmas is not None:
             kw["scan_match_sigmas"] = tuple(float(s) for s in self.sigmas)
-        if self.kernel != "none" or self.kernel_k != cfg.localization.relative_kernel_k:
-            kw["localization"] = replace(cfg.localization, relative_kernel=self.kernel,
-                                         relative_kernel_k=float(self.kernel_k))
+        loc = cfg.localization
+        if self.sim_noise:
+            from encomp.bench._loc_eval import sim_matched_config
+
+            loc = sim_matched_config(loc)
+        if self.kernel != "none" or self.kernel_k != loc.relative_kernel_k:
+            loc = replace(loc, relative_kernel=self.kernel, relative_kernel_k=float(self.kernel_k))
+        if loc != cfg.localization:
+            kw["localization"] = loc
         return replace(cfg, **kw)
 
 
-#: the system as it runs (Navigator defaults) and GPS + odometry only
-DEFAULT_VARIANTS = (LocVariant("scan"), LocVariant("odom_gps", scan_match=False))
+#: the system as it runs (Navigator defaults), GPS + odometry only, and GPS + odometry only with the
+#: simulator's noise model (its ``ate_online_predicted_m`` is the Bayesian bound of GPS + odometry)
+DEFAULT_VARIANTS = (LocVariant("scan"), LocVariant("odom_gps", scan_match=False),
+                    LocVariant("odom_gps_sim_noise", scan_match=False, sim_noise=True))
 #: opt-in scan-matching factors with sigmas from the measured ICP accuracy, without and with a robust kernel
 TIGHT_SIGMAS = (0.05, 0.05, 0.001)
 EXTRA_VARIANTS = (LocVariant("scan_tight", sigmas=TIGHT_SIGMAS),
@@ -184,12 +197,14 @@ class _Probe:
         self.update_ms: list[float] = []
         self.relative: list[tuple] = []
         self.sigma_xy_m: list[float] = []
+        self.pos_var_m2: list[float] = []
         update, add_rel = loc.update, loc.add_relative_pose
 
         def rec_update(*a, **kw):
             est = update(*a, **kw)
             self.update_ms.append(est.update_ms)
             self.sigma_xy_m.append(est.sigma_xy_m)
+            self.pos_var_m2.append(float(est.covariance[0, 0] + est.covariance[1, 1]))
             return est
 
         def rec_rel(i, j, delta, sigmas):
@@ -326,6 +341,8 @@ def run_figures(drive: ScenarioDrive, variant: str, recovery_bound_m: float = 1.
     out = {
         "ate_online_m": ate_rmse(on, truth).rmse_m,
         "ate_nav_m": ate_rmse(np.array(r.nav), truth).rmse_m,
+        # sqrt(mean trace Σ_xy): the online RMS error the localizer's own covariance predicts
+        "ate_online_predicted_m": float(np.sqrt(np.mean(r.probe.pos_var_m2))),
         "yaw_err_median_deg": float(np.median(yaw)), "yaw_err_p95_deg": float(np.percentile(yaw, 95)),
         "dropout_ate_online_m": ate_rmse(on2, truth).rmse_m,
         "error_before_m": float(np.sqrt(np.mean(before ** 2))),

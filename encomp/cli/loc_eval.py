@@ -34,7 +34,10 @@ def register(sub) -> None:
                    help="comma-separated scenario worlds (urban,forest,mixed or 'all'): the Navigator's "
                         "localization with scan matching on a route drive with a 60 s GPS dropout")
     p.add_argument("--scan-variants", action="store_true",
-                   help="with --scenarios: also the opt-in scan-factor variants (tight sigmas, Huber kernel)")
+                   help="with --scenarios: also the opt-in scan-factor variants scan_tight, scan_tight_huber")
+    p.add_argument("--variants", default=None,
+                   help="with --scenarios: comma-separated localizer variants instead (names in "
+                        "encomp.bench._loc_scenarios.VARIANTS; default scan,odom_gps)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_run)
 
@@ -68,8 +71,8 @@ def _run(args) -> int:
 
         for w in worlds:  # a bad name fails now, not after the other worlds ran
             load_scenario(w)
-    elif args.scan_variants:
-        raise InputError("--scan-variants needs --scenarios")
+    elif args.scan_variants or args.variants is not None:
+        raise InputError("--scan-variants and --variants need --scenarios")
     out = {}
     cfg = sim_matched_config() if args.sim_noise else None
     if not args.no_gps:
@@ -77,15 +80,24 @@ def _run(args) -> int:
     if args.scan_match:
         out["gps_scan_match"] = scan_figures(seeds, cfg, recovery_bound_m=args.recovery_bound, progress=progress)
     if worlds is not None:
-        from encomp.bench._loc_scenarios import DEFAULT_VARIANTS, EXTRA_VARIANTS, scenario_figures
+        from encomp.bench._loc_scenarios import DEFAULT_VARIANTS, EXTRA_VARIANTS, VARIANTS, scenario_figures
 
         def sprogress(world, seed, figs, wall):
-            if not args.json:
+            if args.json:  # one JSON line per seed on stderr: a run cut short keeps what it measured
+                print(json.dumps({"world": world, "seed": seed, "wall_s": wall, "figures": figs}), file=sys.stderr,
+                      flush=True)
+            else:
                 for name, f in figs.items():
                     print(f"{world} seed {seed} {name}: " + " ".join(f"{k} {v:.3f}" for k, v in f.items()), flush=True)
                 print(f"[{wall:.0f} s]", flush=True)
 
         variants = DEFAULT_VARIANTS + (EXTRA_VARIANTS if args.scan_variants else ())
+        if args.variants is not None:
+            names = [v.strip() for v in args.variants.split(",") if v.strip()]
+            bad = [n for n in names if n not in VARIANTS]
+            if bad or not names:
+                raise InputError(f"--variants must name variants of {sorted(VARIANTS)}, got {args.variants!r}")
+            variants = tuple(VARIANTS[n] for n in names)
         out["scenarios"] = scenario_figures(worlds, seeds, variants, recovery_bound_m=args.recovery_bound,
                                             progress=sprogress)
     if not args.no_plaza:

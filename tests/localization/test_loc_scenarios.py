@@ -149,3 +149,5 @@ def test_loc_eval_scenarios_bad_arguments(capsys):
     assert "atlantis" in capsys.readouterr().err
     assert main(["loc-eval", "--scan-variants", "--no-gps", "--no-plaza"]) == 2
     assert "--scan-variants" in capsys.readouterr().err
+    assert main(["loc-eval", "--scenarios", "urban", "--variants", "scan,nope", "--no-gps", "--no-plaza"]) == 2
+    assert "nope" in capsys.readouterr().err
