@@ -108,7 +108,11 @@ DEFAULT_VARIANTS = (LocVariant("scan"), LocVariant("odom_gps", scan_match=False)
 TIGHT_SIGMAS = (0.05, 0.05, 0.001)
 EXTRA_VARIANTS = (LocVariant("scan_tight", sigmas=TIGHT_SIGMAS),
                   LocVariant("scan_tight_huber", sigmas=TIGHT_SIGMAS, kernel="huber", kernel_k=1.345))
-VARIANTS = {v.name: v for v in DEFAULT_VARIANTS + EXTRA_VARIANTS}
+#: sigmas at the RMS ICP error measured on urban (x 5.5 cm, y 2.2 cm, yaw 0.126°), without and with Huber
+MEASURED_SIGMAS = (0.06, 0.025, 0.0025)
+MEASURED_VARIANTS = (LocVariant("scan_meas", sigmas=MEASURED_SIGMAS),
+                     LocVariant("scan_meas_huber", sigmas=MEASURED_SIGMAS, kernel="huber", kernel_k=1.345))
+VARIANTS = {v.name: v for v in DEFAULT_VARIANTS + EXTRA_VARIANTS + MEASURED_VARIANTS}
 
 
 def out_and_back_route(scenario) -> np.ndarray:
