@@ -45,6 +45,30 @@ update), ``n_scan_factors``, ``n_resets``. ICP accuracy (:func:`icp_errors`): th
 accepted factors of the no-dropout run against the true relative poses (body frame
 of the older keyframe): RMS, median and 95th percentile of ``|error|`` in x, y
 (m) and yaw (deg), and the translation scale ``Σ dx_icp / Σ dx_true − 1``.
+
+Measured in session 5 (``encomp loc-eval --seeds 10 --scenarios all --no-gps --no-plaza``;
+seeds 0–9, median [max]; 230 m drive, 233 scan factors per run, no smoother restart)::
+
+                                   urban               forest              mixed
+    scan: online ATE, m            0.514 [0.710]       0.583 [0.783]       0.524 [0.841]
+    scan: dropout peak, m          1.30 [2.49]         1.59 [2.57]         1.12 [1.95]
+    scan: error at 60 s, m         0.56 [1.22]         0.85 [1.13]         0.67 [1.41]
+    scan: recovery (1 m), s        0 [10.9]            0 [9.0]             0 [25]
+    GPS+odom: online ATE, m        0.722 [0.821]       0.696 [0.924]       0.632 [0.963]
+    GPS+odom: recovery (1 m), s    10 [44]             8 [31]              10 [26]
+    Bayesian bound GPS+odom, m     0.717               0.720               0.717
+    ICP rms x / y, cm              5.5 / 2.2           3.4 / 2.7           14.8 / 7.2
+    ICP yaw rms (median|p95), °    0.126 (0.035|0.22)  0.079 (0.049|0.17)  0.111 (0.046|0.25)
+    ICP translation scale          +0.4 %              −1.6 %              −7.8 %
+
+("scan": the Navigator's defaults; "GPS+odom": the same with ``scan_match_period_s = 0``;
+the bound: ``ate_online_predicted_m`` of ``odom_gps_sim_noise``.) The ATE target 0.5 m
+is not met on this route; scan matching is what takes the estimate below the GPS +
+odometry bound. Opt-in scan-factor sigmas on urban (``--variants``): (0.05, 0.05,
+0.001) 0.554 [1.080], with Huber 0.532 [0.913] (recovery max 50 s / 28 s), i.e. worse
+than the default (1, 1, 0.004): the 0.001 rad yaw sigma is below ICP's RMS yaw error
+(heavy-tailed), and in mixed ICP translation reads 7.8 % short (hilly terrain, few
+structures; the cause was not isolated), so tight translation sigmas would be biased there.
 """
 from __future__ import annotations
 
