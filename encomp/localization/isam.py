@@ -78,7 +78,12 @@ factors): online ATE 0.33 m [0.32] (0.57 [0.54] on the same data without them),
 yaw median 0.66° [0.74], p95 1.9° [2.3], dropout peak 0.50 m [0.38], recovery 0 s
 on every seed. ``update``: 0.17 ms median after step 1000 without, 1.2 ms with the
 scan factors (``relinearize_skip=10``: 0.35 ms, same accuracy); Plaza1 full log
-online ATE 0.58 m.
+online ATE 0.58 m. As the Navigator runs it (its own ``_localize``, default
+configuration; ``loc-eval --scenarios all``, session 5, seeds 0–9) on a 230 m
+out-and-back drive of each scenario's reference route: online ATE 0.51 / 0.58 / 0.52 m
+(urban / forest / mixed; max 0.71 / 0.78 / 0.84), dropout recovery median 0 s (max
+10.9 / 9 / 25 s); GPS + odometry only 0.72 / 0.70 / 0.63 m, Bayesian bound 0.72 m
+(:mod:`encomp.bench._loc_scenarios`).
 
 Bad input raises :class:`~encomp.errors.InputError` naming the value: NaN or
 infinite odometry / GPS / range, times going backwards, ranges ``<= 0``,
