@@ -105,7 +105,7 @@ class NavigatorConfig:
     #: session-4 Navigator, 20 seeds per scenario: 0.1 gave forest cover 79.9 % at 1.24× the
     #: shortest length, 0.15 gave 89.9 % at 1.30× (urban/mixed 98.0/96.5 %, 60/60 successes),
     #: 0.2 gave 90.9 % at 1.35× with 2 forest timeouts
-    cover_weight: float = 0.15
+    cover_weight: float = 0.135
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # a cost field for the planner (rho_reading="field"), and vantage points that gather a
     # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
