@@ -104,7 +104,9 @@ class NavigatorConfig:
     #: cover are cheaper (:func:`~encomp.pipeline.with_cover_attraction`). Measured on the
     #: session-4 Navigator, 20 seeds per scenario: 0.1 gave forest cover 79.9 % at 1.24× the
     #: shortest length, 0.15 gave 89.9 % at 1.30× (urban/mixed 98.0/96.5 %, 60/60 successes),
-    #: 0.2 gave 90.9 % at 1.35× with 2 forest timeouts
+    #: 0.2 gave 90.9 % at 1.35× with 2 forest timeouts. Session 5 (20-seed `shortest`:
+    #: 102.7/110.0/111.9 m): 0.15 is 1.305× on the forest; 0.135 gives forest cover 87.4 %
+    #: at 1.27×, urban/mixed 96.7/94.5 %, 60/60 successes
     cover_weight: float = 0.135
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # a cost field for the planner (rho_reading="field"), and vantage points that gather a
