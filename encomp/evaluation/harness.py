@@ -218,7 +218,8 @@ def _fault_of(row: dict) -> str:
 def summarize(rows: list[dict]) -> dict:
     """Per scenario and planner, over the runs without a fault: success rate (Wilson 95 %),
     and means with t 95 % intervals of navigation time and length (successful runs),
-    exposure and cover (all completed runs). Failed runs (errors) count as unsuccessful."""
+    length over every run that reached the goal (``length_reached_m``), exposure, cover and
+    the navigation pose's RMSE (all completed runs). Failed runs (errors) count as unsuccessful."""
     out: dict = {}
     for r in rows:
         if _fault_of(r) == "none":
@@ -256,6 +257,9 @@ def _summary_of(rs: list[dict]) -> dict:
         "success_pct": {"mean": 100.0 * len(succ) / n if n else None, "lo": 100 * lo, "hi": 100 * hi, "n": n},
         "time_s": _mean_ci([r["time_s"] for r in succ], (0.0, math.inf)),
         "length_m": _mean_ci([r["length_m"] for r in succ], (0.0, math.inf)),
+        # every run that reached the goal, detected or not: the reference of the length
+        # ratio against ``shortest``, which is seen on the way and never succeeds
+        "length_reached_m": _mean_ci([r["length_m"] for r in ok if r.get("reached_goal")], (0.0, math.inf)),
         "exposure_pct": _mean_ci([r["exposure_pct"] for r in ok], (0.0, 100.0)),
         "cover_pct": _mean_ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
         "pose_rmse_m": _mean_ci([r.get("pose_rmse_m") for r in ok], (0.0, math.inf)),
@@ -268,7 +272,8 @@ def _summary_of(rs: list[dict]) -> dict:
 
 
 _METRICS = [("success_pct", "Success rate (%) ↑"), ("time_s", "Navigation time (s) ↓"),
-            ("length_m", "Trajectory length (m) ↓"), ("exposure_pct", "Threat exposure (%) ↓"),
+            ("length_m", "Trajectory length (m) ↓"), ("length_reached_m", "Length, all runs at the goal (m)"),
+            ("exposure_pct", "Threat exposure (%) ↓"),
             ("cover_pct", "Cover utilization (%) ↑"), ("pose_rmse_m", "Localization RMSE (m) ↓")]
 
 

@@ -45,7 +45,8 @@ def write_eval_plots(out_dir: Path, rows: list[dict], summary: dict) -> list[Pat
         if sim is not None:
             fig, ax = plt.subplots(figsize=(7.5, 7.5))
             draw_scenario(ax, sim, trajectories=trajs, show_route=False,
-                          title=f"{scn_name}: trajectories (red dots: exposed steps)")
+                          title=f"{scn_name}: trajectories (red dots: exposed steps)" if trajs else
+                          f"{scn_name}: no run logs (evaluated with --no-logs), threat map only")
             fig.tight_layout()
             path = pdir / f"{scn_name}_trajectories.png"
             _save(fig, path)

@@ -33,6 +33,17 @@ def test_pose_error_against_truth():
     assert np.isnan(compute_metrics(t, xy, [False] * 4, [9.0] * 4, True, False, False, False).pose_rmse_m)
 
 
+def test_summary_lengths_over_successes_and_over_runs_at_the_goal():
+    base = dict(scenario="s", planner="p", fault="none", status="ok", time_s=10.0, exposure_pct=0.0, cover_pct=0.0,
+                detected=False, collided=False, timed_out=False, cycle_ms_median=None, pose_rmse_m=None)
+    rows = [dict(base, seed=0, success=True, reached_goal=True, length_m=100.0),
+            dict(base, seed=1, success=False, reached_goal=True, detected=True, length_m=80.0),  # seen, at the goal
+            dict(base, seed=2, success=False, reached_goal=False, timed_out=True, length_m=30.0)]
+    s = summarize(rows)["s"]["p"]
+    assert s["length_m"]["mean"] == 100.0 and s["length_reached_m"]["mean"] == pytest.approx(90.0)
+    assert s["pose_rmse_m"]["mean"] is None  # no estimate reported: no figure, not zero
+
+
 def test_resume_never_duplicates_or_loses_rows(tmp_path):
     out = tmp_path / "ev"
     rows = run_grid(["urban"], ["straight-line"], [0, 1], out, **FAST)
