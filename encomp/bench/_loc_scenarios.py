@@ -64,11 +64,19 @@ seeds 0–9, median [max]; 230 m drive, 233 scan factors per run, no smoother re
 ("scan": the Navigator's defaults; "GPS+odom": the same with ``scan_match_period_s = 0``;
 the bound: ``ate_online_predicted_m`` of ``odom_gps_sim_noise``.) The ATE target 0.5 m
 is not met on this route; scan matching is what takes the estimate below the GPS +
-odometry bound. Opt-in scan-factor sigmas on urban (``--variants``): (0.05, 0.05,
-0.001) 0.554 [1.080], with Huber 0.532 [0.913] (recovery max 50 s / 28 s), i.e. worse
-than the default (1, 1, 0.004): the 0.001 rad yaw sigma is below ICP's RMS yaw error
-(heavy-tailed), and in mixed ICP translation reads 7.8 % short (hilly terrain, few
-structures; the cause was not isolated), so tight translation sigmas would be biased there.
+odometry bound. Opt-in scan-factor sigmas (``--variants``), online ATE median [max]
+against the default (1, 1, 0.004) = 0.514 / 0.583 / 0.524:
+
+* (0.05, 0.05, 0.001): urban 0.554 [1.080] (recovery max 50 s); with Huber
+  (``scan_tight_huber``) urban 0.532 [0.913], forest 0.653 [0.840], mixed 1.34 [1.45]
+  (seeds 0–3 only; the default 0.52 on the same seeds);
+* (0.06, 0.025, 0.0025), the RMS ICP error on urban: urban 0.527 [0.924]; with Huber
+  (``scan_meas_huber``) urban 0.499 [0.742], forest 0.582 [0.731], mixed 1.11 [1.15]
+  (seeds 0–3).
+
+Tight translation sigmas break mixed, where ICP translation reads 7.8 % short (hilly
+terrain, few structures; the cause was not isolated), and a 0.001 rad yaw sigma is below
+ICP's heavy-tailed RMS yaw error; the default stays.
 """
 from __future__ import annotations
 
