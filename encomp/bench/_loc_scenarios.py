@@ -86,7 +86,7 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from encomp.geometry import Pose2, wrap_angle
+from encomp.geometry import wrap_angle
 
 OUTAGE_S = (80.0, 140.0)
 ROUTE_SPEED_MPS = 1.0

@@ -1,4 +1,6 @@
-"""``encomp loc-eval [--seeds N] [--scan-match] [--scenarios LIST] [--sim-noise] [--no-plaza] [--json]``: issue 7's localization figures.
+"""``encomp loc-eval [--seeds N] [--scan-match] [--scenarios LIST] [--sim-noise] [--no-plaza] [--json]``.
+
+The localization figures of issue 7.
 
 See :mod:`encomp.bench._loc_eval` for what is measured (sim GPS drive ATE and yaw
 error, 60 s dropout growth and recovery, Plaza1 ATE, update times), seeded, medians
@@ -66,7 +68,8 @@ def _run(args) -> int:
 
         worlds = WORLDS if args.scenarios == "all" else tuple(w.strip() for w in args.scenarios.split(",") if w.strip())
         if not worlds:
-            raise InputError(f"--scenarios must name scenario worlds (e.g. urban,forest,mixed or all), got {args.scenarios!r}")
+            raise InputError("--scenarios must name scenario worlds (e.g. urban,forest,mixed or all), "
+                             f"got {args.scenarios!r}")
         from encomp.sim import load_scenario
 
         for w in worlds:  # a bad name fails now, not after the other worlds ran

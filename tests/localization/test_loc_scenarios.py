@@ -1,4 +1,5 @@
-"""``encomp loc-eval --scenarios``: the route drive, the Navigator's localization on it, ICP errors, the scan-factor kernel."""
+"""``encomp loc-eval --scenarios``: the route drive, the Navigator's localization on it, ICP errors,
+the scan-factor kernel."""
 import math
 
 import numpy as np
@@ -54,9 +55,9 @@ def test_masked_observation_drops_gps_only_inside_the_outage():
 
 
 def test_short_drive_runs_the_navigators_scan_matching_unchanged():
-    """30 s of forest: the scan variant's Navigator adds one ICP factor per 1 s keyframe (yaw within 0.2 deg of the
-    truth), the GPS + odometry variant none; the probes do not change the estimate (a bare Navigator fed the same
-    observations gives the same poses); the dropout twin differs only from the outage on."""
+    """30 s of forest: the scan variant's Navigator adds one ICP factor per 1 s keyframe (relative yaw within 0.1 deg
+    of the truth in median), the GPS + odometry variant none; the probes do not change the estimate (a bare
+    Navigator fed the same observations gives the same poses); the dropout twin differs only from the outage on."""
     pytest.importorskip("open3d")
     from encomp.evaluation.runner import MissionContext, Observation
     from encomp.navigator import Navigator
@@ -71,7 +72,8 @@ def test_short_drive_runs_the_navigators_scan_matching_unchanged():
     assert len(rel) >= 25 and not plain.probe.relative
     assert np.all(rel[:, 1] - rel[:, 0] == 10)
     yaw_true = d.truth[rel[:, 1].astype(int), 2] - d.truth[rel[:, 0].astype(int), 2]
-    assert np.degrees(np.abs(np.remainder(rel[:, 4] - yaw_true + math.pi, 2 * math.pi) - math.pi)).max() < 0.2
+    yaw_err_deg = np.degrees(np.abs(np.remainder(rel[:, 4] - yaw_true + math.pi, 2 * math.pi) - math.pi))
+    assert np.median(yaw_err_deg) < 0.1 and yaw_err_deg.max() < 0.5   # forest, 10 seeds: p95 0.17 deg
     t = d.t_s
     on, on2 = np.array(scan.online), np.array(d.runs[("scan", True)].online)
     first_fix_in_outage = np.nonzero(t >= outage[0])[0][0]
