@@ -39,7 +39,7 @@ def register(sub) -> None:
                    help="with --scenarios: also the opt-in scan-factor variants scan_tight, scan_tight_huber")
     p.add_argument("--variants", default=None,
                    help="with --scenarios: comma-separated localizer variants instead (names in "
-                        "encomp.bench._loc_scenarios.VARIANTS; default scan,odom_gps)")
+                        "encomp.bench._loc_scenarios.VARIANTS; default scan,odom_gps,odom_gps_sim_noise)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_run)
 
