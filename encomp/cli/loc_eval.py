@@ -14,7 +14,7 @@ configuration) on a ~230 m out-and-back drive along each scenario's reference ro
 with a 60 s GPS dropout, beside the same Navigator with scan matching off (GPS +
 odometry only); ``--scan-variants`` adds the opt-in scan-factor variants (sigmas from
 the measured ICP accuracy, without and with a Huber kernel). See
-:mod:`encomp.bench._loc_scenarios` (~30 s a seed and world for the two default variants).
+:mod:`encomp.bench._loc_scenarios` (about 40 s a seed and world for the three default variants on a free core).
 """
 from __future__ import annotations
 
