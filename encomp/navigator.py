@@ -90,8 +90,10 @@ class NavigatorConfig:
     scan_match_period_s: float = 1.0
     scan_match_range_m: float = 30.0
     #: relative-pose factor sigmas (x m, y m, yaw rad) of a converged ICP: its yaw is good to
-    #: ~0.1°, its translation is biased ~5 % short (ground rings move with the sensor), so
-    #: translation is left to odometry and GPS
+    #: ~0.1°, its translation is biased (~5 % short in the courtyard; session 5 on the route
+    #: drives, ``loc-eval --scenarios``: +0.4 % urban, −1.6 % forest, −7.8 % mixed), so
+    #: translation is left to odometry and GPS; tighter sigmas measured worse (see
+    #: :mod:`encomp.bench._loc_scenarios`)
     scan_match_sigmas: tuple[float, float, float] = (1.0, 1.0, 0.004)
     #: time constants (xy s, yaw s) of the pull of the navigation pose (odometry + ICP yaw)
     #: towards the localizer's estimate (:meth:`Navigator._nav_pose`); (0, 0) = use the
