@@ -31,7 +31,7 @@ import numpy as np
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["cached_drive", "fuse_cached", "iou_breakdown", "score_cached", "KIND_NAMES"]
+__all__ = ["cached_drive", "fuse_cached", "iou_breakdown", "score_cached", "config_with", "KIND_NAMES"]
 
 #: Kind codes of :func:`cached_drive`'s ``kind`` layer (0 none).
 KIND_NAMES = ("none", "building", "box", "wall", "trunk", "bush")
@@ -170,17 +170,38 @@ def score_cached(name: str, cache_dir: str, config: PerceptionConfig = Perceptio
     return out
 
 
+def config_with(cfg: PerceptionConfig, sets) -> PerceptionConfig:
+    """``cfg`` with ``SUB.FIELD=VALUE`` overrides (VALUE parsed as JSON, else a string)."""
+    from dataclasses import replace
+
+    for item in sets:
+        key, _, val = item.partition("=")
+        sub, _, fld = key.partition(".")
+        try:
+            v = json.loads(val)
+        except json.JSONDecodeError:
+            v = val
+        if v == "inf":
+            v = float("inf")
+        if fld:
+            cfg = replace(cfg, **{sub: replace(getattr(cfg, sub), **{fld: v})})
+        else:
+            cfg = replace(cfg, **{sub: v})
+    return cfg
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description="cover IoU breakdown from cached scans")
     ap.add_argument("--scenarios", default="urban,forest,mixed")
     ap.add_argument("--cache", required=True, help="folder of the cached drives")
     ap.add_argument("--round-max-radius", type=float, default=None, help="CoverConfig.round_max_radius_m")
+    ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
+                    help="override a config field, e.g. cover.fused_base_max_m=1.5 (repeatable)")
     a = ap.parse_args(argv)
-    cfg = PerceptionConfig()
+    sets = list(a.set)
     if a.round_max_radius is not None:
-        from dataclasses import replace
-
-        cfg = replace(cfg, cover=replace(cfg.cover, round_max_radius_m=a.round_max_radius))
+        sets.append(f"cover.round_max_radius_m={a.round_max_radius}")
+    cfg = config_with(PerceptionConfig(), sets)
     for name in a.scenarios.split(","):
         print(json.dumps(score_cached(name, a.cache, cfg)))
     return 0

@@ -358,6 +358,23 @@ class CoverConfig:
         round_min_points, round_rms_m, round_rms_rel, round_min_arc_deg, round_min_sag_rms,
         round_weight, round_cut_frac, round_inner_frac, round_beneath_m, round_beneath_max:
             see ``round_max_radius_m``.
+        fused_base_max_m: extension for fused maps (opt-in, ``inf`` = off): with a ground
+            prior from earlier scans (``FusedMap(ground_prior=True)``), a cover cluster whose
+            every point lies more than this above the prior ground (the lowest mean prior
+            ground within ``fused_base_radius_m`` of the point's cell; clusters with no known
+            prior ground near them are kept) is an overhang, not cover. Why: a canopy seen from
+            30–90 m over a wrongly high ground estimate of that scan (the ground under it was
+            hidden) passes ``max_base_height_m`` against that scan's ground; measured on the
+            forest route, the false cover cells far from any cover object lie under canopies,
+            their returns 2–3 m above the true ground and 0.5–1.6 m above the scan's estimate.
+        fused_base_radius_m: see ``fused_base_max_m``.
+        facade_link_m: extension (opt-in, 0 = off): a facade seen at a grazing angle from
+            afar falls apart into single vertical columns of returns, 1–1.5 m apart along the
+            face, each cluster too thin for ``v_min_m3``. Clusters that fail only the volume
+            test (tall enough, enough points, low base) and whose xy centres lie within this of
+            each other are linked; a linked group of at least ``facade_min_columns`` columns whose
+            centres lie on a line (RMS distance at most ``facade_line_rms_m``) is cover.
+        facade_min_columns, facade_line_rms_m: see ``facade_link_m``.
     """
 
     h_min_m: float = 0.5
@@ -395,6 +412,11 @@ class CoverConfig:
     round_inner_frac: float = 0.5
     round_beneath_m: float = 0.6
     round_beneath_max: int = 3
+    fused_base_max_m: float = float("inf")
+    fused_base_radius_m: float = 1.5
+    facade_link_m: float = 0.0
+    facade_min_columns: int = 3
+    facade_line_rms_m: float = 0.1
 
     def __post_init__(self) -> None:
         check_fields(self, round_max_radius_m=non_negative, round_min_radius_m=non_negative,
@@ -415,7 +437,9 @@ class CoverConfig:
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))
-        for name in ("max_base_height_m", "band_m"):
+        check_fields(self, fused_base_radius_m=non_negative, facade_link_m=non_negative,
+                     facade_min_columns=positive_int, facade_line_rms_m=non_negative)
+        for name in ("max_base_height_m", "band_m", "fused_base_max_m"):
             v = getattr(self, name)
             try:
                 f = float(v)

@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -10,7 +10,7 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, crop_xy,
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, cluster_prior_clearance, crop_xy,
                                         disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
                                         point_cover_band, round_discs, seen_beneath, stamp_discs)
 from encomp.perception.cloud import clean_points
@@ -106,7 +106,7 @@ class ScanResult:
 
 
 def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None,
-                 ground_prior=None, origin_m=None) -> ScanResult:
+                 ground_prior=None, origin_m=None, fused_ground=None) -> ScanResult:
     """Ground removal, Euclidean clustering and cover identification of one cloud.
 
     Args:
@@ -116,6 +116,9 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             dropped and counted in ``n_cropped`` before anything else.
         ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
             :func:`~encomp.perception.ground.segment_ground`).
+        fused_ground: optional ``(GridSpec, ground_z)`` of earlier scans (NaN unknown; the
+            fused map's :func:`~encomp.perception.layers.fused_ground`) for
+            ``CoverConfig.fused_base_max_m``; without it that test uses ``ground_prior``'s mean.
         origin_m: optional sensor position ``(x, y, z)`` (m) for free-space carving in
             the ground segmentation (see ``GroundConfig.carve_stride``) and for the
             ground seen under cover objects (``CoverConfig.overhang_reach_m``).
@@ -164,10 +167,21 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         clusters = cluster_points(p_ng, ccfg)
     cstats = cluster_stats(p_ng, hag_ng, clusters if stat_labels is None else Clusters(stat_labels, clusters.n_clusters),
                            config.cover)
+    cv = config.cover
+    if cv.facade_link_m > 0 and cstats.n_points.size:
+        cstats = _link_facades(cstats, cv)
+    if math.isfinite(cv.fused_base_max_m) and cstats.is_cover.any():
+        gp = ground_prior
+        if fused_ground is not None:
+            fg = np.asarray(fused_ground[1], dtype=np.float64)
+            ok = np.isfinite(fg)
+            gp = (fused_ground[0], np.where(ok, fg, 0.0), ok.astype(np.int64))
+        if gp is not None:
+            cstats = _drop_prior_overhangs(p_ng, clusters.labels if stat_labels is None else stat_labels, cstats,
+                                           gp, cv)
     is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
                                         ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
-    cv = config.cover
     if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
         under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
                                    float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
@@ -175,6 +189,60 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     else:
         under = np.zeros(len(p), bool)
     return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under, cover_label)
+
+
+def _drop_prior_overhangs(p_ng: np.ndarray, labels: np.ndarray, cstats: ClusterStats, ground_prior,
+                          cv) -> ClusterStats:
+    """Cover clusters lying wholly more than ``cv.fused_base_max_m`` above the prior ground
+    near them are not cover (see ``CoverConfig.fused_base_max_m``)."""
+    pgrid, g_sum, g_n = ground_prior
+    k = int(math.ceil(cv.fused_base_radius_m / pgrid.resolution_m - 1e-9))
+    clear = cluster_prior_clearance(np.ascontiguousarray(p_ng[:, 0]), np.ascontiguousarray(p_ng[:, 1]),
+                                    np.ascontiguousarray(p_ng[:, 2]), labels, cstats.is_cover, len(cstats.is_cover),
+                                    pgrid.x_min_m, pgrid.y_min_m, pgrid.resolution_m, pgrid.nx, pgrid.ny, SNAP_CELLS,
+                                    g_sum, g_n, k)
+    drop = cstats.is_cover & np.isfinite(clear) & (clear > cv.fused_base_max_m)
+    if not drop.any():
+        return cstats
+    return replace(cstats, is_cover=cstats.is_cover & ~drop)
+
+
+def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
+    """Thin vertical columns of one face seen at a grazing angle, linked into cover
+    (see ``CoverConfig.facade_link_m``)."""
+    ok_but_v = ((cstats.height_m >= cv.h_min_m) & (cstats.density_per_m3 >= cv.d_min_per_m3)
+                & (cstats.n_points >= cv.min_points) & (cstats.base_height_m <= cv.max_base_height_m)
+                & ~cstats.is_cover)
+    cand = np.flatnonzero(ok_but_v)
+    if len(cand) < cv.facade_min_columns:
+        return cstats
+    c = 0.5 * (cstats.bbox_min[cand, :2] + cstats.bbox_max[cand, :2])
+    d2 = ((c[:, None, :] - c[None, :, :]) ** 2).sum(-1)
+    parent = np.arange(len(cand))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    ii, jj = np.nonzero(np.triu(d2 <= cv.facade_link_m ** 2, 1))
+    for a, b in zip(ii, jj):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([find(a) for a in range(len(cand))])
+    cover = cstats.is_cover.copy()
+    for r in np.unique(roots):
+        g = np.flatnonzero(roots == r)
+        if len(g) < cv.facade_min_columns:
+            continue
+        q = c[g] - c[g].mean(axis=0)
+        # smallest principal axis: RMS distance of the column centres from their best line
+        ev = np.linalg.eigvalsh(q.T @ q / len(g))
+        if math.sqrt(max(float(ev[0]), 0.0)) <= cv.facade_line_rms_m:
+            cover[cand[g]] = True
+    return replace(cstats, is_cover=cover)
 
 
 def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig()) -> Columns:
