@@ -1626,3 +1626,48 @@ def cluster_prior_clearance(x, y, z, labels, cand, m, px0, py0, pd, pnx, pny, sn
             if c < out[lab]:
                 out[lab] = c
     return out
+
+
+@nb.njit(cache=True)
+def cover_zmin(points, sel, x0, y0, d, nx, ny, snap, ox, oy, push, out):
+    """Lowest z of the points ``sel`` per cell into ``out`` (in place; cells as the cover
+    counts of :func:`accumulate_scan`: pushed ``push`` m along the ray from ``(ox, oy)``)."""
+    for k in range(points.shape[0]):
+        if not sel[k]:
+            continue
+        x = points[k, 0]
+        y = points[k, 1]
+        if push > 0.0:
+            dx = x - ox
+            dy = y - oy
+            r = np.sqrt(dx * dx + dy * dy)
+            if r > 1e-9:
+                x = x + push * dx / r
+                y = y + push * dy / r
+        i = int(np.floor((x - x0) / d + snap))
+        j = int(np.floor((y - y0) / d + snap))
+        if i >= 0 and i < nx and j >= 0 and j < ny and points[k, 2] < out[i, j]:
+            out[i, j] = points[k, 2]
+
+
+@nb.njit(cache=True)
+def high_cover_cells(zcov_min, gz, k, max_above):
+    """Cells whose lowest cover return lies more than ``max_above`` m above the lowest known
+    ground ``gz`` (NaN unknown) of the ``(2k+1)²`` cells around them (bool; False where
+    either is unknown)."""
+    nx, ny = zcov_min.shape
+    out = np.zeros((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            zc = zcov_min[i, j]
+            if not zc < np.inf:
+                continue
+            g = np.inf
+            for a in range(max(i - k, 0), min(i + k + 1, nx)):
+                for b in range(max(j - k, 0), min(j + k + 1, ny)):
+                    v = gz[a, b]
+                    if v < g:  # NaN compares False
+                        g = v
+            if g < np.inf and zc - g > max_above:
+                out[i, j] = True
+    return out

@@ -368,6 +368,13 @@ class CoverConfig:
             forest route, the false cover cells far from any cover object lie under canopies,
             their returns 2–3 m above the true ground and 0.5–1.6 m above the scan's estimate.
         fused_base_radius_m: see ``fused_base_max_m``.
+        cell_base_max_m: the same test per cell of the fused map (opt-in, ``inf`` = off), when
+            the layers are built: a cell whose lowest cover return (``CellStats.zcov_min``) lies
+            more than this above the lowest fused ground (``GroundConfig.fused_spread_m`` /
+            ``fused_cone``) within ``cell_base_radius_m`` is not cover (its cover count is
+            taken as 0). Unlike ``fused_base_max_m`` it uses the ground of all scans, also
+            those taken after the scan that saw the overhang.
+        cell_base_radius_m: see ``cell_base_max_m``.
         facade_link_m: extension (opt-in, 0 = off): a facade seen at a grazing angle from
             afar falls apart into single vertical columns of returns, 1–1.5 m apart along the
             face, each cluster too thin for ``v_min_m3``. Clusters that fail only the volume
@@ -414,6 +421,8 @@ class CoverConfig:
     round_beneath_max: int = 3
     fused_base_max_m: float = float("inf")
     fused_base_radius_m: float = 1.5
+    cell_base_max_m: float = float("inf")
+    cell_base_radius_m: float = 1.5
     facade_link_m: float = 0.0
     facade_min_columns: int = 3
     facade_line_rms_m: float = 0.1
@@ -437,9 +446,9 @@ class CoverConfig:
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))
-        check_fields(self, fused_base_radius_m=non_negative, facade_link_m=non_negative,
+        check_fields(self, fused_base_radius_m=non_negative, cell_base_radius_m=non_negative, facade_link_m=non_negative,
                      facade_min_columns=positive_int, facade_line_rms_m=non_negative)
-        for name in ("max_base_height_m", "band_m", "fused_base_max_m"):
+        for name in ("max_base_height_m", "band_m", "fused_base_max_m", "cell_base_max_m"):
             v = getattr(self, name)
             try:
                 f = float(v)

@@ -15,7 +15,7 @@ from functools import lru_cache
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.perception._kernels import base_layers, fused_ground_z, fused_obstacles, stamp_shelter
+from encomp.perception._kernels import base_layers, fused_ground_z, fused_obstacles, high_cover_cells, stamp_shelter
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
 
 __all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk"]
@@ -40,6 +40,9 @@ class CellStats:
         g_min: lowest z of the ground points, m (``inf`` none).
         zobs_min: lowest z of the body-height obstacle points (more than ``step_max_m``
             above their scan's ground), m (``inf`` none).
+        zcov_min: lowest z of the non-ground cover points of the cover band (in their
+            cover-map cell), m (``inf`` none); only kept with ``CoverConfig.cell_base_max_m``
+            finite (else all ``inf``).
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -57,7 +60,12 @@ class CellStats:
     n_orig: np.ndarray
     g_min: np.ndarray
     zobs_min: np.ndarray
+    zcov_min: np.ndarray | None = None
     n_outside: int = 0
+
+    def __post_init__(self) -> None:
+        if self.zcov_min is None:
+            self.zcov_min = np.full(self.grid.shape, np.inf)
 
     @classmethod
     def empty(cls, grid: GridSpec) -> "CellStats":
@@ -65,11 +73,12 @@ class CellStats:
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
                    np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
                    np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64),
-                   np.full(s, np.inf), np.full(s, np.inf))
+                   np.full(s, np.inf), np.full(s, np.inf), np.full(s, np.inf))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
-                                              "n_band_ground", "zmin_ng", "zmax_up", "n_orig", "g_min", "zobs_min")}
+                                              "n_band_ground", "zmin_ng", "zmax_up", "n_orig", "g_min", "zobs_min",
+                                              "zcov_min")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
@@ -82,6 +91,7 @@ class CellStats:
         np.minimum(self.zmin_ng, other.zmin_ng, out=self.zmin_ng)
         np.minimum(self.g_min, other.g_min, out=self.g_min)
         np.minimum(self.zobs_min, other.zobs_min, out=self.zobs_min)
+        np.minimum(self.zcov_min, other.zcov_min, out=self.zcov_min)
         np.maximum(self.zmax_up, other.zmax_up, out=self.zmax_up)
         self.n_outside += other.n_outside
 
@@ -206,8 +216,16 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     # lies above the body over the fused ground
     top = t.robot_height_m + t.clearance_m if t.obstacle_fused_ground else np.inf
     obst, g0, known = fused_obstacles(gz, stats.zobs_min, stats.obst_max, float(top))
+    n_cover = stats.n_cover
+    cb = config.cover.cell_base_max_m
+    if math.isfinite(cb):
+        # cover returns high above the fused ground near them: an overhang seen over a wrong scan ground
+        high = high_cover_cells(stats.zcov_min, gz, int(math.ceil(config.cover.cell_base_radius_m / d - 1e-9)),
+                                float(cb))
+        if high.any():
+            n_cover = np.where(high, 0, n_cover)
     height, cover, ground, trav = base_layers(
-        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, g0, known, obst, d,
+        stats.n_all, stats.n_band, n_cover, stats.zmax, g0, known, obst, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
         _inflation(t.robot_radius_m, d), stats.n_band_ground,
         1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight),
