@@ -31,10 +31,20 @@ import numpy as np
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["cached_drive", "fuse_cached", "iou_breakdown", "score_cached", "config_with", "KIND_NAMES"]
+__all__ = ["cached_drive", "fuse_cached", "iou_breakdown", "score_cached", "config_with", "trav_truth", "KIND_NAMES"]
 
 #: Kind codes of :func:`cached_drive`'s ``kind`` layer (0 none).
 KIND_NAMES = ("none", "building", "box", "wall", "trunk", "bush")
+
+
+def _scenario(name: str):
+    """A scenario by name; ``gen-KIND-SEED`` is ``encomp.sim.generate(KIND, SEED)``."""
+    from encomp.sim import generate, load_scenario
+
+    if name.startswith("gen-"):
+        _, kind, seed = name.split("-")
+        return generate(kind, int(seed))
+    return load_scenario(name)
 
 
 def cached_drive(name: str, cache_dir: str, n_scans: int = 8, resolution_m: float = 0.5, seed: int = 0) -> dict:
@@ -54,9 +64,9 @@ def cached_drive(name: str, cache_dir: str, n_scans: int = 8, resolution_m: floa
                 **{n: z[n] for n in ("footprint", "fraction", "kind", "frac_kind", "height_truth", "grid",
                                      "goal_xy", "center", "size")}}
     from encomp.evaluation.perception import route_poses
-    from encomp.sim import Lidar, World, load_scenario
+    from encomp.sim import Lidar, World
 
-    sc = load_scenario(name)
+    sc = _scenario(name)
     world = World(sc)
     lidar = Lidar()
     rng = np.random.default_rng(seed)
@@ -83,6 +93,35 @@ def cached_drive(name: str, cache_dir: str, n_scans: int = 8, resolution_m: floa
     tmp = path + ".tmp.npz"
     np.savez_compressed(tmp, n_scans=np.int64(n_scans), **{f"p{i}": p for i, p in enumerate(pts)},
                         **{k: v for k, v in out.items() if k != "points"})
+    os.replace(tmp, path)
+    return out
+
+
+def trav_truth(name: str, cache_dir: str, drive: dict, config: PerceptionConfig = PerceptionConfig()) -> dict:
+    """Truth masks of the traversability figures (``free``, ``solid``, ``canopy``), cached beside
+    the drive (see ``_trav_figures`` in :mod:`encomp.evaluation.perception`)."""
+    path = os.path.join(cache_dir, f"{name}_trav.npz")
+    if os.path.exists(path):
+        z = np.load(path, allow_pickle=False)
+        return {k: z[k] for k in ("free", "solid", "canopy")}
+    from encomp.grid import GridSpec
+    from encomp.sim import World
+
+    g = drive["grid"]
+    grid = GridSpec(float(g[0]), float(g[1]), float(g[2]), (int(g[3]), int(g[4])))
+    world = World(_scenario(name))
+    X, Y = grid.cell_centers()
+    xy = np.stack([X, Y], axis=-1)
+    clear = world.clearance(xy.reshape(-1, 2)).reshape(grid.shape)
+    h = world.terrain_height(xy)
+    gx, gy = np.gradient(h, grid.resolution_m)
+    slope_deg = np.degrees(np.arctan(np.hypot(gx, gy)))
+    t = config.traversability
+    out = {"free": (clear >= t.robot_radius_m + grid.resolution_m) & (slope_deg < t.max_slope_deg - 5.0),
+           "solid": clear < 0,
+           "canopy": world.footprint_mask(grid, kinds=("tree",), include_canopy=True, min_fraction=1e-9)}
+    tmp = path + ".tmp.npz"
+    np.savez_compressed(tmp, **out)
     os.replace(tmp, path)
     return out
 
@@ -167,6 +206,15 @@ def score_cached(name: str, cache_dir: str, config: PerceptionConfig = Perceptio
     ht = drive["height_truth"]
     hs = np.isfinite(h) & np.isfinite(ht)
     out["height_median_abs_err_m"] = float(np.median(np.abs(h[hs] - ht[hs]))) if hs.any() else float("nan")
+    tt = trav_truth(name, cache_dir, drive, config)
+    trav = mm["traversable"]
+    known = np.isfinite(trav)
+    free = known & tt["free"]
+    solid = known & tt["solid"]
+    bf = free & (trav == 0)
+    out["trav_blocked_free_rate"] = float(np.count_nonzero(bf) / max(np.count_nonzero(free), 1))
+    out["trav_free_in_solid_rate"] = float(np.count_nonzero(solid & (trav == 1)) / max(np.count_nonzero(solid), 1))
+    out["trav_blocked_free_under_canopy"] = int(np.count_nonzero(bf & tt["canopy"]))
     return out
 
 

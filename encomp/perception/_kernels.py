@@ -306,7 +306,7 @@ def grid_cells(x, y, x0, y0, d, nx, ny, snap):
 
 @nb.njit(cache=True)
 def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
-                n_band_ground, ground_weight, cover_block):
+                n_band_ground, ground_weight, cover_block, block_cover):
     """Height, cover, ground and traversability layers from cell statistics.
 
     ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
@@ -314,7 +314,9 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
     Cover is ``n_cover / (n_band − (1 − ground_weight)·n_band_ground)`` (0 where the
     band holds ground points only and ``ground_weight`` is 0), see
     ``CoverConfig.ground_weight``.
-    Cells with cover at least ``cover_block`` are blocked (``> 1`` never).
+    Cells with cover at least ``cover_block`` are blocked (``> 1`` never); the cover
+    tested is ``block_cover`` when it has the grid's shape (NaN: not blocked), else the
+    cover layer.
     """
     nx, ny = n_all.shape
     height = np.full((nx, ny), np.nan)
@@ -330,9 +332,11 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
             if g_n[i, j] > 0:
                 ground[i, j] = g_sum[i, j] / g_n[i, j]
     blocked = np.zeros((nx, ny), dtype=np.bool_)
+    own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
     for i in range(nx):
         for j in range(ny):
-            if obst_max[i, j] > step_max or cover[i, j] >= cover_block:  # NaN-safe
+            cb = block_cover[i, j] if own else cover[i, j]
+            if obst_max[i, j] > step_max or cb >= cover_block:  # NaN-safe
                 blocked[i, j] = True
                 continue
             g = ground[i, j]

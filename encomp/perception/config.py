@@ -489,6 +489,12 @@ class TraversabilityConfig:
             measured per scan against that scan's ground; where a scan took a canopy's
             underside for ground, the canopy a metre above read as a body-height
             obstacle. Measured on forest seed 0 at 40 s: phantom blocked cells 846 → 737.
+        completion_blocks: with ``cover_blocks``, whether the cover points added by round-object
+            completion (``CoverConfig.round_max_radius_m``: the disc stamped over the unseen far
+            half of a bush) count in the blocking test. ``False`` (opt-in): a cell is blocked by
+            the cover of its returns only (as without completion), so the completed discs are
+            cover in the cover layer but do not narrow corridors; the disc's far half is still
+            blocked where a return (an obstacle, or cover returns) says so.
     """
 
     robot_radius_m: float = 0.3
@@ -498,6 +504,7 @@ class TraversabilityConfig:
     max_slope_deg: float = 25.0
     cover_blocks: bool = True
     obstacle_fused_ground: bool = True
+    completion_blocks: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self, robot_radius_m=non_negative, robot_height_m=positive, clearance_m=non_negative,

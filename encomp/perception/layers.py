@@ -43,6 +43,10 @@ class CellStats:
         zcov_min: lowest z of the non-ground cover points of the cover band (in their
             cover-map cell), m (``inf`` none); only kept with ``CoverConfig.cell_base_max_m``
             finite (else all ``inf``).
+        fill_w, fill_g: the cover points added by round-object completion
+            (``CoverConfig.round_max_radius_m``): stamped disc weights (in ``n_band`` and
+            ``n_cover``) and the ground points turned into cover points there; kept so the
+            traversability can leave completed cells out (``TraversabilityConfig.completion_blocks``).
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -61,11 +65,17 @@ class CellStats:
     g_min: np.ndarray
     zobs_min: np.ndarray
     zcov_min: np.ndarray | None = None
+    fill_w: np.ndarray | None = None
+    fill_g: np.ndarray | None = None
     n_outside: int = 0
 
     def __post_init__(self) -> None:
         if self.zcov_min is None:
             self.zcov_min = np.full(self.grid.shape, np.inf)
+        if self.fill_w is None:
+            self.fill_w = np.zeros(self.grid.shape, np.int64)
+        if self.fill_g is None:
+            self.fill_g = np.zeros(self.grid.shape, np.int64)
 
     @classmethod
     def empty(cls, grid: GridSpec) -> "CellStats":
@@ -73,18 +83,19 @@ class CellStats:
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
                    np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
                    np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64),
-                   np.full(s, np.inf), np.full(s, np.inf), np.full(s, np.inf))
+                   np.full(s, np.inf), np.full(s, np.inf), np.full(s, np.inf), np.zeros(s, np.int64),
+                   np.zeros(s, np.int64))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
                                               "n_band_ground", "zmin_ng", "zmax_up", "n_orig", "g_min", "zobs_min",
-                                              "zcov_min")}
+                                              "zcov_min", "fill_w", "fill_g")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
         if not self.grid.same_as(other.grid):
             raise InputError(f"other.grid {other.grid} differs from this grid {self.grid}")
-        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground", "n_orig"):
+        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground", "n_orig", "fill_w", "fill_g"):
             getattr(self, k).__iadd__(getattr(other, k))
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
@@ -135,7 +146,7 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
     _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
                                 np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
                                 math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d),
-                                z, 1.0, 2.0)
+                                z, 1.0, 2.0, np.zeros((0, 0)))
     return trav
 
 
@@ -224,12 +235,20 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
                                 float(cb))
         if high.any():
             n_cover = np.where(high, 0, n_cover)
+    gw = 1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight)
+    block_cover = np.zeros((0, 0))
+    if t.cover_blocks and not t.completion_blocks and stats.fill_w.any():
+        # cells block by the cover of their returns only, completed disc weights left out
+        nb_ = stats.n_band - stats.fill_w
+        nc_ = n_cover - stats.fill_w - stats.fill_g
+        den = nb_ - (1.0 - gw) * (stats.n_band_ground + stats.fill_g)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            block_cover = np.where(nb_ > 0, np.where(den > 0, nc_ / np.where(den > 0, den, 1.0), 0.0), np.nan)
     height, cover, ground, trav = base_layers(
         stats.n_all, stats.n_band, n_cover, stats.zmax, g0, known, obst, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
-        _inflation(t.robot_radius_m, d), stats.n_band_ground,
-        1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight),
-        float(config.shelter_cover_min) if t.cover_blocks else 2.0)
+        _inflation(t.robot_radius_m, d), stats.n_band_ground, gw,
+        float(config.shelter_cover_min) if t.cover_blocks else 2.0, block_cover)
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     obstacle = np.where(np.isfinite(obst), obst, np.where(stats.n_all > 0, 0.0, np.nan))
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,

@@ -364,6 +364,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
                     float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
     if wcell is not None:
         add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground)
+        stats.fill_w += wcell
+        stats.fill_g += np.where(wcell > 0, gcell, 0)
     return stats
 
 
