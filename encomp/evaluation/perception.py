@@ -247,10 +247,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scans", type=int, default=8)
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default=None, help="folder for figures and scores.json")
+    ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
+                    help="perception config override, e.g. cover.round_max_radius_m=2.5 (repeatable)")
     a = ap.parse_args(argv)
+    from encomp.evaluation.perception_diag import config_with
+
+    cfg = config_with(PerceptionConfig(), a.set)
     scores = []
     for name in a.scenarios.split(","):
-        s, mm, truth = evaluate_perception(name, a.scans, seed=a.seed)
+        s, mm, truth = evaluate_perception(name, a.scans, seed=a.seed, config=cfg)
         scores.append(asdict(s))
         print(json.dumps(asdict(s)))
         if a.out:

@@ -206,6 +206,9 @@ def score_cached(name: str, cache_dir: str, config: PerceptionConfig = Perceptio
     ht = drive["height_truth"]
     hs = np.isfinite(h) & np.isfinite(ht)
     out["height_median_abs_err_m"] = float(np.median(np.abs(h[hs] - ht[hs]))) if hs.any() else float("nan")
+    tm = hs & (mm["top_unseen"] == 0)
+    out["height_median_abs_err_top_marked_m"] = (float(np.median(np.abs(h[tm] - ht[tm]))) if tm.any()
+                                                 else float("nan"))
     tt = trav_truth(name, cache_dir, drive, config)
     trav = mm["traversable"]
     known = np.isfinite(trav)

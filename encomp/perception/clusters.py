@@ -119,7 +119,14 @@ def cover_mask(n_points, height_m, volume_m3, density_per_m3, base_height_m,
                config: CoverConfig = CoverConfig()) -> np.ndarray:
     """Cover decision per cluster: ``h ≥ h_min ∧ d ≥ d_min ∧ v ≥ v_min`` (paper) plus
     ``|C| ≥ min_points`` and ``base ≤ max_base_height_m`` (see :class:`CoverConfig`)."""
-    return ((np.asarray(height_m) >= config.h_min_m)
+    h = np.asarray(height_m)
+    tall = h >= config.h_min_m
+    if config.h_top_base_max_m > 0:
+        # a cluster standing near the ground whose top clears h_min above it (its foot hidden or
+        # taken for ground): see CoverConfig.h_top_base_max_m
+        b = np.asarray(base_height_m)
+        tall = tall | ((b <= config.h_top_base_max_m) & (b + h >= config.h_min_m))
+    return (tall
             & (np.asarray(density_per_m3) >= config.d_min_per_m3)
             & (np.asarray(volume_m3) >= config.v_min_m3)
             & (np.asarray(n_points) >= config.min_points)

@@ -358,6 +358,12 @@ class CoverConfig:
         round_min_points, round_rms_m, round_rms_rel, round_min_arc_deg, round_min_sag_rms,
         round_weight, round_cut_frac, round_inner_frac, round_beneath_m, round_beneath_max:
             see ``round_max_radius_m``.
+        h_top_base_max_m: extension (opt-in, 0 = off): a cluster whose lowest point lies at most
+            this above the local ground also passes the height test when its *top* lies at least
+            ``h_min_m`` above the ground (``base + h_j ≥ h_min``): a bush seen over another, or
+            whose foot the ground segmentation took, shows only its rings above
+            ``ClusterConfig.min_height_m`` (measured on the forest route: fragments 0.33–0.8 m
+            above ground of bushes 1.2–1.7 m tall, ``h_j`` 0.4–0.48 m).
         fused_base_max_m: extension for fused maps (opt-in, ``inf`` = off): with a ground
             prior from earlier scans (``FusedMap(ground_prior=True)``), a cover cluster whose
             every point lies more than this above the prior ground (the lowest mean prior
@@ -421,6 +427,7 @@ class CoverConfig:
     round_beneath_max: int = 3
     fused_base_max_m: float = float("inf")
     fused_base_radius_m: float = 1.5
+    h_top_base_max_m: float = 0.0
     cell_base_max_m: float = float("inf")
     cell_base_radius_m: float = 1.5
     facade_link_m: float = 0.0
@@ -446,7 +453,7 @@ class CoverConfig:
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))
-        check_fields(self, fused_base_radius_m=non_negative, cell_base_radius_m=non_negative, facade_link_m=non_negative,
+        check_fields(self, h_top_base_max_m=non_negative, fused_base_radius_m=non_negative, cell_base_radius_m=non_negative, facade_link_m=non_negative,
                      facade_min_columns=positive_int, facade_line_rms_m=non_negative)
         for name in ("max_base_height_m", "band_m", "fused_base_max_m", "cell_base_max_m"):
             v = getattr(self, name)
