@@ -247,7 +247,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--cache", required=True, help="folder of the cached drives")
     ap.add_argument("--round-max-radius", type=float, default=None, help="CoverConfig.round_max_radius_m")
     ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
-                    help="override a config field, e.g. cover.fused_base_max_m=1.5 (repeatable)")
+                    help="override a config field, e.g. cover.cell_base_max_m=2.5 (repeatable)")
     a = ap.parse_args(argv)
     sets = list(a.set)
     if a.round_max_radius is not None:

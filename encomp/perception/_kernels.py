@@ -1597,42 +1597,6 @@ def seen_beneath(points, cx, cy, r, zmin, inner_frac, margin_m):
 
 
 @nb.njit(cache=True)
-def cluster_prior_clearance(x, y, z, labels, cand, m, px0, py0, pd, pnx, pny, snap, g_sum, g_n, k):
-    """Per cluster ``0..m-1``, the lowest height of its points above the fused ground prior.
-
-    For each point of a cluster with ``cand[label]``, the ground under it is the lowest
-    mean prior ground (``g_sum/g_n``) of the ``(2k+1)²`` prior cells around its cell;
-    the result is ``min`` over the cluster's points of ``z − that ground`` (m), ``inf`` for
-    a cluster with no known prior ground near any of its points (or not a candidate).
-    """
-    out = np.full(m, np.inf)
-    local = np.full((pnx, pny), np.nan)  # lazily filled neighbourhood minima (inf: none known)
-    for p in range(x.shape[0]):
-        lab = labels[p]
-        if lab < 0 or not cand[lab]:
-            continue
-        pi = int(np.floor((x[p] - px0) / pd + snap))
-        pj = int(np.floor((y[p] - py0) / pd + snap))
-        if pi < 0 or pi >= pnx or pj < 0 or pj >= pny:
-            continue
-        g = local[pi, pj]
-        if np.isnan(g):
-            g = np.inf
-            for a in range(max(pi - k, 0), min(pi + k + 1, pnx)):
-                for b in range(max(pj - k, 0), min(pj + k + 1, pny)):
-                    if g_n[a, b] > 0:
-                        v = g_sum[a, b] / g_n[a, b]
-                        if v < g:
-                            g = v
-            local[pi, pj] = g
-        if g < np.inf:
-            c = z[p] - g
-            if c < out[lab]:
-                out[lab] = c
-    return out
-
-
-@nb.njit(cache=True)
 def cover_zmin(points, sel, x0, y0, d, nx, ny, snap, ox, oy, push, out):
     """Lowest z of the points ``sel`` per cell into ``out`` (in place; cells as the cover
     counts of :func:`accumulate_scan`: pushed ``push`` m along the ray from ``(ox, oy)``)."""

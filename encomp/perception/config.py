@@ -364,22 +364,20 @@ class CoverConfig:
             whose foot the ground segmentation took, shows only its rings above
             ``ClusterConfig.min_height_m`` (measured on the forest route: fragments 0.33–0.8 m
             above ground of bushes 1.2–1.7 m tall, ``h_j`` 0.4–0.48 m).
-        fused_base_max_m: extension for fused maps (opt-in, ``inf`` = off): with a ground
-            prior from earlier scans (``FusedMap(ground_prior=True)``), a cover cluster whose
-            every point lies more than this above the prior ground (the lowest mean prior
-            ground within ``fused_base_radius_m`` of the point's cell; clusters with no known
-            prior ground near them are kept) is an overhang, not cover. Why: a canopy seen from
-            30–90 m over a wrongly high ground estimate of that scan (the ground under it was
-            hidden) passes ``max_base_height_m`` against that scan's ground; measured on the
-            forest route, the false cover cells far from any cover object lie under canopies,
-            their returns 2–3 m above the true ground and 0.5–1.6 m above the scan's estimate.
-        fused_base_radius_m: see ``fused_base_max_m``.
-        cell_base_max_m: the same test per cell of the fused map (opt-in, ``inf`` = off), when
-            the layers are built: a cell whose lowest cover return (``CellStats.zcov_min``) lies
-            more than this above the lowest fused ground (``GroundConfig.fused_spread_m`` /
-            ``fused_cone``) within ``cell_base_radius_m`` is not cover (its cover count is
-            taken as 0). Unlike ``fused_base_max_m`` it uses the ground of all scans, also
-            those taken after the scan that saw the overhang.
+        cell_base_max_m: extension for fused maps (opt-in, ``inf`` = off), when the layers are
+            built: a cell whose lowest cover return (``CellStats.zcov_min``) lies more than this
+            above the lowest fused ground (``GroundConfig.fused_spread_m`` / ``fused_cone``) within
+            ``cell_base_radius_m`` of it is not cover (its cover count is taken as 0). Why: a
+            canopy seen from 30–90 m over a wrongly high ground estimate of that scan (the ground
+            under it was hidden) passes ``max_base_height_m`` against that scan's ground. Measured
+            on the forest route: 86 of the 87 false cover cells more than a cell from any cover
+            object lay under canopies, their returns 2.7–4.8 m above the true ground; the fused
+            ground of all scans (nearer ones saw the ground there) is right to 0.03 m around them.
+            A per-cluster test against the fused ground of the *earlier* scans only removed 4–17
+            of them (that ground was still unknown or just as wrong). 2.5 m: canopy bases in the
+            scenarios are 2.2 m and more above the ground; 1.0 / 1.5 m also removed bush cells
+            (forest IoU 0.72 / 0.79 against 0.806 at 2.0 m and 0.808 at 2.5 m, with completion
+            and the facade links on).
         cell_base_radius_m: see ``cell_base_max_m``.
         facade_link_m: extension (opt-in, 0 = off): a facade seen at a grazing angle from
             afar falls apart into single vertical columns of returns, 1–1.5 m apart along the
@@ -425,8 +423,6 @@ class CoverConfig:
     round_inner_frac: float = 0.5
     round_beneath_m: float = 0.6
     round_beneath_max: int = 3
-    fused_base_max_m: float = float("inf")
-    fused_base_radius_m: float = 1.5
     h_top_base_max_m: float = 0.0
     cell_base_max_m: float = float("inf")
     cell_base_radius_m: float = 1.5
@@ -453,9 +449,9 @@ class CoverConfig:
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))
-        check_fields(self, h_top_base_max_m=non_negative, fused_base_radius_m=non_negative, cell_base_radius_m=non_negative, facade_link_m=non_negative,
+        check_fields(self, h_top_base_max_m=non_negative, cell_base_radius_m=non_negative, facade_link_m=non_negative,
                      facade_min_columns=positive_int, facade_line_rms_m=non_negative)
-        for name in ("max_base_height_m", "band_m", "fused_base_max_m", "cell_base_max_m"):
+        for name in ("max_base_height_m", "band_m", "cell_base_max_m"):
             v = getattr(self, name)
             try:
                 f = float(v)

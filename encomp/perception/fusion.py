@@ -11,7 +11,7 @@ from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception.config import PerceptionConfig
-from encomp.perception.layers import CellStats, build_layers, fused_ground
+from encomp.perception.layers import CellStats, build_layers
 from encomp.perception.pipeline import ScanResult, process_scan, scan_stats
 
 __all__ = ["FusedMap", "crop_layer", "robot_crop", "critic_stack", "CRITIC_LAYERS"]
@@ -114,11 +114,8 @@ class FusedMap:
                 prior = (g, self.stats.g_sum, self.stats.g_n)
             if origin_m is None:
                 origin_m = self._sensor_origin(scan, pose)
-            fg = None
-            if self.n_scans > 0 and math.isfinite(self.config.cover.fused_base_max_m):
-                fg = (g, fused_ground(self.stats, self.config))
             res = process_scan(scan, self.config, (g.x_min_m - m, g.y_min_m - m, g.x_max_m + m, g.y_max_m + m),
-                               ground_prior=prior, origin_m=origin_m, fused_ground=fg)
+                               ground_prior=prior, origin_m=origin_m)
             self.stats.n_outside += res.n_cropped
         if len(res.points):
             oz = None

@@ -10,7 +10,7 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, cluster_prior_clearance, cover_zmin, crop_xy,
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, cover_zmin, crop_xy,
                                         disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
                                         point_cover_band, round_discs, seen_beneath, stamp_discs)
 from encomp.perception.cloud import clean_points
@@ -106,7 +106,7 @@ class ScanResult:
 
 
 def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None,
-                 ground_prior=None, origin_m=None, fused_ground=None) -> ScanResult:
+                 ground_prior=None, origin_m=None) -> ScanResult:
     """Ground removal, Euclidean clustering and cover identification of one cloud.
 
     Args:
@@ -116,9 +116,6 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             dropped and counted in ``n_cropped`` before anything else.
         ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
             :func:`~encomp.perception.ground.segment_ground`).
-        fused_ground: optional ``(GridSpec, ground_z)`` of earlier scans (NaN unknown; the
-            fused map's :func:`~encomp.perception.layers.fused_ground`) for
-            ``CoverConfig.fused_base_max_m``; without it that test uses ``ground_prior``'s mean.
         origin_m: optional sensor position ``(x, y, z)`` (m) for free-space carving in
             the ground segmentation (see ``GroundConfig.carve_stride``) and for the
             ground seen under cover objects (``CoverConfig.overhang_reach_m``).
@@ -170,15 +167,6 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     cv = config.cover
     if cv.facade_link_m > 0 and cstats.n_points.size:
         cstats = _link_facades(cstats, cv)
-    if math.isfinite(cv.fused_base_max_m) and cstats.is_cover.any():
-        gp = ground_prior
-        if fused_ground is not None:
-            fg = np.asarray(fused_ground[1], dtype=np.float64)
-            ok = np.isfinite(fg)
-            gp = (fused_ground[0], np.where(ok, fg, 0.0), ok.astype(np.int64))
-        if gp is not None:
-            cstats = _drop_prior_overhangs(p_ng, clusters.labels if stat_labels is None else stat_labels, cstats,
-                                           gp, cv)
     is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
                                         ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
@@ -189,22 +177,6 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     else:
         under = np.zeros(len(p), bool)
     return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under, cover_label)
-
-
-def _drop_prior_overhangs(p_ng: np.ndarray, labels: np.ndarray, cstats: ClusterStats, ground_prior,
-                          cv) -> ClusterStats:
-    """Cover clusters lying wholly more than ``cv.fused_base_max_m`` above the prior ground
-    near them are not cover (see ``CoverConfig.fused_base_max_m``)."""
-    pgrid, g_sum, g_n = ground_prior
-    k = int(math.ceil(cv.fused_base_radius_m / pgrid.resolution_m - 1e-9))
-    clear = cluster_prior_clearance(np.ascontiguousarray(p_ng[:, 0]), np.ascontiguousarray(p_ng[:, 1]),
-                                    np.ascontiguousarray(p_ng[:, 2]), labels, cstats.is_cover, len(cstats.is_cover),
-                                    pgrid.x_min_m, pgrid.y_min_m, pgrid.resolution_m, pgrid.nx, pgrid.ny, SNAP_CELLS,
-                                    g_sum, g_n, k)
-    drop = cstats.is_cover & np.isfinite(clear) & (clear > cv.fused_base_max_m)
-    if not drop.any():
-        return cstats
-    return replace(cstats, is_cover=cstats.is_cover & ~drop)
 
 
 def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:

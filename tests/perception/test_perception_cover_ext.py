@@ -1,0 +1,143 @@
+"""Session-5 opt-in cover extensions, hand-checkable cases: grazing facade columns linked
+(``CoverConfig.facade_link_m``), overhang cells high above the fused ground
+(``cell_base_max_m``), the height test on the top above ground
+(``h_top_base_max_m``), completed discs that do not block (``TraversabilityConfig.
+completion_blocks``), and bad config. All are off by default: the defaults give today's maps."""
+import math
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from encomp.errors import ConfigError
+from encomp.grid import GridSpec
+from encomp.perception import CoverConfig, PerceptionConfig, TraversabilityConfig, cover_mask, process_scan
+from encomp.perception._kernels import high_cover_cells
+from encomp.perception.layers import CellStats, build_layers
+from encomp.perception.synthetic import lattice_ground
+
+from tests.perception.test_perception_round import ON, cylinder_scene, fused
+
+
+def columns_scene(ys, xs=None):
+    """Vertical columns of 7 returns (0.35–2.15 m) on flat ground: a far facade seen edge-on."""
+    xs = [10.0] * len(ys) if xs is None else xs
+    z = np.linspace(0.35, 2.15, 7)
+    cols = [np.column_stack([np.full(7, x), np.full(7, y), z]) for x, y in zip(xs, ys)]
+    return np.concatenate([lattice_ground(-2, 14, -4, 8, 0.25)] + cols)
+
+
+def n_cover_columns(points, config):
+    res = process_scan(points, config)
+    return int(np.count_nonzero(res.cluster_stats.is_cover)), int(np.count_nonzero(res.is_cover))
+
+
+FACADE = PerceptionConfig(cover=CoverConfig(facade_link_m=2.0))
+
+
+def test_facade_columns_on_a_line_are_linked_into_cover():
+    pts = columns_scene([0.0, 1.2, 2.4, 3.6])
+    # each column is its own cluster, too thin for v_min: no cover by default
+    assert n_cover_columns(pts, PerceptionConfig()) == (0, 0)
+    assert n_cover_columns(pts, FACADE) == (4, 28)
+
+
+def test_facade_needs_enough_columns_on_a_line_within_the_link():
+    assert n_cover_columns(columns_scene([0.0, 1.2]), FACADE) == (0, 0)  # 2 < facade_min_columns
+    assert n_cover_columns(columns_scene([0.0, 2.5, 5.0]), FACADE) == (0, 0)  # 2.5 m apart > 2 m link
+    zigzag = columns_scene([0.0, 1.0, 2.0, 3.0], xs=[10.0, 10.8, 10.0, 10.8])  # 0.4 m off any line
+    assert n_cover_columns(zigzag, FACADE) == (0, 0)
+    loose = PerceptionConfig(cover=CoverConfig(facade_link_m=2.0, facade_line_rms_m=0.5))
+    assert n_cover_columns(zigzag, loose) == (4, 28)
+
+
+def stats_with_cover_cell(zcov_min):
+    grid = GridSpec(0.0, 0.0, 0.5, (7, 7))
+    s = CellStats.empty(grid)
+    s.n_all[:] = 4
+    s.n_band[:] = 4
+    s.n_band_ground[:] = 4
+    s.g_n[:] = 4
+    s.g_sum[:] = 0.0  # ground at z = 0 m
+    s.g_min[:] = 0.0
+    s.zmax[:] = 0.0
+    s.n_band[3, 3] = 6
+    s.n_band_ground[3, 3] = 0
+    s.n_cover[3, 3] = 6
+    s.zmax[3, 3] = zcov_min + 1.0
+    s.zcov_min[3, 3] = zcov_min
+    return s
+
+
+def test_high_cover_cells_kernel():
+    zc = np.full((4, 4), np.inf)
+    zc[0, 0] = 3.0
+    zc[3, 3] = 3.0
+    zc[1, 1] = 1.0
+    gz = np.full((4, 4), np.nan)
+    gz[0, 1] = 0.0  # known next to (0,0) and (1,1); (3,3) has none within one cell
+    out = high_cover_cells(zc, gz, 1, 2.5)
+    assert out[0, 0] and not out[1, 1] and not out[3, 3]
+    assert np.count_nonzero(out) == 1
+
+
+@pytest.mark.parametrize("zcov,expect_cover", [(3.0, 0.0), (1.0, 1.0)])
+def test_cell_base_max_drops_cover_high_above_the_fused_ground(zcov, expect_cover):
+    s = stats_with_cover_cell(zcov)
+    on = PerceptionConfig(cover=CoverConfig(cell_base_max_m=2.5))
+    assert build_layers(s, on)["cover"][3, 3] == expect_cover
+    assert build_layers(s, PerceptionConfig())["cover"][3, 3] == 1.0  # off by default
+
+
+def test_h_top_base_max_passes_a_fragment_whose_top_clears_h_min():
+    n = np.array([20, 20, 20])
+    h = np.array([0.45, 0.45, 0.45])  # rings 0.35–0.80 m, 0.55–1.00 m, 0.20–0.65 m
+    base = np.array([0.35, 0.55, 0.0])
+    vol, dens = np.ones(3), np.full(3, 20.0)
+    np.testing.assert_array_equal(cover_mask(n, h, vol, dens, base), [False, False, False])
+    cfg = CoverConfig(h_top_base_max_m=0.4)
+    # first: base ≤ 0.4, top 0.80 ≥ 0.5; second: base 0.55 > 0.4; third: top 0.45 < 0.5
+    np.testing.assert_array_equal(cover_mask(n, h, vol, dens, base, cfg), [True, False, False])
+
+
+def test_completed_disc_is_cover_but_does_not_block_without_returns():
+    pts = cylinder_scene()
+    nb = replace(ON, traversability=TraversabilityConfig(completion_blocks=False))
+    fm, mm = fused(pts)
+    fm2, mm2 = fused(pts, nb)
+    ij = fm.grid.world_to_cell(np.array([7.0, 0.25]))  # behind the drum's centre, never seen
+    i, j = int(ij[0]), int(ij[1])
+    assert mm["cover"][i, j] == 1.0 and mm2["cover"][i, j] == 1.0
+    assert mm["traversable"][i, j] == 0.0  # default: completed cover blocks
+    assert not mm2["traversable"][i, j] == 0.0  # opt-in: unknown, not blocked (no return there)
+    np.testing.assert_array_equal(mm["cover"], mm2["cover"])  # the cover layer is the same
+    # the near face (cover returns) still blocks
+    face = fm.grid.world_to_cell(np.array([5.4, 0.25]))
+    assert mm2["traversable"][int(face[0]), int(face[1])] == 0.0
+    assert fm2.stats.fill_w.sum() > 0 and fm.stats.fill_w.sum() == fm2.stats.fill_w.sum()
+
+
+def test_defaults_keep_the_extensions_off():
+    c = CoverConfig()
+    assert c.facade_link_m == 0 and c.h_top_base_max_m == 0
+    assert math.isinf(c.cell_base_max_m)
+    assert TraversabilityConfig().completion_blocks is True
+
+
+@pytest.mark.parametrize("field,value", [("facade_link_m", -1.0), ("facade_min_columns", 0),
+                                         ("facade_line_rms_m", float("nan")), ("cell_base_max_m", 0.0),
+                                         ("cell_base_max_m", float("nan")), ("cell_base_max_m", -2.0),
+                                         ("cell_base_radius_m", -0.5), ("cell_base_radius_m", float("inf")),
+                                         ("h_top_base_max_m", -0.1)])
+def test_bad_extension_config_names_the_field(field, value):
+    with pytest.raises(ConfigError, match=field):
+        CoverConfig(**{field: value})
+
+
+def test_diag_config_overrides():
+    from encomp.evaluation.perception_diag import config_with
+
+    c = config_with(PerceptionConfig(), ["cover.cell_base_max_m=2.5", "traversability.completion_blocks=false",
+                                         "cover.cell_base_max_m=inf", "shelter_radius_m=3"])
+    assert math.isinf(c.cover.cell_base_max_m) and c.traversability.completion_blocks is False
+    assert c.shelter_radius_m == 3
