@@ -363,7 +363,10 @@ class CoverConfig:
             ``h_min_m`` above the ground (``base + h_j ≥ h_min``): a bush seen over another, or
             whose foot the ground segmentation took, shows only its rings above
             ``ClusterConfig.min_height_m`` (measured on the forest route: fragments 0.33–0.8 m
-            above ground of bushes 1.2–1.7 m tall, ``h_j`` 0.4–0.48 m).
+            above ground of bushes 1.2–1.7 m tall, ``h_j`` 0.4–0.48 m). Rocks (open ground in
+            the evaluation) 0.5–0.8 m tall pass it too. Measured with round completion, the facade
+            links and ``cell_base_max_m`` 2.5 on (IoU / false cover): forest 0.816 / 0.94 % →
+            0.826 / 1.07 % at 0.4 m (0.829 / 1.08 % at 0.6 m), mixed 0.824 → 0.828, urban unchanged.
         cell_base_max_m: extension for fused maps (opt-in, ``inf`` = off), when the layers are
             built: a cell whose lowest cover return (``CellStats.zcov_min``) lies more than this
             above the lowest fused ground (``GroundConfig.fused_spread_m`` / ``fused_cone``) within
@@ -385,6 +388,10 @@ class CoverConfig:
             test (tall enough, enough points, low base) and whose xy centres lie within this of
             each other are linked; a linked group of at least ``facade_min_columns`` columns whose
             centres lie on a line (RMS distance at most ``facade_line_rms_m``) is cover.
+            Measured on the mixed route: 38 such clusters along two building faces in the first
+            scan (7 returns each, ``v_j`` ≤ 0.003 m³); 2.0 m, with round completion on: mixed IoU
+            0.780 → 0.815, urban 0.851 → 0.881, forest unchanged, false cover 0.48 → 0.51 % (mixed).
+            (1.6 m: 0.814 / 0.879.)
         facade_min_columns, facade_line_rms_m: see ``facade_link_m``.
     """
 
@@ -497,7 +504,13 @@ class TraversabilityConfig:
             half of a bush) count in the blocking test. ``False`` (opt-in): a cell is blocked by
             the cover of its returns only (as without completion), so the completed discs are
             cover in the cover layer but do not narrow corridors; the disc's far half is still
-            blocked where a return (an obstacle, or cover returns) says so.
+            blocked where a return (an obstacle, or cover returns) says so. Measured on the
+            routes (``python -m encomp.evaluation.perception_diag``): the cover layer is the same;
+            traversable cells inside true solids rise back to the level without completion
+            (forest 1.54 → 1.83 %, mixed 1.62 → 1.92 %, with the other defaults), truly free cells
+            falsely blocked do not change (forest 2.76 %, mixed 0.32 %): the completed discs lie
+            inside the true bushes. Whether it fixes the closed-loop failures that keep completion
+            off (see ``CoverConfig.round_max_radius_m``) is not measured yet.
     """
 
     robot_radius_m: float = 0.3
