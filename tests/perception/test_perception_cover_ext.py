@@ -141,3 +141,35 @@ def test_diag_config_overrides():
                                          "cover.cell_base_max_m=inf", "shelter_radius_m=3"])
     assert math.isinf(c.cover.cell_base_max_m) and c.traversability.completion_blocks is False
     assert c.shelter_radius_m == 3
+
+
+def test_iou_breakdown_splits_misses_and_extras():
+    from encomp.evaluation.perception_diag import iou_breakdown
+    from encomp.maps import MultiMap
+
+    grid = GridSpec(0.0, 0.0, 1.0, (6, 6))
+    truth = np.zeros((6, 6), bool)
+    truth[1:3, 1:3] = True  # a 2×2 bush (kind code 5)
+    frac = truth.astype(float)
+    frac[3, 1] = 0.1  # a partial cell next to it
+    kind = np.where(frac > 0, 5, 0).astype(np.int8)
+    cover = np.full((6, 6), np.nan)
+    cover[1, 1] = 1.0  # hit
+    cover[1, 2] = 0.2  # seen, diluted miss
+    cover[2, 1] = 0.0  # seen, empty miss
+    # cover[2, 2] NaN: an unseen miss, out of the IoU
+    cover[3, 1] = 1.0  # extra on the partial cell
+    cover[5, 5] = 1.0  # extra far from the bush
+    cover[0, 5] = 0.0  # open ground seen
+    s = CellStats.empty(grid)
+    s.n_cover[1, 1] = 3
+    s.n_cover[1, 2] = 1
+    mm = MultiMap(grid, {"cover": cover})
+    out = iou_breakdown(mm, {"footprint": truth, "fraction": frac, "kind": kind}, PerceptionConfig(), s)
+    assert out["n_hit"] == 1 and out["n_union"] == 5  # hit + 2 seen misses + 2 extras
+    assert out["iou"] == pytest.approx(0.2)
+    b = out["per_kind"]["bush"]
+    assert (b["truth"], b["truth_seen"], b["hit"], b["miss_unseen"], b["miss_empty"], b["miss_diluted"]) == (
+        4, 3, 1, 1, 1, 1)
+    assert out["extra"]["partial"] == 1 and out["extra"]["far"] == 1 and out["extra"]["near"] == 0
+    assert out["false_cover_rate"] == pytest.approx(2 / 3)  # 2 of the 3 seen open cells
