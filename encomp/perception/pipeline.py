@@ -10,8 +10,8 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, cover_zmin, crop_xy,
-                                        disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits,
+                                        cover_zmin, crop_xy, disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
                                         point_cover_band, round_discs, seen_beneath, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
@@ -323,7 +323,9 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         float(origin_z_m) if origin_z_m is not None else np.nan, stats.zmax_up, stats.n_orig, stats.g_min,
         float(t.step_max_m), stats.zobs_min)
     if math.isfinite(config.cover.cell_base_max_m):
-        sel = result.is_cover & ~result.ground.is_ground & (result.band_height_m <= config.cover.band_m) & ~cols.point_mask
+        # the lowest non-ground cover return per cover-map cell (CoverConfig.cell_base_max_m)
+        sel = (result.is_cover & ~result.ground.is_ground & (result.band_height_m <= config.cover.band_m)
+               & ~cols.point_mask)
         cover_zmin(p, sel, grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
                    stats.zcov_min)
     if len(cols.radius_m):
