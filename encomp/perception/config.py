@@ -340,6 +340,9 @@ class CoverConfig:
             (seed 1 reached it both ways, 135 / 125 s): completed bush discs are cover, and
             cover cells are blocked (``TraversabilityConfig.cover_blocks``), which narrows the
             corridors along the bush belts. Not yet understood which part matters.
+            Session 5, on main 4561f81 (the Navigator changed since): with 2.5 m alone the forest
+            seeds 0 and 2 both reach the goal (115.4 s / 146.0 m, 110.7 s / 139.5 m), so that
+            failure no longer reproduces.
             Measured (``python -m encomp.evaluation.perception``, seed 0; IoU / false cover,
             off → on): urban 0.849 / 0.28 % → 0.851 / 0.28 %, forest 0.693 / 1.65 % → 0.774 /
             1.66 %, mixed 0.731 / 0.48 % → 0.780 / 0.48 %; on generated worlds
