@@ -306,7 +306,7 @@ def grid_cells(x, y, x0, y0, d, nx, ny, snap):
 
 @nb.njit(cache=True)
 def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
-                n_band_ground, ground_weight, cover_block):
+                n_band_ground, ground_weight, cover_block, block_cover):
     """Height, cover, ground and traversability layers from cell statistics.
 
     ``k``: slope baseline half-width in cells; ``inflate``: boolean disk stamped
@@ -314,7 +314,9 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
     Cover is ``n_cover / (n_band − (1 − ground_weight)·n_band_ground)`` (0 where the
     band holds ground points only and ``ground_weight`` is 0), see
     ``CoverConfig.ground_weight``.
-    Cells with cover at least ``cover_block`` are blocked (``> 1`` never).
+    Cells with cover at least ``cover_block`` are blocked (``> 1`` never); the cover
+    tested is ``block_cover`` when it has the grid's shape (NaN: not blocked), else the
+    cover layer.
     """
     nx, ny = n_all.shape
     height = np.full((nx, ny), np.nan)
@@ -330,9 +332,11 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
             if g_n[i, j] > 0:
                 ground[i, j] = g_sum[i, j] / g_n[i, j]
     blocked = np.zeros((nx, ny), dtype=np.bool_)
+    own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
     for i in range(nx):
         for j in range(ny):
-            if obst_max[i, j] > step_max or cover[i, j] >= cover_block:  # NaN-safe
+            cb = block_cover[i, j] if own else cover[i, j]
+            if obst_max[i, j] > step_max or cb >= cover_block:  # NaN-safe
                 blocked[i, j] = True
                 continue
             g = ground[i, j]
@@ -1589,4 +1593,49 @@ def seen_beneath(points, cx, cy, r, zmin, inner_frac, margin_m):
         q = inner_frac * r[k]
         if (x - cx[k]) ** 2 + (y - cy[k]) ** 2 <= q * q:
             out[k] += 1
+    return out
+
+
+@nb.njit(cache=True)
+def cover_zmin(points, sel, x0, y0, d, nx, ny, snap, ox, oy, push, out):
+    """Lowest z of the points ``sel`` per cell into ``out`` (in place; cells as the cover
+    counts of :func:`accumulate_scan`: pushed ``push`` m along the ray from ``(ox, oy)``)."""
+    for k in range(points.shape[0]):
+        if not sel[k]:
+            continue
+        x = points[k, 0]
+        y = points[k, 1]
+        if push > 0.0:
+            dx = x - ox
+            dy = y - oy
+            r = np.sqrt(dx * dx + dy * dy)
+            if r > 1e-9:
+                x = x + push * dx / r
+                y = y + push * dy / r
+        i = int(np.floor((x - x0) / d + snap))
+        j = int(np.floor((y - y0) / d + snap))
+        if i >= 0 and i < nx and j >= 0 and j < ny and points[k, 2] < out[i, j]:
+            out[i, j] = points[k, 2]
+
+
+@nb.njit(cache=True)
+def high_cover_cells(zcov_min, gz, k, max_above):
+    """Cells whose lowest cover return lies more than ``max_above`` m above the lowest known
+    ground ``gz`` (NaN unknown) of the ``(2k+1)²`` cells around them (bool; False where
+    either is unknown)."""
+    nx, ny = zcov_min.shape
+    out = np.zeros((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            zc = zcov_min[i, j]
+            if not zc < np.inf:
+                continue
+            g = np.inf
+            for a in range(max(i - k, 0), min(i + k + 1, nx)):
+                for b in range(max(j - k, 0), min(j + k + 1, ny)):
+                    v = gz[a, b]
+                    if v < g:  # NaN compares False
+                        g = v
+            if g < np.inf and zc - g > max_above:
+                out[i, j] = True
     return out

@@ -340,6 +340,9 @@ class CoverConfig:
             (seed 1 reached it both ways, 135 / 125 s): completed bush discs are cover, and
             cover cells are blocked (``TraversabilityConfig.cover_blocks``), which narrows the
             corridors along the bush belts. Not yet understood which part matters.
+            Session 5, on main 4561f81 (the Navigator changed since): with 2.5 m alone the forest
+            seeds 0 and 2 both reach the goal (115.4 s / 146.0 m, 110.7 s / 139.5 m), so that
+            failure no longer reproduces.
             Measured (``python -m encomp.evaluation.perception``, seed 0; IoU / false cover,
             off → on): urban 0.849 / 0.28 % → 0.851 / 0.28 %, forest 0.693 / 1.65 % → 0.774 /
             1.66 %, mixed 0.731 / 0.48 % → 0.780 / 0.48 %; on generated worlds
@@ -358,6 +361,41 @@ class CoverConfig:
         round_min_points, round_rms_m, round_rms_rel, round_min_arc_deg, round_min_sag_rms,
         round_weight, round_cut_frac, round_inner_frac, round_beneath_m, round_beneath_max:
             see ``round_max_radius_m``.
+        h_top_base_max_m: extension (opt-in, 0 = off): a cluster whose lowest point lies at most
+            this above the local ground also passes the height test when its *top* lies at least
+            ``h_min_m`` above the ground (``base + h_j ≥ h_min``): a bush seen over another, or
+            whose foot the ground segmentation took, shows only its rings above
+            ``ClusterConfig.min_height_m`` (measured on the forest route: fragments 0.33–0.8 m
+            above ground of bushes 1.2–1.7 m tall, ``h_j`` 0.4–0.48 m). Rocks (open ground in
+            the evaluation) 0.5–0.8 m tall pass it too. Measured with round completion, the facade
+            links and ``cell_base_max_m`` 2.5 on (IoU / false cover): forest 0.816 / 0.94 % →
+            0.826 / 1.07 % at 0.4 m (0.829 / 1.08 % at 0.6 m), mixed 0.824 → 0.828, urban unchanged.
+        cell_base_max_m: extension for fused maps (opt-in, ``inf`` = off), when the layers are
+            built: a cell whose lowest cover return (``CellStats.zcov_min``) lies more than this
+            above the lowest fused ground (``GroundConfig.fused_spread_m`` / ``fused_cone``) within
+            ``cell_base_radius_m`` of it is not cover (its cover count is taken as 0). Why: a
+            canopy seen from 30–90 m over a wrongly high ground estimate of that scan (the ground
+            under it was hidden) passes ``max_base_height_m`` against that scan's ground. Measured
+            on the forest route: 86 of the 87 false cover cells more than a cell from any cover
+            object lay under canopies, their returns 2.7–4.8 m above the true ground; the fused
+            ground of all scans (nearer ones saw the ground there) is right to 0.03 m around them.
+            A per-cluster test against the fused ground of the *earlier* scans only removed 4–17
+            of them (that ground was still unknown or just as wrong). 2.5 m: canopy bases in the
+            scenarios are 2.2 m and more above the ground; 1.0 / 1.5 m also removed bush cells
+            (forest IoU 0.72 / 0.79 against 0.806 at 2.0 m and 0.808 at 2.5 m, with completion
+            and the facade links on).
+        cell_base_radius_m: see ``cell_base_max_m``.
+        facade_link_m: extension (opt-in, 0 = off): a facade seen at a grazing angle from
+            afar falls apart into single vertical columns of returns, 1–1.5 m apart along the
+            face, each cluster too thin for ``v_min_m3``. Clusters that fail only the volume
+            test (tall enough, enough points, low base) and whose xy centres lie within this of
+            each other are linked; a linked group of at least ``facade_min_columns`` columns whose
+            centres lie on a line (RMS distance at most ``facade_line_rms_m``) is cover.
+            Measured on the mixed route: 38 such clusters along two building faces in the first
+            scan (7 returns each, ``v_j`` ≤ 0.003 m³); 2.0 m, with round completion on: mixed IoU
+            0.780 → 0.815, urban 0.851 → 0.881, forest unchanged, false cover 0.48 → 0.51 % (mixed).
+            (1.6 m: 0.814 / 0.879.)
+        facade_min_columns, facade_line_rms_m: see ``facade_link_m``.
     """
 
     h_min_m: float = 0.5
@@ -395,6 +433,12 @@ class CoverConfig:
     round_inner_frac: float = 0.5
     round_beneath_m: float = 0.6
     round_beneath_max: int = 3
+    h_top_base_max_m: float = 0.0
+    cell_base_max_m: float = float("inf")
+    cell_base_radius_m: float = 1.5
+    facade_link_m: float = 0.0
+    facade_min_columns: int = 3
+    facade_line_rms_m: float = 0.1
 
     def __post_init__(self) -> None:
         check_fields(self, round_max_radius_m=non_negative, round_min_radius_m=non_negative,
@@ -415,7 +459,9 @@ class CoverConfig:
                      min_points=positive_int, push_m=non_negative, column_max_radius_m=non_negative,
                      column_link_m=positive, column_rms_m=non_negative, column_rms_rel=non_negative,
                      column_min_points=positive_int, column_min_fraction=(in_range, 1e-6, 1.0))
-        for name in ("max_base_height_m", "band_m"):
+        check_fields(self, h_top_base_max_m=non_negative, cell_base_radius_m=non_negative, facade_link_m=non_negative,
+                     facade_min_columns=positive_int, facade_line_rms_m=non_negative)
+        for name in ("max_base_height_m", "band_m", "cell_base_max_m"):
             v = getattr(self, name)
             try:
                 f = float(v)
@@ -456,6 +502,18 @@ class TraversabilityConfig:
             measured per scan against that scan's ground; where a scan took a canopy's
             underside for ground, the canopy a metre above read as a body-height
             obstacle. Measured on forest seed 0 at 40 s: phantom blocked cells 846 → 737.
+        completion_blocks: with ``cover_blocks``, whether the cover points added by round-object
+            completion (``CoverConfig.round_max_radius_m``: the disc stamped over the unseen far
+            half of a bush) count in the blocking test. ``False`` (opt-in): a cell is blocked by
+            the cover of its returns only (as without completion), so the completed discs are
+            cover in the cover layer but do not narrow corridors; the disc's far half is still
+            blocked where a return (an obstacle, or cover returns) says so. Measured on the
+            routes (``python -m encomp.evaluation.perception_diag``): the cover layer is the same;
+            traversable cells inside true solids rise back to the level without completion
+            (forest 1.54 → 1.83 %, mixed 1.62 → 1.92 %, with the other defaults), truly free cells
+            falsely blocked do not change (forest 2.76 %, mixed 0.32 %): the completed discs lie
+            inside the true bushes. Whether it fixes the closed-loop failures that keep completion
+            off (see ``CoverConfig.round_max_radius_m``) is not measured yet.
     """
 
     robot_radius_m: float = 0.3
@@ -465,6 +523,7 @@ class TraversabilityConfig:
     max_slope_deg: float = 25.0
     cover_blocks: bool = True
     obstacle_fused_ground: bool = True
+    completion_blocks: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self, robot_radius_m=non_negative, robot_height_m=positive, clearance_m=non_negative,

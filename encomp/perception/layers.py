@@ -15,7 +15,7 @@ from functools import lru_cache
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.perception._kernels import base_layers, fused_ground_z, fused_obstacles, stamp_shelter
+from encomp.perception._kernels import base_layers, fused_ground_z, fused_obstacles, high_cover_cells, stamp_shelter
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
 
 __all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk"]
@@ -40,6 +40,13 @@ class CellStats:
         g_min: lowest z of the ground points, m (``inf`` none).
         zobs_min: lowest z of the body-height obstacle points (more than ``step_max_m``
             above their scan's ground), m (``inf`` none).
+        zcov_min: lowest z of the non-ground cover points of the cover band (in their
+            cover-map cell), m (``inf`` none); only kept with ``CoverConfig.cell_base_max_m``
+            finite (else all ``inf``).
+        fill_w, fill_g: the cover points added by round-object completion
+            (``CoverConfig.round_max_radius_m``): stamped disc weights (in ``n_band`` and
+            ``n_cover``) and the ground points turned into cover points there; kept so the
+            traversability can leave completed cells out (``TraversabilityConfig.completion_blocks``).
         n_outside: points that fell outside the grid and were skipped.
     """
 
@@ -57,7 +64,18 @@ class CellStats:
     n_orig: np.ndarray
     g_min: np.ndarray
     zobs_min: np.ndarray
+    zcov_min: np.ndarray | None = None
+    fill_w: np.ndarray | None = None
+    fill_g: np.ndarray | None = None
     n_outside: int = 0
+
+    def __post_init__(self) -> None:
+        if self.zcov_min is None:
+            self.zcov_min = np.full(self.grid.shape, np.inf)
+        if self.fill_w is None:
+            self.fill_w = np.zeros(self.grid.shape, np.int64)
+        if self.fill_g is None:
+            self.fill_g = np.zeros(self.grid.shape, np.int64)
 
     @classmethod
     def empty(cls, grid: GridSpec) -> "CellStats":
@@ -65,23 +83,26 @@ class CellStats:
         return cls(grid, np.zeros(s, np.int64), np.zeros(s, np.int64), np.zeros(s, np.int64),
                    np.full(s, -np.inf), np.zeros(s), np.zeros(s, np.int64), np.full(s, -np.inf),
                    np.zeros(s, np.int64), np.full(s, np.inf), np.full(s, -np.inf), np.zeros(s, np.int64),
-                   np.full(s, np.inf), np.full(s, np.inf))
+                   np.full(s, np.inf), np.full(s, np.inf), np.full(s, np.inf), np.zeros(s, np.int64),
+                   np.zeros(s, np.int64))
 
     def arrays(self) -> dict[str, np.ndarray]:
         return {k: getattr(self, k) for k in ("n_all", "n_band", "n_cover", "zmax", "g_sum", "g_n", "obst_max",
-                                              "n_band_ground", "zmin_ng", "zmax_up", "n_orig", "g_min", "zobs_min")}
+                                              "n_band_ground", "zmin_ng", "zmax_up", "n_orig", "g_min", "zobs_min",
+                                              "zcov_min", "fill_w", "fill_g")}
 
     def merge(self, other: "CellStats") -> None:
         """Add ``other`` (same grid) into ``self`` in place."""
         if not self.grid.same_as(other.grid):
             raise InputError(f"other.grid {other.grid} differs from this grid {self.grid}")
-        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground", "n_orig"):
+        for k in ("n_all", "n_band", "n_cover", "g_sum", "g_n", "n_band_ground", "n_orig", "fill_w", "fill_g"):
             getattr(self, k).__iadd__(getattr(other, k))
         np.maximum(self.zmax, other.zmax, out=self.zmax)
         np.maximum(self.obst_max, other.obst_max, out=self.obst_max)
         np.minimum(self.zmin_ng, other.zmin_ng, out=self.zmin_ng)
         np.minimum(self.g_min, other.g_min, out=self.g_min)
         np.minimum(self.zobs_min, other.zobs_min, out=self.zobs_min)
+        np.minimum(self.zcov_min, other.zcov_min, out=self.zcov_min)
         np.maximum(self.zmax_up, other.zmax_up, out=self.zmax_up)
         self.n_outside += other.n_outside
 
@@ -125,7 +146,7 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
     _, _, _, trav = base_layers(z + 1, z, z, np.zeros(grid.shape), np.where(ok, g, 0.0), ok.astype(np.int64),
                                 np.asarray(obst_max_m, dtype=np.float64), d, k, config.step_max_m,
                                 math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d),
-                                z, 1.0, 2.0)
+                                z, 1.0, 2.0, np.zeros((0, 0)))
     return trav
 
 
@@ -206,12 +227,28 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     # lies above the body over the fused ground
     top = t.robot_height_m + t.clearance_m if t.obstacle_fused_ground else np.inf
     obst, g0, known = fused_obstacles(gz, stats.zobs_min, stats.obst_max, float(top))
+    n_cover = stats.n_cover
+    cb = config.cover.cell_base_max_m
+    if math.isfinite(cb):
+        # cover returns high above the fused ground near them: an overhang seen over a wrong scan ground
+        high = high_cover_cells(stats.zcov_min, gz, int(math.ceil(config.cover.cell_base_radius_m / d - 1e-9)),
+                                float(cb))
+        if high.any():
+            n_cover = np.where(high, 0, n_cover)
+    gw = 1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight)
+    block_cover = np.zeros((0, 0))
+    if t.cover_blocks and not t.completion_blocks and stats.fill_w.any():
+        # cells block by the cover of their returns only, completed disc weights left out
+        nb_ = stats.n_band - stats.fill_w
+        nc_ = n_cover - stats.fill_w - stats.fill_g
+        den = nb_ - (1.0 - gw) * (stats.n_band_ground + stats.fill_g)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            block_cover = np.where(nb_ > 0, np.where(den > 0, nc_ / np.where(den > 0, den, 1.0), 0.0), np.nan)
     height, cover, ground, trav = base_layers(
-        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, g0, known, obst, d,
+        stats.n_all, stats.n_band, n_cover, stats.zmax, g0, known, obst, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
-        _inflation(t.robot_radius_m, d), stats.n_band_ground,
-        1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight),
-        float(config.shelter_cover_min) if t.cover_blocks else 2.0)
+        _inflation(t.robot_radius_m, d), stats.n_band_ground, gw,
+        float(config.shelter_cover_min) if t.cover_blocks else 2.0, block_cover)
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     obstacle = np.where(np.isfinite(obst), obst, np.where(stats.n_all > 0, 0.0, np.nan))
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,

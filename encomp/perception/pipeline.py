@@ -2,7 +2,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -10,8 +10,8 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits, crop_xy,
-                                        disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits,
+                                        cover_zmin, crop_xy, disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
                                         point_cover_band, round_discs, seen_beneath, stamp_discs)
 from encomp.perception.cloud import clean_points
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
@@ -164,10 +164,12 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         clusters = cluster_points(p_ng, ccfg)
     cstats = cluster_stats(p_ng, hag_ng, clusters if stat_labels is None else Clusters(stat_labels, clusters.n_clusters),
                            config.cover)
+    cv = config.cover
+    if cv.facade_link_m > 0 and cstats.n_points.size:
+        cstats = _link_facades(cstats, cv)
     is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
                                         ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
-    cv = config.cover
     if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
         under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
                                    float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
@@ -175,6 +177,44 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     else:
         under = np.zeros(len(p), bool)
     return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under, cover_label)
+
+
+def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
+    """Thin vertical columns of one face seen at a grazing angle, linked into cover
+    (see ``CoverConfig.facade_link_m``)."""
+    ok_but_v = ((cstats.height_m >= cv.h_min_m) & (cstats.density_per_m3 >= cv.d_min_per_m3)
+                & (cstats.n_points >= cv.min_points) & (cstats.base_height_m <= cv.max_base_height_m)
+                & ~cstats.is_cover)
+    cand = np.flatnonzero(ok_but_v)
+    if len(cand) < cv.facade_min_columns:
+        return cstats
+    c = 0.5 * (cstats.bbox_min[cand, :2] + cstats.bbox_max[cand, :2])
+    d2 = ((c[:, None, :] - c[None, :, :]) ** 2).sum(-1)
+    parent = np.arange(len(cand))
+
+    def find(a):
+        while parent[a] != a:
+            parent[a] = parent[parent[a]]
+            a = parent[a]
+        return a
+
+    ii, jj = np.nonzero(np.triu(d2 <= cv.facade_link_m ** 2, 1))
+    for a, b in zip(ii, jj):
+        ra, rb = find(a), find(b)
+        if ra != rb:
+            parent[max(ra, rb)] = min(ra, rb)
+    roots = np.array([find(a) for a in range(len(cand))])
+    cover = cstats.is_cover.copy()
+    for r in np.unique(roots):
+        g = np.flatnonzero(roots == r)
+        if len(g) < cv.facade_min_columns:
+            continue
+        q = c[g] - c[g].mean(axis=0)
+        # smallest principal axis: RMS distance of the column centres from their best line
+        ev = np.linalg.eigvalsh(q.T @ q / len(g))
+        if math.sqrt(max(float(ev[0]), 0.0)) <= cv.facade_line_rms_m:
+            cover[cand[g]] = True
+    return replace(cstats, is_cover=cover)
 
 
 def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig()) -> Columns:
@@ -282,6 +322,12 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         cols.point_mask, stats.n_band_ground, stats.zmin_ng,
         float(origin_z_m) if origin_z_m is not None else np.nan, stats.zmax_up, stats.n_orig, stats.g_min,
         float(t.step_max_m), stats.zobs_min)
+    if math.isfinite(config.cover.cell_base_max_m):
+        # the lowest non-ground cover return per cover-map cell (CoverConfig.cell_base_max_m)
+        sel = (result.is_cover & ~result.ground.is_ground & (result.band_height_m <= config.cover.band_m)
+               & ~cols.point_mask)
+        cover_zmin(p, sel, grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
+                   stats.zcov_min)
     if len(cols.radius_m):
         d = grid.resolution_m
         # Spread a column's points over its disc's cells so it weighs like its points.
@@ -292,6 +338,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
                     float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
     if wcell is not None:
         add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground)
+        stats.fill_w += wcell
+        stats.fill_g += np.where(wcell > 0, gcell, 0)
     return stats
 
 
