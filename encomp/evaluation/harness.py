@@ -25,6 +25,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import signal
+import threading
 import traceback
 from dataclasses import dataclass
 from pathlib import Path
@@ -174,13 +176,32 @@ def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_di
         import multiprocessing as mp
         from concurrent.futures import ProcessPoolExecutor, as_completed
 
-        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
-            futs = [ex.submit(run_one, j, log_dir, cover_radius_m, max_time_s) for j in todo]
-            for f in as_completed(futs):
-                _append_row(rows_path, f.result())
-                bar.update(1)
+        # SIGTERM (a scheduler, `kill`) ends the pool's workers too: by default only this
+        # process would die and the spawned workers would run on. Rows written so far stay.
+        prev = None
+        if threading.current_thread() is threading.main_thread():
+            prev = signal.signal(signal.SIGTERM, _exit_on_signal)
+        try:
+            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+                try:
+                    futs = [ex.submit(run_one, j, log_dir, cover_radius_m, max_time_s) for j in todo]
+                    for f in as_completed(futs):
+                        _append_row(rows_path, f.result())
+                        bar.update(1)
+                except BaseException:
+                    for proc in list((getattr(ex, "_processes", None) or {}).values()):
+                        proc.terminate()
+                    ex.shutdown(wait=False, cancel_futures=True)
+                    raise
+        finally:
+            if prev is not None:
+                signal.signal(signal.SIGTERM, prev)
     bar.close()
     return read_rows(rows_path)
+
+
+def _exit_on_signal(signum, frame):
+    raise SystemExit(128 + signum)
 
 
 # ------------------------------------------------------------------ aggregation

@@ -1,5 +1,6 @@
 """Evaluation harness: resumable rows, failures recorded, metrics, backends."""
 import json
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -115,3 +116,47 @@ def test_encomp_phi_ablation_is_encomp_without_the_critic():
     nav = make_policy("encomp-phi")
     assert nav.name == "encomp-phi" and nav.config.planner == "encomp" and not nav.config.use_critic
     assert make_policy("encomp").config.use_critic
+
+
+@pytest.mark.skipif(not Path("/proc").is_dir(), reason="needs /proc to list child processes (Linux)")
+def test_sigterm_to_eval_ends_its_workers(tmp_path):
+    import os
+    import signal
+    import subprocess
+    import sys
+    import time
+
+    code = ("from encomp.evaluation.harness import run_grid; "
+            f"run_grid(['urban'], ['straight-line'], [0, 1, 2, 3], {str(tmp_path / 'ev')!r}, workers=2, progress=False)")
+    parent = subprocess.Popen([sys.executable, "-c", code], env=dict(os.environ, PYTHONPATH=str(Path.cwd())))
+
+    def children():
+        kids = []
+        for d in Path("/proc").iterdir():
+            try:
+                if d.name.isdigit() and int((d / "stat").read_text().rsplit(")", 1)[1].split()[1]) == parent.pid:
+                    kids.append(int(d.name))
+            except (OSError, ValueError, IndexError):
+                pass  # the process ended while being read
+        return kids
+
+    t0 = time.monotonic()
+    kids: list[int] = []
+    while time.monotonic() - t0 < 60 and len(kids) < 2:  # the two spawned workers are up
+        kids = [k for k in children() if "spawn_main" in _cmdline(k)]
+        time.sleep(0.2)
+    assert len(kids) >= 2, "the pool's workers never started"
+    parent.send_signal(signal.SIGTERM)
+    parent.wait(timeout=30)
+    deadline = time.monotonic() + 20
+    while time.monotonic() < deadline and any(Path(f"/proc/{k}").exists() for k in kids):
+        time.sleep(0.2)
+    alive = [k for k in kids if _cmdline(k)]  # gone, or a zombie (empty cmdline)
+    assert not alive, f"workers still running after SIGTERM: {alive}"
+
+
+def _cmdline(pid: int) -> str:
+    try:
+        return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="ignore")
+    except OSError:
+        return ""
