@@ -64,11 +64,13 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
+from encomp.errors import InputError
 from encomp.geometry import Pose2
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig, process_scan
 
-__all__ = ["PerceptionScore", "route_poses", "evaluate_perception", "main"]
+__all__ = ["PerceptionScore", "route_poses", "evaluate_perception", "config_with", "trav_truth_masks", "trav_scores",
+           "main"]
 
 
 @dataclass(frozen=True)
@@ -217,7 +219,10 @@ def _top_seen(world, grid, observed: np.ndarray, eyes: np.ndarray, lidar) -> np.
     return out
 
 
-def _trav_figures(world, grid, trav: np.ndarray, canopy: np.ndarray, config: PerceptionConfig) -> dict:
+def trav_truth_masks(world, grid, config: PerceptionConfig) -> tuple[np.ndarray, np.ndarray]:
+    """``(free, solid)`` truth of the traversability figures on ``grid``: cell centres at
+    least robot radius + one cell from every solid with the true slope under the limit
+    less 5°, and centres inside a solid footprint."""
     X, Y = grid.cell_centers()
     xy = np.stack([X, Y], axis=-1)
     clear = world.clearance(xy.reshape(-1, 2)).reshape(grid.shape)
@@ -225,15 +230,47 @@ def _trav_figures(world, grid, trav: np.ndarray, canopy: np.ndarray, config: Per
     gx, gy = np.gradient(h, grid.resolution_m)
     slope_deg = np.degrees(np.arctan(np.hypot(gx, gy)))
     t = config.traversability
+    return (clear >= t.robot_radius_m + grid.resolution_m) & (slope_deg < t.max_slope_deg - 5.0), clear < 0
+
+
+def trav_scores(trav: np.ndarray, free_truth: np.ndarray, solid_truth: np.ndarray, canopy: np.ndarray) -> dict:
+    """The traversability figures of the layer ``trav`` (NaN unknown) against the truth masks."""
     known = np.isfinite(trav)
-    free = known & (clear >= t.robot_radius_m + grid.resolution_m) & (slope_deg < t.max_slope_deg - 5.0)
-    solid = known & (clear < 0)
+    free = known & free_truth
+    solid = known & solid_truth
     bf = free & (trav == 0)
     return {
         "trav_blocked_free_rate": float(np.count_nonzero(bf) / max(np.count_nonzero(free), 1)),
         "trav_free_in_solid_rate": float(np.count_nonzero(solid & (trav == 1)) / max(np.count_nonzero(solid), 1)),
         "trav_blocked_free_under_canopy": int(np.count_nonzero(bf & canopy)),
     }
+
+
+def _trav_figures(world, grid, trav: np.ndarray, canopy: np.ndarray, config: PerceptionConfig) -> dict:
+    return trav_scores(trav, *trav_truth_masks(world, grid, config), canopy)
+
+
+def config_with(cfg: PerceptionConfig, sets) -> PerceptionConfig:
+    """``cfg`` with ``SUB.FIELD=VALUE`` overrides (VALUE parsed as JSON, else a string)."""
+    from dataclasses import replace
+
+    for item in sets:
+        key, _, val = item.partition("=")
+        sub, _, fld = key.partition(".")
+        try:
+            v = json.loads(val)
+        except json.JSONDecodeError:
+            v = val
+        if v == "inf":
+            v = float("inf")
+        try:
+            if fld:
+                cfg = replace(cfg, **{sub: replace(getattr(cfg, sub), **{fld: v})})
+            else:
+                cfg = replace(cfg, **{sub: v})
+        except (AttributeError, TypeError) as exc:  # no such section or field
+            raise InputError(f"--set {item!r}: not a PerceptionConfig field ({exc})") from None
+    return cfg
 
 
 def _relabel(code):
@@ -250,8 +287,6 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
                     help="perception config override, e.g. cover.round_max_radius_m=2.5 (repeatable)")
     a = ap.parse_args(argv)
-    from encomp.evaluation.perception_diag import config_with
-
     cfg = config_with(PerceptionConfig(), a.set)
     scores = []
     for name in a.scenarios.split(","):

@@ -28,6 +28,7 @@ import time
 
 import numpy as np
 
+from encomp.evaluation.perception import config_with, trav_scores
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
@@ -104,21 +105,15 @@ def trav_truth(name: str, cache_dir: str, drive: dict, config: PerceptionConfig 
     if os.path.exists(path):
         z = np.load(path, allow_pickle=False)
         return {k: z[k] for k in ("free", "solid", "canopy")}
+    from encomp.evaluation.perception import trav_truth_masks
     from encomp.grid import GridSpec
     from encomp.sim import World
 
     g = drive["grid"]
     grid = GridSpec(float(g[0]), float(g[1]), float(g[2]), (int(g[3]), int(g[4])))
     world = World(_scenario(name))
-    X, Y = grid.cell_centers()
-    xy = np.stack([X, Y], axis=-1)
-    clear = world.clearance(xy.reshape(-1, 2)).reshape(grid.shape)
-    h = world.terrain_height(xy)
-    gx, gy = np.gradient(h, grid.resolution_m)
-    slope_deg = np.degrees(np.arctan(np.hypot(gx, gy)))
-    t = config.traversability
-    out = {"free": (clear >= t.robot_radius_m + grid.resolution_m) & (slope_deg < t.max_slope_deg - 5.0),
-           "solid": clear < 0,
+    free, solid = trav_truth_masks(world, grid, config)
+    out = {"free": free, "solid": solid,
            "canopy": world.footprint_mask(grid, kinds=("tree",), include_canopy=True, min_fraction=1e-9)}
     tmp = path + ".tmp.npz"
     np.savez_compressed(tmp, **out)
@@ -210,35 +205,8 @@ def score_cached(name: str, cache_dir: str, config: PerceptionConfig = Perceptio
     out["height_median_abs_err_top_marked_m"] = (float(np.median(np.abs(h[tm] - ht[tm]))) if tm.any()
                                                  else float("nan"))
     tt = trav_truth(name, cache_dir, drive, config)
-    trav = mm["traversable"]
-    known = np.isfinite(trav)
-    free = known & tt["free"]
-    solid = known & tt["solid"]
-    bf = free & (trav == 0)
-    out["trav_blocked_free_rate"] = float(np.count_nonzero(bf) / max(np.count_nonzero(free), 1))
-    out["trav_free_in_solid_rate"] = float(np.count_nonzero(solid & (trav == 1)) / max(np.count_nonzero(solid), 1))
-    out["trav_blocked_free_under_canopy"] = int(np.count_nonzero(bf & tt["canopy"]))
+    out.update(trav_scores(mm["traversable"], tt["free"], tt["solid"], tt["canopy"]))
     return out
-
-
-def config_with(cfg: PerceptionConfig, sets) -> PerceptionConfig:
-    """``cfg`` with ``SUB.FIELD=VALUE`` overrides (VALUE parsed as JSON, else a string)."""
-    from dataclasses import replace
-
-    for item in sets:
-        key, _, val = item.partition("=")
-        sub, _, fld = key.partition(".")
-        try:
-            v = json.loads(val)
-        except json.JSONDecodeError:
-            v = val
-        if v == "inf":
-            v = float("inf")
-        if fld:
-            cfg = replace(cfg, **{sub: replace(getattr(cfg, sub), **{fld: v})})
-        else:
-            cfg = replace(cfg, **{sub: v})
-    return cfg
 
 
 def main(argv: list[str] | None = None) -> int:

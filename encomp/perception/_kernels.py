@@ -580,7 +580,7 @@ def cluster_reduce(points, hag, labels, m):
 @nb.njit(cache=True)
 def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
                     obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground,
-                    zmin_ng, oz, zmax_up, n_orig, g_min, step_m, zobs_min):
+                    zmin_ng, oz, zmax_up, n_orig, g_min, step_m, zobs_min, zcov_min):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
     and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
@@ -590,8 +590,9 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
     z) is finite, ``zmax_up`` gets the highest z of the returns above it and
     ``n_orig`` counts the returns (see ``CellStats.zmax_up``). ``g_min``: lowest z of
     the ground points (``inf`` none). ``zobs_min``: lowest z of the points more than
-    ``step_m`` and at most ``obst_hi_m`` above the ground (``inf`` none).
-    Returns the number of points outside."""
+    ``step_m`` and at most ``obst_hi_m`` above the ground (``inf`` none). ``zcov_min``:
+    lowest z of the non-ground cover points, in the (pushed) cell they count in
+    (``inf`` none). Returns the number of points outside."""
     n_out = 0
     has_oz = np.isfinite(oz)
     for k in range(points.shape[0]):
@@ -639,6 +640,8 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
                 n_band[bi, bj] += 1
                 if is_cover[k]:
                     n_cover[bi, bj] += 1
+                    if not is_ground[k] and z < zcov_min[bi, bj]:
+                        zcov_min[bi, bj] = z
                 elif is_ground[k]:
                     n_band_ground[bi, bj] += 1
     return n_out
@@ -1594,28 +1597,6 @@ def seen_beneath(points, cx, cy, r, zmin, inner_frac, margin_m):
         if (x - cx[k]) ** 2 + (y - cy[k]) ** 2 <= q * q:
             out[k] += 1
     return out
-
-
-@nb.njit(cache=True)
-def cover_zmin(points, sel, x0, y0, d, nx, ny, snap, ox, oy, push, out):
-    """Lowest z of the points ``sel`` per cell into ``out`` (in place; cells as the cover
-    counts of :func:`accumulate_scan`: pushed ``push`` m along the ray from ``(ox, oy)``)."""
-    for k in range(points.shape[0]):
-        if not sel[k]:
-            continue
-        x = points[k, 0]
-        y = points[k, 1]
-        if push > 0.0:
-            dx = x - ox
-            dy = y - oy
-            r = np.sqrt(dx * dx + dy * dy)
-            if r > 1e-9:
-                x = x + push * dx / r
-                y = y + push * dy / r
-        i = int(np.floor((x - x0) / d + snap))
-        j = int(np.floor((y - y0) / d + snap))
-        if i >= 0 and i < nx and j >= 0 and j < ny and points[k, 2] < out[i, j]:
-            out[i, j] = points[k, 2]
 
 
 @nb.njit(cache=True)

@@ -41,8 +41,7 @@ class CellStats:
         zobs_min: lowest z of the body-height obstacle points (more than ``step_max_m``
             above their scan's ground), m (``inf`` none).
         zcov_min: lowest z of the non-ground cover points of the cover band (in their
-            cover-map cell), m (``inf`` none); only kept with ``CoverConfig.cell_base_max_m``
-            finite (else all ``inf``).
+            cover-map cell), m (``inf`` none); used with ``CoverConfig.cell_base_max_m``.
         fill_w, fill_g: the cover points added by round-object completion
             (``CoverConfig.round_max_radius_m``): stamped disc weights (in ``n_band`` and
             ``n_cover``) and the ground points turned into cover points there; kept so the

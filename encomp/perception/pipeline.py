@@ -11,10 +11,10 @@ from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits,
-                                        cover_zmin, crop_xy, disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
+                                        crop_xy, disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
                                         point_cover_band, round_discs, seen_beneath, stamp_discs)
 from encomp.perception.cloud import clean_points
-from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats
+from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import PerceptionConfig
 from encomp.perception.ground import GroundResult, segment_ground
 from encomp.perception.layers import CellStats, build_layers
@@ -182,28 +182,18 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
 def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
     """Thin vertical columns of one face seen at a grazing angle, linked into cover
     (see ``CoverConfig.facade_link_m``)."""
-    ok_but_v = ((cstats.height_m >= cv.h_min_m) & (cstats.density_per_m3 >= cv.d_min_per_m3)
-                & (cstats.n_points >= cv.min_points) & (cstats.base_height_m <= cv.max_base_height_m)
-                & ~cstats.is_cover)
-    cand = np.flatnonzero(ok_but_v)
+    from scipy.sparse import csr_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    # the whole cover test but the volume (the plain height rule: columns stand on the ground)
+    ok_but_v = cover_mask(cstats.n_points, cstats.height_m, np.full(cstats.n_points.shape, np.inf),
+                          cstats.density_per_m3, cstats.base_height_m, replace(cv, h_top_base_max_m=0.0))
+    cand = np.flatnonzero(ok_but_v & ~cstats.is_cover)
     if len(cand) < cv.facade_min_columns:
         return cstats
     c = 0.5 * (cstats.bbox_min[cand, :2] + cstats.bbox_max[cand, :2])
-    d2 = ((c[:, None, :] - c[None, :, :]) ** 2).sum(-1)
-    parent = np.arange(len(cand))
-
-    def find(a):
-        while parent[a] != a:
-            parent[a] = parent[parent[a]]
-            a = parent[a]
-        return a
-
-    ii, jj = np.nonzero(np.triu(d2 <= cv.facade_link_m ** 2, 1))
-    for a, b in zip(ii, jj):
-        ra, rb = find(a), find(b)
-        if ra != rb:
-            parent[max(ra, rb)] = min(ra, rb)
-    roots = np.array([find(a) for a in range(len(cand))])
+    near = ((c[:, None, :] - c[None, :, :]) ** 2).sum(-1) <= cv.facade_link_m ** 2
+    _, roots = connected_components(csr_matrix(near), directed=False)
     cover = cstats.is_cover.copy()
     for r in np.unique(roots):
         g = np.flatnonzero(roots == r)
@@ -321,13 +311,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max,
         cols.point_mask, stats.n_band_ground, stats.zmin_ng,
         float(origin_z_m) if origin_z_m is not None else np.nan, stats.zmax_up, stats.n_orig, stats.g_min,
-        float(t.step_max_m), stats.zobs_min)
-    if math.isfinite(config.cover.cell_base_max_m):
-        # the lowest non-ground cover return per cover-map cell (CoverConfig.cell_base_max_m)
-        sel = (result.is_cover & ~result.ground.is_ground & (result.band_height_m <= config.cover.band_m)
-               & ~cols.point_mask)
-        cover_zmin(p, sel, grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
-                   stats.zcov_min)
+        float(t.step_max_m), stats.zobs_min, stats.zcov_min)
     if len(cols.radius_m):
         d = grid.resolution_m
         # Spread a column's points over its disc's cells so it weighs like its points.

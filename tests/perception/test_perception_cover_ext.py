@@ -141,6 +141,10 @@ def test_diag_config_overrides():
                                          "cover.cell_base_max_m=inf", "shelter_radius_m=3"])
     assert math.isinf(c.cover.cell_base_max_m) and c.traversability.completion_blocks is False
     assert c.shelter_radius_m == 3
+    from encomp.errors import InputError
+
+    with pytest.raises(InputError, match="cover.nope"):
+        config_with(PerceptionConfig(), ["cover.nope=1"])
 
 
 def test_iou_breakdown_splits_misses_and_extras():
