@@ -276,11 +276,9 @@ class ScenarioDrive:
 
 
 def _masked(obs, outage_s):
-    from encomp.sim.simulator import GpsFix
+    from encomp.evaluation.faults import without_gps
 
-    if obs.gps.available and outage_s[0] <= obs.t_s < outage_s[1]:
-        return replace(obs, gps=GpsFix(False, np.full(2, np.nan), obs.gps.sigma_m))
-    return obs
+    return without_gps(obs) if obs.gps.available and outage_s[0] <= obs.t_s < outage_s[1] else obs
 
 
 def scenario_drive(name: str, seed: int, variants=DEFAULT_VARIANTS, outage_s=OUTAGE_S,

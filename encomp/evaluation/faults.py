@@ -39,13 +39,20 @@ from encomp import _validate as V
 from encomp.errors import ConfigError, InputError
 from encomp.evaluation.runner import Action, MissionContext, Observation
 
-__all__ = ["FAULT_NAMES", "UnknownFaultError", "FaultConfig", "FaultSchedule", "FaultInjector", "FailingMpc",
+__all__ = ["FAULT_NAMES", "without_gps", "UnknownFaultError", "FaultConfig", "FaultSchedule", "FaultInjector", "FailingMpc",
            "check_fault", "parse_faults", "inject_faults", "fault_horizon_s"]
 
 FAULT_NAMES = ("none", "gps-dropout", "lidar-blackout", "dropped-scans", "mpc-failure", "planner-timeout")
 _SALT = {name: 7919 * (k + 1) for k, name in enumerate(FAULT_NAMES)}
 _WINDOWED = ("gps-dropout", "lidar-blackout", "planner-timeout")
 
+
+
+def without_gps(obs: Observation) -> Observation:
+    """``obs`` with its GPS fix withheld (not available, NaN position, same σ)."""
+    from encomp.sim import GpsFix
+
+    return replace(obs, gps=GpsFix(False, np.full(2, np.nan), obs.gps.sigma_m))
 
 class UnknownFaultError(InputError):
     """A fault name that :data:`FAULT_NAMES` does not hold."""
@@ -248,9 +255,7 @@ class FaultInjector:
     def act(self, obs: Observation) -> Action:
         s, c = self.schedule, self._counts
         if obs.gps.available and s.gps_off(obs.t_s):
-            from encomp.sim import GpsFix
-
-            obs = replace(obs, gps=GpsFix(False, np.full(2, np.nan), obs.gps.sigma_m))
+            obs = without_gps(obs)
             c.gps_withheld += 1
         if obs.scan is not None:
             c.scans_seen += 1
