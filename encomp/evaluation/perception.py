@@ -69,7 +69,7 @@ from encomp.geometry import Pose2
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig, process_scan
 
-__all__ = ["PerceptionScore", "route_poses", "evaluate_perception", "config_with", "trav_truth_masks", "trav_scores",
+__all__ = ["PerceptionScore", "route_poses", "route_scans", "evaluate_perception", "config_with", "trav_truth_masks", "trav_scores",
            "main"]
 
 
@@ -117,23 +117,32 @@ def route_poses(scenario, n_scans: int) -> list[Pose2]:
     return out
 
 
+def route_scans(scenario, n_scans: int, seed: int):
+    """The evaluation's drive: ``n_scans`` LiDAR scans along :func:`route_poses` drawn with
+    ``default_rng(seed)``. Returns ``(world, lidar, size_m, center_xy_m, [(pose, scan), ...])``,
+    the map a square of ``size_m`` around ``center_xy_m`` covering the scenario's bounds."""
+    from encomp.sim import Lidar, World
+
+    world = World(scenario)
+    lidar = Lidar()
+    rng = np.random.default_rng(seed)
+    x0, y0, x1, y1 = scenario.bounds_m
+    scans = [(pose, lidar.scan(world, pose, rng)) for pose in route_poses(scenario, n_scans)]
+    return world, lidar, max(x1 - x0, y1 - y0), (0.5 * (x0 + x1), 0.5 * (y0 + y1)), scans
+
+
 def evaluate_perception(name: str, n_scans: int = 8, resolution_m: float = 0.5, seed: int = 0,
                         config: PerceptionConfig = PerceptionConfig(),
                         ground_prior: bool = True) -> tuple[PerceptionScore, MultiMap, dict]:
     """Score perception on scenario ``name``; returns the score, the fused map and truth layers."""
-    from encomp.sim import Lidar, World, load_scenario
+    from encomp.sim import load_scenario
 
     sc = load_scenario(name)
-    world = World(sc)
-    lidar = Lidar()
-    rng = np.random.default_rng(seed)
-    x0, y0, x1, y1 = sc.bounds_m
-    size = max(x1 - x0, y1 - y0)
+    world, lidar, size, center, scans = route_scans(sc, n_scans, seed)
     fused = FusedMap(size_m=size, resolution_m=resolution_m, config=config, recenter_m=1e9,
-                     center_xy_m=(0.5 * (x0 + x1), 0.5 * (y0 + y1)), ground_prior=ground_prior)
+                     center_xy_m=center, ground_prior=ground_prior)
     times, npts, eyes = [], [], []
-    for pose in route_poses(sc, n_scans):
-        scan = lidar.scan(world, pose, rng)
+    for pose, scan in scans:
         eyes.append(np.asarray(scan.origin_world, dtype=np.float64))
         pts = np.asarray(scan.points_world, dtype=np.float64)
         npts.append(len(pts))

@@ -64,19 +64,12 @@ def cached_drive(name: str, cache_dir: str, n_scans: int = 8, resolution_m: floa
         return {"points": [z[f"p{i}"] for i in range(k)], "poses": z["poses"], "origins": z["origins"],
                 **{n: z[n] for n in ("footprint", "fraction", "kind", "frac_kind", "height_truth", "grid",
                                      "goal_xy", "center", "size")}}
-    from encomp.evaluation.perception import route_poses
-    from encomp.sim import Lidar, World
+    from encomp.evaluation.perception import route_scans
 
     sc = _scenario(name)
-    world = World(sc)
-    lidar = Lidar()
-    rng = np.random.default_rng(seed)
-    x0, y0, x1, y1 = sc.bounds_m
-    size = max(x1 - x0, y1 - y0)
-    center = (0.5 * (x0 + x1), 0.5 * (y0 + y1))
+    world, _, size, center, scans = route_scans(sc, n_scans, seed)
     pts, poses, origins = [], [], []
-    for pose in route_poses(sc, n_scans):
-        scan = lidar.scan(world, pose, rng)
+    for pose, scan in scans:
         pts.append(np.asarray(scan.points_world, dtype=np.float64))
         origins.append(np.asarray(scan.origin_world, dtype=np.float64))
         poses.append((pose.x_m, pose.y_m, pose.yaw_rad))
