@@ -33,6 +33,7 @@ from encomp.errors import ConfigError, InputError
 from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
 from encomp.geometry import Pose2, wrap_angle
 from encomp.localization import Localizer, LocalizerConfig
+from encomp.localization.scan_match import ScanMatchConfig, keyframe_points, match_keyframes
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 from encomp.pipeline import (default_critic, planner_config_for, supervised_command, threat_layers,
@@ -88,13 +89,17 @@ class NavigatorConfig:
     switch_off_path_m: float = 2.0
     #: LiDAR scan matching (ICP against the last keyframe) every this many s; 0 disables
     scan_match_period_s: float = 1.0
-    scan_match_range_m: float = 30.0
-    #: relative-pose factor sigmas (x m, y m, yaw rad) of a converged ICP: its yaw is good to
-    #: ~0.1°, its translation is biased (~5 % short in the courtyard; session 5 on the route
-    #: drives, ``loc-eval --scenarios``: +0.4 % urban, −1.6 % forest, −7.8 % mixed), so
-    #: translation is left to odometry and GPS; tighter sigmas measured worse (see
-    #: :mod:`encomp.bench._loc_scenarios`)
-    scan_match_sigmas: tuple[float, float, float] = (1.0, 1.0, 0.004)
+    #: the keyframe matching (:class:`~encomp.localization.scan_match.ScanMatchConfig`:
+    #: generalized ICP on the points above the local ground; see that module)
+    scan_match: ScanMatchConfig = field(default_factory=ScanMatchConfig)
+    #: the navigation pose dead-reckons odometry corrected with the localizer's calibration
+    #: estimate (:meth:`Navigator._odom_delta`), not the raw odometry
+    calibrated_nav_odometry: bool = True
+    #: relative-pose factor sigmas (x m, y m, yaw rad) of an accepted match. Session 6 on the
+    #: route drives (``encomp loc-eval --scenarios``): generalized ICP on the points above the
+    #: local ground is off by 1.1–2.9 cm RMS in x and 0.02–0.06° in yaw per 1 m step, and reads
+    #: +0.4 to +0.7 % long; the sigmas sit at about the RMS error plus that bias
+    scan_match_sigmas: tuple[float, float, float] = (0.02, 0.02, 0.001)
     #: time constants (xy s, yaw s) of the pull of the navigation pose (odometry + ICP yaw)
     #: towards the localizer's estimate (:meth:`Navigator._nav_pose`); (0, 0) = use the
     #: localizer's estimate as is
@@ -155,7 +160,6 @@ class NavigatorConfig:
                        unknown_phi_floor=(V.in_range, 0.0, 1.0),
                        switch_margin=V.non_negative, switch_off_path_m=V.positive,
                        stuck_time_s=V.positive, stuck_distance_m=V.positive, scan_match_period_s=V.non_negative,
-                       scan_match_range_m=V.positive,
                        cover_weight=(V.in_range, 0.0, 1.0), planner_inflation_m=V.non_negative)
         V.check_fields(self, scan_timeout_s=V.positive, scan_stop_s=V.positive, path_stale_s=V.positive,
                        degraded_speed_mps=V.non_negative, stuck_clear_s=V.positive)
@@ -291,7 +295,7 @@ class Navigator:
             return loc
         dt = max(0.0, obs.t_s - self._nav_t)
         self._nav_t = obs.t_s
-        p = self.est.compose(obs.odom.delta)
+        p = self.est.compose(self._odom_delta(obs, dt))
         yaw = p.yaw_rad
         if icp is not None:
             kf_pose, delta = icp
@@ -300,38 +304,49 @@ class Navigator:
         dyaw = float(wrap_angle(loc.yaw_rad - yaw))
         return Pose2(p.x_m + a_xy * (loc.x_m - p.x_m), p.y_m + a_xy * (loc.y_m - p.y_m), yaw + a_yaw * dyaw)
 
-    def _scan_match(self, obs: Observation) -> None:
+    def _odom_delta(self, obs: Observation, dt_s: float) -> Pose2:
+        """This step's odometry increment, corrected with the localizer's calibration estimate
+        (``calibrated_nav_odometry``). Raw, a yaw-rate scale error of a few % (the simulator
+        draws σ 2 %; forest seed 13: 6 %) turns the dead-reckoned yaw by up to 3° between two
+        1 s keyframes in a turn, and every scan fused meanwhile is smeared by it."""
+        if not self.config.calibrated_nav_odometry:
+            return obs.odom.delta
+        return self.localizer.calibration().apply(obs.odom.delta, dt_s)
+
+    def _scan_match(self, obs: Observation):
         """LiDAR odometry: ICP of this scan against the last keyframe, as a relative-pose factor.
 
         GPS (σ 2 m) observes heading only through the track, so between fixes the heading
         drifts with the gyro bias (measured: 3–9° within 40 s on ``mixed``), and every fused
-        scan is smeared by it (3° at 30 m is 1.6 m). One ICP per ``scan_match_period_s`` on
-        the scans' near points (≤ ``scan_match_range_m``, above the ground plane of the
-        sensor) gives the relative yaw to ~0.2° (measured on the three scenarios)."""
-        from encomp.localization.scan_match import icp_pose2
-
-        ps = np.asarray(obs.scan.points_sensor, dtype=np.float64)
-        keep = (np.hypot(ps[:, 0], ps[:, 1]) <= self.config.scan_match_range_m) & (ps[:, 2] > -0.4)
-        pts, k_now = ps[keep], self.localizer.index
-        t_prev, k_prev, pts_prev, est_prev = self._keyframe
-        self._keyframe = (obs.t_s, k_now, pts, self.est)  # pose replaced after this step's update
-        if pts_prev is None or len(pts) < 50 or len(pts_prev) < 50 or k_prev < self.localizer.first_live_index:
-            return None
-        # the odometry-propagated guess of the current pose in the keyframe's frame
-        cur = self.est.compose(obs.odom.delta) if obs.t_s > 0 else self.est
-        init = est_prev.inverse().compose(cur)
+        scan is smeared by it (3° at 30 m is 1.6 m). One match per ``scan_match_period_s``
+        (:func:`~encomp.localization.scan_match.match_keyframes`) gives the relative yaw to
+        0.02–0.06° and the translation to 1–3 cm per 1 m step (session 6, route drives).
+        Returns ``(keyframe pose, delta)`` of an accepted match, else None."""
         try:
-            r = icp_pose2(pts, pts_prev, init, voxel_m=0.3, max_correspondence_m=1.0, min_fitness=0.6)
+            pts = keyframe_points(obs.scan.points_sensor, self.config.scan_match)
         except Exception as exc:  # a bad scan never stops localization
             self._error("scan_match", exc)
             return None
-        jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
-        if r.converged and jump < 2.0 and abs(float(wrap_angle(r.delta.yaw_rad - init.yaw_rad))) < 0.2:
-            self.localizer.add_relative_pose(k_prev, k_now, (r.delta.x_m, r.delta.y_m, r.delta.yaw_rad),
-                                             self.config.scan_match_sigmas)
-            self.n_scan_matches += 1
-            return est_prev, r.delta
-        return None
+        k_now = self.localizer.index
+        t_prev, k_prev, pts_prev, est_prev = self._keyframe
+        self._keyframe = (obs.t_s, k_now, pts, self.est)  # pose replaced after this step's update
+        if pts_prev is None or k_prev < self.localizer.first_live_index:
+            return None
+        # the odometry-propagated guess of the current pose in the keyframe's frame
+        dt = obs.t_s - self._nav_t if math.isfinite(self._nav_t) else self._dt_s
+        cur = self.est.compose(self._odom_delta(obs, dt)) if obs.t_s > 0 else self.est
+        init = est_prev.inverse().compose(cur)
+        try:
+            r = match_keyframes(pts, pts_prev, init, self.config.scan_match)
+        except Exception as exc:  # a bad scan never stops localization
+            self._error("scan_match", exc)
+            return None
+        if not r.accepted:
+            return None
+        self.localizer.add_relative_pose(k_prev, k_now, (r.delta.x_m, r.delta.y_m, r.delta.yaw_rad),
+                                         self.config.scan_match_sigmas)
+        self.n_scan_matches += 1
+        return est_prev, r.delta
 
     def _perceive(self, obs: Observation) -> None:
         scan = obs.scan

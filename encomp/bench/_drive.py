@@ -120,7 +120,6 @@ def _weave_omega(k: int, dt: float) -> float:
 
 #: the Navigator's scan-matching settings (encomp/navigator.py ``NavigatorConfig`` / ``_scan_match``)
 SCAN_MATCH_PERIOD_S = 1.0
-SCAN_MATCH_RANGE_M = 30.0
 SCAN_MATCH_SIGMAS = (1.0, 1.0, 0.004)
 
 
@@ -202,20 +201,22 @@ def sim_scan_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0
     """The weaving drive of :func:`sim_gps_drive` through :func:`courtyard_scenario`, with LiDAR.
 
     Every ``SCAN_MATCH_PERIOD_S`` a VLP-32C scan (``encomp.sim``) is matched to
-    the previous one as the Navigator does (``_scan_match``: points within
-    ``SCAN_MATCH_RANGE_M`` and above −0.4 m in the sensor frame, Open3D ICP with
-    0.3 m voxels, 1 m correspondences, fitness ≥ 0.6, accepted when within 2 m and
-    0.2 rad of the guess). The guess is the odometry between the two keyframes
-    (the Navigator uses its estimate; ICP converges from either). GPS outages
-    are applied afterwards with :func:`mask_gps` (the simulator draws the GPS
-    noise whether or not a fix is delivered, so the rest of the run is the same).
+    the previous one as the Navigator does (``_scan_match``:
+    :func:`~encomp.localization.scan_match.keyframe_points` and
+    :func:`~encomp.localization.scan_match.match_keyframes` with the default
+    :class:`~encomp.localization.scan_match.ScanMatchConfig`). The guess is the
+    odometry between the two keyframes (the Navigator uses its estimate; ICP
+    converges from either). GPS outages are applied afterwards with
+    :func:`mask_gps` (the simulator draws the GPS noise whether or not a fix is
+    delivered, so the rest of the run is the same).
     """
     from encomp.geometry import Pose2
-    from encomp.localization.scan_match import icp_pose2
+    from encomp.localization.scan_match import ScanMatchConfig, keyframe_points, match_keyframes
     from encomp.sim.scenario import parse_scenario
     from encomp.sim.simulator import SimConfig, Simulator
 
     cfg = SimConfig()
+    match_cfg = ScanMatchConfig()
     dt = cfg.dt_s
     n = int(round(length_m / speed_mps / dt))
     # the true path depends only on the commands (no collisions): lay the world out around it
@@ -239,15 +240,12 @@ def sim_scan_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0
                 gxy.append(np.asarray(st.gps.xy_m, dtype=float))
         if k % every:
             continue
-        ps = np.asarray(sim.scan().points_sensor, dtype=np.float64)
-        pts = ps[(np.hypot(ps[:, 0], ps[:, 1]) <= SCAN_MATCH_RANGE_M) & (ps[:, 2] > -0.4)]
+        pts = keyframe_points(sim.scan().points_sensor, match_cfg)
         opose = sim.odom_pose
-        if key is not None and len(pts) >= 50 and len(key[1]) >= 50:
+        if key is not None and len(pts) >= match_cfg.min_points and len(key[1]) >= match_cfg.min_points:
             attempts += 1
-            init = key[2].inverse().compose(opose)
-            r = icp_pose2(pts, key[1], init, voxel_m=0.3, max_correspondence_m=1.0, min_fitness=0.6)
-            jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
-            if r.converged and jump < 2.0 and abs(math.remainder(r.delta.yaw_rad - init.yaw_rad, 2 * math.pi)) < 0.2:
+            r = match_keyframes(pts, key[1], key[2].inverse().compose(opose), match_cfg)
+            if r.accepted:
                 rel.append((key[0], k, r.delta.x_m, r.delta.y_m, r.delta.yaw_rad))
         key = (k, pts, Pose2(*opose.as_array()))
     d = Drive(np.array(t), np.array(truth), np.array(odom), np.array(gk, dtype=int), np.array(gxy).reshape(-1, 2))

@@ -112,6 +112,8 @@ class LocVariant:
     #: the localizer's noise model set to the simulator's sensors
     #: (:func:`encomp.bench._loc_eval.sim_matched_config`): its covariance is then the Bayesian bound
     sim_noise: bool = False
+    #: further ``NavigatorConfig`` fields, ``((name, value), ...)``
+    navigator: tuple = ()
 
     def navigator_config(self, base=None):
         from encomp.navigator import NavigatorConfig
@@ -129,6 +131,7 @@ class LocVariant:
             loc = replace(loc, relative_kernel=self.kernel, relative_kernel_k=float(self.kernel_k))
         if loc != cfg.localization:
             kw["localization"] = loc
+        kw.update(dict(self.navigator))
         return replace(cfg, **kw)
 
 
@@ -370,6 +373,7 @@ def run_figures(drive: ScenarioDrive, variant: str, recovery_bound_m: float = 1.
     i_ret = int(np.nonzero(t >= outage_s[1])[0][0])
     before = e2[(t >= outage_s[0] - 30.0) & (t < outage_s[0])]
     yaw = yaw_errors_deg(on, truth)
+    nav_yaw = yaw_errors_deg(np.array(r.nav), truth)
     kf = np.array(r.keyframe, dtype=bool)
     lms = np.array(r.localize_ms)
     out = {
@@ -378,6 +382,7 @@ def run_figures(drive: ScenarioDrive, variant: str, recovery_bound_m: float = 1.
         # sqrt(mean trace Σ_xy): the online RMS error the localizer's own covariance predicts
         "ate_online_predicted_m": float(np.sqrt(np.mean(r.probe.pos_var_m2))),
         "yaw_err_median_deg": float(np.median(yaw)), "yaw_err_p95_deg": float(np.percentile(yaw, 95)),
+        "nav_yaw_err_p95_deg": float(np.percentile(nav_yaw, 95)), "nav_yaw_err_max_deg": float(nav_yaw.max()),
         "dropout_ate_online_m": ate_rmse(on2, truth).rmse_m,
         "error_before_m": float(np.sqrt(np.mean(before ** 2))),
         "dropout_peak_m": float(e2[(t >= outage_s[0]) & (t < outage_s[1])].max()),

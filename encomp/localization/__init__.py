@@ -7,8 +7,10 @@ from __future__ import annotations
 
 from encomp.localization.datasets import PlazaData, load_plaza, plaza_path
 from encomp.localization.isam import LocalizationEstimate, Localizer, LocalizerConfig, OdomCalibration
-from encomp.localization.scan_match import IcpResult, icp_pose2
+from encomp.localization.scan_match import (IcpResult, ScanMatchConfig, above_local_ground, icp_pose2,
+                                            keyframe_points, match_keyframes)
 from encomp.localization.trajio import AteResult, associate, ate_rmse, read_tum, write_tum
 
 __all__ = ["Localizer", "LocalizerConfig", "LocalizationEstimate", "OdomCalibration", "PlazaData", "load_plaza", "plaza_path",
-           "IcpResult", "icp_pose2", "AteResult", "associate", "ate_rmse", "read_tum", "write_tum"]
+           "IcpResult", "ScanMatchConfig", "above_local_ground", "icp_pose2", "keyframe_points",
+           "match_keyframes", "AteResult", "associate", "ate_rmse", "read_tum", "write_tum"]

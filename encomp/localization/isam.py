@@ -318,6 +318,13 @@ class OdomCalibration:
     yaw_scale: float
     yaw_bias_radps: float
 
+    def apply(self, delta, dt_s: float) -> Pose2:
+        """The corrected body-frame increment of the raw odometry ``delta`` (Pose2 or
+        ``(dx, dy, dyaw)``, m, rad) over ``dt_s`` seconds: ``(dx·(1+a), dy·(1+a), dθ·(1+g) − b·dt)``."""
+        d = delta.as_array() if isinstance(delta, Pose2) else np.asarray(delta, dtype=float)
+        return Pose2(float(d[0]) * self.distance_scale, float(d[1]) * self.distance_scale,
+                     float(d[2]) * self.yaw_scale - self.yaw_bias_radps * float(dt_s))
+
 
 class Localizer:
     """Incremental Pose2 localizer on GTSAM's fixed-lag iSAM2 (see module docstring).

@@ -1,9 +1,10 @@
 import numpy as np
 import pytest
 
-from encomp.errors import InputError
+from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
-from encomp.localization import Localizer, icp_pose2
+from encomp.localization import (Localizer, ScanMatchConfig, above_local_ground, icp_pose2, keyframe_points,
+                                  match_keyframes)
 
 
 def _scene(rng):
@@ -39,3 +40,83 @@ def test_icp_bad_input():
         icp_pose2(np.zeros((2, 3)), np.zeros((10, 3)))
     with pytest.raises(InputError, match="target_points"):
         icp_pose2(np.zeros((10, 3)), np.full((10, 3), np.nan))
+
+
+def test_above_local_ground_drops_sloped_ground_and_keeps_what_stands_on_it():
+    # a 10 % slope (z = 0.1 x) sampled densely, a 1.5 m box standing on it at x in [4, 6]
+    rng = np.random.default_rng(1)
+    g = rng.uniform(-10, 10, (4000, 2))
+    ground = np.column_stack([g, 0.1 * g[:, 0] + rng.normal(0, 0.02, len(g))])
+    b = rng.uniform([4.0, -1.0, 0.0], [6.0, 1.0, 1.5], (500, 3))
+    box = b + np.column_stack([np.zeros((500, 2)), 0.1 * b[:, 0]])
+    keep = above_local_ground(np.vstack([ground, box]), cell_m=2.0, clearance_m=0.3)
+    assert not keep[:len(ground)].any()  # a fixed cut at z > 0.3 would keep the slope beyond x = 3 m
+    kb = keep[len(ground):]
+    # relative to the lowest return of the 2 m column: the slope drops 0.2 m across it
+    assert kb[b[:, 2] > 0.5].all() and not kb[b[:, 2] < 0.05].any()
+
+
+def test_above_local_ground_bad_input_names_the_argument():
+    with pytest.raises(InputError, match="cell_m"):
+        above_local_ground(np.zeros((5, 3)), cell_m=0.0)
+    with pytest.raises(InputError, match="clearance_m"):
+        above_local_ground(np.zeros((5, 3)), clearance_m=-1.0)
+    with pytest.raises(InputError, match="points"):
+        above_local_ground(np.full((5, 3), np.inf))
+    assert above_local_ground(np.zeros((0, 3))).shape == (0,)
+
+
+@pytest.mark.parametrize("method", ["point_to_point", "point_to_plane", "generalized"])
+def test_every_icp_method_recovers_the_relative_pose(method):
+    rng = np.random.default_rng(0)
+    target = _scene(rng)
+    true = Pose2(0.6, -0.3, 0.08)
+    source = true.inverse().transform_points(target) + rng.normal(0, 0.01, target.shape)
+    res = icp_pose2(source, target, init=Pose2(0.5, -0.2, 0.05), voxel_m=0.1, method=method)
+    assert res.converged and res.accepted
+    assert (res.delta.x_m, res.delta.y_m) == (pytest.approx(0.6, abs=0.05), pytest.approx(-0.3, abs=0.05))
+    assert res.delta.yaw_rad == pytest.approx(0.08, abs=0.01)
+
+
+def test_match_keyframes_gates_on_the_guess_and_on_too_few_points():
+    rng = np.random.default_rng(0)
+    target = _scene(rng)
+    true = Pose2(0.6, -0.3, 0.08)
+    source = true.inverse().transform_points(target)
+    cfg = ScanMatchConfig(voxel_m=0.1, max_correspondence_m=1.0)
+    assert match_keyframes(source, target, Pose2(0.5, -0.2, 0.05), cfg).accepted
+    # a guess 1 m off converges to the truth, 1 m from the guess: rejected with a 0.5 m gate
+    r = match_keyframes(source, target, Pose2(0.6, -0.3, 0.08).compose(Pose2(0.0, 0.0, 0.0)),
+                        ScanMatchConfig(voxel_m=0.1, max_correspondence_m=1.0, max_jump_m=1e-6))
+    assert r.converged and not r.accepted
+    few = match_keyframes(source[:10], target, Pose2(0.5, -0.2, 0.05), cfg)
+    assert not few.accepted and few.fitness == 0.0 and few.delta == Pose2(0.5, -0.2, 0.05)
+
+
+def test_scan_match_config_rejects_bad_values_by_name():
+    with pytest.raises(ConfigError, match="method"):
+        ScanMatchConfig(method="ndt")
+    with pytest.raises(ConfigError, match="max_correspondence_m"):
+        ScanMatchConfig(max_correspondence_m=0.0)
+    with pytest.raises(ConfigError, match="min_fitness"):
+        ScanMatchConfig(min_fitness=1.5)
+
+
+def test_keyframe_points_drop_the_ground_rings_that_bias_icp_on_hills():
+    """Two simulated scans 1 m apart on the ``mixed`` scenario's hillside (x ≈ 40 m of its
+    route): with the ground kept by a fixed sensor-frame cut (z > −0.4 m, the matching before
+    session 6) point-to-point ICP read this step 0.33 m short (−7.8 % over the route); with
+    :func:`keyframe_points` the match is within 3 cm of the truth."""
+    pytest.importorskip("open3d")
+    from encomp.sim import load_scenario
+    from encomp.sim.simulator import Simulator
+
+    sim = Simulator(load_scenario("mixed"), seed=0)
+    rng = np.random.default_rng(0)
+    a = Pose2(40.48, 41.59, -0.107)
+    b = a.compose(Pose2(1.0, 0.0, 0.0))
+    sa = sim.lidar.scan(sim.world, a, rng).points_sensor
+    sb = sim.lidar.scan(sim.world, b, rng).points_sensor
+    r = match_keyframes(keyframe_points(sb), keyframe_points(sa), Pose2(0.9, 0.05, 0.0))
+    assert r.accepted
+    assert np.hypot(r.delta.x_m - 1.0, r.delta.y_m) < 0.03
