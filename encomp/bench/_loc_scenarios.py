@@ -147,7 +147,11 @@ EXTRA_VARIANTS = (LocVariant("scan_tight", sigmas=TIGHT_SIGMAS),
 MEASURED_SIGMAS = (0.06, 0.025, 0.0025)
 MEASURED_VARIANTS = (LocVariant("scan_meas", sigmas=MEASURED_SIGMAS),
                      LocVariant("scan_meas_huber", sigmas=MEASURED_SIGMAS, kernel="huber", kernel_k=1.345))
-VARIANTS = {v.name: v for v in DEFAULT_VARIANTS + EXTRA_VARIANTS + MEASURED_VARIANTS}
+#: what session 6 changed, one thing at a time: the scan factors constraining yaw only (the sigmas
+#: before session 6), and the navigation pose on raw odometry
+SESSION6_VARIANTS = (LocVariant("scan_yaw_only", sigmas=(1.0, 1.0, 0.004)),
+                     LocVariant("scan_raw_nav_odom", navigator=(("calibrated_nav_odometry", False),)))
+VARIANTS = {v.name: v for v in DEFAULT_VARIANTS + EXTRA_VARIANTS + MEASURED_VARIANTS + SESSION6_VARIANTS}
 
 
 def out_and_back_route(scenario) -> np.ndarray:
