@@ -20,6 +20,7 @@ import numpy as np
 from encomp.control import (MpcConfig, MpcController, ReferencePath, SafetySupervisor, SupervisorConfig,
                             unicycle_step)
 from encomp.localization import Localizer, LocalizerConfig, ate_rmse
+from encomp.navigator import NavigatorConfig
 
 
 @dataclass(frozen=True)
@@ -119,8 +120,8 @@ def _weave_omega(k: int, dt: float) -> float:
 
 
 #: the Navigator's scan-matching settings (encomp/navigator.py ``NavigatorConfig`` / ``_scan_match``)
-SCAN_MATCH_PERIOD_S = 1.0
-SCAN_MATCH_SIGMAS = (1.0, 1.0, 0.004)
+SCAN_MATCH_PERIOD_S = NavigatorConfig.scan_match_period_s
+SCAN_MATCH_SIGMAS = NavigatorConfig.scan_match_sigmas
 
 
 def courtyard_scenario(seed: int, path_xy: np.ndarray, clearance_m: float = 2.5) -> dict:
