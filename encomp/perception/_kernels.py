@@ -1620,3 +1620,141 @@ def high_cover_cells(zcov_min, gz, k, max_above):
             if g < np.inf and zc - g > max_above:
                 out[i, j] = True
     return out
+
+
+@nb.njit(cache=True)
+def finite_crop_bbox(a, crop, x0, y0, x1, y1, zabs):
+    """One pass over ``(N, 3)`` ``a``: the rows to keep (finite, and with ``crop`` inside
+    ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``), the number of non-finite rows, the
+    number of finite rows cropped, and ``(lo (3,), hi (3,))`` of the kept rows (``inf`` /
+    ``-inf`` when none)."""
+    n = a.shape[0]
+    keep = np.empty(n, dtype=np.bool_)
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    n_bad = 0
+    n_crop = 0
+    for k in range(n):
+        x = a[k, 0]
+        y = a[k, 1]
+        z = a[k, 2]
+        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+            keep[k] = False
+            n_bad += 1
+            continue
+        if crop and not (x >= x0 and x <= x1 and y >= y0 and y <= y1 and abs(z) <= zabs):
+            keep[k] = False
+            n_crop += 1
+            continue
+        keep[k] = True
+        if x < lo[0]:
+            lo[0] = x
+        if x > hi[0]:
+            hi[0] = x
+        if y < lo[1]:
+            lo[1] = y
+        if y > hi[1]:
+            hi[1] = y
+        if z < lo[2]:
+            lo[2] = z
+        if z > hi[2]:
+            hi[2] = z
+    return keep, n_bad, n_crop, lo, hi
+
+
+@nb.njit(cache=True)
+def ground_bins(points, c):
+    """The ground grid of ``(N ≥ 1, 3)`` points: origin ``x0 = floor(min x / c)·c`` (same
+    for y), cell indices ``floor((x − x0)/c)`` (truncated), the grid size they need and
+    the per-cell minimum and maximum z (``inf`` / ``-inf`` where empty), in one pass after
+    the bounds."""
+    n = points.shape[0]
+    xmin = points[0, 0]
+    xmax = points[0, 0]
+    ymin = points[0, 1]
+    ymax = points[0, 1]
+    for k in range(1, n):
+        x = points[k, 0]
+        y = points[k, 1]
+        if x < xmin:
+            xmin = x
+        if x > xmax:
+            xmax = x
+        if y < ymin:
+            ymin = y
+        if y > ymax:
+            ymax = y
+    x0 = np.floor(xmin / c) * c
+    y0 = np.floor(ymin / c) * c
+    # (x − x0)/c is monotonic in x: the largest index is the one of the largest x
+    nx = int((xmax - x0) / c) + 1
+    ny = int((ymax - y0) / c) + 1
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    lo = np.full((nx, ny), np.inf)
+    hi = np.full((nx, ny), -np.inf)
+    for k in range(n):
+        i = int((points[k, 0] - x0) / c)
+        j = int((points[k, 1] - y0) / c)
+        ci[k] = i
+        cj[k] = j
+        z = points[k, 2]
+        if z < lo[i, j]:
+            lo[i, j] = z
+        if z > hi[i, j]:
+            hi[i, j] = z
+    return x0, y0, ci, cj, nx, ny, lo, hi
+
+
+@nb.njit(cache=True, inline="always")
+def _bilinear1(surface, nx, ny, x0, y0, c, x, y):
+    # one point of :func:`bilinear` (the same operations in the same order)
+    u = (x - x0) / c - 0.5
+    v = (y - y0) / c - 0.5
+    i0 = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
+    j0 = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
+    fu = u - i0 if nx > 1 else 0.0
+    fv = v - j0 if ny > 1 else 0.0
+    i1 = min(i0 + 1, nx - 1)
+    j1 = min(j0 + 1, ny - 1)
+    return ((1 - fu) * (1 - fv) * surface[i0, j0] + fu * (1 - fv) * surface[i1, j0]
+            + (1 - fu) * fv * surface[i0, j1] + fu * fv * surface[i1, j1])
+
+
+@nb.njit(cache=True)
+def candidate_mean(surface, rise, x0, y0, c, points, ci, cj, keep, tol):
+    """:func:`ground_candidates` and :func:`bin_mean` of them in one pass: per-cell mean z of
+    the points within ``tol + rise`` of ``surface`` in kept cells (NaN where none)."""
+    nx, ny = surface.shape
+    s = np.zeros((nx, ny))
+    cnt = np.zeros((nx, ny))
+    for k in range(points.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if not keep[i, j]:
+            continue
+        g = _bilinear1(surface, nx, ny, x0, y0, c, points[k, 0], points[k, 1])
+        z = points[k, 2]
+        if (z - g) <= tol + rise[i, j]:
+            s[i, j] += z
+            cnt[i, j] += 1.0
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if cnt[i, j] > 0:
+                out[i, j] = s[i, j] / cnt[i, j]
+    return out
+
+
+@nb.njit(cache=True)
+def classify_points(surface, x0, y0, c, points, tol, below):
+    """:func:`classify` of ``(N, 3)`` points."""
+    nx, ny = surface.shape
+    n = points.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        h = points[k, 2] - _bilinear1(surface, nx, ny, x0, y0, c, points[k, 0], points[k, 1])
+        hag[k] = h
+        isg[k] = h <= tol and h >= -below
+    return hag, isg

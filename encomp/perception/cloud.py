@@ -40,6 +40,17 @@ def clean_points(points, name: str = "points") -> CleanCloud:
         InputError: not numeric, not 2-D, or fewer than 3 columns (message names
             ``name`` and the shape / dtype).
     """
+    a = as_cloud_array(points, name)
+    ok = finite_rows(a)
+    n_bad = int(a.shape[0] - np.count_nonzero(ok))
+    if n_bad:
+        a = a[ok]
+    return CleanCloud(a, n_bad)
+
+
+def as_cloud_array(points, name: str = "points") -> np.ndarray:
+    """``points`` as a C-contiguous ``(N, 3)`` float64 array (extra columns dropped), not yet
+    checked for finite values (see :func:`clean_points`; raises the same errors)."""
     try:
         a = np.asarray(points, dtype=np.float64)
     except (TypeError, ValueError):
@@ -48,12 +59,7 @@ def clean_points(points, name: str = "points") -> CleanCloud:
         a = a.reshape(0, 3)
     if a.ndim != 2 or a.shape[1] < 3:
         raise InputError(f"{name} must have shape (N, 3), got {a.shape}")
-    a = np.ascontiguousarray(a[:, :3])
-    ok = finite_rows(a)
-    n_bad = int(a.shape[0] - np.count_nonzero(ok))
-    if n_bad:
-        a = a[ok]
-    return CleanCloud(a, n_bad)
+    return np.ascontiguousarray(a[:, :3])
 
 
 def _read_las(path: str) -> np.ndarray:

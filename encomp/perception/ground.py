@@ -12,9 +12,8 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (bilinear, bin_argmin, bin_mean, bin_min_max, cell_index, chamfer_fill,
-                                         classify, cone_envelope, ground_candidates, overhang_returns, ray_ceiling,
-                                         sample_prior)
+from encomp.perception._kernels import (bilinear, bin_argmin, candidate_mean, chamfer_fill, classify_points,
+                                         cone_envelope, ground_bins, overhang_returns, ray_ceiling, sample_prior)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -79,14 +78,8 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     c = config.cell_m
     if n == 0:
         return GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
-    x = np.ascontiguousarray(points[:, 0])
-    y = np.ascontiguousarray(points[:, 1])
-    z = np.ascontiguousarray(points[:, 2])
-    x0 = math.floor(x.min() / c) * c
-    y0 = math.floor(y.min() / c) * c
-    ci, cj, nx, ny = cell_index(x, y, x0, y0, c)
-
-    zmin, zmax = bin_min_max(ci, cj, z, nx, ny)
+    points = np.ascontiguousarray(points)
+    x0, y0, ci, cj, nx, ny, zmin, zmax = ground_bins(points, float(c))
     observed = np.isfinite(zmin)
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
@@ -94,7 +87,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     if origin_m is not None and config.overhang_reach_m > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         # only a cell's lowest return can make it define the ground: test those
-        arg = bin_argmin(ci, cj, z, nx, ny)
+        arg = bin_argmin(ci, cj, np.ascontiguousarray(points[:, 2]), nx, ny)
         cand = arg[flat & (zmin > o[2] + config.overhang_min_rise_m)]
         if len(cand):
             ov = overhang_returns(points, cand, float(o[0]), float(o[1]), float(o[2]),
@@ -105,7 +98,8 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             flat[ci[cand[ov[cand]]], cj[cand[ov[cand]]]] = False
     if origin_m is not None and config.carve_stride > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
-        ceil = ray_ceiling(x, y, z, float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,
+        ceil = ray_ceiling(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]),
+                           np.ascontiguousarray(points[:, 2]), float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,
                            int(config.carve_stride), float(c))
         flat &= ~(zmin > ceil + config.dh0_m)
     keep = flat if flat.any() else observed.copy()
@@ -113,6 +107,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     for w in config.windows_cells:
         if w == 1:
             continue
+        from scipy import ndimage
         surf = np.where(keep, zmin, _BIG)
         eroded = ndimage.minimum_filter(surf, size=w, mode="nearest")
         eroded[eroded >= _BIG] = -_BIG
@@ -147,8 +142,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     gx = np.gradient(surface1, c, axis=0) if nx > 1 else np.zeros_like(surface1)
     gy = np.gradient(surface1, c, axis=1) if ny > 1 else np.zeros_like(surface1)
     rise = np.minimum(np.hypot(gx, gy), tan_s) * c
-    cand = ground_candidates(surface1, rise, x0, y0, c, x, y, z, ci, cj, keep, config.refine_tolerance_m)
-    mean = bin_mean(ci, cj, z, cand, nx, ny)
+    mean = candidate_mean(surface1, rise, x0, y0, c, points, ci, cj, keep, config.refine_tolerance_m)
     valid = np.isfinite(mean)
     if valid.any():
         surface = _fill_nearest(np.where(valid, mean, 0.0), valid)
@@ -156,5 +150,5 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
         surface = surface1
     # Points a little below the surface (pits, noise) are ground; far below, the
     # surface there is wrong (a facade whose base was shadowed): not ground.
-    hag, is_ground = classify(surface, x0, y0, c, x, y, z, config.tolerance_m, config.max_below_m)
+    hag, is_ground = classify_points(surface, x0, y0, c, points, config.tolerance_m, config.max_below_m)
     return GroundResult(is_ground, hag, surface, (x0, y0), c)

@@ -10,10 +10,10 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits,
-                                        crop_xy, disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
-                                        point_cover_band, round_discs, seen_beneath, stamp_discs)
-from encomp.perception.cloud import clean_points
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, circle_fits,
+                                        disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
+                                        ground_under_cover, point_cover_band, round_discs, seen_beneath, stamp_discs)
+from encomp.perception.cloud import as_cloud_array
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import PerceptionConfig
 from encomp.perception.ground import GroundResult, segment_ground
@@ -123,17 +123,15 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         InputError: ``points`` has the wrong shape or is not numeric, or (without
             bounds) spans more than ``config.ground.max_extent_m``.
     """
-    cc = clean_points(points, "points")
-    p = cc.points
-    n_cropped = 0
-    if bounds_xy_m is not None and len(p):
-        x0, y0, x1, y1 = (float(b) for b in bounds_xy_m)
-        keep = crop_xy(p, x0, y0, x1, y1, config.ground.max_extent_m)
-        n_cropped = int(len(p) - np.count_nonzero(keep))
-        if n_cropped:
-            p = p[keep]
+    p = as_cloud_array(points, "points")
+    # non-finite rows dropped, then the crop (as clean_points and crop_xy), and the bounds: one pass
+    crop = bounds_xy_m is not None
+    x0, y0, x1, y1 = (float(b) for b in bounds_xy_m) if crop else (0.0, 0.0, 0.0, 0.0)
+    keep, n_dropped, n_cropped, lo, hi = finite_crop_bbox(p, crop, x0, y0, x1, y1,
+                                                          float(config.ground.max_extent_m))
+    if n_dropped or n_cropped:
+        p = p[keep]
     if len(p):
-        lo, hi = bbox3(p)
         span = hi - lo
         if float(span.max()) > config.ground.max_extent_m:
             raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
@@ -176,7 +174,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
                                    float(cv.overhang_min_gap_m), float(cv.overhang_max_range_m))
     else:
         under = np.zeros(len(p), bool)
-    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under, cover_label)
+    return ScanResult(p, int(n_dropped), int(n_cropped), ground, clusters, cstats, is_cover, band_h, under, cover_label)
 
 
 def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
