@@ -1758,3 +1758,50 @@ def classify_points(surface, x0, y0, c, points, tol, below):
         hag[k] = h
         isg[k] = h <= tol and h >= -below
     return hag, isg
+
+
+@nb.njit(cache=True)
+def extra_layers(obst, n_all, zmin_ng, n_orig, zmax_up, zmax):
+    """The ``obstacle``, ``count``, ``underside`` and ``top_unseen`` layers of
+    :func:`encomp.perception.layers.build_layers` in one pass."""
+    nx, ny = n_all.shape
+    obstacle = np.empty((nx, ny))
+    count = np.empty((nx, ny))
+    underside = np.empty((nx, ny))
+    top_unseen = np.empty((nx, ny))
+    for i in range(nx):
+        for j in range(ny):
+            o = obst[i, j]
+            if np.isfinite(o):
+                obstacle[i, j] = o
+            elif n_all[i, j] > 0:
+                obstacle[i, j] = 0.0
+            else:
+                obstacle[i, j] = np.nan
+            count[i, j] = n_all[i, j]
+            u = zmin_ng[i, j]
+            underside[i, j] = u if np.isfinite(u) else np.nan
+            if n_orig[i, j] > 0:
+                top_unseen[i, j] = 1.0 if zmax_up[i, j] >= zmax[i, j] else 0.0
+            else:
+                top_unseen[i, j] = np.nan
+    return obstacle, count, underside, top_unseen
+
+
+@nb.njit(cache=True)
+def completion_free_cover(n_band, fill_w, n_cover, fill_g, n_band_ground, ground_weight):
+    """Cover density without the round-completion weights (NaN where no band point is
+    left; see ``TraversabilityConfig.completion_blocks``)."""
+    nx, ny = n_band.shape
+    out = np.empty((nx, ny))
+    gw1 = 1.0 - ground_weight
+    for i in range(nx):
+        for j in range(ny):
+            nb_ = n_band[i, j] - fill_w[i, j]
+            if nb_ > 0:
+                nc_ = n_cover[i, j] - fill_w[i, j] - fill_g[i, j]
+                den = nb_ - gw1 * (n_band_ground[i, j] + fill_g[i, j])
+                out[i, j] = nc_ / den if den > 0 else 0.0
+            else:
+                out[i, j] = np.nan
+    return out

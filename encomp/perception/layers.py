@@ -15,7 +15,8 @@ from functools import lru_cache
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.perception._kernels import base_layers, fused_ground_z, fused_obstacles, high_cover_cells, stamp_shelter
+from encomp.perception._kernels import (base_layers, completion_free_cover, extra_layers, fused_ground_z,
+                                        fused_obstacles, high_cover_cells, stamp_shelter)
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
 
 __all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk"]
@@ -116,10 +117,13 @@ def disk(radius_cells: float) -> np.ndarray:
     return (xx * xx + yy * yy) <= radius_cells * radius_cells + 1e-9
 
 
+@lru_cache(maxsize=16)
 def _inflation(radius_m: float, d: float) -> np.ndarray:
     # A cell is blocked when a blocked cell comes within the robot radius of its
     # centre: the blocked cell reaches half a cell towards us, hence + 0.5.
-    return disk(radius_m / d + 0.5) if radius_m > 0 else np.ones((1, 1), bool)
+    out = disk(radius_m / d + 0.5) if radius_m > 0 else np.ones((1, 1), bool)
+    out.flags.writeable = False  # shared by the cache
+    return out
 
 
 def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
@@ -238,22 +242,18 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     block_cover = np.zeros((0, 0))
     if t.cover_blocks and not t.completion_blocks and stats.fill_w.any():
         # cells block by the cover of their returns only, completed disc weights left out
-        nb_ = stats.n_band - stats.fill_w
-        nc_ = n_cover - stats.fill_w - stats.fill_g
-        den = nb_ - (1.0 - gw) * (stats.n_band_ground + stats.fill_g)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            block_cover = np.where(nb_ > 0, np.where(den > 0, nc_ / np.where(den > 0, den, 1.0), 0.0), np.nan)
+        block_cover = completion_free_cover(stats.n_band, stats.fill_w, n_cover, stats.fill_g, stats.n_band_ground,
+                                            gw)
     height, cover, ground, trav = base_layers(
         stats.n_all, stats.n_band, n_cover, stats.zmax, g0, known, obst, d,
         max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
         _inflation(t.robot_radius_m, d), stats.n_band_ground, gw,
         float(config.shelter_cover_min) if t.cover_blocks else 2.0, block_cover)
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
-    obstacle = np.where(np.isfinite(obst), obst, np.where(stats.n_all > 0, 0.0, np.nan))
+    obstacle, count, underside, top_unseen = extra_layers(obst, stats.n_all, stats.zmin_ng, stats.n_orig,
+                                                          stats.zmax_up, stats.zmax)
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
-              "obstacle": obstacle, "count": stats.n_all.astype(np.float64),
-              "underside": np.where(np.isfinite(stats.zmin_ng), stats.zmin_ng, np.nan),
-              "top_unseen": np.where(stats.n_orig > 0, (stats.zmax_up >= stats.zmax).astype(np.float64), np.nan)}
+              "obstacle": obstacle, "count": count, "underside": underside, "top_unseen": top_unseen}
     if goal_xy_m is not None:
         layers.update(goal_layers(grid, goal_xy_m))
     return MultiMap(grid, layers)
