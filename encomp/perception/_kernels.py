@@ -984,62 +984,91 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
     n = points.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    # coarse 1 m occupancy of the cover points, dilated by the reach
+    # the cover points of the band, in cloud order, and their xy bounds
+    cidx = np.empty(n, dtype=np.int64)
     m = 0
     xlo = np.inf
     ylo = np.inf
     xhi = -np.inf
     yhi = -np.inf
     for k in range(n):
-        if is_cover[k] and band_h[k] <= band_m:
-            m += 1
+        # branch-free compaction (the flags are in random order to the branch predictor)
+        f = is_cover[k] & (band_h[k] <= band_m)
+        cidx[m] = k
+        m += f
+        if f:
             xlo = min(xlo, points[k, 0])
             xhi = max(xhi, points[k, 0])
             ylo = min(ylo, points[k, 1])
             yhi = max(yhi, points[k, 1])
     if m == 0:
         return out
+    # coarse 1 m occupancy of the cover points, dilated by the reach
     pad = int(np.ceil(reach)) + 1
     gx0 = np.floor(xlo) - pad
     gy0 = np.floor(ylo) - pad
     gnx = int(xhi - gx0) + pad + 1
     gny = int(yhi - gy0) + pad + 1
     occ = np.zeros((gnx, gny), dtype=np.bool_)
-    col = np.full(n, -1, dtype=np.int64)
+    ccol = np.empty(m, dtype=np.int64)
+    crng = np.empty(m)
     cnt = np.zeros(nb_ + 1, dtype=np.int64)
     rlo = np.full(nb_, np.inf)
     rhi = np.full(nb_, -np.inf)
-    for k in range(n):
-        if is_cover[k] and band_h[k] <= band_m:
-            i = int(points[k, 0] - gx0)
-            j = int(points[k, 1] - gy0)
-            for a in range(i - pad + 1, i + pad):
-                for b in range(j - pad + 1, j + pad):
-                    occ[a, b] = True
-            b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
-            col[k] = b
-            cnt[b + 1] += 1
-            rk = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
-            rlo[b] = min(rlo[b], rk)
-            rhi[b] = max(rhi[b], rk)
-    idx, cr = _bucket_by_column(points, col, cnt, nb_, m, ox, oy)
-    mr2 = max_range * max_range
-    for k in range(n):
-        if not is_ground[k]:
-            continue
+    for q in range(m):
+        k = cidx[q]
+        i = int(points[k, 0] - gx0)
+        j = int(points[k, 1] - gy0)
+        for a in range(i - pad + 1, i + pad):
+            for b in range(j - pad + 1, j + pad):
+                occ[a, b] = True
         dx = points[k, 0] - ox
         dy = points[k, 1] - oy
-        if dx * dx + dy * dy > mr2:
-            continue
+        b = _column_d(dx, dy, az_step, nb_)
+        ccol[q] = b
+        cnt[b + 1] += 1
+        rk = np.hypot(dx, dy)
+        crng[q] = rk
+        rlo[b] = min(rlo[b], rk)
+        rhi[b] = max(rhi[b], rk)
+    # counting sort by column (stable: cloud order within a column)
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    cr = np.empty(m)
+    fill = cnt[:nb_].copy()
+    for q in range(m):
+        b = ccol[q]
+        idx[fill[b]] = cidx[q]
+        cr[fill[b]] = crng[q]
+        fill[b] += 1
+    mr2 = max_range * max_range
+    # ground points within range: branch-free compaction first
+    gidx = cidx  # reused: the cover indices are in idx now
+    ng = 0
+    for k in range(n):
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        gidx[ng] = k
+        ng += is_ground[k] & (dx * dx + dy * dy <= mr2)
+    for g in range(ng):
+        k = gidx[g]
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        r2 = dx * dx + dy * dy
         i = int(np.floor(points[k, 0] - gx0))
         j = int(np.floor(points[k, 1] - gy0))
         if i < 0 or i >= gnx or j < 0 or j >= gny or not occ[i, j]:
             continue
-        b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+        b = _column_d(dx, dy, az_step, nb_)
         if cnt[b + 1] == cnt[b]:
             continue
-        rg = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
-        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
+        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]; first on
+        # sqrt(dx² + dy²) (within 1e-14 m of the hypot here) with a 1e-9 m slack, then exactly
+        ra = np.sqrt(r2)
+        if ra - rlo[b] < min_gap - 1e-9 or ra - rhi[b] > reach + 1e-9:
+            continue
+        rg = np.hypot(dx, dy)
         if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
             continue
         above = False
@@ -1058,42 +1087,25 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
                 break
         out[k] = above and not below
     return out
-    idx = np.empty(m, dtype=np.int64)
-    fill = cnt[:nb_].copy()
-    rlo = np.full(nb_, np.inf)
-    rhi = np.full(nb_, -np.inf)
-    for k in range(n):
-        if is_cover[k] and band_h[k] <= band_m:
-            b = col[k]
-            idx[fill[b]] = k
-            fill[b] += 1
-            if r[k] < rlo[b]:
-                rlo[b] = r[k]
-            if r[k] > rhi[b]:
-                rhi[b] = r[k]
-    for k in range(n):
-        if not is_ground[k]:
-            continue
-        b = col[k]
-        rg = r[k]
-        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
-        if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
-            continue
-        above = False
-        below = False
-        for q in range(cnt[b], cnt[b + 1]):
-            c = idx[q]
-            gap = rg - r[c]
-            if gap < min_gap or gap > reach:
-                continue
-            ray = oz + (points[k, 2] - oz) * (r[c] / rg)
-            if points[c, 2] > ray:
-                above = True
-            elif points[c, 2] < ray - min_gap:
-                below = True
-                break
-        out[k] = above and not below
-    return out
+
+
+#: Bound (rad) on |:func:`_fast_atan2` − float32 atan2| used by :func:`_column_d` (measured max 1.9e-6).
+_ATAN_SLACK = 1e-4
+
+
+@nb.njit(cache=True, inline="always")
+def _column_d(dx, dy, az_step, nb_):
+    """:func:`_column` of the offset ``(dx, dy) = (x − ox, y − oy)``, the same bin: the polynomial
+    atan2 decides where the bin is the same over ±``_ATAN_SLACK`` around it, else (near a bin
+    edge, or at the sensor) the float32 atan2 of :func:`_column`."""
+    if dx * dx + dy * dy > 1e-12:
+        a = _fast_atan2(dy, dx)
+        lo = int(np.floor((a - _ATAN_SLACK + np.pi) / az_step + 0.5))
+        hi = int(np.floor((a + _ATAN_SLACK + np.pi) / az_step + 0.5))
+        if lo == hi:
+            return lo % nb_
+    a = np.float64(np.arctan2(np.float32(dy), np.float32(dx)))
+    return int(np.floor((a + np.pi) / az_step + 0.5)) % nb_
 
 
 @nb.njit(cache=True)
@@ -1699,10 +1711,11 @@ def ground_bins(points, c):
         ci[k] = i
         cj[k] = j
         z = points[k, 2]
-        if z < lo[i, j]:
-            lo[i, j] = z
-        if z > hi[i, j]:
-            hi[i, j] = z
+        # selects, not branches: the order of the points is random to the branch predictor
+        a = lo[i, j]
+        lo[i, j] = z if z < a else a
+        b = hi[i, j]
+        hi[i, j] = z if z > b else b
     return x0, y0, ci, cj, nx, ny, lo, hi
 
 
