@@ -1,8 +1,24 @@
 """numba kernels of the perception stage (per-point binning, voxel union-find)."""
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
+
+
+@nb.njit(cache=True)
+def exact_recip(c):
+    """``1/c`` when ``c`` is a power of two (then ``v * (1/c)`` equals ``v / c`` bit for bit: both
+    are the correctly rounded ``v·2⁻ᵏ``), else 0 (divide)."""
+    m, e = math.frexp(c)
+    return 1.0 / c if m == 0.5 and e > -500 and e < 500 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _div(v, c, ic):
+    # v / c, by the exact reciprocal ic when there is one (a multiplication is several times cheaper)
+    return v * ic if ic != 0.0 else v / c
 
 
 @nb.njit(cache=True)
@@ -333,6 +349,10 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
                 ground[i, j] = g_sum[i, j] / g_n[i, j]
     blocked = np.zeros((nx, ny), dtype=np.bool_)
     own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
+    c2 = 2 * k * d
+    c1 = k * d
+    ic2 = exact_recip(c2)
+    ic1 = exact_recip(c1)
     for i in range(nx):
         for j in range(ny):
             cb = block_cover[i, j] if own else cover[i, j]
@@ -351,11 +371,11 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
                     lo = ground[i, j - k] if j - k >= 0 else np.nan
                     hi = ground[i, j + k] if j + k < ny else np.nan
                 if not np.isnan(lo) and not np.isnan(hi):
-                    s = abs(hi - lo) / (2 * k * d)
+                    s = _div(abs(hi - lo), c2, ic2)
                 elif not np.isnan(lo):
-                    s = abs(g - lo) / (k * d)
+                    s = _div(abs(g - lo), c1, ic1)
                 elif not np.isnan(hi):
-                    s = abs(hi - g) / (k * d)
+                    s = _div(abs(hi - g), c1, ic1)
                 else:
                     s = 0.0
                 s2 += s * s
@@ -595,12 +615,13 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
     (``inf`` none). Returns the number of points outside."""
     n_out = 0
     has_oz = np.isfinite(oz)
+    idd = exact_recip(d)
     for k in range(points.shape[0]):
         x = points[k, 0]
         y = points[k, 1]
         z = points[k, 2]
-        i = int(np.floor((x - x0) / d + snap))
-        j = int(np.floor((y - y0) / d + snap))
+        i = int(np.floor(_div(x - x0, d, idd) + snap))
+        j = int(np.floor(_div(y - y0, d, idd) + snap))
         inside = i >= 0 and i < nx and j >= 0 and j < ny
         h = hag[k]
         if inside:
@@ -634,8 +655,8 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
                 dy = y - oy
                 r = np.sqrt(dx * dx + dy * dy)
                 if r > 1e-9:
-                    bi = int(np.floor((x + push * dx / r - x0) / d + snap))
-                    bj = int(np.floor((y + push * dy / r - y0) / d + snap))
+                    bi = int(np.floor(_div(x + push * dx / r - x0, d, idd) + snap))
+                    bj = int(np.floor(_div(y + push * dy / r - y0, d, idd) + snap))
             if bi >= 0 and bi < nx and bj >= 0 and bj < ny:
                 n_band[bi, bj] += 1
                 if is_cover[k]:
@@ -1705,9 +1726,10 @@ def ground_bins(points, c):
     cj = np.empty(n, dtype=np.int64)
     lo = np.full((nx, ny), np.inf)
     hi = np.full((nx, ny), -np.inf)
+    ic = exact_recip(c)
     for k in range(n):
-        i = int((points[k, 0] - x0) / c)
-        j = int((points[k, 1] - y0) / c)
+        i = int(_div(points[k, 0] - x0, c, ic))
+        j = int(_div(points[k, 1] - y0, c, ic))
         ci[k] = i
         cj[k] = j
         z = points[k, 2]
@@ -1720,10 +1742,10 @@ def ground_bins(points, c):
 
 
 @nb.njit(cache=True, inline="always")
-def _bilinear1(surface, nx, ny, x0, y0, c, x, y):
-    # one point of :func:`bilinear` (the same operations in the same order)
-    u = (x - x0) / c - 0.5
-    v = (y - y0) / c - 0.5
+def _bilinear1(surface, nx, ny, x0, y0, c, ic, x, y):
+    # one point of :func:`bilinear` (the same operations in the same order; ic: exact_recip(c))
+    u = _div(x - x0, c, ic) - 0.5
+    v = _div(y - y0, c, ic) - 0.5
     i0 = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
     j0 = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
     fu = u - i0 if nx > 1 else 0.0
@@ -1741,12 +1763,13 @@ def candidate_mean(surface, rise, x0, y0, c, points, ci, cj, keep, tol):
     nx, ny = surface.shape
     s = np.zeros((nx, ny))
     cnt = np.zeros((nx, ny))
+    ic = exact_recip(c)
     for k in range(points.shape[0]):
         i = ci[k]
         j = cj[k]
         if not keep[i, j]:
             continue
-        g = _bilinear1(surface, nx, ny, x0, y0, c, points[k, 0], points[k, 1])
+        g = _bilinear1(surface, nx, ny, x0, y0, c, ic, points[k, 0], points[k, 1])
         z = points[k, 2]
         if (z - g) <= tol + rise[i, j]:
             s[i, j] += z
@@ -1766,8 +1789,9 @@ def classify_points(surface, x0, y0, c, points, tol, below):
     n = points.shape[0]
     hag = np.empty(n)
     isg = np.empty(n, dtype=np.bool_)
+    ic = exact_recip(c)
     for k in range(n):
-        h = points[k, 2] - _bilinear1(surface, nx, ny, x0, y0, c, points[k, 0], points[k, 1])
+        h = points[k, 2] - _bilinear1(surface, nx, ny, x0, y0, c, ic, points[k, 0], points[k, 1])
         hag[k] = h
         isg[k] = h <= tol and h >= -below
     return hag, isg
