@@ -1842,3 +1842,107 @@ def completion_free_cover(n_band, fill_w, n_cover, fill_g, n_band_ground, ground
             else:
                 out[i, j] = np.nan
     return out
+
+
+@nb.njit(cache=True)
+def flat_cells(zmin, zmax, max_spread):
+    """``observed`` (a return in the cell) and ``flat`` (observed, spread ``zmax − zmin`` at most
+    ``max_spread``) of :func:`encomp.perception.ground.segment_ground`."""
+    nx, ny = zmin.shape
+    observed = np.empty((nx, ny), dtype=np.bool_)
+    flat = np.empty((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            o = np.isfinite(zmin[i, j])
+            observed[i, j] = o
+            flat[i, j] = o and (zmax[i, j] - zmin[i, j] <= max_spread)
+    return observed, flat
+
+
+@nb.njit(cache=True)
+def first_surface(zmin, observed, keep, prior_z, has_prior, cone, rise_per_cell, dh0):
+    """The cone test and the seed of the first surface of ``segment_ground`` (in place on
+    ``keep``): with ``cone``, cells above the slope cone (:func:`cone_envelope` of the observed
+    minima, and of ``prior_z`` where finite when ``has_prior``) by more than ``dh0`` are not
+    kept. Returns ``(base, valid)``: the kept minima (else the prior where finite), 0 elsewhere,
+    and where they are defined."""
+    nx, ny = zmin.shape
+    if cone:
+        zc = np.empty((nx, ny))
+        for i in range(nx):
+            for j in range(ny):
+                v = zmin[i, j] if observed[i, j] else np.inf
+                if has_prior:
+                    p = prior_z[i, j]
+                    p = p if np.isfinite(p) else np.inf
+                    v = np.fmin(v, p)
+                zc[i, j] = v
+        ref = cone_envelope(zc, rise_per_cell)
+        for i in range(nx):
+            for j in range(ny):
+                if zmin[i, j] - ref[i, j] > dh0:
+                    keep[i, j] = False
+    base = np.empty((nx, ny))
+    valid = np.empty((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            if keep[i, j]:
+                base[i, j] = zmin[i, j]
+                valid[i, j] = True
+            elif has_prior and np.isfinite(prior_z[i, j]):
+                base[i, j] = prior_z[i, j]
+                valid[i, j] = True
+            else:
+                base[i, j] = 0.0
+                valid[i, j] = False
+    return base, valid
+
+
+@nb.njit(cache=True)
+def slope_rise(surface, c, max_tan):
+    """``min(|∇surface|, max_tan)·c`` with the gradient as ``numpy.gradient(surface, c)`` (central
+    differences, one-sided at the rims, 0 along an axis of one cell)."""
+    nx, ny = surface.shape
+    out = np.empty((nx, ny))
+    c2 = 2.0 * c
+    for i in range(nx):
+        for j in range(ny):
+            if nx > 1:
+                if i == 0:
+                    gx = (surface[1, j] - surface[0, j]) / c
+                elif i == nx - 1:
+                    gx = (surface[nx - 1, j] - surface[nx - 2, j]) / c
+                else:
+                    gx = (surface[i + 1, j] - surface[i - 1, j]) / c2
+            else:
+                gx = 0.0
+            if ny > 1:
+                if j == 0:
+                    gy = (surface[i, 1] - surface[i, 0]) / c
+                elif j == ny - 1:
+                    gy = (surface[i, ny - 1] - surface[i, ny - 2]) / c
+                else:
+                    gy = (surface[i, j + 1] - surface[i, j - 1]) / c2
+            else:
+                gy = 0.0
+            h = np.hypot(gx, gy)
+            # numpy.minimum: NaN propagates
+            out[i, j] = (h if (h <= max_tan or np.isnan(h)) else max_tan) * c
+    return out
+
+
+@nb.njit(cache=True)
+def fill_where(values, valid):
+    """``values`` where ``valid``, else the value of the nearest valid cell (:func:`chamfer_fill`);
+    NaN-free ``values`` expected where ``valid``."""
+    nx, ny = values.shape
+    base = np.empty((nx, ny))
+    all_valid = True
+    for i in range(nx):
+        for j in range(ny):
+            if valid[i, j]:
+                base[i, j] = values[i, j]
+            else:
+                base[i, j] = 0.0
+                all_valid = False
+    return base if all_valid else chamfer_fill(base, valid)

@@ -13,7 +13,8 @@ import numpy as np
 
 from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (bilinear, bin_argmin, candidate_mean, chamfer_fill, classify_points,
-                                         cone_envelope, ground_bins, overhang_returns, ray_ceiling, sample_prior)
+                                         fill_where, first_surface, flat_cells, ground_bins, overhang_returns,
+                                         ray_ceiling, sample_prior, slope_rise)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -80,10 +81,9 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
         return GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
     points = np.ascontiguousarray(points)
     x0, y0, ci, cj, nx, ny, zmin, zmax = ground_bins(points, float(c))
-    observed = np.isfinite(zmin)
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
-    flat = observed & (zmax - zmin <= config.max_cell_spread_m)
+    observed, flat = flat_cells(zmin, zmax, float(config.max_cell_spread_m))
     if origin_m is not None and config.overhang_reach_m > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         # only a cell's lowest return can make it define the ground: test those
@@ -124,28 +124,20 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
                                pgrid.nx, pgrid.ny, SNAP_CELLS, g_sum, g_n)
         if not np.isfinite(prior_z).any():
             prior_z = None
-    if config.cone_slope_deg < 90.0:
-        zc = np.where(observed, zmin, np.inf)
-        if prior_z is not None:
-            zc = np.fmin(zc, np.where(np.isfinite(prior_z), prior_z, np.inf))
-        ref = cone_envelope(zc, math.tan(math.radians(config.cone_slope_deg)) * c)
-        keep &= ~(zmin - ref > config.dh0_m)
-    if prior_z is not None:
-        use_prior = ~keep & np.isfinite(prior_z)
-        base = np.where(keep, zmin, np.where(use_prior, prior_z, 0.0))
-        surface1 = _fill_nearest(base, keep | use_prior)
-    else:
-        surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
+    cone = config.cone_slope_deg < 90.0
+    base, seed = first_surface(zmin, observed, keep, prior_z if prior_z is not None else np.zeros((0, 0)),
+                               prior_z is not None, cone,
+                               math.tan(math.radians(config.cone_slope_deg)) * c if cone else 0.0,
+                               float(config.dh0_m))
+    surface1 = _fill_nearest(base, seed)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope
     # rise across a cell, then re-estimate the surface as their per-cell mean.
-    gx = np.gradient(surface1, c, axis=0) if nx > 1 else np.zeros_like(surface1)
-    gy = np.gradient(surface1, c, axis=1) if ny > 1 else np.zeros_like(surface1)
-    rise = np.minimum(np.hypot(gx, gy), tan_s) * c
+    rise = slope_rise(surface1, float(c), float(tan_s))
     mean = candidate_mean(surface1, rise, x0, y0, c, points, ci, cj, keep, config.refine_tolerance_m)
     valid = np.isfinite(mean)
     if valid.any():
-        surface = _fill_nearest(np.where(valid, mean, 0.0), valid)
+        surface = fill_where(mean, valid)
     else:
         surface = surface1
     # Points a little below the surface (pits, noise) are ground; far below, the
