@@ -713,27 +713,71 @@ def voxelize(points, vx, vy, vz):
 
 
 @nb.njit(cache=True)
-def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, z):
+def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, points):
     """Per-point cover flag, cover-band height (see ``ScanResult.band_height_m``) and the
     cluster label of each cover point (``-1`` for the other points).
 
-    ``labels_ng`` labels the non-ground points in their order within the cloud.
+    ``labels_ng`` labels the non-ground points in their order within the cloud; ``points``
+    ``(N, 3)`` (its z is used).
     """
     n = is_ground.shape[0]
     is_cover = np.zeros(n, dtype=np.bool_)
     cover_label = np.full(n, -1, dtype=np.int32)
     band_h = hag.copy()
+    nng = labels_ng.shape[0]
+    if nng == 0 or cluster_cover.shape[0] == 0:
+        return is_cover, band_h, cover_label
+    last = nng - 1
     q = 0
+    for k in range(n):
+        # selects, not branches: ground and non-ground points come in random order
+        g = is_ground[k]
+        l = labels_ng[min(q, last)]
+        l = -1 if g else l
+        q += not g
+        lc = max(l, 0)
+        cv = (l >= 0) & cluster_cover[lc]
+        is_cover[k] = cv
+        cover_label[k] = l if cv else -1
+        bh = (points[k, 2] - cluster_zmin[lc]) + max(cluster_base[lc], 0.0)
+        band_h[k] = bh if cv else band_h[k]
+    return is_cover, band_h, cover_label
+
+
+@nb.njit(cache=True)
+def split_nonground(points, is_ground, hag, window, min_h, max_h):
+    """The non-ground points ``(M, 3)`` and their heights above ground, in cloud order, and
+    (with ``window``) the indices among them with ``min_h ≤ hag ≤ max_h`` and those points
+    ``(K, 3)`` (without: empty)."""
+    n = is_ground.shape[0]
+    m = 0
+    for k in range(n):
+        m += not is_ground[k]
+    p_ng = np.empty((m, 3))
+    h_ng = np.empty(m)
+    inb = np.empty(m if window else 0, dtype=np.int64)
+    q = 0
+    kk = 0
     for k in range(n):
         if is_ground[k]:
             continue
-        l = labels_ng[q]
+        h = hag[k]
+        p_ng[q, 0] = points[k, 0]
+        p_ng[q, 1] = points[k, 1]
+        p_ng[q, 2] = points[k, 2]
+        h_ng[q] = h
+        if window:
+            inb[kk] = q
+            kk += (h >= min_h) & (h <= max_h)
         q += 1
-        if l >= 0 and cluster_cover[l]:
-            is_cover[k] = True
-            cover_label[k] = l
-            band_h[k] = (z[k] - cluster_zmin[l]) + max(cluster_base[l], 0.0)
-    return is_cover, band_h, cover_label
+    inb = inb[:kk]
+    p_in = np.empty((kk, 3))
+    for t in range(kk):
+        q = inb[t]
+        p_in[t, 0] = p_ng[q, 0]
+        p_in[t, 1] = p_ng[q, 1]
+        p_in[t, 2] = p_ng[q, 2]
+    return p_ng, h_ng, inb, p_in
 
 
 @nb.njit(cache=True)

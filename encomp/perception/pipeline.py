@@ -12,7 +12,8 @@ from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, circle_fits,
                                         disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
-                                        ground_under_cover, point_cover_band, round_discs, seen_beneath, stamp_discs)
+                                        ground_under_cover, point_cover_band, round_discs, seen_beneath, split_nonground,
+                                        stamp_discs)
 from encomp.perception.cloud import as_cloud_array
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import PerceptionConfig
@@ -141,14 +142,13 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         if o.shape != (3,) or not np.all(np.isfinite(o)):
             raise InputError(f"origin_m must be three finite numbers (x, y, z), got {origin_m!r}")
     ground = segment_ground(p, config.ground, ground_prior, origin_m)
-    ng = np.flatnonzero(~ground.is_ground)
-    p_ng = p[ng]
-    hag_ng = ground.height_above_ground_m[ng]
     ccfg = config.cluster
+    window = ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m)
+    p_ng, hag_ng, inb, p_in = split_nonground(p, ground.is_ground, ground.height_above_ground_m, window,
+                                              float(ccfg.min_height_m), float(ccfg.max_height_m))
     stat_labels = None
-    if ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m):
-        inb = np.flatnonzero((hag_ng >= ccfg.min_height_m) & (hag_ng <= ccfg.max_height_m))
-        sub = cluster_points(p_ng[inb], ccfg)
+    if window:
+        sub = cluster_points(p_in, ccfg)
         labels = np.full(len(p_ng), -1, np.int64)
         labels[inb] = sub.labels
         clusters = Clusters(labels, sub.n_clusters)
@@ -167,7 +167,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         cstats = _link_facades(cstats, cv)
     is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
-                                        ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
+                                        ground.height_above_ground_m, p)
     if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
         under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
                                    float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
