@@ -335,57 +335,53 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
     cover layer.
     """
     nx, ny = n_all.shape
-    height = np.full((nx, ny), np.nan)
-    cover = np.full((nx, ny), np.nan)
-    ground = np.full((nx, ny), np.nan)
+    height = np.empty((nx, ny))
+    cover = np.empty((nx, ny))
+    ground = np.empty((nx, ny))
+    trav = np.empty((nx, ny))
+    gw1 = 1.0 - ground_weight
     for i in range(nx):
         for j in range(ny):
-            if n_all[i, j] > 0:
-                height[i, j] = zmax[i, j]
-            if n_band[i, j] > 0:
-                den = n_band[i, j] - (1.0 - ground_weight) * n_band_ground[i, j]
-                cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
-            if g_n[i, j] > 0:
-                ground[i, j] = g_sum[i, j] / g_n[i, j]
+            # selects, not branches (guarded divisions: the same values as the branches)
+            height[i, j] = zmax[i, j] if n_all[i, j] > 0 else np.nan
+            nb_ = n_band[i, j]
+            den = nb_ - gw1 * n_band_ground[i, j]
+            c = n_cover[i, j] / (den if den > 0 else 1.0)
+            cover[i, j] = (c if den > 0 else 0.0) if nb_ > 0 else np.nan
+            gn = g_n[i, j]
+            g = g_sum[i, j] / (gn if gn > 0 else 1)
+            g = g if gn > 0 else np.nan
+            ground[i, j] = g
+            trav[i, j] = 1.0 if not np.isnan(g) else np.nan
     blocked = np.zeros((nx, ny), dtype=np.bool_)
     own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
     c2 = 2 * k * d
     c1 = k * d
     ic2 = exact_recip(c2)
     ic1 = exact_recip(c1)
+    t2 = tan_slope * tan_slope
     for i in range(nx):
         for j in range(ny):
+            # selects, not branches (unknown ground comes in patches the predictor misses)
             cb = block_cover[i, j] if own else cover[i, j]
-            if obst_max[i, j] > step_max or cb >= cover_block:  # NaN-safe
-                blocked[i, j] = True
-                continue
+            hard = (obst_max[i, j] > step_max) | (cb >= cover_block)  # NaN-safe
             g = ground[i, j]
-            if np.isnan(g):
-                continue
             s2 = 0.0
             for axis in range(2):
                 if axis == 0:
-                    lo = ground[i - k, j] if i - k >= 0 else np.nan
-                    hi = ground[i + k, j] if i + k < nx else np.nan
+                    lo = ground[max(i - k, 0), j] if i - k >= 0 else np.nan
+                    hi = ground[min(i + k, nx - 1), j] if i + k < nx else np.nan
                 else:
-                    lo = ground[i, j - k] if j - k >= 0 else np.nan
-                    hi = ground[i, j + k] if j + k < ny else np.nan
-                if not np.isnan(lo) and not np.isnan(hi):
-                    s = _div(abs(hi - lo), c2, ic2)
-                elif not np.isnan(lo):
-                    s = _div(abs(g - lo), c1, ic1)
-                elif not np.isnan(hi):
-                    s = _div(abs(hi - g), c1, ic1)
-                else:
-                    s = 0.0
+                    lo = ground[i, max(j - k, 0)] if j - k >= 0 else np.nan
+                    hi = ground[i, min(j + k, ny - 1)] if j + k < ny else np.nan
+                lv = not np.isnan(lo)
+                hv = not np.isnan(hi)
+                s_both = _div(abs(hi - lo), c2, ic2)
+                s_lo = _div(abs(g - lo), c1, ic1)
+                s_hi = _div(abs(hi - g), c1, ic1)
+                s = s_both if (lv & hv) else (s_lo if lv else (s_hi if hv else 0.0))
                 s2 += s * s
-            if s2 > tan_slope * tan_slope:
-                blocked[i, j] = True
-    trav = np.full((nx, ny), np.nan)
-    for i in range(nx):
-        for j in range(ny):
-            if not np.isnan(ground[i, j]):
-                trav[i, j] = 1.0
+            blocked[i, j] = hard | ((not np.isnan(g)) & (s2 > t2))
     r = inflate.shape[0] // 2
     for i in range(nx):
         for j in range(ny):
