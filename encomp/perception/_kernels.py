@@ -1986,3 +1986,32 @@ def fill_where(values, valid):
                 base[i, j] = 0.0
                 all_valid = False
     return base if all_valid else chamfer_fill(base, valid)
+
+
+@nb.njit(cache=True)
+def band_cover_xy(is_cover, band_h, band_m, points):
+    """Indices (cloud order) of the cover points of the band (``band_h ≤ band_m``) and their
+    x and y."""
+    n = is_cover.shape[0]
+    idx = np.empty(n, dtype=np.int64)
+    m = 0
+    for k in range(n):
+        idx[m] = k
+        m += is_cover[k] & (band_h[k] <= band_m)
+    idx = idx[:m].copy()
+    x = np.empty(m)
+    y = np.empty(m)
+    for q in range(m):
+        x[q] = points[idx[q], 0]
+        y[q] = points[idx[q], 1]
+    return idx, x, y
+
+
+@nb.njit(cache=True)
+def labelled_mask(n, idx, ok, lab):
+    """``(n,)`` bool: True at ``idx[q]`` where ``ok[lab[q]]``."""
+    out = np.zeros(n, dtype=np.bool_)
+    for q in range(idx.shape[0]):
+        if ok[lab[q]]:
+            out[idx[q]] = True
+    return out

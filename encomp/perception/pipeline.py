@@ -10,8 +10,8 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, circle_fits,
-                                        disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, band_cover_xy, circle_fits,
+                                        disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells, labelled_mask,
                                         ground_under_cover, point_cover_band, round_discs, seen_beneath, split_nonground,
                                         stamp_discs)
 from encomp.perception.cloud import as_cloud_array
@@ -212,17 +212,14 @@ def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = Per
     n = len(result.points)
     if cc.column_max_radius_m <= 0 or n == 0:
         return Columns.none(n)
-    cand = np.flatnonzero(result.is_cover & (result.band_height_m <= cc.band_m))
+    cand, x, y = band_cover_xy(result.is_cover, result.band_height_m, float(cc.band_m), result.points)
     if len(cand) < cc.column_min_points:
         return Columns.none(n)
-    x = np.ascontiguousarray(result.points[cand, 0])
-    y = np.ascontiguousarray(result.points[cand, 1])
     lab, m = grid2_labels(x, y, float(cc.column_link_m))
     cx, cy, r, cnt, ok = circle_fits(x, y, lab, m, float(origin_xy_m[0]), float(origin_xy_m[1]),
                                      float(cc.column_max_radius_m), float(cc.column_rms_m),
                                      float(cc.column_rms_rel), int(cc.column_min_points))
-    mask = np.zeros(n, bool)
-    mask[cand[ok[lab]]] = True
+    mask = labelled_mask(n, cand, ok, lab)
     return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
 
 
