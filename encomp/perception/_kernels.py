@@ -781,14 +781,15 @@ def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
     """Mean ground height of a fused map (``g_sum/g_n``, grid ``px0, py0, pd``) at the
     centres of an ``nx × ny`` grid of ``c`` cells from ``(x0, y0)``; NaN unknown."""
     out = np.full((nx, ny), np.nan)
+    ipd = exact_recip(pd)
     for i in range(nx):
         x = x0 + (i + 0.5) * c
-        pi = int(np.floor((x - px0) / pd + snap))
+        pi = int(np.floor(_div(x - px0, pd, ipd) + snap))
         if pi < 0 or pi >= pnx:
             continue
         for j in range(ny):
             y = y0 + (j + 0.5) * c
-            pj = int(np.floor((y - py0) / pd + snap))
+            pj = int(np.floor(_div(y - py0, pd, ipd) + snap))
             if pj < 0 or pj >= pny:
                 continue
             if g_n[pi, pj] > 0:
@@ -1596,11 +1597,12 @@ def ground_in_cells(points, is_ground, skip, band_h, band_m, wcell, x0, y0, d, n
     """``gcell[i, j] +=`` the ground points of the cover band in each cell with ``wcell > 0``,
     except those in ``skip`` (already counted as cover points; empty: none)."""
     has_skip = skip.shape[0] == points.shape[0]
+    idd = exact_recip(d)
     for k in range(points.shape[0]):
         if not is_ground[k] or band_h[k] > band_m or (has_skip and skip[k]):
             continue
-        i = int(np.floor((points[k, 0] - x0) / d + snap))
-        j = int(np.floor((points[k, 1] - y0) / d + snap))
+        i = int(np.floor(_div(points[k, 0] - x0, d, idd) + snap))
+        j = int(np.floor(_div(points[k, 1] - y0, d, idd) + snap))
         if i >= 0 and i < nx and j >= 0 and j < ny and wcell[i, j] > 0:
             gcell[i, j] += 1
 
@@ -1738,9 +1740,9 @@ def finite_crop_bbox(a, crop, x0, y0, x1, y1, zabs):
 @nb.njit(cache=True)
 def ground_bins(points, c):
     """The ground grid of ``(N ≥ 1, 3)`` points: origin ``x0 = floor(min x / c)·c`` (same
-    for y), cell indices ``floor((x − x0)/c)`` (truncated), the grid size they need and
-    the per-cell minimum and maximum z (``inf`` / ``-inf`` where empty), in one pass after
-    the bounds."""
+    for y), the grid size the cell indices ``floor((x − x0)/c)`` (truncated, as
+    :func:`cell_index`) need and the per-cell minimum and maximum z (``inf`` / ``-inf``
+    where empty), in one pass after the bounds."""
     n = points.shape[0]
     xmin = points[0, 0]
     xmax = points[0, 0]
@@ -1762,23 +1764,19 @@ def ground_bins(points, c):
     # (x − x0)/c is monotonic in x: the largest index is the one of the largest x
     nx = int((xmax - x0) / c) + 1
     ny = int((ymax - y0) / c) + 1
-    ci = np.empty(n, dtype=np.int64)
-    cj = np.empty(n, dtype=np.int64)
     lo = np.full((nx, ny), np.inf)
     hi = np.full((nx, ny), -np.inf)
     ic = exact_recip(c)
     for k in range(n):
         i = int(_div(points[k, 0] - x0, c, ic))
         j = int(_div(points[k, 1] - y0, c, ic))
-        ci[k] = i
-        cj[k] = j
         z = points[k, 2]
         # selects, not branches: the order of the points is random to the branch predictor
         a = lo[i, j]
         lo[i, j] = z if z < a else a
         b = hi[i, j]
         hi[i, j] = z if z > b else b
-    return x0, y0, ci, cj, nx, ny, lo, hi
+    return x0, y0, nx, ny, lo, hi
 
 
 @nb.njit(cache=True, inline="always")
@@ -1797,16 +1795,17 @@ def _bilinear1(surface, nx, ny, x0, y0, c, ic, x, y):
 
 
 @nb.njit(cache=True)
-def candidate_mean(surface, rise, x0, y0, c, points, ci, cj, keep, tol):
+def candidate_mean(surface, rise, x0, y0, c, points, keep, tol):
     """:func:`ground_candidates` and :func:`bin_mean` of them in one pass: per-cell mean z of
-    the points within ``tol + rise`` of ``surface`` in kept cells (NaN where none)."""
+    the points within ``tol + rise`` of ``surface`` in kept cells (NaN where none); the
+    points' cells as :func:`cell_index` (``surface`` is on that grid)."""
     nx, ny = surface.shape
     s = np.zeros((nx, ny))
     cnt = np.zeros((nx, ny))
     ic = exact_recip(c)
     for k in range(points.shape[0]):
-        i = ci[k]
-        j = cj[k]
+        i = int(_div(points[k, 0] - x0, c, ic))
+        j = int(_div(points[k, 1] - y0, c, ic))
         if not keep[i, j]:
             continue
         g = _bilinear1(surface, nx, ny, x0, y0, c, ic, points[k, 0], points[k, 1])

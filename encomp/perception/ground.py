@@ -12,9 +12,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (bilinear, bin_argmin, candidate_mean, chamfer_fill, classify_points,
-                                         fill_where, first_surface, flat_cells, ground_bins, overhang_returns,
-                                         ray_ceiling, sample_prior, slope_rise)
+from encomp.perception._kernels import (bilinear, bin_argmin, candidate_mean, cell_index, chamfer_fill,
+                                         classify_points, fill_where, first_surface, flat_cells, ground_bins,
+                                         overhang_returns, ray_ceiling, sample_prior, slope_rise)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -80,13 +80,14 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     if n == 0:
         return GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
     points = np.ascontiguousarray(points)
-    x0, y0, ci, cj, nx, ny, zmin, zmax = ground_bins(points, float(c))
+    x0, y0, nx, ny, zmin, zmax = ground_bins(points, float(c))
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
     observed, flat = flat_cells(zmin, zmax, float(config.max_cell_spread_m))
     if origin_m is not None and config.overhang_reach_m > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         # only a cell's lowest return can make it define the ground: test those
+        ci, cj, _, _ = cell_index(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]), x0, y0, c)
         arg = bin_argmin(ci, cj, np.ascontiguousarray(points[:, 2]), nx, ny)
         cand = arg[flat & (zmin > o[2] + config.overhang_min_rise_m)]
         if len(cand):
@@ -134,7 +135,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     # The cell minimum sits at the downhill edge: accept points up to the slope
     # rise across a cell, then re-estimate the surface as their per-cell mean.
     rise = slope_rise(surface1, float(c), float(tan_s))
-    mean = candidate_mean(surface1, rise, x0, y0, c, points, ci, cj, keep, config.refine_tolerance_m)
+    mean = candidate_mean(surface1, rise, x0, y0, c, points, keep, config.refine_tolerance_m)
     valid = np.isfinite(mean)
     if valid.any():
         surface = fill_where(mean, valid)

@@ -11,9 +11,9 @@ from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, band_cover_xy, circle_fits,
-                                        disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells, labelled_mask,
-                                        ground_under_cover, point_cover_band, round_discs, seen_beneath, split_nonground,
-                                        stamp_discs)
+                                        disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
+                                        ground_under_cover, labelled_mask, point_cover_band, round_discs, seen_beneath,
+                                        split_nonground, stamp_discs)
 from encomp.perception.cloud import as_cloud_array
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import PerceptionConfig
