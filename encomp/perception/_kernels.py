@@ -1608,9 +1608,10 @@ def ground_in_cells(points, is_ground, skip, band_h, band_m, wcell, x0, y0, d, n
 
 
 @nb.njit(cache=True)
-def add_cell_weights(wcell, gcell, n_band, n_cover, n_band_ground):
+def add_cell_weights(wcell, gcell, n_band, n_cover, n_band_ground, fill_w, fill_g):
     """Stamp ``wcell`` cover points into the cells (``n_band``, ``n_cover``) and turn the
-    ``gcell`` ground points counted there into cover points (unpushed)."""
+    ``gcell`` ground points counted there into cover points (unpushed); both are added to
+    ``fill_w`` and ``fill_g`` (see ``CellStats.fill_w``)."""
     for i in range(wcell.shape[0]):
         for j in range(wcell.shape[1]):
             w = wcell[i, j]
@@ -1619,6 +1620,8 @@ def add_cell_weights(wcell, gcell, n_band, n_cover, n_band_ground):
                 n_band[i, j] += w
                 n_cover[i, j] += w + g
                 n_band_ground[i, j] -= g
+                fill_w[i, j] += w
+                fill_g[i, j] += g
 
 
 @nb.njit(cache=True)

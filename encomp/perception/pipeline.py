@@ -316,9 +316,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
                     cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
                     float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
     if wcell is not None:
-        add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground)
-        stats.fill_w += wcell
-        stats.fill_g += np.where(wcell > 0, gcell, 0)
+        add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground, stats.fill_w, stats.fill_g)
     return stats
 
 
