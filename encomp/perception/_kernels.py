@@ -741,42 +741,6 @@ def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_
 
 
 @nb.njit(cache=True)
-def split_nonground(points, is_ground, hag, window, min_h, max_h):
-    """The non-ground points ``(M, 3)`` and their heights above ground, in cloud order, and
-    (with ``window``) the indices among them with ``min_h ≤ hag ≤ max_h`` and those points
-    ``(K, 3)`` (without: empty)."""
-    n = is_ground.shape[0]
-    m = 0
-    for k in range(n):
-        m += not is_ground[k]
-    p_ng = np.empty((m, 3))
-    h_ng = np.empty(m)
-    inb = np.empty(m if window else 0, dtype=np.int64)
-    q = 0
-    kk = 0
-    for k in range(n):
-        if is_ground[k]:
-            continue
-        h = hag[k]
-        p_ng[q, 0] = points[k, 0]
-        p_ng[q, 1] = points[k, 1]
-        p_ng[q, 2] = points[k, 2]
-        h_ng[q] = h
-        if window:
-            inb[kk] = q
-            kk += (h >= min_h) & (h <= max_h)
-        q += 1
-    inb = inb[:kk]
-    p_in = np.empty((kk, 3))
-    for t in range(kk):
-        q = inb[t]
-        p_in[t, 0] = p_ng[q, 0]
-        p_in[t, 1] = p_ng[q, 1]
-        p_in[t, 2] = p_ng[q, 2]
-    return p_ng, h_ng, inb, p_in
-
-
-@nb.njit(cache=True)
 def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
     """Mean ground height of a fused map (``g_sum/g_n``, grid ``px0, py0, pd``) at the
     centres of an ``nx × ny`` grid of ``c`` cells from ``(x0, y0)``; NaN unknown."""
@@ -1762,24 +1726,7 @@ def ground_bins(points, c):
             ymin = y
         if y > ymax:
             ymax = y
-    x0 = np.floor(xmin / c) * c
-    y0 = np.floor(ymin / c) * c
-    # (x − x0)/c is monotonic in x: the largest index is the one of the largest x
-    nx = int((xmax - x0) / c) + 1
-    ny = int((ymax - y0) / c) + 1
-    lo = np.full((nx, ny), np.inf)
-    hi = np.full((nx, ny), -np.inf)
-    ic = exact_recip(c)
-    for k in range(n):
-        i = int(_div(points[k, 0] - x0, c, ic))
-        j = int(_div(points[k, 1] - y0, c, ic))
-        z = points[k, 2]
-        # selects, not branches: the order of the points is random to the branch predictor
-        a = lo[i, j]
-        lo[i, j] = z if z < a else a
-        b = hi[i, j]
-        hi[i, j] = z if z > b else b
-    return x0, y0, nx, ny, lo, hi
+    return ground_bins_in(points, c, xmin, xmax, ymin, ymax)
 
 
 @nb.njit(cache=True, inline="always")
@@ -2017,3 +1964,67 @@ def labelled_mask(n, idx, ok, lab):
         if ok[lab[q]]:
             out[idx[q]] = True
     return out
+
+
+@nb.njit(cache=True)
+def classify_split(surface, x0, y0, c, points, tol, below, window, min_h, max_h):
+    """:func:`classify_points` and the non-ground split in one pass: ``hag, is_ground``, the
+    non-ground points and their heights, and (with ``window``) the indices among them with
+    ``min_h ≤ hag ≤ max_h`` and those points."""
+    nx, ny = surface.shape
+    n = points.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    p_ng = np.empty((n, 3))
+    h_ng = np.empty(n)
+    nw = n if window else 0
+    inb = np.empty(nw, dtype=np.int64)
+    p_in = np.empty((nw, 3))
+    ic = exact_recip(c)
+    q = 0
+    kk = 0
+    for k in range(n):
+        x = points[k, 0]
+        y = points[k, 1]
+        z = points[k, 2]
+        h = z - _bilinear1(surface, nx, ny, x0, y0, c, ic, x, y)
+        hag[k] = h
+        g = (h <= tol) & (h >= -below)
+        isg[k] = g
+        # branch-free compaction: write at the next slot, advance when kept
+        p_ng[q, 0] = x
+        p_ng[q, 1] = y
+        p_ng[q, 2] = z
+        h_ng[q] = h
+        if window:
+            inb[kk] = q
+            p_in[kk, 0] = x
+            p_in[kk, 1] = y
+            p_in[kk, 2] = z
+            kk += (not g) & (h >= min_h) & (h <= max_h)
+        q += not g
+    return hag, isg, p_ng[:q], h_ng[:q], inb[:kk], p_in[:kk]
+
+
+@nb.njit(cache=True)
+def ground_bins_in(points, c, xmin, xmax, ymin, ymax):
+    """:func:`ground_bins` with the points' x and y bounds given."""
+    n = points.shape[0]
+    x0 = np.floor(xmin / c) * c
+    y0 = np.floor(ymin / c) * c
+    # (x − x0)/c is monotonic in x: the largest index is the one of the largest x
+    nx = int((xmax - x0) / c) + 1
+    ny = int((ymax - y0) / c) + 1
+    lo = np.full((nx, ny), np.inf)
+    hi = np.full((nx, ny), -np.inf)
+    ic = exact_recip(c)
+    for k in range(n):
+        i = int(_div(points[k, 0] - x0, c, ic))
+        j = int(_div(points[k, 1] - y0, c, ic))
+        z = points[k, 2]
+        # selects, not branches: the order of the points is random to the branch predictor
+        a = lo[i, j]
+        lo[i, j] = z if z < a else a
+        b = hi[i, j]
+        hi[i, j] = z if z > b else b
+    return x0, y0, nx, ny, lo, hi

@@ -13,8 +13,9 @@ import numpy as np
 
 from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (bilinear, bin_argmin, candidate_mean, cell_index, chamfer_fill,
-                                         classify_points, fill_where, first_surface, flat_cells, ground_bins,
-                                         overhang_returns, ray_ceiling, sample_prior, slope_rise)
+                                         classify_points, classify_split, fill_where, first_surface, flat_cells,
+                                         ground_bins, ground_bins_in, overhang_returns, ray_ceiling, sample_prior,
+                                         slope_rise)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -75,12 +76,30 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             (``GroundConfig.overhang_reach_m``).
     An empty cloud gives empty arrays and an empty surface.
     """
+    return _segment(points, config, prior, origin_m, None, None)[0]
+
+
+def segment_and_split(points: np.ndarray, config: GroundConfig, prior, origin_m, bounds_xy, window: bool,
+                      min_h: float, max_h: float):
+    """:func:`segment_ground` of ``points`` whose x, y bounds are ``bounds_xy = (xmin, xmax, ymin,
+    ymax)`` (as computed, not padded), and the split of its non-ground points: returns
+    ``(GroundResult, p_ng (M, 3), hag_ng (M,), inb (K,), p_in (K, 3))`` with ``inb`` the
+    indices among the non-ground points with ``min_h ≤ hag ≤ max_h`` (with ``window``,
+    else empty) and ``p_in`` those points."""
+    return _segment(points, config, prior, origin_m, bounds_xy, (bool(window), float(min_h), float(max_h)))
+
+
+def _segment(points, config, prior, origin_m, bounds_xy, split):
     n = len(points)
     c = config.cell_m
     if n == 0:
-        return GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
+        g = GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
+        return g, np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 3))
     points = np.ascontiguousarray(points)
-    x0, y0, nx, ny, zmin, zmax = ground_bins(points, float(c))
+    if bounds_xy is None:
+        x0, y0, nx, ny, zmin, zmax = ground_bins(points, float(c))
+    else:
+        x0, y0, nx, ny, zmin, zmax = ground_bins_in(points, float(c), *(float(b) for b in bounds_xy))
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
     observed, flat = flat_cells(zmin, zmax, float(config.max_cell_spread_m))
@@ -143,5 +162,9 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
         surface = surface1
     # Points a little below the surface (pits, noise) are ground; far below, the
     # surface there is wrong (a facade whose base was shadowed): not ground.
-    hag, is_ground = classify_points(surface, x0, y0, c, points, config.tolerance_m, config.max_below_m)
-    return GroundResult(is_ground, hag, surface, (x0, y0), c)
+    if split is None:
+        hag, is_ground = classify_points(surface, x0, y0, c, points, config.tolerance_m, config.max_below_m)
+        return (GroundResult(is_ground, hag, surface, (x0, y0), c),)
+    hag, is_ground, p_ng, hag_ng, inb, p_in = classify_split(surface, x0, y0, c, points, config.tolerance_m,
+                                                             config.max_below_m, *split)
+    return GroundResult(is_ground, hag, surface, (x0, y0), c), p_ng, hag_ng, inb, p_in

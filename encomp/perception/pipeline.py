@@ -13,11 +13,11 @@ from encomp.grid import SNAP_CELLS
 from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, band_cover_xy, circle_fits,
                                         disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
                                         ground_under_cover, labelled_mask, point_cover_band, round_discs, seen_beneath,
-                                        split_nonground, stamp_discs)
+                                        stamp_discs)
 from encomp.perception.cloud import as_cloud_array
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import PerceptionConfig
-from encomp.perception.ground import GroundResult, segment_ground
+from encomp.perception.ground import GroundResult, segment_and_split
 from encomp.perception.layers import CellStats, build_layers
 
 __all__ = ["ScanResult", "Columns", "find_columns", "RoundObjects", "find_round_objects", "process_scan", "scan_stats", "maps_from_points"]
@@ -141,11 +141,12 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         if o.shape != (3,) or not np.all(np.isfinite(o)):
             raise InputError(f"origin_m must be three finite numbers (x, y, z), got {origin_m!r}")
-    ground = segment_ground(p, config.ground, ground_prior, origin_m)
     ccfg = config.cluster
     window = ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m)
-    p_ng, hag_ng, inb, p_in = split_nonground(p, ground.is_ground, ground.height_above_ground_m, window,
-                                              float(ccfg.min_height_m), float(ccfg.max_height_m))
+    # the ground, and the non-ground points split off in the same pass (the cloud's bounds from above)
+    ground, p_ng, hag_ng, inb, p_in = segment_and_split(
+        p, config.ground, ground_prior, origin_m, (lo[0], hi[0], lo[1], hi[1]) if len(p) else None, window,
+        ccfg.min_height_m, ccfg.max_height_m)
     stat_labels = None
     if window:
         sub = cluster_points(p_in, ccfg)
