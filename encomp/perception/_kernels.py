@@ -406,6 +406,14 @@ def stamp_shelter(cover, n_all, cover_min, radius_cells):
     nx, ny = cover.shape
     out = np.zeros((nx, ny))
     r = int(np.floor(radius_cells))
+    # the falloff 1 − dist/radius of each offset, once (the same values as per stamp)
+    fall = np.empty((2 * r + 1, 2 * r + 1))
+    inside = np.empty((2 * r + 1, 2 * r + 1), dtype=np.bool_)
+    for a in range(-r, r + 1):
+        for b in range(-r, r + 1):
+            dist = np.sqrt(a * a + b * b)
+            inside[a + r, b + r] = not (dist > radius_cells)
+            fall[a + r, b + r] = 1.0 - dist / radius_cells
     for i in range(nx):
         for j in range(ny):
             c = cover[i, j]
@@ -419,10 +427,9 @@ def stamp_shelter(cover, n_all, cover_min, radius_cells):
                     jj = j + b
                     if jj < 0 or jj >= ny:
                         continue
-                    dist = np.sqrt(a * a + b * b)
-                    if dist > radius_cells:
+                    if not inside[a + r, b + r]:
                         continue
-                    v = c * (1.0 - dist / radius_cells)
+                    v = c * fall[a + r, b + r]
                     if v > out[ii, jj]:
                         out[ii, jj] = v
     for i in range(nx):
