@@ -1,0 +1,362 @@
+"""The fused / reordered perception kernels equal the plain compositions they replace, bit for
+bit (session 6 of issue 3: ``perception_ms``). Each reference below is the straightforward
+formulation (the pre-session-6 kernel or the numpy expression); inputs are random clouds and
+grids with NaN/inf where the kernels see them, cell sizes that are and are not powers of two."""
+import math
+
+import numba as nb
+import numpy as np
+import pytest
+
+from encomp.perception import _kernels as K
+
+
+def same(a, b):
+    a, b = np.asarray(a), np.asarray(b)
+    return a.dtype == b.dtype and a.shape == b.shape and np.array_equal(a, b, equal_nan=a.dtype.kind == "f")
+
+
+def cloud(rng, n, span=40.0):
+    """Half the points near a gentle ground (z ≈ 0.02·x), the rest up to a few metres above it."""
+    p = np.column_stack([rng.uniform(-span, span, n), rng.uniform(-span, span, n), np.zeros(n)])
+    up = rng.random(n) < 0.5
+    p[:, 2] = 0.02 * p[:, 0] + np.where(up, rng.uniform(0.0, 4.0, n), rng.normal(0.0, 0.05, n))
+    return p
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(7)
+
+
+@pytest.mark.parametrize("c", [1.0, 0.5, 0.3, 0.7])
+def test_exact_recip_division(c):
+    ic = K.exact_recip(c)
+    assert (ic != 0.0) == (c in (1.0, 0.5))
+    v = np.random.default_rng(1).normal(0.0, 50.0, 20000)
+    if ic:
+        assert np.array_equal(v * ic, v / c)
+    assert K.exact_recip(3.0) == 0.0 and K.exact_recip(0.25) == 4.0 and K.exact_recip(2.0 ** -600) == 0.0
+
+
+@pytest.mark.parametrize("c", [1.0, 0.5, 0.3])
+def test_ground_bins_equal_cell_index_and_bin_min_max(rng, c):
+    p = cloud(rng, 5000)
+    x0, y0, nx, ny, lo, hi = K.ground_bins(p, c)
+    x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
+    rx0 = math.floor(x.min() / c) * c
+    ry0 = math.floor(y.min() / c) * c
+    ci, cj, rnx, rny = K.cell_index(x, y, rx0, ry0, c)
+    rlo, rhi = K.bin_min_max(ci, cj, z, rnx, rny)
+    assert (x0, y0, nx, ny) == (rx0, ry0, rnx, rny)
+    assert same(lo, rlo) and same(hi, rhi)
+    b = K.ground_bins_in(p, c, x.min(), x.max(), y.min(), y.max())
+    assert b[:4] == (x0, y0, nx, ny) and same(b[4], lo) and same(b[5], hi)
+
+
+@pytest.mark.parametrize("c", [1.0, 0.3])
+def test_candidate_mean_and_classify_split_equal_the_plain_kernels(rng, c):
+    p = cloud(rng, 6000)
+    x0, y0, nx, ny, lo, hi = K.ground_bins(p, c)
+    surf = np.where(np.isfinite(lo), lo, 0.0) + rng.normal(0.0, 0.05, lo.shape)
+    rise = rng.uniform(0.0, 0.3, lo.shape)
+    keep = rng.random(lo.shape) < 0.8
+    x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
+    ci, cj, _, _ = K.cell_index(x, y, x0, y0, c)
+    cand = K.ground_candidates(surf, rise, x0, y0, c, x, y, z, ci, cj, keep, 0.1)
+    assert same(K.candidate_mean(surf, rise, x0, y0, c, p, keep, 0.1), K.bin_mean(ci, cj, z, cand, nx, ny))
+    hag, isg = K.classify(surf, x0, y0, c, x, y, z, 0.2, 1.0)
+    h2, g2, p_ng, h_ng, inb, p_in = K.classify_split(surf, x0, y0, c, p, 0.2, 1.0, True, 0.3, 3.0)
+    assert same(h2, hag) and same(g2, isg)
+    ng = np.flatnonzero(~isg)
+    assert same(p_ng, p[ng]) and same(h_ng, hag[ng])
+    win = np.flatnonzero((hag[ng] >= 0.3) & (hag[ng] <= 3.0))
+    assert same(inb, win) and same(p_in, p[ng][win])
+    h3, g3 = K.classify_points(surf, x0, y0, c, p, 0.2, 1.0)
+    assert same(h3, hag) and same(g3, isg)
+    _, _, _, _, inb0, p_in0 = K.classify_split(surf, x0, y0, c, p, 0.2, 1.0, False, 0.3, 3.0)
+    assert inb0.shape == (0,) and p_in0.shape == (0, 3)
+
+
+def test_finite_crop_bbox_equals_clean_crop_bbox(rng):
+    p = cloud(rng, 4000)
+    p[::97, 1] = np.nan
+    p[::1001, 2] = np.inf
+    p[::13, 0] += 60.0
+    keep, n_bad, n_crop, lo, hi = K.finite_crop_bbox(p, True, -45.0, -45.0, 45.0, 45.0, 3.0)
+    fin = K.finite_rows(p)
+    q = p[fin]
+    inside = K.crop_xy(q, -45.0, -45.0, 45.0, 45.0, 3.0)
+    assert n_bad == np.count_nonzero(~fin) and n_crop == np.count_nonzero(~inside)
+    assert same(p[keep], q[inside])
+    rlo, rhi = K.bbox3(q[inside])
+    assert same(lo, rlo) and same(hi, rhi)
+    keep2, n_bad2, n_crop2, _, _ = K.finite_crop_bbox(p, False, 0.0, 0.0, 0.0, 0.0, 0.0)
+    assert same(keep2, fin) and n_crop2 == 0 and n_bad2 == n_bad
+
+
+def test_slope_rise_equals_numpy_gradient(rng):
+    for _ in range(60):
+        nx, ny = rng.integers(1, 30, 2)
+        s = rng.normal(0.0, rng.choice([0.01, 1.0, 100.0]), (nx, ny))
+        c = float(rng.choice([1.0, 0.5, 0.3]))
+        gx = np.gradient(s, c, axis=0) if nx > 1 else np.zeros_like(s)
+        gy = np.gradient(s, c, axis=1) if ny > 1 else np.zeros_like(s)
+        assert same(K.slope_rise(s, c, 0.7), np.minimum(np.hypot(gx, gy), 0.7) * c)
+
+
+@pytest.mark.parametrize("with_prior", [False, True])
+def test_first_surface_equals_numpy_formulation(rng, with_prior):
+    zmin = np.where(rng.random((40, 30)) < 0.7, rng.normal(0.0, 1.0, (40, 30)), np.inf)
+    observed = np.isfinite(zmin)
+    keep0 = observed & (rng.random(zmin.shape) < 0.9)
+    prior = np.where(rng.random(zmin.shape) < 0.5, rng.normal(0.0, 1.0, zmin.shape), np.nan)
+    keep = keep0.copy()
+    base, valid = K.first_surface(zmin, observed, keep, prior if with_prior else np.zeros((0, 0)), with_prior,
+                                  True, 0.36, 0.3)
+    rk = keep0.copy()
+    zc = np.where(observed, zmin, np.inf)
+    if with_prior:
+        zc = np.fmin(zc, np.where(np.isfinite(prior), prior, np.inf))
+    rk &= ~(zmin - K.cone_envelope(zc, 0.36) > 0.3)
+    if with_prior:
+        use = ~rk & np.isfinite(prior)
+        rbase, rvalid = np.where(rk, zmin, np.where(use, prior, 0.0)), rk | use
+    else:
+        rbase, rvalid = np.where(rk, zmin, 0.0), rk
+    assert same(keep, rk) and same(base, rbase) and same(valid, rvalid)
+    mean = np.where(rng.random(zmin.shape) < 0.6, rng.normal(0.0, 1.0, zmin.shape), np.nan)
+    v = np.isfinite(mean)
+    assert same(K.fill_where(mean, v), K.chamfer_fill(np.where(v, mean, 0.0), v))
+
+
+@nb.njit
+def _columns_match(x, y, ox, oy, az, nb_):
+    bad = 0
+    for k in range(x.shape[0]):
+        if K._column(x[k], y[k], ox, oy, az, nb_) != K._column_d(x[k] - ox, y[k] - oy, az, nb_):
+            bad += 1
+    return bad
+
+
+@pytest.mark.parametrize("az_deg", [0.2, 0.05, 7.3])
+def test_column_d_is_the_float32_column_also_at_bin_edges(rng, az_deg):
+    az = math.radians(az_deg)
+    nb_ = max(1, int(round(2 * math.pi / az)))
+    m = rng.integers(0, nb_ + 1, 200_000)
+    # angles on the bin edges, off by 1e-12 .. 1e-5 rad
+    a = (m - 0.5) * az - math.pi + rng.normal(0.0, 1e-6, len(m)) * rng.choice([1e-6, 1e-3, 1.0, 10.0], len(m))
+    r = rng.uniform(0.01, 60.0, len(m)) * rng.choice([1e-4, 1.0, 100.0], len(m))
+    ox, oy = 3.7, -12.1
+    assert _columns_match(ox + r * np.cos(a), oy + r * np.sin(a), ox, oy, az, nb_) == 0
+    assert _columns_match(rng.normal(0, 30, 50_000), rng.normal(0, 30, 50_000), 0.0, 0.0, az, nb_) == 0
+    assert _columns_match(ox + rng.normal(0, 1e-6, 20_000), oy + rng.normal(0, 1e-6, 20_000), ox, oy, az, nb_) == 0
+
+
+def _ground_under_cover_ref(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, az_step, reach, min_gap,
+                            max_range):
+    # the documented rule, written plainly (per ground point, over all cover band points of its column)
+    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
+    col = lambda x, y: K._column(x, y, ox, oy, az_step, nb_)  # noqa: E731
+    cov = np.flatnonzero(is_cover & (band_h <= band_m))
+    out = np.zeros(len(points), bool)
+    if not len(cov):
+        return out
+    ccol = np.array([col(points[k, 0], points[k, 1]) for k in cov])
+    cr = np.hypot(points[cov, 0] - ox, points[cov, 1] - oy)
+    xlo, ylo = points[cov, 0].min(), points[cov, 1].min()
+    pad = int(np.ceil(reach)) + 1
+    gx0, gy0 = np.floor(xlo) - pad, np.floor(ylo) - pad
+    cells = {(int(points[k, 0] - gx0) + a, int(points[k, 1] - gy0) + b) for k in cov
+             for a in range(-pad + 1, pad) for b in range(-pad + 1, pad)}
+    for k in np.flatnonzero(is_ground):
+        dx, dy = points[k, 0] - ox, points[k, 1] - oy
+        if dx * dx + dy * dy > max_range * max_range:
+            continue
+        if (int(np.floor(points[k, 0] - gx0)), int(np.floor(points[k, 1] - gy0))) not in cells:
+            continue
+        rg = np.hypot(dx, dy)
+        sel = ccol == col(points[k, 0], points[k, 1])
+        if rg <= 1e-9 or not sel.any():
+            continue
+        above = below = False
+        for c, rc in zip(cov[sel], cr[sel]):
+            gap = rg - rc
+            if gap < min_gap or gap > reach:
+                continue
+            ray = oz + (points[k, 2] - oz) * (rc / rg)
+            if points[c, 2] > ray:
+                above = True
+            elif points[c, 2] < ray - min_gap:
+                below = True
+                break
+        out[k] = above and not below
+    return out
+
+
+def test_ground_under_cover_equals_the_plain_rule(rng):
+    n = 3000
+    ang = rng.uniform(-np.pi, np.pi, n)
+    r = rng.uniform(1.0, 35.0, n)
+    p = np.column_stack([r * np.cos(ang), r * np.sin(ang), rng.uniform(-0.2, 2.5, n)])
+    # cover points clustered on a few bushes so that columns hold both kinds
+    bush = rng.random(n) < 0.35
+    centres = rng.uniform(-15, 15, (6, 2))
+    which = rng.integers(0, 6, n)
+    p[bush, :2] = centres[which[bush]] + rng.normal(0.0, 0.6, (bush.sum(), 2))
+    p[bush, 2] = rng.uniform(0.1, 1.8, bush.sum())
+    ground = ~bush & (p[:, 2] < 0.3)
+    cover = bush
+    band_h = np.where(bush, p[:, 2], p[:, 2])
+    args = (p, ground, cover, band_h, 2.0, 0.4, -0.3, 0.8, math.radians(0.8), 0.8, 0.1, 30.0)
+    got = K.ground_under_cover(*args)
+    ref = _ground_under_cover_ref(*args)
+    assert got.any() and same(got, ref)
+
+
+def test_point_cover_band_equals_numpy_formulation(rng):
+    n = 5000
+    isg = rng.random(n) < 0.6
+    m = 40
+    labels = np.where(rng.random(np.count_nonzero(~isg)) < 0.2, -1, rng.integers(0, m, np.count_nonzero(~isg)))
+    ccov = rng.random(m) < 0.5
+    zmin = rng.normal(0.0, 1.0, m)
+    base = rng.normal(0.0, 0.3, m)
+    hag = rng.normal(0.5, 1.0, n)
+    p = cloud(rng, n)
+    is_cover, band_h, lab = K.point_cover_band(isg, labels, ccov, zmin, base, hag, p)
+    ng = np.flatnonzero(~isg)
+    rc = np.zeros(n, bool)
+    rl = np.full(n, -1, np.int32)
+    rb = hag.copy()
+    ok = (labels >= 0) & ccov[np.maximum(labels, 0)]
+    rc[ng[ok]] = True
+    rl[ng[ok]] = labels[ok]
+    rb[ng[ok]] = (p[ng[ok], 2] - zmin[labels[ok]]) + np.maximum(base[labels[ok]], 0.0)
+    assert same(is_cover, rc) and same(lab, rl) and same(band_h, rb)
+    e = K.point_cover_band(isg, np.zeros(0, np.int64), ccov, zmin, base, hag, p)
+    assert not e[0].any() and same(e[1], hag)
+
+
+@nb.njit
+def _base_layers_ref(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
+                     n_band_ground, ground_weight, cover_block, block_cover):
+    # base_layers before session 6 (branches, divisions)
+    nx, ny = n_all.shape
+    height = np.full((nx, ny), np.nan)
+    cover = np.full((nx, ny), np.nan)
+    ground = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if n_all[i, j] > 0:
+                height[i, j] = zmax[i, j]
+            if n_band[i, j] > 0:
+                den = n_band[i, j] - (1.0 - ground_weight) * n_band_ground[i, j]
+                cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
+            if g_n[i, j] > 0:
+                ground[i, j] = g_sum[i, j] / g_n[i, j]
+    blocked = np.zeros((nx, ny), dtype=np.bool_)
+    own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
+    for i in range(nx):
+        for j in range(ny):
+            cb = block_cover[i, j] if own else cover[i, j]
+            if obst_max[i, j] > step_max or cb >= cover_block:
+                blocked[i, j] = True
+                continue
+            g = ground[i, j]
+            if np.isnan(g):
+                continue
+            s2 = 0.0
+            for axis in range(2):
+                if axis == 0:
+                    lo = ground[i - k, j] if i - k >= 0 else np.nan
+                    hi = ground[i + k, j] if i + k < nx else np.nan
+                else:
+                    lo = ground[i, j - k] if j - k >= 0 else np.nan
+                    hi = ground[i, j + k] if j + k < ny else np.nan
+                if not np.isnan(lo) and not np.isnan(hi):
+                    s = abs(hi - lo) / (2 * k * d)
+                elif not np.isnan(lo):
+                    s = abs(g - lo) / (k * d)
+                elif not np.isnan(hi):
+                    s = abs(hi - g) / (k * d)
+                else:
+                    s = 0.0
+                s2 += s * s
+            if s2 > tan_slope * tan_slope:
+                blocked[i, j] = True
+    trav = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if not np.isnan(ground[i, j]):
+                trav[i, j] = 1.0
+    r = inflate.shape[0] // 2
+    for i in range(nx):
+        for j in range(ny):
+            if blocked[i, j]:
+                for a in range(-r, r + 1):
+                    ii = i + a
+                    if ii < 0 or ii >= nx:
+                        continue
+                    for b in range(-r, r + 1):
+                        jj = j + b
+                        if jj < 0 or jj >= ny:
+                            continue
+                        if inflate[a + r, b + r]:
+                            trav[ii, jj] = 0.0
+    return height, cover, ground, trav
+
+
+@pytest.mark.parametrize("d,k,own", [(0.5, 1, False), (0.3, 2, True), (0.5, 1, True)])
+def test_base_layers_equal_the_branching_version(rng, d, k, own):
+    s = (50, 40)
+    n_all = rng.integers(0, 4, s)
+    n_band = rng.integers(0, 6, s)
+    n_cover = np.minimum(n_band, rng.integers(0, 4, s))
+    n_bg = np.minimum(n_band - n_cover, rng.integers(0, 3, s))
+    known = (rng.random(s) < 0.7).astype(np.int64)
+    g = np.where(known > 0, np.cumsum(rng.normal(0.0, 0.2, s), axis=0), 0.0)
+    obst = np.where(rng.random(s) < 0.1, rng.uniform(0.0, 0.6, s), -np.inf)
+    zmax = rng.normal(0.0, 2.0, s)
+    bc = np.where(rng.random(s) < 0.5, rng.random(s), np.nan) if own else np.zeros((0, 0))
+    infl = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)
+    args = (n_all, n_band, n_cover, zmax, g, known, obst, d, k, 0.2, 0.45, infl, n_bg, 0.3, 0.5, bc)
+    for a, b in zip(K.base_layers(*args), _base_layers_ref(*args)):
+        assert same(a, b)
+
+
+def test_stamp_shelter_extra_layers_and_completion_free_cover(rng):
+    s = (60, 50)
+    cover = np.where(rng.random(s) < 0.5, rng.random(s), np.nan)
+    n_all = rng.integers(0, 3, s)
+    out = K.stamp_shelter(cover, n_all, 0.5, 4.0)
+    ref = np.zeros(s)
+    for i, j in zip(*np.nonzero(cover >= 0.5)):
+        for a in range(-4, 5):
+            for b in range(-4, 5):
+                ii, jj = i + a, j + b
+                dist = np.sqrt(a * a + b * b)
+                if 0 <= ii < s[0] and 0 <= jj < s[1] and not dist > 4.0:
+                    ref[ii, jj] = max(ref[ii, jj], cover[i, j] * (1.0 - dist / 4.0))
+    ref[(n_all == 0) & (ref <= 0)] = np.nan
+    assert same(out, ref)
+    obst = np.where(rng.random(s) < 0.3, rng.normal(0.0, 1.0, s), -np.inf)
+    zmin_ng = np.where(rng.random(s) < 0.3, rng.normal(0.0, 1.0, s), np.inf)
+    n_orig = rng.integers(0, 2, s)
+    zmax_up = np.where(rng.random(s) < 0.5, rng.normal(0.0, 1.0, s), -np.inf)
+    zmax = rng.normal(0.0, 1.0, s)
+    o, c, u, t = K.extra_layers(obst, n_all, zmin_ng, n_orig, zmax_up, zmax)
+    assert same(o, np.where(np.isfinite(obst), obst, np.where(n_all > 0, 0.0, np.nan)))
+    assert same(c, n_all.astype(np.float64))
+    assert same(u, np.where(np.isfinite(zmin_ng), zmin_ng, np.nan))
+    assert same(t, np.where(n_orig > 0, (zmax_up >= zmax).astype(np.float64), np.nan))
+    n_band = rng.integers(0, 8, s)
+    fill_w = np.minimum(n_band, rng.integers(0, 3, s))
+    fill_g = rng.integers(0, 2, s)
+    n_cover = np.minimum(n_band, rng.integers(0, 8, s)) + fill_w + fill_g
+    n_bg = rng.integers(0, 3, s)
+    nb_, nc_ = n_band - fill_w, n_cover - fill_w - fill_g
+    den = nb_ - (1.0 - 0.3) * (n_bg + fill_g)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ref = np.where(nb_ > 0, np.where(den > 0, nc_ / np.where(den > 0, den, 1.0), 0.0), np.nan)
+    assert same(K.completion_free_cover(n_band, fill_w, n_cover, fill_g, n_bg, 0.3), ref)
