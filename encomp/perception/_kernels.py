@@ -1386,14 +1386,13 @@ def _fast_atan2(y, x):
     if ax == 0.0 and ay == 0.0:
         return 0.0
     swap = ay > ax
-    t = ax / ay if swap else ay / ax
+    # selects, not branches (the octant is random to the branch predictor): the same values
+    t = (ax if swap else ay) / (ay if swap else ax)
     t2 = t * t
     a = t * (0.99997726 + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332
                                                                                         - 0.01172120 * t2)))))
-    if swap:
-        a = 0.5 * np.pi - a
-    if x < 0.0:
-        a = np.pi - a
+    a = 0.5 * np.pi - a if swap else a
+    a = np.pi - a if x < 0.0 else a
     return -a if y < 0.0 else a
 
 

@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -178,6 +179,12 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     return ScanResult(p, int(n_dropped), int(n_cropped), ground, clusters, cstats, is_cover, band_h, under, cover_label)
 
 
+@lru_cache(maxsize=8)
+def _plain_height_rule(cv):
+    # the config without CoverConfig.h_top_base_max_m (validating a new config per scan costs 0.1 ms)
+    return replace(cv, h_top_base_max_m=0.0)
+
+
 def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
     """Thin vertical columns of one face seen at a grazing angle, linked into cover
     (see ``CoverConfig.facade_link_m``)."""
@@ -186,7 +193,7 @@ def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
 
     # the whole cover test but the volume (the plain height rule: columns stand on the ground)
     ok_but_v = cover_mask(cstats.n_points, cstats.height_m, np.full(cstats.n_points.shape, np.inf),
-                          cstats.density_per_m3, cstats.base_height_m, replace(cv, h_top_base_max_m=0.0))
+                          cstats.density_per_m3, cstats.base_height_m, _plain_height_rule(cv))
     cand = np.flatnonzero(ok_but_v & ~cstats.is_cover)
     if len(cand) < cv.facade_min_columns:
         return cstats
