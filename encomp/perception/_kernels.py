@@ -619,6 +619,9 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
     n_out = 0
     has_oz = np.isfinite(oz)
     idd = exact_recip(d)
+    # n_orig counts what n_all counts when oz is known: added from n_all's increase after the
+    # loop (one random memory access per point less)
+    before = n_all.copy() if has_oz else n_all
     for k in range(points.shape[0]):
         x = points[k, 0]
         y = points[k, 1]
@@ -631,10 +634,8 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
             n_all[i, j] += 1
             if z > zmax[i, j]:
                 zmax[i, j] = z
-            if has_oz:
-                n_orig[i, j] += 1
-                if z > oz and z > zmax_up[i, j]:
-                    zmax_up[i, j] = z
+            if has_oz and z > oz and z > zmax_up[i, j]:
+                zmax_up[i, j] = z
             if is_ground[k]:
                 g_sum[i, j] += z
                 g_n[i, j] += 1
@@ -668,6 +669,10 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
                         zcov_min[bi, bj] = z
                 elif is_ground[k]:
                     n_band_ground[bi, bj] += 1
+    if has_oz:
+        for i in range(nx):
+            for j in range(ny):
+                n_orig[i, j] += n_all[i, j] - before[i, j]
     return n_out
 
 

@@ -360,3 +360,44 @@ def test_stamp_shelter_extra_layers_and_completion_free_cover(rng):
     with np.errstate(divide="ignore", invalid="ignore"):
         ref = np.where(nb_ > 0, np.where(den > 0, nc_ / np.where(den > 0, den, 1.0), 0.0), np.nan)
     assert same(K.completion_free_cover(n_band, fill_w, n_cover, fill_g, n_bg, 0.3), ref)
+
+
+@nb.njit
+def _fast_atan2_branching(y, x):
+    # _fast_atan2 before session 6 (branches)
+    ax = abs(x)
+    ay = abs(y)
+    if ax == 0.0 and ay == 0.0:
+        return 0.0
+    swap = ay > ax
+    t = ax / ay if swap else ay / ax
+    t2 = t * t
+    a = t * (0.99997726 + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332
+                                                                                        - 0.01172120 * t2)))))
+    if swap:
+        a = 0.5 * np.pi - a
+    if x < 0.0:
+        a = np.pi - a
+    return -a if y < 0.0 else a
+
+
+@nb.njit
+def _atan2_pair(x, y):
+    a = np.empty(x.shape[0])
+    b = np.empty(x.shape[0])
+    for k in range(x.shape[0]):
+        a[k] = K._fast_atan2(y[k], x[k])
+        b[k] = _fast_atan2_branching(y[k], x[k])
+    return a, b
+
+
+def test_fast_atan2_selects_equal_the_branches(rng):
+    x = rng.normal(0.0, 10.0, 200_000)
+    y = rng.normal(0.0, 10.0, 200_000)
+    x[:100] = 0.0
+    y[50:150] = 0.0
+    x[200:300] = y[200:300]
+    x[300:400] = -y[300:400]
+    x[400:450] = -0.0
+    a, b = _atan2_pair(x, y)
+    assert np.array_equal(a.view(np.int64), b.view(np.int64))
