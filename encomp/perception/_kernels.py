@@ -1979,42 +1979,46 @@ def labelled_mask(n, idx, ok, lab):
 
 @nb.njit(cache=True)
 def classify_split(surface, x0, y0, c, points, tol, below, window, min_h, max_h):
-    """:func:`classify_points` and the non-ground split in one pass: ``hag, is_ground``, the
+    """:func:`classify_points` and the non-ground split in one call: ``hag, is_ground``, the
     non-ground points and their heights, and (with ``window``) the indices among them with
     ``min_h ≤ hag ≤ max_h`` and those points."""
     nx, ny = surface.shape
     n = points.shape[0]
     hag = np.empty(n)
     isg = np.empty(n, dtype=np.bool_)
-    p_ng = np.empty((n, 3))
-    h_ng = np.empty(n)
-    nw = n if window else 0
-    inb = np.empty(nw, dtype=np.int64)
-    p_in = np.empty((nw, 3))
     ic = exact_recip(c)
-    q = 0
-    kk = 0
+    m = 0
     for k in range(n):
-        x = points[k, 0]
-        y = points[k, 1]
-        z = points[k, 2]
-        h = z - _bilinear1(surface, nx, ny, x0, y0, c, ic, x, y)
+        h = points[k, 2] - _bilinear1(surface, nx, ny, x0, y0, c, ic, points[k, 0], points[k, 1])
         hag[k] = h
         g = (h <= tol) & (h >= -below)
         isg[k] = g
-        # branch-free compaction: write at the next slot, advance when kept
-        p_ng[q, 0] = x
-        p_ng[q, 1] = y
-        p_ng[q, 2] = z
+        m += not g
+    p_ng = np.empty((m, 3))
+    h_ng = np.empty(m)
+    inb = np.empty(m if window else 0, dtype=np.int64)
+    q = 0
+    kk = 0
+    for k in range(n):
+        if isg[k]:
+            continue
+        h = hag[k]
+        p_ng[q, 0] = points[k, 0]
+        p_ng[q, 1] = points[k, 1]
+        p_ng[q, 2] = points[k, 2]
         h_ng[q] = h
         if window:
             inb[kk] = q
-            p_in[kk, 0] = x
-            p_in[kk, 1] = y
-            p_in[kk, 2] = z
-            kk += (not g) & (h >= min_h) & (h <= max_h)
-        q += not g
-    return hag, isg, p_ng[:q], h_ng[:q], inb[:kk], p_in[:kk]
+            kk += (h >= min_h) & (h <= max_h)
+        q += 1
+    inb = inb[:kk]
+    p_in = np.empty((kk, 3))
+    for t in range(kk):
+        q = inb[t]
+        p_in[t, 0] = p_ng[q, 0]
+        p_in[t, 1] = p_ng[q, 1]
+        p_in[t, 2] = p_ng[q, 2]
+    return hag, isg, p_ng, h_ng, inb, p_in
 
 
 @nb.njit(cache=True)
