@@ -619,9 +619,13 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
     n_out = 0
     has_oz = np.isfinite(oz)
     idd = exact_recip(d)
-    # n_orig counts what n_all counts when oz is known: added from n_all's increase after the
-    # loop (one random memory access per point less)
-    before = n_all.copy() if has_oz else n_all
+    # Fewer random memory accesses per point (the cells of a cloud in random order miss the
+    # cache): a plain ground point (inside, in the band, not cover, not skipped) adds one to
+    # n_all, n_band, n_band_ground and g_n of its cell, so the first three are added from
+    # g_n's increase after the pass; n_orig counts what n_all counts when oz is known. The
+    # sums (g_sum) still run in cloud order per cell: the results are those of a plain pass.
+    all_before = n_all.copy() if has_oz else n_all
+    gn_before = g_n.copy()
     for k in range(points.shape[0]):
         x = points[k, 0]
         y = points[k, 1]
@@ -630,31 +634,40 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
         j = int(np.floor(_div(y - y0, d, idd) + snap))
         inside = i >= 0 and i < nx and j >= 0 and j < ny
         h = hag[k]
+        isg = is_ground[k]
+        band = band_h[k] <= band_m and not skip_band[k]
+        cov = is_cover[k]
         if inside:
-            n_all[i, j] += 1
             if z > zmax[i, j]:
                 zmax[i, j] = z
             if has_oz and z > oz and z > zmax_up[i, j]:
                 zmax_up[i, j] = z
-            if is_ground[k]:
+            if isg:
                 g_sum[i, j] += z
                 g_n[i, j] += 1
                 if z < g_min[i, j]:
                     g_min[i, j] = z
-            elif h > 0.0:
-                if z < zmin_ng[i, j]:
-                    zmin_ng[i, j] = z
-                if h <= obst_hi_m:
-                    if h > obst_max[i, j]:
-                        obst_max[i, j] = h
-                    if h > step_m and z < zobs_min[i, j]:
-                        zobs_min[i, j] = z
+                if band and not cov:
+                    continue
+                # not a plain ground point: take back what the pass after adds for it
+                n_band[i, j] -= 1
+                n_band_ground[i, j] -= 1
+            else:
+                n_all[i, j] += 1
+                if h > 0.0:
+                    if z < zmin_ng[i, j]:
+                        zmin_ng[i, j] = z
+                    if h <= obst_hi_m:
+                        if h > obst_max[i, j]:
+                            obst_max[i, j] = h
+                        if h > step_m and z < zobs_min[i, j]:
+                            zobs_min[i, j] = z
         else:
             n_out += 1
-        if band_h[k] <= band_m and not skip_band[k]:
+        if band:
             bi = i
             bj = j
-            if is_cover[k] and push > 0.0:
+            if cov and push > 0.0:
                 dx = x - ox
                 dy = y - oy
                 r = np.sqrt(dx * dx + dy * dy)
@@ -663,16 +676,20 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
                     bj = int(np.floor(_div(y + push * dy / r - y0, d, idd) + snap))
             if bi >= 0 and bi < nx and bj >= 0 and bj < ny:
                 n_band[bi, bj] += 1
-                if is_cover[k]:
+                if cov:
                     n_cover[bi, bj] += 1
-                    if not is_ground[k] and z < zcov_min[bi, bj]:
+                    if not isg and z < zcov_min[bi, bj]:
                         zcov_min[bi, bj] = z
-                elif is_ground[k]:
+                elif isg:
                     n_band_ground[bi, bj] += 1
-    if has_oz:
-        for i in range(nx):
-            for j in range(ny):
-                n_orig[i, j] += n_all[i, j] - before[i, j]
+    for i in range(nx):
+        for j in range(ny):
+            dg = g_n[i, j] - gn_before[i, j]
+            n_all[i, j] += dg
+            n_band[i, j] += dg
+            n_band_ground[i, j] += dg
+            if has_oz:
+                n_orig[i, j] += n_all[i, j] - all_before[i, j]
     return n_out
 
 

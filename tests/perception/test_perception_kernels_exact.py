@@ -401,3 +401,97 @@ def test_fast_atan2_selects_equal_the_branches(rng):
     x[400:450] = -0.0
     a, b = _atan2_pair(x, y)
     assert np.array_equal(a.view(np.int64), b.view(np.int64))
+
+
+@nb.njit
+def _accumulate_ref(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
+                    obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground,
+                    zmin_ng, oz, zmax_up, n_orig, g_min, step_m, zobs_min, zcov_min):
+    # accumulate_scan before session 6: every statistic updated per point
+    n_out = 0
+    has_oz = np.isfinite(oz)
+    for k in range(points.shape[0]):
+        x = points[k, 0]
+        y = points[k, 1]
+        z = points[k, 2]
+        i = int(np.floor((x - x0) / d + snap))
+        j = int(np.floor((y - y0) / d + snap))
+        inside = i >= 0 and i < nx and j >= 0 and j < ny
+        h = hag[k]
+        if inside:
+            n_all[i, j] += 1
+            if z > zmax[i, j]:
+                zmax[i, j] = z
+            if has_oz:
+                n_orig[i, j] += 1
+                if z > oz and z > zmax_up[i, j]:
+                    zmax_up[i, j] = z
+            if is_ground[k]:
+                g_sum[i, j] += z
+                g_n[i, j] += 1
+                if z < g_min[i, j]:
+                    g_min[i, j] = z
+            elif h > 0.0:
+                if z < zmin_ng[i, j]:
+                    zmin_ng[i, j] = z
+                if h <= obst_hi_m:
+                    if h > obst_max[i, j]:
+                        obst_max[i, j] = h
+                    if h > step_m and z < zobs_min[i, j]:
+                        zobs_min[i, j] = z
+        else:
+            n_out += 1
+        if band_h[k] <= band_m and not skip_band[k]:
+            bi = i
+            bj = j
+            if is_cover[k] and push > 0.0:
+                dx = x - ox
+                dy = y - oy
+                r = np.sqrt(dx * dx + dy * dy)
+                if r > 1e-9:
+                    bi = int(np.floor((x + push * dx / r - x0) / d + snap))
+                    bj = int(np.floor((y + push * dy / r - y0) / d + snap))
+            if bi >= 0 and bi < nx and bj >= 0 and bj < ny:
+                n_band[bi, bj] += 1
+                if is_cover[k]:
+                    n_cover[bi, bj] += 1
+                    if not is_ground[k] and z < zcov_min[bi, bj]:
+                        zcov_min[bi, bj] = z
+                elif is_ground[k]:
+                    n_band_ground[bi, bj] += 1
+    return n_out
+
+
+@pytest.mark.parametrize("d,oz,push", [(0.5, 0.8, 0.15), (0.3, np.nan, 0.15), (0.5, 0.8, 0.0)])
+def test_accumulate_scan_equals_the_plain_pass(rng, d, oz, push):
+    n = 20000
+    p = cloud(rng, n, span=22.0)  # some points off the 40 x 40 grid
+    isg = rng.random(n) < 0.6
+    cover = ~isg & (rng.random(n) < 0.5)
+    cover |= isg & (rng.random(n) < 0.05)  # ground seen under cover counts as cover
+    hag = np.where(isg, rng.normal(0.0, 0.1, n), rng.uniform(-0.5, 4.0, n))
+    band_h = np.where(rng.random(n) < 0.1, 3.0, hag)
+    skip = cover & (rng.random(n) < 0.1)
+    skip |= isg & (rng.random(n) < 0.02)
+    g = (-10.0, -10.0, d, 40, 40, 1e-9, 1.0, -2.0, push, 2.0, 0.8)
+
+    def stats():
+        s = (40, 40)
+        r = np.random.default_rng(3)
+        # a fused map with earlier scans in it
+        return [r.integers(0, 3, s), r.integers(0, 3, s), r.integers(0, 2, s), r.normal(0, 1, s), r.normal(0, 1, s),
+                r.integers(0, 3, s), np.full(s, -np.inf), r.integers(0, 2, s), np.full(s, np.inf),
+                np.full(s, -np.inf), r.integers(0, 3, s), np.full(s, np.inf), np.full(s, np.inf), np.full(s, np.inf)]
+
+    def run(f):
+        a = stats()
+        n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, n_bg, zmin_ng, zmax_up, n_orig, g_min, zobs, zcov = a
+        out = f(p, hag, band_h, isg, cover, *g, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip, n_bg,
+                zmin_ng, oz, zmax_up, n_orig, g_min, 0.2, zobs, zcov)
+        return out, a
+
+    o1, a1 = run(K.accumulate_scan)
+    o2, a2 = run(_accumulate_ref)
+    assert o1 == o2 and o1 > 0
+    for x, y in zip(a1, a2):
+        assert same(x, y)
