@@ -2011,23 +2011,26 @@ def classify_split(surface, x0, y0, c, points, tol, below, window, min_h, max_h)
         g = (h <= tol) & (h >= -below)
         isg[k] = g
         m += not g
-    p_ng = np.empty((m, 3))
-    h_ng = np.empty(m)
-    inb = np.empty(m if window else 0, dtype=np.int64)
+    # branch-free compaction (ground and non-ground come in random order): every point is
+    # written at the next slot, which advances for the non-ground ones (one spare slot)
+    p_buf = np.empty((m + 1, 3))
+    h_buf = np.empty(m + 1)
+    inb = np.empty(m + 1 if window else 1, dtype=np.int64)
     q = 0
     kk = 0
     for k in range(n):
-        if isg[k]:
-            continue
         h = hag[k]
-        p_ng[q, 0] = points[k, 0]
-        p_ng[q, 1] = points[k, 1]
-        p_ng[q, 2] = points[k, 2]
-        h_ng[q] = h
+        p_buf[q, 0] = points[k, 0]
+        p_buf[q, 1] = points[k, 1]
+        p_buf[q, 2] = points[k, 2]
+        h_buf[q] = h
+        ng = not isg[k]
         if window:
             inb[kk] = q
-            kk += (h >= min_h) & (h <= max_h)
-        q += 1
+            kk += ng & (h >= min_h) & (h <= max_h)
+        q += ng
+    p_ng = p_buf[:m]
+    h_ng = h_buf[:m]
     inb = inb[:kk]
     p_in = np.empty((kk, 3))
     for t in range(kk):
