@@ -746,12 +746,13 @@ def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_
     ``(N, 3)`` (its z is used).
     """
     n = is_ground.shape[0]
-    is_cover = np.zeros(n, dtype=np.bool_)
-    cover_label = np.full(n, -1, dtype=np.int32)
-    band_h = hag.copy()
     nng = labels_ng.shape[0]
     if nng == 0 or cluster_cover.shape[0] == 0:
-        return is_cover, band_h, cover_label
+        return np.zeros(n, dtype=np.bool_), hag.copy(), np.full(n, -1, dtype=np.int32)
+    # every entry is written below
+    is_cover = np.empty(n, dtype=np.bool_)
+    cover_label = np.empty(n, dtype=np.int32)
+    band_h = np.empty(n)
     last = nng - 1
     q = 0
     for k in range(n):
@@ -765,7 +766,7 @@ def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_
         is_cover[k] = cv
         cover_label[k] = l if cv else -1
         bh = (points[k, 2] - cluster_zmin[lc]) + max(cluster_base[lc], 0.0)
-        band_h[k] = bh if cv else band_h[k]
+        band_h[k] = bh if cv else hag[k]
     return is_cover, band_h, cover_label
 
 
