@@ -1040,9 +1040,13 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
     n = points.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    # the cover points of the band, in cloud order, and their xy bounds
+    # the cover points of the band and the ground points within range, in cloud order, and
+    # the cover points' xy bounds
+    mr2 = max_range * max_range
     cidx = np.empty(n, dtype=np.int64)
+    gidx = np.empty(n, dtype=np.int64)
     m = 0
+    ng = 0
     xlo = np.inf
     ylo = np.inf
     xhi = -np.inf
@@ -1052,6 +1056,10 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
         f = is_cover[k] & (band_h[k] <= band_m)
         cidx[m] = k
         m += f
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        gidx[ng] = k
+        ng += is_ground[k] & (dx * dx + dy * dy <= mr2)
         if f:
             xlo = min(xlo, points[k, 0])
             xhi = max(xhi, points[k, 0])
@@ -1098,15 +1106,6 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
         idx[fill[b]] = cidx[q]
         cr[fill[b]] = crng[q]
         fill[b] += 1
-    mr2 = max_range * max_range
-    # ground points within range: branch-free compaction first
-    gidx = cidx  # reused: the cover indices are in idx now
-    ng = 0
-    for k in range(n):
-        dx = points[k, 0] - ox
-        dy = points[k, 1] - oy
-        gidx[ng] = k
-        ng += is_ground[k] & (dx * dx + dy * dy <= mr2)
     for g in range(ng):
         k = gidx[g]
         dx = points[k, 0] - ox
