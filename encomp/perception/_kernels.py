@@ -353,7 +353,17 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
             g = g if gn > 0 else np.nan
             ground[i, j] = g
             trav[i, j] = 1.0 if not np.isnan(g) else np.nan
-    blocked = np.zeros((nx, ny), dtype=np.bool_)
+    _block_inflate(ground, obst_max, cover, block_cover, step_max, cover_block, d, k, tan_slope, inflate, trav)
+    return height, cover, ground, trav
+
+
+@nb.njit(cache=True)
+def _block_inflate(ground, obst_max, cover, block_cover, step_max, cover_block, d, k, tan_slope, inflate, trav):
+    """The blocked cells of :func:`base_layers` (body-height obstacle, cover at least
+    ``cover_block``, ground slope over ``k`` cells steeper than ``tan_slope``) stamped into
+    ``trav`` as 0 with the ``inflate`` disk (in place)."""
+    nx, ny = ground.shape
+    blocked = np.empty((nx, ny), dtype=np.bool_)
     own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
     c2 = 2 * k * d
     c1 = k * d
@@ -396,7 +406,49 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
                             continue
                         if inflate[a + r, b + r]:
                             trav[ii, jj] = 0.0
-    return height, cover, ground, trav
+
+
+@nb.njit(cache=True)
+def map_layers(gz, zobs_min, obst_max, top_m, n_all, n_band, n_cover, zmax, n_band_ground, ground_weight, d, k,
+               step_max, tan_slope, inflate, cover_block, block_cover, zmin_ng, n_orig, zmax_up):
+    """:func:`fused_obstacles`, :func:`base_layers` (ground: the fused ground ``gz``, NaN
+    unknown) and :func:`extra_layers` in one pass over the cells: returns ``height, cover,
+    ground, trav, obstacle, count, underside, top_unseen`` (the same values)."""
+    nx, ny = n_all.shape
+    height = np.empty((nx, ny))
+    cover = np.empty((nx, ny))
+    ground = np.empty((nx, ny))
+    trav = np.empty((nx, ny))
+    obst = np.empty((nx, ny))
+    obstacle = np.empty((nx, ny))
+    count = np.empty((nx, ny))
+    underside = np.empty((nx, ny))
+    top_unseen = np.empty((nx, ny))
+    gw1 = 1.0 - ground_weight
+    for i in range(nx):
+        for j in range(ny):
+            g = gz[i, j]
+            known = not np.isnan(g)
+            o = obst_max[i, j]
+            zo = zobs_min[i, j]
+            # an obstacle whose lowest return lies above the body over the fused ground: dropped
+            o = -np.inf if (known and zo < np.inf and zo - g > top_m) else o
+            obst[i, j] = o
+            na = n_all[i, j]
+            height[i, j] = zmax[i, j] if na > 0 else np.nan
+            nb_ = n_band[i, j]
+            den = nb_ - gw1 * n_band_ground[i, j]
+            c = n_cover[i, j] / (den if den > 0 else 1.0)
+            cover[i, j] = (c if den > 0 else 0.0) if nb_ > 0 else np.nan
+            ground[i, j] = g
+            trav[i, j] = 1.0 if known else np.nan
+            obstacle[i, j] = o if np.isfinite(o) else (0.0 if na > 0 else np.nan)
+            count[i, j] = na
+            u = zmin_ng[i, j]
+            underside[i, j] = u if np.isfinite(u) else np.nan
+            top_unseen[i, j] = (1.0 if zmax_up[i, j] >= zmax[i, j] else 0.0) if n_orig[i, j] > 0 else np.nan
+    _block_inflate(ground, obst, cover, block_cover, step_max, cover_block, d, k, tan_slope, inflate, trav)
+    return height, cover, ground, trav, obstacle, count, underside, top_unseen
 
 
 @nb.njit(cache=True)

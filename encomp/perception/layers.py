@@ -15,8 +15,8 @@ from functools import lru_cache
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.perception._kernels import (base_layers, completion_free_cover, extra_layers, fused_ground_z,
-                                        fused_obstacles, high_cover_cells, stamp_shelter)
+from encomp.perception._kernels import (base_layers, completion_free_cover, fused_ground_z, high_cover_cells,
+                                        map_layers, stamp_shelter)
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
 
 __all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk"]
@@ -229,7 +229,6 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     # an obstacle measured against a scan's wrong (canopy) ground: its lowest return
     # lies above the body over the fused ground
     top = t.robot_height_m + t.clearance_m if t.obstacle_fused_ground else np.inf
-    obst, g0, known = fused_obstacles(gz, stats.zobs_min, stats.obst_max, float(top))
     n_cover = stats.n_cover
     cb = config.cover.cell_base_max_m
     if math.isfinite(cb):
@@ -244,14 +243,14 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
         # cells block by the cover of their returns only, completed disc weights left out
         block_cover = completion_free_cover(stats.n_band, stats.fill_w, n_cover, stats.fill_g, stats.n_band_ground,
                                             gw)
-    height, cover, ground, trav = base_layers(
-        stats.n_all, stats.n_band, n_cover, stats.zmax, g0, known, obst, d,
-        max(1, int(round(t.robot_radius_m / d))), t.step_max_m, math.tan(math.radians(t.max_slope_deg)),
-        _inflation(t.robot_radius_m, d), stats.n_band_ground, gw,
-        float(config.shelter_cover_min) if t.cover_blocks else 2.0, block_cover)
+    # fused_obstacles, base_layers and extra_layers in one pass over the cells
+    height, cover, ground, trav, obstacle, count, underside, top_unseen = map_layers(
+        gz, stats.zobs_min, stats.obst_max, float(top), stats.n_all, stats.n_band, n_cover, stats.zmax,
+        stats.n_band_ground, gw, d, max(1, int(round(t.robot_radius_m / d))), t.step_max_m,
+        math.tan(math.radians(t.max_slope_deg)), _inflation(t.robot_radius_m, d),
+        float(config.shelter_cover_min) if t.cover_blocks else 2.0, block_cover, stats.zmin_ng, stats.n_orig,
+        stats.zmax_up)
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
-    obstacle, count, underside, top_unseen = extra_layers(obst, stats.n_all, stats.zmin_ng, stats.n_orig,
-                                                          stats.zmax_up, stats.zmax)
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
               "obstacle": obstacle, "count": count, "underside": underside, "top_unseen": top_unseen}
     if goal_xy_m is not None:

@@ -495,3 +495,30 @@ def test_accumulate_scan_equals_the_plain_pass(rng, d, oz, push):
     assert o1 == o2 and o1 > 0
     for x, y in zip(a1, a2):
         assert same(x, y)
+
+
+@pytest.mark.parametrize("own,top", [(False, 0.8), (True, 0.8), (False, np.inf)])
+def test_map_layers_equal_fused_obstacles_base_and_extra_layers(rng, own, top):
+    s = (45, 35)
+    gz = np.where(rng.random(s) < 0.7, np.cumsum(rng.normal(0.0, 0.2, s), axis=1), np.nan)
+    zobs = np.where(rng.random(s) < 0.2, gz + rng.uniform(0.0, 2.0, s), np.inf)
+    zobs[np.isnan(zobs)] = 1.0
+    obst_max = np.where(rng.random(s) < 0.2, rng.uniform(0.0, 0.8, s), -np.inf)
+    n_all = rng.integers(0, 4, s)
+    n_band = rng.integers(0, 6, s)
+    n_cover = np.minimum(n_band, rng.integers(0, 4, s))
+    n_bg = np.minimum(n_band - n_cover, rng.integers(0, 3, s))
+    zmax = rng.normal(0.0, 2.0, s)
+    zmin_ng = np.where(rng.random(s) < 0.3, rng.normal(0.0, 1.0, s), np.inf)
+    n_orig = rng.integers(0, 2, s)
+    zmax_up = np.where(rng.random(s) < 0.5, rng.normal(0.0, 1.0, s), -np.inf)
+    bc = np.where(rng.random(s) < 0.5, rng.random(s), np.nan) if own else np.zeros((0, 0))
+    infl = np.ones((3, 3), bool)
+    got = K.map_layers(gz, zobs, obst_max, top, n_all, n_band, n_cover, zmax, n_bg, 0.3, 0.5, 1, 0.2, 0.45, infl,
+                       0.5, bc, zmin_ng, n_orig, zmax_up)
+    obst, g0, known = K.fused_obstacles(gz, zobs, obst_max, top)
+    ref = K.base_layers(n_all, n_band, n_cover, zmax, g0, known, obst, 0.5, 1, 0.2, 0.45, infl, n_bg, 0.3, 0.5, bc)
+    ref = ref + K.extra_layers(obst, n_all, zmin_ng, n_orig, zmax_up, zmax)
+    assert len(got) == len(ref) == 8
+    for a, b in zip(got, ref):
+        assert same(a, b)
