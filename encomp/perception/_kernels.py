@@ -411,9 +411,10 @@ def _block_inflate(ground, obst_max, cover, block_cover, step_max, cover_block, 
 @nb.njit(cache=True)
 def map_layers(gz, zobs_min, obst_max, top_m, n_all, n_band, n_cover, zmax, n_band_ground, ground_weight, d, k,
                step_max, tan_slope, inflate, cover_block, block_cover, zmin_ng, n_orig, zmax_up):
-    """:func:`fused_obstacles`, :func:`base_layers` (ground: the fused ground ``gz``, NaN
-    unknown) and :func:`extra_layers` in one pass over the cells: returns ``height, cover,
-    ground, trav, obstacle, count, underside, top_unseen`` (the same values)."""
+    """:func:`fused_obstacles` and :func:`base_layers` (ground: the fused ground ``gz``, NaN
+    unknown) and the ``obstacle``, ``count``, ``underside`` and ``top_unseen`` layers of
+    :func:`encomp.perception.layers.build_layers` in one pass over the cells: returns ``height,
+    cover, ground, trav, obstacle, count, underside, top_unseen``."""
     nx, ny = n_all.shape
     height = np.empty((nx, ny))
     cover = np.empty((nx, ny))
@@ -1864,34 +1865,6 @@ def classify_points(surface, x0, y0, c, points, tol, below):
         hag[k] = h
         isg[k] = h <= tol and h >= -below
     return hag, isg
-
-
-@nb.njit(cache=True)
-def extra_layers(obst, n_all, zmin_ng, n_orig, zmax_up, zmax):
-    """The ``obstacle``, ``count``, ``underside`` and ``top_unseen`` layers of
-    :func:`encomp.perception.layers.build_layers` in one pass."""
-    nx, ny = n_all.shape
-    obstacle = np.empty((nx, ny))
-    count = np.empty((nx, ny))
-    underside = np.empty((nx, ny))
-    top_unseen = np.empty((nx, ny))
-    for i in range(nx):
-        for j in range(ny):
-            o = obst[i, j]
-            if np.isfinite(o):
-                obstacle[i, j] = o
-            elif n_all[i, j] > 0:
-                obstacle[i, j] = 0.0
-            else:
-                obstacle[i, j] = np.nan
-            count[i, j] = n_all[i, j]
-            u = zmin_ng[i, j]
-            underside[i, j] = u if np.isfinite(u) else np.nan
-            if n_orig[i, j] > 0:
-                top_unseen[i, j] = 1.0 if zmax_up[i, j] >= zmax[i, j] else 0.0
-            else:
-                top_unseen[i, j] = np.nan
-    return obstacle, count, underside, top_unseen
 
 
 @nb.njit(cache=True)

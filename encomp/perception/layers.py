@@ -243,7 +243,7 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
         # cells block by the cover of their returns only, completed disc weights left out
         block_cover = completion_free_cover(stats.n_band, stats.fill_w, n_cover, stats.fill_g, stats.n_band_ground,
                                             gw)
-    # fused_obstacles, base_layers and extra_layers in one pass over the cells
+    # the fused obstacles, the base layers and the other per-cell layers in one pass
     height, cover, ground, trav, obstacle, count, underside, top_unseen = map_layers(
         gz, stats.zobs_min, stats.obst_max, float(top), stats.n_all, stats.n_band, n_cover, stats.zmax,
         stats.n_band_ground, gw, d, max(1, int(round(t.robot_radius_m / d))), t.step_max_m,

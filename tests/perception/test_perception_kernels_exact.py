@@ -325,7 +325,7 @@ def test_base_layers_equal_the_branching_version(rng, d, k, own):
         assert same(a, b)
 
 
-def test_stamp_shelter_extra_layers_and_completion_free_cover(rng):
+def test_stamp_shelter_and_completion_free_cover(rng):
     s = (60, 50)
     cover = np.where(rng.random(s) < 0.5, rng.random(s), np.nan)
     n_all = rng.integers(0, 3, s)
@@ -340,16 +340,6 @@ def test_stamp_shelter_extra_layers_and_completion_free_cover(rng):
                     ref[ii, jj] = max(ref[ii, jj], cover[i, j] * (1.0 - dist / 4.0))
     ref[(n_all == 0) & (ref <= 0)] = np.nan
     assert same(out, ref)
-    obst = np.where(rng.random(s) < 0.3, rng.normal(0.0, 1.0, s), -np.inf)
-    zmin_ng = np.where(rng.random(s) < 0.3, rng.normal(0.0, 1.0, s), np.inf)
-    n_orig = rng.integers(0, 2, s)
-    zmax_up = np.where(rng.random(s) < 0.5, rng.normal(0.0, 1.0, s), -np.inf)
-    zmax = rng.normal(0.0, 1.0, s)
-    o, c, u, t = K.extra_layers(obst, n_all, zmin_ng, n_orig, zmax_up, zmax)
-    assert same(o, np.where(np.isfinite(obst), obst, np.where(n_all > 0, 0.0, np.nan)))
-    assert same(c, n_all.astype(np.float64))
-    assert same(u, np.where(np.isfinite(zmin_ng), zmin_ng, np.nan))
-    assert same(t, np.where(n_orig > 0, (zmax_up >= zmax).astype(np.float64), np.nan))
     n_band = rng.integers(0, 8, s)
     fill_w = np.minimum(n_band, rng.integers(0, 3, s))
     fill_g = rng.integers(0, 2, s)
@@ -498,7 +488,7 @@ def test_accumulate_scan_equals_the_plain_pass(rng, d, oz, push):
 
 
 @pytest.mark.parametrize("own,top", [(False, 0.8), (True, 0.8), (False, np.inf)])
-def test_map_layers_equal_fused_obstacles_base_and_extra_layers(rng, own, top):
+def test_map_layers_equal_fused_obstacles_base_layers_and_the_numpy_layers(rng, own, top):
     s = (45, 35)
     gz = np.where(rng.random(s) < 0.7, np.cumsum(rng.normal(0.0, 0.2, s), axis=1), np.nan)
     zobs = np.where(rng.random(s) < 0.2, gz + rng.uniform(0.0, 2.0, s), np.inf)
@@ -518,7 +508,10 @@ def test_map_layers_equal_fused_obstacles_base_and_extra_layers(rng, own, top):
                        0.5, bc, zmin_ng, n_orig, zmax_up)
     obst, g0, known = K.fused_obstacles(gz, zobs, obst_max, top)
     ref = K.base_layers(n_all, n_band, n_cover, zmax, g0, known, obst, 0.5, 1, 0.2, 0.45, infl, n_bg, 0.3, 0.5, bc)
-    ref = ref + K.extra_layers(obst, n_all, zmin_ng, n_orig, zmax_up, zmax)
+    # build_layers' numpy expressions before session 6
+    ref = ref + (np.where(np.isfinite(obst), obst, np.where(n_all > 0, 0.0, np.nan)), n_all.astype(np.float64),
+                 np.where(np.isfinite(zmin_ng), zmin_ng, np.nan),
+                 np.where(n_orig > 0, (zmax_up >= zmax).astype(np.float64), np.nan))
     assert len(got) == len(ref) == 8
     for a, b in zip(got, ref):
         assert same(a, b)
