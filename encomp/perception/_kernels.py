@@ -1127,6 +1127,7 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
     gnx = int(xhi - gx0) + pad + 1
     gny = int(yhi - gy0) + pad + 1
     occ = np.zeros((gnx, gny), dtype=np.bool_)
+    seed = np.zeros((gnx, gny), dtype=np.bool_)  # cells already dilated (cover points come in clumps)
     ccol = np.empty(m, dtype=np.int64)
     crng = np.empty(m)
     cnt = np.zeros(nb_ + 1, dtype=np.int64)
@@ -1136,9 +1137,11 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
         k = cidx[q]
         i = int(points[k, 0] - gx0)
         j = int(points[k, 1] - gy0)
-        for a in range(i - pad + 1, i + pad):
-            for b in range(j - pad + 1, j + pad):
-                occ[a, b] = True
+        if not seed[i, j]:
+            seed[i, j] = True
+            for a in range(i - pad + 1, i + pad):
+                for b in range(j - pad + 1, j + pad):
+                    occ[a, b] = True
         dx = points[k, 0] - ox
         dy = points[k, 1] - oy
         b = _column_d(dx, dy, az_step, nb_)
