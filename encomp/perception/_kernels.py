@@ -1950,24 +1950,26 @@ def slope_rise(surface, c, max_tan):
     nx, ny = surface.shape
     out = np.empty((nx, ny))
     c2 = 2.0 * c
+    ic = exact_recip(c)
+    ic2 = exact_recip(c2)
     for i in range(nx):
         for j in range(ny):
             if nx > 1:
                 if i == 0:
-                    gx = (surface[1, j] - surface[0, j]) / c
+                    gx = _div(surface[1, j] - surface[0, j], c, ic)
                 elif i == nx - 1:
-                    gx = (surface[nx - 1, j] - surface[nx - 2, j]) / c
+                    gx = _div(surface[nx - 1, j] - surface[nx - 2, j], c, ic)
                 else:
-                    gx = (surface[i + 1, j] - surface[i - 1, j]) / c2
+                    gx = _div(surface[i + 1, j] - surface[i - 1, j], c2, ic2)
             else:
                 gx = 0.0
             if ny > 1:
                 if j == 0:
-                    gy = (surface[i, 1] - surface[i, 0]) / c
+                    gy = _div(surface[i, 1] - surface[i, 0], c, ic)
                 elif j == ny - 1:
-                    gy = (surface[i, ny - 1] - surface[i, ny - 2]) / c
+                    gy = _div(surface[i, ny - 1] - surface[i, ny - 2], c, ic)
                 else:
-                    gy = (surface[i, j + 1] - surface[i, j - 1]) / c2
+                    gy = _div(surface[i, j + 1] - surface[i, j - 1], c2, ic2)
             else:
                 gy = 0.0
             h = np.hypot(gx, gy)
