@@ -100,6 +100,8 @@ def _segment(points, config, prior, origin_m, bounds_xy, split):
         x0, y0, nx, ny, zmin, zmax = ground_bins(points, float(c))
     else:
         x0, y0, nx, ny, zmin, zmax = ground_bins_in(points, float(c), *(float(b) for b in bounds_xy))
+    if isinstance(c, int):
+        x0, y0 = int(x0), int(y0)  # floor(min / c)·c of an int cell size is an int (the origin's type)
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
     observed, flat = flat_cells(zmin, zmax, float(config.max_cell_spread_m))
