@@ -829,14 +829,18 @@ def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
     centres of an ``nx × ny`` grid of ``c`` cells from ``(x0, y0)``; NaN unknown."""
     out = np.full((nx, ny), np.nan)
     ipd = exact_recip(pd)
+    # the fused-map column of each column of the grid, once
+    pjs = np.empty(ny, dtype=np.int64)
+    for j in range(ny):
+        y = y0 + (j + 0.5) * c
+        pjs[j] = int(np.floor(_div(y - py0, pd, ipd) + snap))
     for i in range(nx):
         x = x0 + (i + 0.5) * c
         pi = int(np.floor(_div(x - px0, pd, ipd) + snap))
         if pi < 0 or pi >= pnx:
             continue
         for j in range(ny):
-            y = y0 + (j + 0.5) * c
-            pj = int(np.floor(_div(y - py0, pd, ipd) + snap))
+            pj = pjs[j]
             if pj < 0 or pj >= pny:
                 continue
             if g_n[pi, pj] > 0:

@@ -515,3 +515,19 @@ def test_map_layers_equal_fused_obstacles_base_layers_and_the_numpy_layers(rng, 
     assert len(got) == len(ref) == 8
     for a, b in zip(got, ref):
         assert same(a, b)
+
+
+def test_sample_prior_equals_the_per_cell_lookup(rng):
+    g_n = rng.integers(0, 3, (30, 25))
+    g_sum = rng.normal(0.0, 1.0, g_n.shape) * g_n
+    for c, pd in ((1.0, 0.5), (0.7, 0.3)):
+        x0, y0 = -3.3, 1.9
+        out = K.sample_prior(x0, y0, c, 14, 11, -4.0, 0.5, pd, 30, 25, 1e-9, g_sum, g_n)
+        ref = np.full((14, 11), np.nan)
+        for i in range(14):
+            for j in range(11):
+                pi = int(np.floor((x0 + (i + 0.5) * c - -4.0) / pd + 1e-9))
+                pj = int(np.floor((y0 + (j + 0.5) * c - 0.5) / pd + 1e-9))
+                if 0 <= pi < 30 and 0 <= pj < 25 and g_n[pi, pj] > 0:
+                    ref[i, j] = g_sum[pi, pj] / g_n[pi, pj]
+        assert same(out, ref) and np.isfinite(out).any()
