@@ -1,8 +1,24 @@
 """numba kernels of the perception stage (per-point binning, voxel union-find)."""
 from __future__ import annotations
 
+import math
+
 import numba as nb
 import numpy as np
+
+
+@nb.njit(cache=True)
+def exact_recip(c):
+    """``1/c`` when ``c`` is a power of two (then ``v * (1/c)`` equals ``v / c`` bit for bit: both
+    are the correctly rounded ``v·2⁻ᵏ``), else 0 (divide)."""
+    m, e = math.frexp(c)
+    return 1.0 / c if m == 0.5 and e > -500 and e < 500 else 0.0
+
+
+@nb.njit(cache=True, inline="always")
+def _div(v, c, ic):
+    # v / c, by the exact reciprocal ic when there is one (a multiplication is several times cheaper)
+    return v * ic if ic != 0.0 else v / c
 
 
 @nb.njit(cache=True)
@@ -319,53 +335,63 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
     cover layer.
     """
     nx, ny = n_all.shape
-    height = np.full((nx, ny), np.nan)
-    cover = np.full((nx, ny), np.nan)
-    ground = np.full((nx, ny), np.nan)
+    height = np.empty((nx, ny))
+    cover = np.empty((nx, ny))
+    ground = np.empty((nx, ny))
+    trav = np.empty((nx, ny))
+    gw1 = 1.0 - ground_weight
     for i in range(nx):
         for j in range(ny):
-            if n_all[i, j] > 0:
-                height[i, j] = zmax[i, j]
-            if n_band[i, j] > 0:
-                den = n_band[i, j] - (1.0 - ground_weight) * n_band_ground[i, j]
-                cover[i, j] = n_cover[i, j] / den if den > 0 else 0.0
-            if g_n[i, j] > 0:
-                ground[i, j] = g_sum[i, j] / g_n[i, j]
-    blocked = np.zeros((nx, ny), dtype=np.bool_)
+            # selects, not branches (guarded divisions: the same values as the branches)
+            height[i, j] = zmax[i, j] if n_all[i, j] > 0 else np.nan
+            nb_ = n_band[i, j]
+            den = nb_ - gw1 * n_band_ground[i, j]
+            c = n_cover[i, j] / (den if den > 0 else 1.0)
+            cover[i, j] = (c if den > 0 else 0.0) if nb_ > 0 else np.nan
+            gn = g_n[i, j]
+            g = g_sum[i, j] / (gn if gn > 0 else 1)
+            g = g if gn > 0 else np.nan
+            ground[i, j] = g
+            trav[i, j] = 1.0 if not np.isnan(g) else np.nan
+    _block_inflate(ground, obst_max, cover, block_cover, step_max, cover_block, d, k, tan_slope, inflate, trav)
+    return height, cover, ground, trav
+
+
+@nb.njit(cache=True)
+def _block_inflate(ground, obst_max, cover, block_cover, step_max, cover_block, d, k, tan_slope, inflate, trav):
+    """The blocked cells of :func:`base_layers` (body-height obstacle, cover at least
+    ``cover_block``, ground slope over ``k`` cells steeper than ``tan_slope``) stamped into
+    ``trav`` as 0 with the ``inflate`` disk (in place)."""
+    nx, ny = ground.shape
+    blocked = np.empty((nx, ny), dtype=np.bool_)
     own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
+    c2 = 2 * k * d
+    c1 = k * d
+    ic2 = exact_recip(c2)
+    ic1 = exact_recip(c1)
+    t2 = tan_slope * tan_slope
     for i in range(nx):
         for j in range(ny):
+            # selects, not branches (unknown ground comes in patches the predictor misses)
             cb = block_cover[i, j] if own else cover[i, j]
-            if obst_max[i, j] > step_max or cb >= cover_block:  # NaN-safe
-                blocked[i, j] = True
-                continue
+            hard = (obst_max[i, j] > step_max) | (cb >= cover_block)  # NaN-safe
             g = ground[i, j]
-            if np.isnan(g):
-                continue
             s2 = 0.0
             for axis in range(2):
                 if axis == 0:
-                    lo = ground[i - k, j] if i - k >= 0 else np.nan
-                    hi = ground[i + k, j] if i + k < nx else np.nan
+                    lo = ground[max(i - k, 0), j] if i - k >= 0 else np.nan
+                    hi = ground[min(i + k, nx - 1), j] if i + k < nx else np.nan
                 else:
-                    lo = ground[i, j - k] if j - k >= 0 else np.nan
-                    hi = ground[i, j + k] if j + k < ny else np.nan
-                if not np.isnan(lo) and not np.isnan(hi):
-                    s = abs(hi - lo) / (2 * k * d)
-                elif not np.isnan(lo):
-                    s = abs(g - lo) / (k * d)
-                elif not np.isnan(hi):
-                    s = abs(hi - g) / (k * d)
-                else:
-                    s = 0.0
+                    lo = ground[i, max(j - k, 0)] if j - k >= 0 else np.nan
+                    hi = ground[i, min(j + k, ny - 1)] if j + k < ny else np.nan
+                lv = not np.isnan(lo)
+                hv = not np.isnan(hi)
+                s_both = _div(abs(hi - lo), c2, ic2)
+                s_lo = _div(abs(g - lo), c1, ic1)
+                s_hi = _div(abs(hi - g), c1, ic1)
+                s = s_both if (lv & hv) else (s_lo if lv else (s_hi if hv else 0.0))
                 s2 += s * s
-            if s2 > tan_slope * tan_slope:
-                blocked[i, j] = True
-    trav = np.full((nx, ny), np.nan)
-    for i in range(nx):
-        for j in range(ny):
-            if not np.isnan(ground[i, j]):
-                trav[i, j] = 1.0
+            blocked[i, j] = hard | ((not np.isnan(g)) & (s2 > t2))
     r = inflate.shape[0] // 2
     for i in range(nx):
         for j in range(ny):
@@ -380,7 +406,50 @@ def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_m
                             continue
                         if inflate[a + r, b + r]:
                             trav[ii, jj] = 0.0
-    return height, cover, ground, trav
+
+
+@nb.njit(cache=True)
+def map_layers(gz, zobs_min, obst_max, top_m, n_all, n_band, n_cover, zmax, n_band_ground, ground_weight, d, k,
+               step_max, tan_slope, inflate, cover_block, block_cover, zmin_ng, n_orig, zmax_up):
+    """:func:`fused_obstacles` and :func:`base_layers` (ground: the fused ground ``gz``, NaN
+    unknown) and the ``obstacle``, ``count``, ``underside`` and ``top_unseen`` layers of
+    :func:`encomp.perception.layers.build_layers` in one pass over the cells: returns ``height,
+    cover, ground, trav, obstacle, count, underside, top_unseen``."""
+    nx, ny = n_all.shape
+    height = np.empty((nx, ny))
+    cover = np.empty((nx, ny))
+    ground = np.empty((nx, ny))
+    trav = np.empty((nx, ny))
+    obst = np.empty((nx, ny))
+    obstacle = np.empty((nx, ny))
+    count = np.empty((nx, ny))
+    underside = np.empty((nx, ny))
+    top_unseen = np.empty((nx, ny))
+    gw1 = 1.0 - ground_weight
+    for i in range(nx):
+        for j in range(ny):
+            g = gz[i, j]
+            known = not np.isnan(g)
+            o = obst_max[i, j]
+            zo = zobs_min[i, j]
+            # an obstacle whose lowest return lies above the body over the fused ground: dropped
+            o = -np.inf if (known and zo < np.inf and zo - g > top_m) else o
+            obst[i, j] = o
+            na = n_all[i, j]
+            height[i, j] = zmax[i, j] if na > 0 else np.nan
+            nb_ = n_band[i, j]
+            den = nb_ - gw1 * n_band_ground[i, j]
+            c = n_cover[i, j] / (den if den > 0 else 1.0)
+            cover[i, j] = (c if den > 0 else 0.0) if nb_ > 0 else np.nan
+            ground[i, j] = g
+            trav[i, j] = 1.0 if known else np.nan
+            obstacle[i, j] = o if np.isfinite(o) else (0.0 if na > 0 else np.nan)
+            count[i, j] = na
+            u = zmin_ng[i, j]
+            underside[i, j] = u if np.isfinite(u) else np.nan
+            top_unseen[i, j] = (1.0 if zmax_up[i, j] >= zmax[i, j] else 0.0) if n_orig[i, j] > 0 else np.nan
+    _block_inflate(ground, obst, cover, block_cover, step_max, cover_block, d, k, tan_slope, inflate, trav)
+    return height, cover, ground, trav, obstacle, count, underside, top_unseen
 
 
 @nb.njit(cache=True)
@@ -390,6 +459,14 @@ def stamp_shelter(cover, n_all, cover_min, radius_cells):
     nx, ny = cover.shape
     out = np.zeros((nx, ny))
     r = int(np.floor(radius_cells))
+    # the falloff 1 − dist/radius of each offset, once (the same values as per stamp)
+    fall = np.empty((2 * r + 1, 2 * r + 1))
+    inside = np.empty((2 * r + 1, 2 * r + 1), dtype=np.bool_)
+    for a in range(-r, r + 1):
+        for b in range(-r, r + 1):
+            dist = np.sqrt(a * a + b * b)
+            inside[a + r, b + r] = not (dist > radius_cells)
+            fall[a + r, b + r] = 1.0 - dist / radius_cells
     for i in range(nx):
         for j in range(ny):
             c = cover[i, j]
@@ -403,10 +480,9 @@ def stamp_shelter(cover, n_all, cover_min, radius_cells):
                     jj = j + b
                     if jj < 0 or jj >= ny:
                         continue
-                    dist = np.sqrt(a * a + b * b)
-                    if dist > radius_cells:
+                    if not inside[a + r, b + r]:
                         continue
-                    v = c * (1.0 - dist / radius_cells)
+                    v = c * fall[a + r, b + r]
                     if v > out[ii, jj]:
                         out[ii, jj] = v
     for i in range(nx):
@@ -595,55 +671,78 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
     (``inf`` none). Returns the number of points outside."""
     n_out = 0
     has_oz = np.isfinite(oz)
+    idd = exact_recip(d)
+    # Fewer random memory accesses per point (the cells of a cloud in random order miss the
+    # cache): a plain ground point (inside, in the band, not cover, not skipped) adds one to
+    # n_all, n_band, n_band_ground and g_n of its cell, so the first three are added from
+    # g_n's increase after the pass; n_orig counts what n_all counts when oz is known. The
+    # sums (g_sum) still run in cloud order per cell: the results are those of a plain pass.
+    all_before = n_all.copy() if has_oz else n_all
+    gn_before = g_n.copy()
     for k in range(points.shape[0]):
         x = points[k, 0]
         y = points[k, 1]
         z = points[k, 2]
-        i = int(np.floor((x - x0) / d + snap))
-        j = int(np.floor((y - y0) / d + snap))
+        i = int(np.floor(_div(x - x0, d, idd) + snap))
+        j = int(np.floor(_div(y - y0, d, idd) + snap))
         inside = i >= 0 and i < nx and j >= 0 and j < ny
         h = hag[k]
+        isg = is_ground[k]
+        band = band_h[k] <= band_m and not skip_band[k]
+        cov = is_cover[k]
         if inside:
-            n_all[i, j] += 1
             if z > zmax[i, j]:
                 zmax[i, j] = z
-            if has_oz:
-                n_orig[i, j] += 1
-                if z > oz and z > zmax_up[i, j]:
-                    zmax_up[i, j] = z
-            if is_ground[k]:
+            if has_oz and z > oz and z > zmax_up[i, j]:
+                zmax_up[i, j] = z
+            if isg:
                 g_sum[i, j] += z
                 g_n[i, j] += 1
                 if z < g_min[i, j]:
                     g_min[i, j] = z
-            elif h > 0.0:
-                if z < zmin_ng[i, j]:
-                    zmin_ng[i, j] = z
-                if h <= obst_hi_m:
-                    if h > obst_max[i, j]:
-                        obst_max[i, j] = h
-                    if h > step_m and z < zobs_min[i, j]:
-                        zobs_min[i, j] = z
+                if band and not cov:
+                    continue
+                # not a plain ground point: take back what the pass after adds for it
+                n_band[i, j] -= 1
+                n_band_ground[i, j] -= 1
+            else:
+                n_all[i, j] += 1
+                if h > 0.0:
+                    if z < zmin_ng[i, j]:
+                        zmin_ng[i, j] = z
+                    if h <= obst_hi_m:
+                        if h > obst_max[i, j]:
+                            obst_max[i, j] = h
+                        if h > step_m and z < zobs_min[i, j]:
+                            zobs_min[i, j] = z
         else:
             n_out += 1
-        if band_h[k] <= band_m and not skip_band[k]:
+        if band:
             bi = i
             bj = j
-            if is_cover[k] and push > 0.0:
+            if cov and push > 0.0:
                 dx = x - ox
                 dy = y - oy
                 r = np.sqrt(dx * dx + dy * dy)
                 if r > 1e-9:
-                    bi = int(np.floor((x + push * dx / r - x0) / d + snap))
-                    bj = int(np.floor((y + push * dy / r - y0) / d + snap))
+                    bi = int(np.floor(_div(x + push * dx / r - x0, d, idd) + snap))
+                    bj = int(np.floor(_div(y + push * dy / r - y0, d, idd) + snap))
             if bi >= 0 and bi < nx and bj >= 0 and bj < ny:
                 n_band[bi, bj] += 1
-                if is_cover[k]:
+                if cov:
                     n_cover[bi, bj] += 1
-                    if not is_ground[k] and z < zcov_min[bi, bj]:
+                    if not isg and z < zcov_min[bi, bj]:
                         zcov_min[bi, bj] = z
-                elif is_ground[k]:
+                elif isg:
                     n_band_ground[bi, bj] += 1
+    for i in range(nx):
+        for j in range(ny):
+            dg = g_n[i, j] - gn_before[i, j]
+            n_all[i, j] += dg
+            n_band[i, j] += dg
+            n_band_ground[i, j] += dg
+            if has_oz:
+                n_orig[i, j] += n_all[i, j] - all_before[i, j]
     return n_out
 
 
@@ -692,26 +791,35 @@ def voxelize(points, vx, vy, vz):
 
 
 @nb.njit(cache=True)
-def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, z):
+def point_cover_band(is_ground, labels_ng, cluster_cover, cluster_zmin, cluster_base, hag, points):
     """Per-point cover flag, cover-band height (see ``ScanResult.band_height_m``) and the
     cluster label of each cover point (``-1`` for the other points).
 
-    ``labels_ng`` labels the non-ground points in their order within the cloud.
+    ``labels_ng`` labels the non-ground points in their order within the cloud; ``points``
+    ``(N, 3)`` (its z is used).
     """
     n = is_ground.shape[0]
-    is_cover = np.zeros(n, dtype=np.bool_)
-    cover_label = np.full(n, -1, dtype=np.int32)
-    band_h = hag.copy()
+    nng = labels_ng.shape[0]
+    if nng == 0 or cluster_cover.shape[0] == 0:
+        return np.zeros(n, dtype=np.bool_), hag.copy(), np.full(n, -1, dtype=np.int32)
+    # every entry is written below
+    is_cover = np.empty(n, dtype=np.bool_)
+    cover_label = np.empty(n, dtype=np.int32)
+    band_h = np.empty(n)
+    last = nng - 1
     q = 0
     for k in range(n):
-        if is_ground[k]:
-            continue
-        l = labels_ng[q]
-        q += 1
-        if l >= 0 and cluster_cover[l]:
-            is_cover[k] = True
-            cover_label[k] = l
-            band_h[k] = (z[k] - cluster_zmin[l]) + max(cluster_base[l], 0.0)
+        # selects, not branches: ground and non-ground points come in random order
+        g = is_ground[k]
+        l = labels_ng[min(q, last)]
+        l = -1 if g else l
+        q += not g
+        lc = max(l, 0)
+        cv = (l >= 0) & cluster_cover[lc]
+        is_cover[k] = cv
+        cover_label[k] = l if cv else -1
+        bh = (points[k, 2] - cluster_zmin[lc]) + max(cluster_base[lc], 0.0)
+        band_h[k] = bh if cv else hag[k]
     return is_cover, band_h, cover_label
 
 
@@ -720,14 +828,19 @@ def sample_prior(x0, y0, c, nx, ny, px0, py0, pd, pnx, pny, snap, g_sum, g_n):
     """Mean ground height of a fused map (``g_sum/g_n``, grid ``px0, py0, pd``) at the
     centres of an ``nx × ny`` grid of ``c`` cells from ``(x0, y0)``; NaN unknown."""
     out = np.full((nx, ny), np.nan)
+    ipd = exact_recip(pd)
+    # the fused-map column of each column of the grid, once
+    pjs = np.empty(ny, dtype=np.int64)
+    for j in range(ny):
+        y = y0 + (j + 0.5) * c
+        pjs[j] = int(np.floor(_div(y - py0, pd, ipd) + snap))
     for i in range(nx):
         x = x0 + (i + 0.5) * c
-        pi = int(np.floor((x - px0) / pd + snap))
+        pi = int(np.floor(_div(x - px0, pd, ipd) + snap))
         if pi < 0 or pi >= pnx:
             continue
         for j in range(ny):
-            y = y0 + (j + 0.5) * c
-            pj = int(np.floor((y - py0) / pd + snap))
+            pj = pjs[j]
             if pj < 0 or pj >= pny:
                 continue
             if g_n[pi, pj] > 0:
@@ -984,62 +1097,93 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
     n = points.shape[0]
     out = np.zeros(n, dtype=np.bool_)
     nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    # coarse 1 m occupancy of the cover points, dilated by the reach
+    # the cover points of the band and the ground points within range, in cloud order, and
+    # the cover points' xy bounds
+    mr2 = max_range * max_range
+    cidx = np.empty(n, dtype=np.int64)
+    gidx = np.empty(n, dtype=np.int64)
     m = 0
+    ng = 0
     xlo = np.inf
     ylo = np.inf
     xhi = -np.inf
     yhi = -np.inf
     for k in range(n):
-        if is_cover[k] and band_h[k] <= band_m:
-            m += 1
+        # branch-free compaction (the flags are in random order to the branch predictor)
+        f = is_cover[k] & (band_h[k] <= band_m)
+        cidx[m] = k
+        m += f
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        gidx[ng] = k
+        ng += is_ground[k] & (dx * dx + dy * dy <= mr2)
+        if f:
             xlo = min(xlo, points[k, 0])
             xhi = max(xhi, points[k, 0])
             ylo = min(ylo, points[k, 1])
             yhi = max(yhi, points[k, 1])
     if m == 0:
         return out
+    # coarse 1 m occupancy of the cover points, dilated by the reach
     pad = int(np.ceil(reach)) + 1
     gx0 = np.floor(xlo) - pad
     gy0 = np.floor(ylo) - pad
     gnx = int(xhi - gx0) + pad + 1
     gny = int(yhi - gy0) + pad + 1
     occ = np.zeros((gnx, gny), dtype=np.bool_)
-    col = np.full(n, -1, dtype=np.int64)
+    seed = np.zeros((gnx, gny), dtype=np.bool_)  # cells already dilated (cover points come in clumps)
+    ccol = np.empty(m, dtype=np.int64)
+    crng = np.empty(m)
     cnt = np.zeros(nb_ + 1, dtype=np.int64)
     rlo = np.full(nb_, np.inf)
     rhi = np.full(nb_, -np.inf)
-    for k in range(n):
-        if is_cover[k] and band_h[k] <= band_m:
-            i = int(points[k, 0] - gx0)
-            j = int(points[k, 1] - gy0)
+    for q in range(m):
+        k = cidx[q]
+        i = int(points[k, 0] - gx0)
+        j = int(points[k, 1] - gy0)
+        if not seed[i, j]:
+            seed[i, j] = True
             for a in range(i - pad + 1, i + pad):
                 for b in range(j - pad + 1, j + pad):
                     occ[a, b] = True
-            b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
-            col[k] = b
-            cnt[b + 1] += 1
-            rk = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
-            rlo[b] = min(rlo[b], rk)
-            rhi[b] = max(rhi[b], rk)
-    idx, cr = _bucket_by_column(points, col, cnt, nb_, m, ox, oy)
-    mr2 = max_range * max_range
-    for k in range(n):
-        if not is_ground[k]:
-            continue
         dx = points[k, 0] - ox
         dy = points[k, 1] - oy
-        if dx * dx + dy * dy > mr2:
-            continue
+        b = _column_d(dx, dy, az_step, nb_)
+        ccol[q] = b
+        cnt[b + 1] += 1
+        rk = np.hypot(dx, dy)
+        crng[q] = rk
+        rlo[b] = min(rlo[b], rk)
+        rhi[b] = max(rhi[b], rk)
+    # counting sort by column (stable: cloud order within a column)
+    for b in range(nb_):
+        cnt[b + 1] += cnt[b]
+    idx = np.empty(m, dtype=np.int64)
+    cr = np.empty(m)
+    fill = cnt[:nb_].copy()
+    for q in range(m):
+        b = ccol[q]
+        idx[fill[b]] = cidx[q]
+        cr[fill[b]] = crng[q]
+        fill[b] += 1
+    for g in range(ng):
+        k = gidx[g]
+        dx = points[k, 0] - ox
+        dy = points[k, 1] - oy
+        r2 = dx * dx + dy * dy
         i = int(np.floor(points[k, 0] - gx0))
         j = int(np.floor(points[k, 1] - gy0))
         if i < 0 or i >= gnx or j < 0 or j >= gny or not occ[i, j]:
             continue
-        b = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
+        b = _column_d(dx, dy, az_step, nb_)
         if cnt[b + 1] == cnt[b]:
             continue
-        rg = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
-        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
+        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]; first on
+        # sqrt(dx² + dy²) (within 1e-14 m of the hypot here) with a 1e-9 m slack, then exactly
+        ra = np.sqrt(r2)
+        if ra - rlo[b] < min_gap - 1e-9 or ra - rhi[b] > reach + 1e-9:
+            continue
+        rg = np.hypot(dx, dy)
         if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
             continue
         above = False
@@ -1058,42 +1202,25 @@ def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, 
                 break
         out[k] = above and not below
     return out
-    idx = np.empty(m, dtype=np.int64)
-    fill = cnt[:nb_].copy()
-    rlo = np.full(nb_, np.inf)
-    rhi = np.full(nb_, -np.inf)
-    for k in range(n):
-        if is_cover[k] and band_h[k] <= band_m:
-            b = col[k]
-            idx[fill[b]] = k
-            fill[b] += 1
-            if r[k] < rlo[b]:
-                rlo[b] = r[k]
-            if r[k] > rhi[b]:
-                rhi[b] = r[k]
-    for k in range(n):
-        if not is_ground[k]:
-            continue
-        b = col[k]
-        rg = r[k]
-        # quick reject: no cover point of the column within [rg - reach, rg - min_gap]
-        if rg <= 1e-9 or rg - rlo[b] < min_gap or rg - rhi[b] > reach:
-            continue
-        above = False
-        below = False
-        for q in range(cnt[b], cnt[b + 1]):
-            c = idx[q]
-            gap = rg - r[c]
-            if gap < min_gap or gap > reach:
-                continue
-            ray = oz + (points[k, 2] - oz) * (r[c] / rg)
-            if points[c, 2] > ray:
-                above = True
-            elif points[c, 2] < ray - min_gap:
-                below = True
-                break
-        out[k] = above and not below
-    return out
+
+
+#: Bound (rad) on |:func:`_fast_atan2` − float32 atan2| used by :func:`_column_d` (measured max 1.9e-6).
+_ATAN_SLACK = 1e-4
+
+
+@nb.njit(cache=True, inline="always")
+def _column_d(dx, dy, az_step, nb_):
+    """:func:`_column` of the offset ``(dx, dy) = (x − ox, y − oy)``, the same bin: the polynomial
+    atan2 decides where the bin is the same over ±``_ATAN_SLACK`` around it, else (near a bin
+    edge, or at the sensor) the float32 atan2 of :func:`_column`."""
+    if dx * dx + dy * dy > 1e-12:
+        a = _fast_atan2(dy, dx)
+        lo = int(np.floor((a - _ATAN_SLACK + np.pi) / az_step + 0.5))
+        hi = int(np.floor((a + _ATAN_SLACK + np.pi) / az_step + 0.5))
+        if lo == hi:
+            return lo % nb_
+    a = np.float64(np.arctan2(np.float32(dy), np.float32(dx)))
+    return int(np.floor((a + np.pi) / az_step + 0.5)) % nb_
 
 
 @nb.njit(cache=True)
@@ -1341,14 +1468,13 @@ def _fast_atan2(y, x):
     if ax == 0.0 and ay == 0.0:
         return 0.0
     swap = ay > ax
-    t = ax / ay if swap else ay / ax
+    # selects, not branches (the octant is random to the branch predictor): the same values
+    t = (ax if swap else ay) / (ay if swap else ax)
     t2 = t * t
     a = t * (0.99997726 + t2 * (-0.33262347 + t2 * (0.19354346 + t2 * (-0.11643287 + t2 * (0.05265332
                                                                                         - 0.01172120 * t2)))))
-    if swap:
-        a = 0.5 * np.pi - a
-    if x < 0.0:
-        a = np.pi - a
+    a = 0.5 * np.pi - a if swap else a
+    a = np.pi - a if x < 0.0 else a
     return -a if y < 0.0 else a
 
 
@@ -1523,19 +1649,21 @@ def ground_in_cells(points, is_ground, skip, band_h, band_m, wcell, x0, y0, d, n
     """``gcell[i, j] +=`` the ground points of the cover band in each cell with ``wcell > 0``,
     except those in ``skip`` (already counted as cover points; empty: none)."""
     has_skip = skip.shape[0] == points.shape[0]
+    idd = exact_recip(d)
     for k in range(points.shape[0]):
         if not is_ground[k] or band_h[k] > band_m or (has_skip and skip[k]):
             continue
-        i = int(np.floor((points[k, 0] - x0) / d + snap))
-        j = int(np.floor((points[k, 1] - y0) / d + snap))
+        i = int(np.floor(_div(points[k, 0] - x0, d, idd) + snap))
+        j = int(np.floor(_div(points[k, 1] - y0, d, idd) + snap))
         if i >= 0 and i < nx and j >= 0 and j < ny and wcell[i, j] > 0:
             gcell[i, j] += 1
 
 
 @nb.njit(cache=True)
-def add_cell_weights(wcell, gcell, n_band, n_cover, n_band_ground):
+def add_cell_weights(wcell, gcell, n_band, n_cover, n_band_ground, fill_w, fill_g):
     """Stamp ``wcell`` cover points into the cells (``n_band``, ``n_cover``) and turn the
-    ``gcell`` ground points counted there into cover points (unpushed)."""
+    ``gcell`` ground points counted there into cover points (unpushed); both are added to
+    ``fill_w`` and ``fill_g`` (see ``CellStats.fill_w``)."""
     for i in range(wcell.shape[0]):
         for j in range(wcell.shape[1]):
             w = wcell[i, j]
@@ -1544,6 +1672,8 @@ def add_cell_weights(wcell, gcell, n_band, n_cover, n_band_ground):
                 n_band[i, j] += w
                 n_cover[i, j] += w + g
                 n_band_ground[i, j] -= g
+                fill_w[i, j] += w
+                fill_g[i, j] += g
 
 
 @nb.njit(cache=True)
@@ -1620,3 +1750,350 @@ def high_cover_cells(zcov_min, gz, k, max_above):
             if g < np.inf and zc - g > max_above:
                 out[i, j] = True
     return out
+
+
+@nb.njit(cache=True)
+def finite_crop_bbox(a, crop, x0, y0, x1, y1, zabs):
+    """One pass over ``(N, 3)`` ``a``: the rows to keep (finite, and with ``crop`` inside
+    ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``), the number of non-finite rows, the
+    number of finite rows cropped, and ``(lo (3,), hi (3,))`` of the kept rows (``inf`` /
+    ``-inf`` when none)."""
+    n = a.shape[0]
+    keep = np.empty(n, dtype=np.bool_)
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    n_bad = 0
+    n_crop = 0
+    for k in range(n):
+        x = a[k, 0]
+        y = a[k, 1]
+        z = a[k, 2]
+        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+            keep[k] = False
+            n_bad += 1
+            continue
+        if crop and not (x >= x0 and x <= x1 and y >= y0 and y <= y1 and abs(z) <= zabs):
+            keep[k] = False
+            n_crop += 1
+            continue
+        keep[k] = True
+        if x < lo[0]:
+            lo[0] = x
+        if x > hi[0]:
+            hi[0] = x
+        if y < lo[1]:
+            lo[1] = y
+        if y > hi[1]:
+            hi[1] = y
+        if z < lo[2]:
+            lo[2] = z
+        if z > hi[2]:
+            hi[2] = z
+    return keep, n_bad, n_crop, lo, hi
+
+
+@nb.njit(cache=True)
+def ground_bins(points, c):
+    """The ground grid of ``(N ≥ 1, 3)`` points: origin ``x0 = floor(min x / c)·c`` (same
+    for y), the grid size the cell indices ``floor((x − x0)/c)`` (truncated, as
+    :func:`cell_index`) need and the per-cell minimum and maximum z (``inf`` / ``-inf``
+    where empty), in one pass after the bounds."""
+    n = points.shape[0]
+    xmin = points[0, 0]
+    xmax = points[0, 0]
+    ymin = points[0, 1]
+    ymax = points[0, 1]
+    for k in range(1, n):
+        x = points[k, 0]
+        y = points[k, 1]
+        if x < xmin:
+            xmin = x
+        if x > xmax:
+            xmax = x
+        if y < ymin:
+            ymin = y
+        if y > ymax:
+            ymax = y
+    return ground_bins_in(points, c, xmin, xmax, ymin, ymax)
+
+
+@nb.njit(cache=True, inline="always")
+def _bilinear1(surface, nx, ny, x0, y0, c, ic, x, y):
+    # one point of :func:`bilinear` (the same operations in the same order; ic: exact_recip(c))
+    u = _div(x - x0, c, ic) - 0.5
+    v = _div(y - y0, c, ic) - 0.5
+    i0 = min(max(int(np.floor(u)), 0), max(nx - 2, 0))
+    j0 = min(max(int(np.floor(v)), 0), max(ny - 2, 0))
+    fu = u - i0 if nx > 1 else 0.0
+    fv = v - j0 if ny > 1 else 0.0
+    i1 = min(i0 + 1, nx - 1)
+    j1 = min(j0 + 1, ny - 1)
+    return ((1 - fu) * (1 - fv) * surface[i0, j0] + fu * (1 - fv) * surface[i1, j0]
+            + (1 - fu) * fv * surface[i0, j1] + fu * fv * surface[i1, j1])
+
+
+@nb.njit(cache=True)
+def candidate_mean(surface, rise, x0, y0, c, points, keep, tol):
+    """:func:`ground_candidates` and :func:`bin_mean` of them in one pass: per-cell mean z of
+    the points within ``tol + rise`` of ``surface`` in kept cells (NaN where none); the
+    points' cells as :func:`cell_index` (``surface`` is on that grid)."""
+    nx, ny = surface.shape
+    s = np.zeros((nx, ny))
+    cnt = np.zeros((nx, ny))
+    ic = exact_recip(c)
+    for k in range(points.shape[0]):
+        i = int(_div(points[k, 0] - x0, c, ic))
+        j = int(_div(points[k, 1] - y0, c, ic))
+        if not keep[i, j]:
+            continue
+        g = _bilinear1(surface, nx, ny, x0, y0, c, ic, points[k, 0], points[k, 1])
+        z = points[k, 2]
+        if (z - g) <= tol + rise[i, j]:
+            s[i, j] += z
+            cnt[i, j] += 1.0
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if cnt[i, j] > 0:
+                out[i, j] = s[i, j] / cnt[i, j]
+    return out
+
+
+@nb.njit(cache=True)
+def classify_points(surface, x0, y0, c, points, tol, below):
+    """:func:`classify` of ``(N, 3)`` points."""
+    nx, ny = surface.shape
+    n = points.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    ic = exact_recip(c)
+    for k in range(n):
+        h = points[k, 2] - _bilinear1(surface, nx, ny, x0, y0, c, ic, points[k, 0], points[k, 1])
+        hag[k] = h
+        isg[k] = h <= tol and h >= -below
+    return hag, isg
+
+
+@nb.njit(cache=True)
+def completion_free_cover(n_band, fill_w, n_cover, fill_g, n_band_ground, ground_weight):
+    """Cover density without the round-completion weights (NaN where no band point is
+    left; see ``TraversabilityConfig.completion_blocks``)."""
+    nx, ny = n_band.shape
+    out = np.empty((nx, ny))
+    gw1 = 1.0 - ground_weight
+    for i in range(nx):
+        for j in range(ny):
+            nb_ = n_band[i, j] - fill_w[i, j]
+            if nb_ > 0:
+                nc_ = n_cover[i, j] - fill_w[i, j] - fill_g[i, j]
+                den = nb_ - gw1 * (n_band_ground[i, j] + fill_g[i, j])
+                out[i, j] = nc_ / den if den > 0 else 0.0
+            else:
+                out[i, j] = np.nan
+    return out
+
+
+@nb.njit(cache=True)
+def flat_cells(zmin, zmax, max_spread):
+    """``observed`` (a return in the cell) and ``flat`` (observed, spread ``zmax − zmin`` at most
+    ``max_spread``) of :func:`encomp.perception.ground.segment_ground`."""
+    nx, ny = zmin.shape
+    observed = np.empty((nx, ny), dtype=np.bool_)
+    flat = np.empty((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            o = np.isfinite(zmin[i, j])
+            observed[i, j] = o
+            flat[i, j] = o and (zmax[i, j] - zmin[i, j] <= max_spread)
+    return observed, flat
+
+
+@nb.njit(cache=True)
+def first_surface(zmin, observed, keep, prior_z, has_prior, cone, rise_per_cell, dh0):
+    """The cone test and the seed of the first surface of ``segment_ground`` (in place on
+    ``keep``): with ``cone``, cells above the slope cone (:func:`cone_envelope` of the observed
+    minima, and of ``prior_z`` where finite when ``has_prior``) by more than ``dh0`` are not
+    kept. Returns ``(base, valid)``: the kept minima (else the prior where finite), 0 elsewhere,
+    and where they are defined."""
+    nx, ny = zmin.shape
+    if cone:
+        zc = np.empty((nx, ny))
+        for i in range(nx):
+            for j in range(ny):
+                v = zmin[i, j] if observed[i, j] else np.inf
+                if has_prior:
+                    p = prior_z[i, j]
+                    p = p if np.isfinite(p) else np.inf
+                    v = np.fmin(v, p)
+                zc[i, j] = v
+        ref = cone_envelope(zc, rise_per_cell)
+        for i in range(nx):
+            for j in range(ny):
+                if zmin[i, j] - ref[i, j] > dh0:
+                    keep[i, j] = False
+    base = np.empty((nx, ny))
+    valid = np.empty((nx, ny), dtype=np.bool_)
+    for i in range(nx):
+        for j in range(ny):
+            if keep[i, j]:
+                base[i, j] = zmin[i, j]
+                valid[i, j] = True
+            elif has_prior and np.isfinite(prior_z[i, j]):
+                base[i, j] = prior_z[i, j]
+                valid[i, j] = True
+            else:
+                base[i, j] = 0.0
+                valid[i, j] = False
+    return base, valid
+
+
+@nb.njit(cache=True)
+def slope_rise(surface, c, max_tan):
+    """``min(|∇surface|, max_tan)·c`` with the gradient as ``numpy.gradient(surface, c)`` (central
+    differences, one-sided at the rims, 0 along an axis of one cell)."""
+    nx, ny = surface.shape
+    out = np.empty((nx, ny))
+    c2 = 2.0 * c
+    ic = exact_recip(c)
+    ic2 = exact_recip(c2)
+    for i in range(nx):
+        for j in range(ny):
+            if nx > 1:
+                if i == 0:
+                    gx = _div(surface[1, j] - surface[0, j], c, ic)
+                elif i == nx - 1:
+                    gx = _div(surface[nx - 1, j] - surface[nx - 2, j], c, ic)
+                else:
+                    gx = _div(surface[i + 1, j] - surface[i - 1, j], c2, ic2)
+            else:
+                gx = 0.0
+            if ny > 1:
+                if j == 0:
+                    gy = _div(surface[i, 1] - surface[i, 0], c, ic)
+                elif j == ny - 1:
+                    gy = _div(surface[i, ny - 1] - surface[i, ny - 2], c, ic)
+                else:
+                    gy = _div(surface[i, j + 1] - surface[i, j - 1], c2, ic2)
+            else:
+                gy = 0.0
+            h = np.hypot(gx, gy)
+            # numpy.minimum: NaN propagates
+            out[i, j] = (h if (h <= max_tan or np.isnan(h)) else max_tan) * c
+    return out
+
+
+@nb.njit(cache=True)
+def fill_where(values, valid):
+    """``values`` where ``valid``, else the value of the nearest valid cell (:func:`chamfer_fill`);
+    NaN-free ``values`` expected where ``valid``."""
+    nx, ny = values.shape
+    base = np.empty((nx, ny))
+    all_valid = True
+    for i in range(nx):
+        for j in range(ny):
+            if valid[i, j]:
+                base[i, j] = values[i, j]
+            else:
+                base[i, j] = 0.0
+                all_valid = False
+    return base if all_valid else chamfer_fill(base, valid)
+
+
+@nb.njit(cache=True)
+def band_cover_xy(is_cover, band_h, band_m, points):
+    """Indices (cloud order) of the cover points of the band (``band_h ≤ band_m``) and their
+    x and y."""
+    n = is_cover.shape[0]
+    idx = np.empty(n, dtype=np.int64)
+    m = 0
+    for k in range(n):
+        idx[m] = k
+        m += is_cover[k] & (band_h[k] <= band_m)
+    idx = idx[:m].copy()
+    x = np.empty(m)
+    y = np.empty(m)
+    for q in range(m):
+        x[q] = points[idx[q], 0]
+        y[q] = points[idx[q], 1]
+    return idx, x, y
+
+
+@nb.njit(cache=True)
+def labelled_mask(n, idx, ok, lab):
+    """``(n,)`` bool: True at ``idx[q]`` where ``ok[lab[q]]``."""
+    out = np.zeros(n, dtype=np.bool_)
+    for q in range(idx.shape[0]):
+        if ok[lab[q]]:
+            out[idx[q]] = True
+    return out
+
+
+@nb.njit(cache=True)
+def classify_split(surface, x0, y0, c, points, tol, below, window, min_h, max_h):
+    """:func:`classify_points` and the non-ground split in one call: ``hag, is_ground``, the
+    non-ground points and their heights, and (with ``window``) the indices among them with
+    ``min_h ≤ hag ≤ max_h`` and those points."""
+    nx, ny = surface.shape
+    n = points.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    ic = exact_recip(c)
+    m = 0
+    for k in range(n):
+        h = points[k, 2] - _bilinear1(surface, nx, ny, x0, y0, c, ic, points[k, 0], points[k, 1])
+        hag[k] = h
+        g = (h <= tol) & (h >= -below)
+        isg[k] = g
+        m += not g
+    # branch-free compaction (ground and non-ground come in random order): every point is
+    # written at the next slot, which advances for the non-ground ones (one spare slot)
+    p_buf = np.empty((m + 1, 3))
+    h_buf = np.empty(m + 1)
+    inb = np.empty(m + 1 if window else 1, dtype=np.int64)
+    q = 0
+    kk = 0
+    for k in range(n):
+        h = hag[k]
+        p_buf[q, 0] = points[k, 0]
+        p_buf[q, 1] = points[k, 1]
+        p_buf[q, 2] = points[k, 2]
+        h_buf[q] = h
+        ng = not isg[k]
+        if window:
+            inb[kk] = q
+            kk += ng & (h >= min_h) & (h <= max_h)
+        q += ng
+    p_ng = p_buf[:m]
+    h_ng = h_buf[:m]
+    inb = inb[:kk]
+    p_in = np.empty((kk, 3))
+    for t in range(kk):
+        q = inb[t]
+        p_in[t, 0] = p_ng[q, 0]
+        p_in[t, 1] = p_ng[q, 1]
+        p_in[t, 2] = p_ng[q, 2]
+    return hag, isg, p_ng, h_ng, inb, p_in
+
+
+@nb.njit(cache=True)
+def ground_bins_in(points, c, xmin, xmax, ymin, ymax):
+    """:func:`ground_bins` with the points' x and y bounds given."""
+    n = points.shape[0]
+    x0 = np.floor(xmin / c) * c
+    y0 = np.floor(ymin / c) * c
+    # (x − x0)/c is monotonic in x: the largest index is the one of the largest x
+    nx = int((xmax - x0) / c) + 1
+    ny = int((ymax - y0) / c) + 1
+    lo = np.full((nx, ny), np.inf)
+    hi = np.full((nx, ny), -np.inf)
+    ic = exact_recip(c)
+    for k in range(n):
+        i = int(_div(points[k, 0] - x0, c, ic))
+        j = int(_div(points[k, 1] - y0, c, ic))
+        z = points[k, 2]
+        # selects, not branches: the order of the points is random to the branch predictor
+        a = lo[i, j]
+        lo[i, j] = z if z < a else a
+        b = hi[i, j]
+        hi[i, j] = z if z > b else b
+    return x0, y0, nx, ny, lo, hi

@@ -12,9 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (bilinear, bin_argmin, bin_mean, bin_min_max, cell_index, chamfer_fill,
-                                         classify, cone_envelope, ground_candidates, overhang_returns, ray_ceiling,
-                                         sample_prior)
+from encomp.perception._kernels import (bilinear, bin_argmin, candidate_mean, cell_index, chamfer_fill,
+                                         classify_points, classify_split, fill_where, first_surface, flat_cells,
+                                         ground_bins, ground_bins_in, overhang_returns, ray_ceiling, sample_prior,
+                                         slope_rise)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
@@ -75,26 +76,40 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             (``GroundConfig.overhang_reach_m``).
     An empty cloud gives empty arrays and an empty surface.
     """
+    return _segment(points, config, prior, origin_m, None, None)[0]
+
+
+def segment_and_split(points: np.ndarray, config: GroundConfig, prior, origin_m, bounds_xy, window: bool,
+                      min_h: float, max_h: float):
+    """:func:`segment_ground` of ``points`` whose x, y bounds are ``bounds_xy = (xmin, xmax, ymin,
+    ymax)`` (as computed, not padded), and the split of its non-ground points: returns
+    ``(GroundResult, p_ng (M, 3), hag_ng (M,), inb (K,), p_in (K, 3))`` with ``inb`` the
+    indices among the non-ground points with ``min_h ≤ hag ≤ max_h`` (with ``window``,
+    else empty) and ``p_in`` those points."""
+    return _segment(points, config, prior, origin_m, bounds_xy, (bool(window), float(min_h), float(max_h)))
+
+
+def _segment(points, config, prior, origin_m, bounds_xy, split):
     n = len(points)
     c = config.cell_m
     if n == 0:
-        return GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
-    x = np.ascontiguousarray(points[:, 0])
-    y = np.ascontiguousarray(points[:, 1])
-    z = np.ascontiguousarray(points[:, 2])
-    x0 = math.floor(x.min() / c) * c
-    y0 = math.floor(y.min() / c) * c
-    ci, cj, nx, ny = cell_index(x, y, x0, y0, c)
-
-    zmin, zmax = bin_min_max(ci, cj, z, nx, ny)
-    observed = np.isfinite(zmin)
+        g = GroundResult(np.zeros(0, bool), np.zeros(0), np.zeros((0, 0)), (0.0, 0.0), c)
+        return g, np.zeros((0, 3)), np.zeros(0), np.zeros(0, np.int64), np.zeros((0, 3))
+    points = np.ascontiguousarray(points)
+    if bounds_xy is None:
+        x0, y0, nx, ny, zmin, zmax = ground_bins(points, float(c))
+    else:
+        x0, y0, nx, ny, zmin, zmax = ground_bins_in(points, float(c), *(float(b) for b in bounds_xy))
+    if isinstance(c, int):
+        x0, y0 = int(x0), int(y0)  # floor(min / c)·c of an int cell size is an int (the origin's type)
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
-    flat = observed & (zmax - zmin <= config.max_cell_spread_m)
+    observed, flat = flat_cells(zmin, zmax, float(config.max_cell_spread_m))
     if origin_m is not None and config.overhang_reach_m > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         # only a cell's lowest return can make it define the ground: test those
-        arg = bin_argmin(ci, cj, z, nx, ny)
+        ci, cj, _, _ = cell_index(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]), x0, y0, c)
+        arg = bin_argmin(ci, cj, np.ascontiguousarray(points[:, 2]), nx, ny)
         cand = arg[flat & (zmin > o[2] + config.overhang_min_rise_m)]
         if len(cand):
             ov = overhang_returns(points, cand, float(o[0]), float(o[1]), float(o[2]),
@@ -105,7 +120,8 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             flat[ci[cand[ov[cand]]], cj[cand[ov[cand]]]] = False
     if origin_m is not None and config.carve_stride > 0:
         o = np.asarray(origin_m, dtype=np.float64).ravel()
-        ceil = ray_ceiling(x, y, z, float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,
+        ceil = ray_ceiling(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]),
+                           np.ascontiguousarray(points[:, 2]), float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,
                            int(config.carve_stride), float(c))
         flat &= ~(zmin > ceil + config.dh0_m)
     keep = flat if flat.any() else observed.copy()
@@ -113,6 +129,7 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
     for w in config.windows_cells:
         if w == 1:
             continue
+        from scipy import ndimage
         surf = np.where(keep, zmin, _BIG)
         eroded = ndimage.minimum_filter(surf, size=w, mode="nearest")
         eroded[eroded >= _BIG] = -_BIG
@@ -129,32 +146,27 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
                                pgrid.nx, pgrid.ny, SNAP_CELLS, g_sum, g_n)
         if not np.isfinite(prior_z).any():
             prior_z = None
-    if config.cone_slope_deg < 90.0:
-        zc = np.where(observed, zmin, np.inf)
-        if prior_z is not None:
-            zc = np.fmin(zc, np.where(np.isfinite(prior_z), prior_z, np.inf))
-        ref = cone_envelope(zc, math.tan(math.radians(config.cone_slope_deg)) * c)
-        keep &= ~(zmin - ref > config.dh0_m)
-    if prior_z is not None:
-        use_prior = ~keep & np.isfinite(prior_z)
-        base = np.where(keep, zmin, np.where(use_prior, prior_z, 0.0))
-        surface1 = _fill_nearest(base, keep | use_prior)
-    else:
-        surface1 = _fill_nearest(np.where(keep, zmin, 0.0), keep)
+    cone = config.cone_slope_deg < 90.0
+    base, seed = first_surface(zmin, observed, keep, prior_z if prior_z is not None else np.zeros((0, 0)),
+                               prior_z is not None, cone,
+                               math.tan(math.radians(config.cone_slope_deg)) * c if cone else 0.0,
+                               float(config.dh0_m))
+    surface1 = _fill_nearest(base, seed)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope
     # rise across a cell, then re-estimate the surface as their per-cell mean.
-    gx = np.gradient(surface1, c, axis=0) if nx > 1 else np.zeros_like(surface1)
-    gy = np.gradient(surface1, c, axis=1) if ny > 1 else np.zeros_like(surface1)
-    rise = np.minimum(np.hypot(gx, gy), tan_s) * c
-    cand = ground_candidates(surface1, rise, x0, y0, c, x, y, z, ci, cj, keep, config.refine_tolerance_m)
-    mean = bin_mean(ci, cj, z, cand, nx, ny)
+    rise = slope_rise(surface1, float(c), float(tan_s))
+    mean = candidate_mean(surface1, rise, x0, y0, c, points, keep, config.refine_tolerance_m)
     valid = np.isfinite(mean)
     if valid.any():
-        surface = _fill_nearest(np.where(valid, mean, 0.0), valid)
+        surface = fill_where(mean, valid)
     else:
         surface = surface1
     # Points a little below the surface (pits, noise) are ground; far below, the
     # surface there is wrong (a facade whose base was shadowed): not ground.
-    hag, is_ground = classify(surface, x0, y0, c, x, y, z, config.tolerance_m, config.max_below_m)
-    return GroundResult(is_ground, hag, surface, (x0, y0), c)
+    if split is None:
+        hag, is_ground = classify_points(surface, x0, y0, c, points, config.tolerance_m, config.max_below_m)
+        return (GroundResult(is_ground, hag, surface, (x0, y0), c),)
+    hag, is_ground, p_ng, hag_ng, inb, p_in = classify_split(surface, x0, y0, c, points, config.tolerance_m,
+                                                             config.max_below_m, *split)
+    return GroundResult(is_ground, hag, surface, (x0, y0), c), p_ng, hag_ng, inb, p_in

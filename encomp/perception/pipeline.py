@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 
@@ -10,13 +11,14 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, bbox3, circle_fits,
-                                        crop_xy, disc_cell_weights, grid2_labels, ground_in_cells, ground_under_cover,
-                                        point_cover_band, round_discs, seen_beneath, stamp_discs)
-from encomp.perception.cloud import clean_points
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, band_cover_xy, circle_fits,
+                                        disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
+                                        ground_under_cover, labelled_mask, point_cover_band, round_discs, seen_beneath,
+                                        stamp_discs)
+from encomp.perception.cloud import as_cloud_array
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import PerceptionConfig
-from encomp.perception.ground import GroundResult, segment_ground
+from encomp.perception.ground import GroundResult, segment_and_split
 from encomp.perception.layers import CellStats, build_layers
 
 __all__ = ["ScanResult", "Columns", "find_columns", "RoundObjects", "find_round_objects", "process_scan", "scan_stats", "maps_from_points"]
@@ -123,17 +125,15 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         InputError: ``points`` has the wrong shape or is not numeric, or (without
             bounds) spans more than ``config.ground.max_extent_m``.
     """
-    cc = clean_points(points, "points")
-    p = cc.points
-    n_cropped = 0
-    if bounds_xy_m is not None and len(p):
-        x0, y0, x1, y1 = (float(b) for b in bounds_xy_m)
-        keep = crop_xy(p, x0, y0, x1, y1, config.ground.max_extent_m)
-        n_cropped = int(len(p) - np.count_nonzero(keep))
-        if n_cropped:
-            p = p[keep]
+    p = as_cloud_array(points, "points")
+    # non-finite rows dropped, then the crop (as clean_points and crop_xy), and the bounds: one pass
+    crop = bounds_xy_m is not None
+    x0, y0, x1, y1 = (float(b) for b in bounds_xy_m) if crop else (0.0, 0.0, 0.0, 0.0)
+    keep, n_dropped, n_cropped, lo, hi = finite_crop_bbox(p, crop, x0, y0, x1, y1,
+                                                          float(config.ground.max_extent_m))
+    if n_dropped or n_cropped:
+        p = p[keep]
     if len(p):
-        lo, hi = bbox3(p)
         span = hi - lo
         if float(span.max()) > config.ground.max_extent_m:
             raise InputError(f"points span {span.round(1).tolist()} m (x, y, z), more than "
@@ -142,15 +142,15 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         o = np.asarray(origin_m, dtype=np.float64).ravel()
         if o.shape != (3,) or not np.all(np.isfinite(o)):
             raise InputError(f"origin_m must be three finite numbers (x, y, z), got {origin_m!r}")
-    ground = segment_ground(p, config.ground, ground_prior, origin_m)
-    ng = np.flatnonzero(~ground.is_ground)
-    p_ng = p[ng]
-    hag_ng = ground.height_above_ground_m[ng]
     ccfg = config.cluster
+    window = ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m)
+    # the ground, and the non-ground points split off in the same pass (the cloud's bounds from above)
+    ground, p_ng, hag_ng, inb, p_in = segment_and_split(
+        p, config.ground, ground_prior, origin_m, (lo[0], hi[0], lo[1], hi[1]) if len(p) else None, window,
+        ccfg.min_height_m, ccfg.max_height_m)
     stat_labels = None
-    if ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m):
-        inb = np.flatnonzero((hag_ng >= ccfg.min_height_m) & (hag_ng <= ccfg.max_height_m))
-        sub = cluster_points(p_ng[inb], ccfg)
+    if window:
+        sub = cluster_points(p_in, ccfg)
         labels = np.full(len(p_ng), -1, np.int64)
         labels[inb] = sub.labels
         clusters = Clusters(labels, sub.n_clusters)
@@ -169,14 +169,20 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         cstats = _link_facades(cstats, cv)
     is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
                                         np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
-                                        ground.height_above_ground_m, np.ascontiguousarray(p[:, 2]))
+                                        ground.height_above_ground_m, p)
     if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
         under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
                                    float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
                                    float(cv.overhang_min_gap_m), float(cv.overhang_max_range_m))
     else:
         under = np.zeros(len(p), bool)
-    return ScanResult(p, cc.n_dropped, n_cropped, ground, clusters, cstats, is_cover, band_h, under, cover_label)
+    return ScanResult(p, int(n_dropped), int(n_cropped), ground, clusters, cstats, is_cover, band_h, under, cover_label)
+
+
+@lru_cache(maxsize=8)
+def _plain_height_rule(cv):
+    # the config without CoverConfig.h_top_base_max_m (validating a new config per scan costs 0.1 ms)
+    return replace(cv, h_top_base_max_m=0.0)
 
 
 def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
@@ -187,7 +193,7 @@ def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
 
     # the whole cover test but the volume (the plain height rule: columns stand on the ground)
     ok_but_v = cover_mask(cstats.n_points, cstats.height_m, np.full(cstats.n_points.shape, np.inf),
-                          cstats.density_per_m3, cstats.base_height_m, replace(cv, h_top_base_max_m=0.0))
+                          cstats.density_per_m3, cstats.base_height_m, _plain_height_rule(cv))
     cand = np.flatnonzero(ok_but_v & ~cstats.is_cover)
     if len(cand) < cv.facade_min_columns:
         return cstats
@@ -214,17 +220,14 @@ def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = Per
     n = len(result.points)
     if cc.column_max_radius_m <= 0 or n == 0:
         return Columns.none(n)
-    cand = np.flatnonzero(result.is_cover & (result.band_height_m <= cc.band_m))
+    cand, x, y = band_cover_xy(result.is_cover, result.band_height_m, float(cc.band_m), result.points)
     if len(cand) < cc.column_min_points:
         return Columns.none(n)
-    x = np.ascontiguousarray(result.points[cand, 0])
-    y = np.ascontiguousarray(result.points[cand, 1])
     lab, m = grid2_labels(x, y, float(cc.column_link_m))
     cx, cy, r, cnt, ok = circle_fits(x, y, lab, m, float(origin_xy_m[0]), float(origin_xy_m[1]),
                                      float(cc.column_max_radius_m), float(cc.column_rms_m),
                                      float(cc.column_rms_rel), int(cc.column_min_points))
-    mask = np.zeros(n, bool)
-    mask[cand[ok[lab]]] = True
+    mask = labelled_mask(n, cand, ok, lab)
     return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
 
 
@@ -321,9 +324,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
                     cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
                     float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
     if wcell is not None:
-        add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground)
-        stats.fill_w += wcell
-        stats.fill_g += np.where(wcell > 0, gcell, 0)
+        add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground, stats.fill_w, stats.fill_g)
     return stats
 
 
