@@ -20,6 +20,9 @@ def register(sub) -> None:
                    help="comma-separated faults to inject, each one more grid axis: gps-dropout (GPS off 60 s), "
                         "lidar-blackout (LiDAR off 1 s), dropped-scans (20 %% lost), mpc-failure (10 %% of solves), "
                         "planner-timeout (replans over budget for 10 s); the baseline 'none' always runs too")
+    p.add_argument("--perception-set", action="append", default=[], metavar="SUB.FIELD=VALUE",
+                   help="override the Navigator's perception config, e.g. cover.round_max_radius_m=2.5 "
+                        "(repeatable; not in the resume key: use its own --out)")
     p.add_argument("--no-plots", action="store_true")
     p.add_argument("--no-logs", action="store_true", help="do not write per-run replay logs")
     p.set_defaults(func=_run)
@@ -53,7 +56,7 @@ def _run(args) -> int:
     rows = run_grid(scenarios, planners, list(range(args.seed_offset, args.seed_offset + args.seeds)), out,
                     backend=args.backend, workers=args.workers, ray_address=args.address,
                     cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs,
-                    faults=faults)
+                    faults=faults, perception_sets=tuple(args.perception_set))
     summ = summarize(rows)
     _write_atomic(out / "summary.json", json.dumps(summ, indent=2))
     by_fault = summarize_faults(rows)

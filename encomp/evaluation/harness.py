@@ -51,8 +51,13 @@ class EvalJob:
         return base if self.fault == "none" else f"{base}|{self.fault}"
 
 
-def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_time_s: float | None = None) -> dict:
-    """Run one job; never raises. Returns the JSONL row."""
+def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_time_s: float | None = None,
+            perception_sets: tuple[str, ...] = ()) -> dict:
+    """Run one job; never raises. Returns the JSONL row.
+
+    ``perception_sets``: ``SUB.FIELD=VALUE`` overrides of the Navigator's
+    :class:`~encomp.perception.PerceptionConfig` (as ``python -m encomp.evaluation.perception
+    --set``); the row then carries them as ``perception_sets``."""
     from encomp.evaluation.faults import inject_faults
     from encomp.evaluation.log import save_run_log
     from encomp.evaluation.metrics import EvalConfig
@@ -65,7 +70,14 @@ def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_
     try:
         scn = load_scenario(job.scenario)
         row["scenario"] = scn.name
-        nav = make_policy(job.planner)
+        if perception_sets and job.planner != "straight-line":
+            from encomp.evaluation.perception import config_with
+            from encomp.perception import PerceptionConfig
+
+            row["perception_sets"] = list(perception_sets)
+            nav = make_policy(job.planner, perception=config_with(PerceptionConfig(), perception_sets))
+        else:
+            nav = make_policy(job.planner)
         every = getattr(getattr(nav, "config", None), "perceive_every", 1)  # scan only when it is used
         policy = inject_faults(nav, job.fault, scn, job.seed, max_time_s=max_time_s)
         rec = run_episode(scn, policy, job.seed, EvalConfig(cover_radius_m=cover_radius_m), max_time_s=max_time_s,
@@ -130,15 +142,23 @@ def _repair_tail(path: Path) -> None:
 def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_dir: str | Path,
              backend: str = "local", workers: int = 1, ray_address: str | None = None,
              cover_radius_m: float = 3.0, max_time_s: float | None = None, progress: bool = True,
-             write_logs: bool = True, faults: list[str] | tuple[str, ...] = ("none",)) -> list[dict]:
+             write_logs: bool = True, faults: list[str] | tuple[str, ...] = ("none",),
+             perception_sets: tuple[str, ...] = ()) -> list[dict]:
     """Run every scenario × planner × fault × seed; append rows as runs finish; return all rows.
+
+    ``perception_sets`` (``SUB.FIELD=VALUE``) override every Navigator's perception config;
+    they are not part of the resume key, so give each setting its own ``out_dir``.
 
     Raises:
         InputError: a bad backend or worker count; an unknown fault name (before any run).
     """
     from encomp.evaluation.faults import check_fault
+    from encomp.evaluation.perception import config_with
+    from encomp.perception import PerceptionConfig
 
     faults = [check_fault(f) for f in faults]
+    perception_sets = tuple(perception_sets)
+    config_with(PerceptionConfig(), perception_sets)  # a bad key or value fails here, before any run
     if backend not in ("local", "ray"):
         raise InputError(f"backend must be 'local' or 'ray', got {backend!r}")
     if workers < 1:
@@ -161,7 +181,7 @@ def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_di
             ray.init(address=ray_address, num_cpus=None if ray_address else workers, include_dashboard=False,
                      log_to_driver=False, ignore_reinit_error=True)
         remote = ray.remote(run_one)
-        pending = {remote.remote(j, log_dir, cover_radius_m, max_time_s): j for j in todo}
+        pending = {remote.remote(j, log_dir, cover_radius_m, max_time_s, perception_sets): j for j in todo}
         while pending:
             ready, _ = ray.wait(list(pending), num_returns=1)
             for ref in ready:
@@ -170,7 +190,7 @@ def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_di
                 bar.update(1)
     elif workers == 1:
         for j in todo:
-            _append_row(rows_path, run_one(j, log_dir, cover_radius_m, max_time_s))
+            _append_row(rows_path, run_one(j, log_dir, cover_radius_m, max_time_s, perception_sets))
             bar.update(1)
     else:
         import multiprocessing as mp
@@ -184,7 +204,7 @@ def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_di
         try:
             with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
                 try:
-                    futs = [ex.submit(run_one, j, log_dir, cover_radius_m, max_time_s) for j in todo]
+                    futs = [ex.submit(run_one, j, log_dir, cover_radius_m, max_time_s, perception_sets) for j in todo]
                     for f in as_completed(futs):
                         _append_row(rows_path, f.result())
                         bar.update(1)

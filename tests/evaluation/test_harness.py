@@ -160,3 +160,27 @@ def _cmdline(pid: int) -> str:
         return Path(f"/proc/{pid}/cmdline").read_bytes().decode(errors="ignore")
     except OSError:
         return ""
+
+
+def test_perception_sets_reach_the_navigator_and_bad_keys_fail_first(tmp_path, monkeypatch):
+    from encomp.errors import ConfigError, InputError
+    from encomp.evaluation import policies
+
+    seen = []
+    make = policies.make_policy
+
+    def spy(name, **kw):
+        nav = make(name, **kw)
+        seen.append(nav.config.perception)
+        return nav
+
+    monkeypatch.setattr(policies, "make_policy", spy)
+    sets = ("cover.facade_link_m=2.0", "traversability.completion_blocks=false")
+    rows = run_grid(["urban"], ["encomp"], [0], tmp_path / "ev", write_logs=False, perception_sets=sets,
+                    max_time_s=0.3, progress=False)
+    assert rows[0]["status"] == "ok" and rows[0]["perception_sets"] == list(sets)
+    assert seen[0].cover.facade_link_m == 2.0 and seen[0].traversability.completion_blocks is False
+    for bad, err in (("cover.no_such_field=1", InputError), ("cover.facade_link_m=-1", ConfigError)):
+        with pytest.raises(err, match="facade_link_m|no_such_field"):
+            run_grid(["urban"], ["encomp"], [0], tmp_path / "bad", perception_sets=(bad,), **FAST)
+        assert not (tmp_path / "bad" / "runs.jsonl").exists()  # failed before any run
