@@ -1,0 +1,129 @@
+"""How much the navigation pose degrades the Navigator's fused map (issues 3 and 7; top layer).
+
+The perception figures (:mod:`encomp.evaluation.perception`) fuse scans at their true
+poses. The Navigator fuses each scan at its own navigation pose, so every pose error
+moves that scan's returns: a yaw error of 3° puts a return 30 m away 1.6 m off, and a
+2 m bush seen from several poses becomes a blocked streak several metres long.
+
+:func:`replay_map` re-drives a closed-loop run from its log (:mod:`encomp.evaluation.log`):
+a LiDAR scan at each logged true pose (every ``every``-th step, as the Navigator's
+``perceive_every``), its sensor-frame points placed with the logged navigation pose
+(``poses="estimate"``, exactly as :meth:`encomp.navigator.Navigator._perceive` does) or
+with the true pose (``poses="truth"``), fused on the Navigator's map window, then scored
+at ``t_s`` against the simulator's truth: falsely blocked free cells and traversable
+cells inside solids (:func:`~encomp.evaluation.perception.trav_truth_masks`), cover
+IoU over seen cells and false cover cells (:func:`World.footprint_mask`). The scans are
+new draws (``default_rng(seed)``), not the run's own: same geometry, other noise.
+
+``python -m encomp.evaluation.map_replay RUN.npz --at 86 [--set SUB.FIELD=VALUE ...]``
+prints both pose sources side by side.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import math
+
+import numpy as np
+
+from encomp.errors import InputError
+from encomp.perception import FusedMap, PerceptionConfig
+
+__all__ = ["replay_map", "main"]
+
+
+def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), poses: str = "estimate",
+               t_s: float | None = None, every: int = 2, seed: int = 0) -> dict:
+    """Fuse the logged drive's scans at the logged navigation poses (or the true ones) and score the map.
+
+    Args:
+        log: a :class:`~encomp.evaluation.log.RunLog` (``pose``, ``est_pose``, ``t_s``).
+        scenario: the run's :class:`~encomp.sim.Scenario`.
+        poses: ``"estimate"`` (the Navigator's view) or ``"truth"``.
+        t_s: score the map fused up to this time, s (default: the whole run).
+        every: fuse every N-th step's scan (the Navigator's ``perceive_every``).
+
+    Returns:
+        ``blocked_free`` / ``free_in_solid`` (cells), ``blocked_free_rate`` (share of known
+        truly free cells), ``cover_iou``, ``false_cover_cells``, ``n_scans``, ``t_s``.
+
+    Raises:
+        InputError: unknown ``poses``, ``every`` < 1, or a log without estimated poses.
+    """
+    from encomp.evaluation.perception import trav_truth_masks
+    from encomp.geometry import Pose2
+    from encomp.sim import Lidar, World
+
+    if poses not in ("estimate", "truth"):
+        raise InputError(f"poses must be 'estimate' or 'truth', got {poses!r}")
+    if not isinstance(every, int) or every < 1:
+        raise InputError(f"every must be an int >= 1, got {every!r}")
+    t, true_p, est_p = np.asarray(log["t_s"]), np.asarray(log["pose"]), np.asarray(log["est_pose"])
+    if poses == "estimate" and not np.isfinite(est_p[:, :2]).any():
+        raise InputError("the run log holds no estimated poses (est_pose is NaN): use poses='truth'")
+    t_end = float(t[-1]) if t_s is None else float(t_s)
+    world, lidar, rng = World(scenario), Lidar(), np.random.default_rng(seed)
+    goal, start = np.asarray(scenario.goal_xy, float), scenario.start
+    size = max(100.0, float(np.hypot(*(goal - start.xy))) + 24.0)  # the Navigator's window (map_size_m None)
+    fused = FusedMap(size, 0.5, config, recenter_m=0.5 * size - 4.0, center_xy_m=tuple(0.5 * (start.xy + goal)))
+    n = 0
+    for k in range(0, len(t), every):
+        if t[k] > t_end + 1e-9:
+            break
+        src = est_p[k] if poses == "estimate" else true_p[k]
+        if not np.all(np.isfinite(src)):
+            continue
+        scan = lidar.scan(world, Pose2(*true_p[k]), rng)
+        ps = np.asarray(scan.points_sensor, dtype=np.float64)
+        c, s = math.cos(src[2]), math.sin(src[2])
+        pw = np.column_stack([src[0] + c * ps[:, 0] - s * ps[:, 1], src[1] + s * ps[:, 0] + c * ps[:, 1],
+                              ps[:, 2] + float(scan.origin_world[2])])
+        fused.update(pw.astype(np.float32), Pose2(*src))
+        n += 1
+    mm = fused.to_multimap(tuple(goal))
+    free, solid = trav_truth_masks(world, mm.grid, config)
+    tr, cv = mm["traversable"], mm["cover"]
+    known = np.isfinite(tr)
+    fp = world.footprint_mask(mm.grid)
+    seen = np.isfinite(cv)
+    lab = np.nan_to_num(cv, nan=0.0) >= config.shelter_cover_min
+    bf = int(np.count_nonzero(known & free & (tr == 0)))
+    return {"t_s": t_end, "n_scans": n, "blocked_free": bf,
+            "blocked_free_rate": bf / max(int(np.count_nonzero(known & free)), 1),
+            "free_in_solid": int(np.count_nonzero(known & solid & (tr == 1))),
+            "cover_iou": np.count_nonzero(lab & fp & seen) / max(np.count_nonzero((lab | fp) & seen), 1),
+            "false_cover_cells": int(np.count_nonzero(lab & ~fp & seen))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    from encomp.evaluation.log import load_run_log
+    from encomp.evaluation.perception import config_with
+    from encomp.sim import load_scenario
+
+    ap = argparse.ArgumentParser(description="the Navigator's fused map at its own poses vs at the true poses")
+    ap.add_argument("run", help="a run log (.npz) written by 'encomp eval'")
+    ap.add_argument("--at", type=float, default=None, help="score the map fused up to this time, s (default: end)")
+    ap.add_argument("--every", type=int, default=2, help="fuse every N-th step (the Navigator's perceive_every)")
+    ap.add_argument("--scenario", default=None, help="scenario name or file (default: the log's)")
+    ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
+                    help="perception config override (repeatable), as the run had them")
+    ap.add_argument("--json", action="store_true")
+    a = ap.parse_args(argv)
+    log = load_run_log(a.run)
+    scn = load_scenario(a.scenario or log.meta["scenario"])
+    cfg = config_with(PerceptionConfig(), a.set)
+    res = {p: replay_map(log, scn, cfg, p, a.at, a.every) for p in ("truth", "estimate")}
+    if a.json:
+        print(json.dumps(res, indent=2))
+        return 0
+    print(f"{a.run}  t = {res['truth']['t_s']:.1f} s, {res['truth']['n_scans']} scans")
+    print("| poses | falsely blocked free cells (rate) | traversable in solids | cover IoU | false cover cells |")
+    print("|---|---|---|---|---|")
+    for p, r in res.items():
+        print(f"| {p} | {r['blocked_free']} ({100 * r['blocked_free_rate']:.2f} %) | {r['free_in_solid']} | "
+              f"{r['cover_iou']:.3f} | {r['false_cover_cells']} |")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
