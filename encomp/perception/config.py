@@ -333,8 +333,14 @@ class CoverConfig:
             standing there). Then every cell at least ``column_min_fraction`` inside the disc
             gets ``round_weight × (the piece's band points / disc cells)`` cover points
             (at least 1), and that scan's ground returns there count as cover points. 0
-            (default) disables it; 2.5 m suits the simulated worlds (bushes 0.6–1.8 m).
-            Off by default for the closed loop: with it (2.5 m) the Navigator's forest runs
+            disables it; 2.5 m (default since session 6) suits the simulated worlds (bushes
+            0.6–1.8 m). Session 6: on by default with the four settings below
+            (``h_top_base_max_m`` 0.4, ``cell_base_max_m`` 2.5, ``facade_link_m`` 2.0,
+            ``TraversabilityConfig.completion_blocks`` False): the session-5 closed-loop
+            losses with them came from the navigation pose (a yaw ramp between ICP keyframes
+            from a raw-odometry yaw-scale error that smeared the fused map, and a 2.5 m
+            position error at the goal), not from the settings; with the nav pose on
+            calibrated odometry they hold (see README, "Perception"). History: off by default for the closed loop until session 6: with it (2.5 m) the Navigator's forest runs
             (full episodes, seeds 0 / 2 / 3) all ran out of the 200 s (248 / 244 / 202 m
             driven, unexposed) where without it seeds 0 and 2 reached the goal in 120 / 144 s
             (seed 1 reached it both ways, 135 / 125 s): completed bush discs are cover, and
@@ -361,7 +367,7 @@ class CoverConfig:
         round_min_points, round_rms_m, round_rms_rel, round_min_arc_deg, round_min_sag_rms,
         round_weight, round_cut_frac, round_inner_frac, round_beneath_m, round_beneath_max:
             see ``round_max_radius_m``.
-        h_top_base_max_m: extension (opt-in, 0 = off): a cluster whose lowest point lies at most
+        h_top_base_max_m: extension (default 0.4 m since session 6; 0 = off): a cluster whose lowest point lies at most
             this above the local ground also passes the height test when its *top* lies at least
             ``h_min_m`` above the ground (``base + h_j ≥ h_min``): a bush seen over another, or
             whose foot the ground segmentation took, shows only its rings above
@@ -370,7 +376,7 @@ class CoverConfig:
             the evaluation) 0.5–0.8 m tall pass it too. Measured with round completion, the facade
             links and ``cell_base_max_m`` 2.5 on (IoU / false cover): forest 0.816 / 0.94 % →
             0.826 / 1.07 % at 0.4 m (0.829 / 1.08 % at 0.6 m), mixed 0.824 → 0.828, urban unchanged.
-        cell_base_max_m: extension for fused maps (opt-in, ``inf`` = off), when the layers are
+        cell_base_max_m: extension for fused maps (default 2.5 m since session 6; ``inf`` = off), when the layers are
             built: a cell whose lowest cover return (``CellStats.zcov_min``) lies more than this
             above the lowest fused ground (``GroundConfig.fused_spread_m`` / ``fused_cone``) within
             ``cell_base_radius_m`` of it is not cover (its cover count is taken as 0). Why: a
@@ -385,7 +391,7 @@ class CoverConfig:
             (forest IoU 0.72 / 0.79 against 0.806 at 2.0 m and 0.808 at 2.5 m, with completion
             and the facade links on).
         cell_base_radius_m: see ``cell_base_max_m``.
-        facade_link_m: extension (opt-in, 0 = off): a facade seen at a grazing angle from
+        facade_link_m: extension (default 2.0 m since session 6; 0 = off): a facade seen at a grazing angle from
             afar falls apart into single vertical columns of returns, 1–1.5 m apart along the
             face, each cluster too thin for ``v_min_m3``. Clusters that fail only the volume
             test (tall enough, enough points, low base) and whose xy centres lie within this of
@@ -417,7 +423,7 @@ class CoverConfig:
     overhang_az_deg: float = 0.2
     overhang_min_gap_m: float = 0.1
     overhang_max_range_m: float = 30.0
-    round_max_radius_m: float = 0.0
+    round_max_radius_m: float = 2.5
     round_min_radius_m: float = 0.3
     round_az_deg: float = 0.4
     round_gap_bins: int = 2
@@ -433,10 +439,10 @@ class CoverConfig:
     round_inner_frac: float = 0.5
     round_beneath_m: float = 0.6
     round_beneath_max: int = 3
-    h_top_base_max_m: float = 0.0
-    cell_base_max_m: float = float("inf")
+    h_top_base_max_m: float = 0.4
+    cell_base_max_m: float = 2.5
     cell_base_radius_m: float = 1.5
-    facade_link_m: float = 0.0
+    facade_link_m: float = 2.0
     facade_min_columns: int = 3
     facade_line_rms_m: float = 0.1
 
@@ -504,7 +510,7 @@ class TraversabilityConfig:
             obstacle. Measured on forest seed 0 at 40 s: phantom blocked cells 846 → 737.
         completion_blocks: with ``cover_blocks``, whether the cover points added by round-object
             completion (``CoverConfig.round_max_radius_m``: the disc stamped over the unseen far
-            half of a bush) count in the blocking test. ``False`` (opt-in): a cell is blocked by
+            half of a bush) count in the blocking test. ``False`` (default since session 6): a cell is blocked by
             the cover of its returns only (as without completion), so the completed discs are
             cover in the cover layer but do not narrow corridors; the disc's far half is still
             blocked where a return (an obstacle, or cover returns) says so. Measured on the
@@ -523,7 +529,7 @@ class TraversabilityConfig:
     max_slope_deg: float = 25.0
     cover_blocks: bool = True
     obstacle_fused_ground: bool = True
-    completion_blocks: bool = True
+    completion_blocks: bool = False
 
     def __post_init__(self) -> None:
         check_fields(self, robot_radius_m=non_negative, robot_height_m=positive, clearance_m=non_negative,
