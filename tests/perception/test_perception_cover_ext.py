@@ -2,7 +2,8 @@
 (``CoverConfig.facade_link_m``), overhang cells high above the fused ground
 (``cell_base_max_m``), the height test on the top above ground
 (``h_top_base_max_m``), completed discs that do not block (``TraversabilityConfig.
-completion_blocks``), and bad config. All are off by default: the defaults give today's maps."""
+completion_blocks``), and bad config. All five are on by default since session 6; each test
+switches one on from ``EXTENSIONS_OFF`` (the defaults before) so it is checked on its own."""
 import math
 from dataclasses import replace
 
@@ -16,6 +17,7 @@ from encomp.perception._kernels import high_cover_cells
 from encomp.perception.layers import CellStats, build_layers
 from encomp.perception.synthetic import lattice_ground
 
+from tests.perception._configs import EXTENSIONS_OFF, with_cover
 from tests.perception.test_perception_round import ON, cylinder_scene, fused
 
 
@@ -32,13 +34,13 @@ def n_cover_columns(points, config):
     return int(np.count_nonzero(res.cluster_stats.is_cover)), int(np.count_nonzero(res.is_cover))
 
 
-FACADE = PerceptionConfig(cover=CoverConfig(facade_link_m=2.0))
+FACADE = with_cover(facade_link_m=2.0)
 
 
 def test_facade_columns_on_a_line_are_linked_into_cover():
     pts = columns_scene([0.0, 1.2, 2.4, 3.6])
-    # each column is its own cluster, too thin for v_min: no cover by default
-    assert n_cover_columns(pts, PerceptionConfig()) == (0, 0)
+    # each column is its own cluster, too thin for v_min: no cover without the links
+    assert n_cover_columns(pts, EXTENSIONS_OFF) == (0, 0)
     assert n_cover_columns(pts, FACADE) == (4, 28)
 
 
@@ -47,7 +49,7 @@ def test_facade_needs_enough_columns_on_a_line_within_the_link():
     assert n_cover_columns(columns_scene([0.0, 2.5, 5.0]), FACADE) == (0, 0)  # 2.5 m apart > 2 m link
     zigzag = columns_scene([0.0, 1.0, 2.0, 3.0], xs=[10.0, 10.8, 10.0, 10.8])  # 0.4 m off any line
     assert n_cover_columns(zigzag, FACADE) == (0, 0)
-    loose = PerceptionConfig(cover=CoverConfig(facade_link_m=2.0, facade_line_rms_m=0.5))
+    loose = with_cover(facade_link_m=2.0, facade_line_rms_m=0.5)
     assert n_cover_columns(zigzag, loose) == (4, 28)
 
 
@@ -84,9 +86,9 @@ def test_high_cover_cells_kernel():
 @pytest.mark.parametrize("zcov,expect_cover", [(3.0, 0.0), (1.0, 1.0)])
 def test_cell_base_max_drops_cover_high_above_the_fused_ground(zcov, expect_cover):
     s = stats_with_cover_cell(zcov)
-    on = PerceptionConfig(cover=CoverConfig(cell_base_max_m=2.5))
+    on = with_cover(cell_base_max_m=2.5)
     assert build_layers(s, on)["cover"][3, 3] == expect_cover
-    assert build_layers(s, PerceptionConfig())["cover"][3, 3] == 1.0  # off by default
+    assert build_layers(s, EXTENSIONS_OFF)["cover"][3, 3] == 1.0  # off: kept
 
 
 def test_h_top_base_max_passes_a_fragment_whose_top_clears_h_min():
@@ -94,7 +96,7 @@ def test_h_top_base_max_passes_a_fragment_whose_top_clears_h_min():
     h = np.array([0.45, 0.45, 0.45])  # rings 0.35–0.80 m, 0.55–1.00 m, 0.20–0.65 m
     base = np.array([0.35, 0.55, 0.0])
     vol, dens = np.ones(3), np.full(3, 20.0)
-    np.testing.assert_array_equal(cover_mask(n, h, vol, dens, base), [False, False, False])
+    np.testing.assert_array_equal(cover_mask(n, h, vol, dens, base, EXTENSIONS_OFF.cover), [False, False, False])
     cfg = CoverConfig(h_top_base_max_m=0.4)
     # first: base ≤ 0.4, top 0.80 ≥ 0.5; second: base 0.55 > 0.4; third: top 0.45 < 0.5
     np.testing.assert_array_equal(cover_mask(n, h, vol, dens, base, cfg), [True, False, False])
@@ -108,8 +110,8 @@ def test_completed_disc_is_cover_but_does_not_block_without_returns():
     ij = fm.grid.world_to_cell(np.array([7.0, 0.25]))  # behind the drum's centre, never seen
     i, j = int(ij[0]), int(ij[1])
     assert mm["cover"][i, j] == 1.0 and mm2["cover"][i, j] == 1.0
-    assert mm["traversable"][i, j] == 0.0  # default: completed cover blocks
-    assert not mm2["traversable"][i, j] == 0.0  # opt-in: unknown, not blocked (no return there)
+    assert mm["traversable"][i, j] == 0.0  # completion_blocks True: completed cover blocks
+    assert not mm2["traversable"][i, j] == 0.0  # False (the default): unknown, not blocked (no return there)
     np.testing.assert_array_equal(mm["cover"], mm2["cover"])  # the cover layer is the same
     # the near face (cover returns) still blocks
     face = fm.grid.world_to_cell(np.array([5.4, 0.25]))
@@ -117,11 +119,13 @@ def test_completed_disc_is_cover_but_does_not_block_without_returns():
     assert fm2.stats.fill_w.sum() > 0 and fm.stats.fill_w.sum() == fm2.stats.fill_w.sum()
 
 
-def test_defaults_keep_the_extensions_off():
+def test_defaults_turn_the_five_extensions_on():
     c = CoverConfig()
-    assert c.facade_link_m == 0 and c.h_top_base_max_m == 0
-    assert math.isinf(c.cell_base_max_m)
-    assert TraversabilityConfig().completion_blocks is True
+    assert (c.round_max_radius_m, c.cell_base_max_m, c.facade_link_m, c.h_top_base_max_m) == (2.5, 2.5, 2.0, 0.4)
+    assert TraversabilityConfig().completion_blocks is False
+    o = EXTENSIONS_OFF.cover
+    assert o.round_max_radius_m == 0 and math.isinf(o.cell_base_max_m) and o.facade_link_m == 0
+    assert EXTENSIONS_OFF.traversability.completion_blocks is True
 
 
 @pytest.mark.parametrize("field,value", [("facade_link_m", -1.0), ("facade_min_columns", 0),

@@ -6,6 +6,7 @@ steps, first returns) so that occlusion is physical: a bush's bulge hides what i
 behind it and shows the ground under its rim.
 """
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -228,8 +229,11 @@ def test_foot_counts_in_the_cluster_height():
     zs = np.arange(0.22, 0.80, 0.04)
     col = np.array([[0.2 * math.cos(a), 0.2 * math.sin(a), z] for z in zs for a in np.linspace(0, math.pi, 8)])
     pts = np.vstack([ground, col])
-    with_foot = process_scan(pts, PerceptionConfig(cluster=ClusterConfig(foot_link_m=0.3)))
-    without = process_scan(pts, PerceptionConfig())
+    from tests.perception._configs import EXTENSIONS_OFF
+
+    # the top-above-ground height test (h_top_base_max_m, on by default) would pass it either way
+    with_foot = process_scan(pts, replace(EXTENSIONS_OFF, cluster=ClusterConfig(foot_link_m=0.3)))
+    without = process_scan(pts, EXTENSIONS_OFF)
     assert with_foot.n_cover_objects == 1 and without.n_cover_objects == 0
     k = int(np.argmax(with_foot.cluster_stats.n_points))
     assert with_foot.cluster_stats.height_m[k] == pytest.approx(zs[-1] - zs[0], abs=1e-9)

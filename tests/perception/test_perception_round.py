@@ -8,7 +8,7 @@ import pytest
 
 from encomp.errors import ConfigError
 from encomp.geometry import Pose2
-from encomp.perception import CoverConfig, FusedMap, PerceptionConfig, process_scan
+from encomp.perception import CoverConfig, FusedMap, process_scan
 from encomp.perception._kernels import seen_beneath
 from encomp.perception.pipeline import find_columns, find_round_objects
 from encomp.perception.synthetic import lattice_ground
@@ -16,8 +16,10 @@ from encomp.perception.synthetic import lattice_ground
 from tests.perception.test_perception_columns import trunk_face
 from tests.perception.test_perception_overhang import AZ, bush, cast, fuse
 
-ON = PerceptionConfig(cover=CoverConfig(round_max_radius_m=2.5))  # opt-in
-OFF = PerceptionConfig()
+from tests.perception._configs import EXTENSIONS_OFF, with_cover
+
+ON = with_cover(round_max_radius_m=2.5)  # round completion alone
+OFF = EXTENSIONS_OFF
 
 
 def shadowed(ground, blocker_xy, d_min):
