@@ -39,7 +39,7 @@ from encomp.perception import FusedMap, PerceptionConfig
 from encomp.pipeline import (default_critic, planner_config_for, supervised_command, threat_layers,
                              with_cover_attraction, with_geofence, with_predicted_unknown)
 
-__all__ = ["NavigatorConfig", "Navigator"]
+__all__ = ["NavigatorConfig", "Navigator", "mission_fused_map"]
 
 
 @dataclass(frozen=True)
@@ -176,6 +176,19 @@ class NavigatorConfig:
             raise ConfigError(f"NavigatorConfig.planner must be a planner name, got {self.planner!r}")
 
 
+def mission_fused_map(config: NavigatorConfig, start_xy, goal_xy) -> FusedMap:
+    """The Navigator's empty fused map for a mission: ``config.map_size_m`` square (default:
+    the start–goal distance + 24 m, at least 100 m) at ``map_resolution_m``, centred between
+    ``start_xy`` and ``goal_xy`` (world frame, m), re-centred once the robot is within 4 m of
+    its edge."""
+    start, goal = np.asarray(start_xy, dtype=np.float64), np.asarray(goal_xy, dtype=np.float64)
+    size = config.map_size_m
+    if size is None:
+        size = max(100.0, float(np.hypot(*(goal - start))) + 24.0)
+    return FusedMap(size, config.map_resolution_m, config.perception, recenter_m=0.5 * size - 4.0,
+                    center_xy_m=tuple(0.5 * (start + goal)))
+
+
 class Navigator:
     """Closed-loop covert navigation; implements the evaluation harness's policy protocol.
 
@@ -220,12 +233,7 @@ class Navigator:
         self.ctx = context
         self.goal = np.asarray(context.goal_xy, dtype=np.float64)
         start = context.start
-        size = cfg.map_size_m
-        if size is None:
-            size = max(100.0, float(np.hypot(*(self.goal - start.xy))) + 24.0)
-        center = 0.5 * (start.xy + self.goal)
-        self.fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=0.5 * size - 4.0,
-                              center_xy_m=tuple(center))
+        self.fused = mission_fused_map(cfg, start.xy, self.goal)
         self.localizer = Localizer(cfg.localization)
         self.localizer.initialize(0.0, start)
         self.est = start
@@ -350,13 +358,9 @@ class Navigator:
 
     def _perceive(self, obs: Observation) -> None:
         scan = obs.scan
-        ps = np.asarray(scan.points_sensor, dtype=np.float64)
-        c, s = math.cos(self.est.yaw_rad), math.sin(self.est.yaw_rad)
-        pw = np.empty_like(ps)
-        pw[:, 0] = self.est.x_m + c * ps[:, 0] - s * ps[:, 1]
-        pw[:, 1] = self.est.y_m + s * ps[:, 0] + c * ps[:, 1]
+        pw = self.est.transform_points(scan.points_sensor)
         # altitude of the sensor: GPS/IMU altitude on a robot; the sensor origin in simulation
-        pw[:, 2] = ps[:, 2] + float(scan.origin_world[2])
+        pw[:, 2] += float(scan.origin_world[2])
         self.fused.update(pw.astype(np.float32), self.est)
 
     def _fused_maps(self) -> MultiMap:

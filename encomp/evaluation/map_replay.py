@@ -22,12 +22,11 @@ from __future__ import annotations
 
 import argparse
 import json
-import math
 
 import numpy as np
 
 from encomp.errors import InputError
-from encomp.perception import FusedMap, PerceptionConfig
+from encomp.perception import PerceptionConfig
 
 __all__ = ["replay_map", "main"]
 
@@ -52,6 +51,7 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
     """
     from encomp.evaluation.perception import trav_truth_masks
     from encomp.geometry import Pose2
+    from encomp.navigator import NavigatorConfig, mission_fused_map
     from encomp.sim import Lidar, World
 
     if poses not in ("estimate", "truth"):
@@ -63,9 +63,8 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
         raise InputError("the run log holds no estimated poses (est_pose is NaN): use poses='truth'")
     t_end = float(t[-1]) if t_s is None else float(t_s)
     world, lidar, rng = World(scenario), Lidar(), np.random.default_rng(seed)
-    goal, start = np.asarray(scenario.goal_xy, float), scenario.start
-    size = max(100.0, float(np.hypot(*(goal - start.xy))) + 24.0)  # the Navigator's window (map_size_m None)
-    fused = FusedMap(size, 0.5, config, recenter_m=0.5 * size - 4.0, center_xy_m=tuple(0.5 * (start.xy + goal)))
+    goal = np.asarray(scenario.goal_xy, float)
+    fused = mission_fused_map(NavigatorConfig(perception=config), scenario.start.xy, goal)  # the Navigator's window
     n = 0
     for k in range(0, len(t), every):
         if t[k] > t_end + 1e-9:
@@ -74,11 +73,10 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
         if not np.all(np.isfinite(src)):
             continue
         scan = lidar.scan(world, Pose2(*true_p[k]), rng)
-        ps = np.asarray(scan.points_sensor, dtype=np.float64)
-        c, s = math.cos(src[2]), math.sin(src[2])
-        pw = np.column_stack([src[0] + c * ps[:, 0] - s * ps[:, 1], src[1] + s * ps[:, 0] + c * ps[:, 1],
-                              ps[:, 2] + float(scan.origin_world[2])])
-        fused.update(pw.astype(np.float32), Pose2(*src))
+        pose = Pose2(*src)
+        pw = pose.transform_points(scan.points_sensor)  # as Navigator._perceive
+        pw[:, 2] += float(scan.origin_world[2])
+        fused.update(pw.astype(np.float32), pose)
         n += 1
     mm = fused.to_multimap(tuple(goal))
     free, solid = trav_truth_masks(world, mm.grid, config)

@@ -480,8 +480,8 @@ class Localizer:
                 self._cal_j = j
             self._graph.add(g.CustomFactor(noise, [self._x(self._k), self._x(k), self._q(self._cal_j)],
                                            _calibrated_odometry_error(d, dt)))
-            a, gy, b = self._cal
-            dp = g.Pose2(d[0] * (1 + a), d[1] * (1 + a), d[2] * (1 + gy) - b * dt)
+            c = self.calibration().apply(d, dt)
+            dp = g.Pose2(c.x_m, c.y_m, c.yaw_rad)
         else:
             dp = g.Pose2(d[0], d[1], d[2])
             self._graph.add(g.BetweenFactorPose2(self._x(self._k), self._x(k), dp, noise))

@@ -120,6 +120,11 @@ def above_local_ground(points: np.ndarray, cell_m: float = 2.0, clearance_m: flo
         raise InputError(f"cell_m must be a positive finite size (m), got {cell_m!r}")
     if not (np.isfinite(clearance_m) and clearance_m >= 0):
         raise InputError(f"clearance_m must be a finite height >= 0 (m), got {clearance_m!r}")
+    return _above_local_ground(p, cell_m, clearance_m)
+
+
+def _above_local_ground(p: np.ndarray, cell_m: float, clearance_m: float) -> np.ndarray:
+    """:func:`above_local_ground` of checked float64 points ``p``."""
     if not len(p):
         return np.zeros(0, dtype=bool)
     ij = np.floor(p[:, :2] / cell_m).astype(np.int64)
@@ -186,7 +191,7 @@ def keyframe_points(points_sensor: np.ndarray, config: ScanMatchConfig = ScanMat
     ps = np.asarray(points_sensor, dtype=np.float64)
     _check_cloud("points_sensor", ps, 0)
     ps = ps[np.hypot(ps[:, 0], ps[:, 1]) <= config.range_m]
-    return ps[above_local_ground(ps, config.ground_cell_m, config.clearance_m)]
+    return ps[_above_local_ground(ps, config.ground_cell_m, config.clearance_m)]  # config is validated
 
 
 def match_keyframes(points: np.ndarray, points_prev: np.ndarray, init: Pose2,

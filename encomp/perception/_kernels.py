@@ -22,50 +22,6 @@ def _div(v, c, ic):
 
 
 @nb.njit(cache=True)
-def bin_min(ci, cj, z, nx, ny):
-    """Per-cell minimum of ``z`` (``inf`` where empty); indices must be in range."""
-    out = np.full((nx, ny), np.inf)
-    for k in range(z.shape[0]):
-        i = ci[k]
-        j = cj[k]
-        if z[k] < out[i, j]:
-            out[i, j] = z[k]
-    return out
-
-
-@nb.njit(cache=True)
-def bin_min_max(ci, cj, z, nx, ny):
-    """Per-cell minimum and maximum of ``z`` (``inf`` / ``-inf`` where empty)."""
-    lo = np.full((nx, ny), np.inf)
-    hi = np.full((nx, ny), -np.inf)
-    for k in range(z.shape[0]):
-        i = ci[k]
-        j = cj[k]
-        if z[k] < lo[i, j]:
-            lo[i, j] = z[k]
-        if z[k] > hi[i, j]:
-            hi[i, j] = z[k]
-    return lo, hi
-
-
-@nb.njit(cache=True)
-def bin_mean(ci, cj, z, mask, nx, ny):
-    """Per-cell mean of ``z[mask]`` (NaN where no masked point)."""
-    s = np.zeros((nx, ny))
-    n = np.zeros((nx, ny))
-    for k in range(z.shape[0]):
-        if mask[k]:
-            s[ci[k], cj[k]] += z[k]
-            n[ci[k], cj[k]] += 1.0
-    out = np.full((nx, ny), np.nan)
-    for i in range(nx):
-        for j in range(ny):
-            if n[i, j] > 0:
-                out[i, j] = s[i, j] / n[i, j]
-    return out
-
-
-@nb.njit(cache=True)
 def bilinear(surface, x0, y0, c, x, y):
     """Bilinear interpolation (linear extrapolation at the rim) of a cell-centred ``surface``
     (no NaN) at points ``x, y``."""
@@ -85,44 +41,6 @@ def bilinear(surface, x0, y0, c, x, y):
         out[k] = ((1 - fu) * (1 - fv) * surface[i0, j0] + fu * (1 - fv) * surface[i1, j0]
                   + (1 - fu) * fv * surface[i0, j1] + fu * fv * surface[i1, j1])
     return out
-
-
-@nb.njit(cache=True)
-def accumulate(ci, cj, bi, bj, z, hag, is_ground, is_cover, band_m, obst_lo_m, obst_hi_m,
-               n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max):
-    """Add one scan's points to the per-cell statistics (in place).
-
-    ``n_all``: points per cell; ``n_band``/``n_cover``: points (and cover points)
-    at most ``band_m`` above the ground; ``zmax``: max z (``-inf`` empty);
-    ``g_sum``/``g_n``: sum and count of ground z; ``obst_max``: max height
-    above ground of non-ground points in ``(obst_lo_m, obst_hi_m]`` (``-inf`` none).
-    ``bi, bj``: the cells the point counts in for ``n_band``/``n_cover`` (cover
-    points pushed into the object, see ``CoverConfig.push_m``; ``-1`` outside).
-    Points with ``ci < 0`` are skipped (outside the grid).
-    """
-    for k in range(z.shape[0]):
-        i = ci[k]
-        j = cj[k]
-        if i < 0:
-            if bi[k] >= 0 and hag[k] <= band_m:  # pushed in from just outside
-                n_band[bi[k], bj[k]] += 1
-                if is_cover[k]:
-                    n_cover[bi[k], bj[k]] += 1
-            continue
-        n_all[i, j] += 1
-        if z[k] > zmax[i, j]:
-            zmax[i, j] = z[k]
-        h = hag[k]
-        if h <= band_m and bi[k] >= 0:
-            n_band[bi[k], bj[k]] += 1
-            if is_cover[k]:
-                n_cover[bi[k], bj[k]] += 1
-        if is_ground[k]:
-            g_sum[i, j] += z[k]
-            g_n[i, j] += 1
-        elif h > obst_lo_m and h <= obst_hi_m:
-            if h > obst_max[i, j]:
-                obst_max[i, j] = h
 
 
 @nb.njit(cache=True)
@@ -274,53 +192,6 @@ def cell_index(x, y, x0, y0, c):
 
 
 @nb.njit(cache=True)
-def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
-    """Points within ``tol + rise`` of the first surface, in kept cells."""
-    g = bilinear(surface, x0, y0, c, x, y)
-    out = np.empty(x.shape[0], dtype=np.bool_)
-    for k in range(x.shape[0]):
-        out[k] = keep[ci[k], cj[k]] and (z[k] - g[k]) <= tol + rise[ci[k], cj[k]]
-    return out
-
-
-@nb.njit(cache=True)
-def classify(surface, x0, y0, c, x, y, z, tol, below):
-    """Height above the surface and the ground flag (``-below ≤ hag ≤ tol``)."""
-    g = bilinear(surface, x0, y0, c, x, y)
-    n = x.shape[0]
-    hag = np.empty(n)
-    isg = np.empty(n, dtype=np.bool_)
-    for k in range(n):
-        h = z[k] - g[k]
-        hag[k] = h
-        isg[k] = h <= tol and h >= -below
-    return hag, isg
-
-
-@nb.njit(cache=True)
-def grid_cells(x, y, x0, y0, d, nx, ny, snap):
-    """Cell indices by the GridSpec rule ``floor((x − x0)/d + snap)``; ``-1`` (both) outside.
-
-    Returns ``ci, cj, n_outside``.
-    """
-    n = x.shape[0]
-    ci = np.empty(n, dtype=np.int64)
-    cj = np.empty(n, dtype=np.int64)
-    out = 0
-    for k in range(n):
-        i = int(np.floor((x[k] - x0) / d + snap))
-        j = int(np.floor((y[k] - y0) / d + snap))
-        if i < 0 or i >= nx or j < 0 or j >= ny:
-            ci[k] = -1
-            cj[k] = -1
-            out += 1
-        else:
-            ci[k] = i
-            cj[k] = j
-    return ci, cj, out
-
-
-@nb.njit(cache=True)
 def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
                 n_band_ground, ground_weight, cover_block, block_cover):
     """Height, cover, ground and traversability layers from cell statistics.
@@ -411,8 +282,9 @@ def _block_inflate(ground, obst_max, cover, block_cover, step_max, cover_block, 
 @nb.njit(cache=True)
 def map_layers(gz, zobs_min, obst_max, top_m, n_all, n_band, n_cover, zmax, n_band_ground, ground_weight, d, k,
                step_max, tan_slope, inflate, cover_block, block_cover, zmin_ng, n_orig, zmax_up):
-    """:func:`fused_obstacles` and :func:`base_layers` (ground: the fused ground ``gz``, NaN
-    unknown) and the ``obstacle``, ``count``, ``underside`` and ``top_unseen`` layers of
+    """The fused obstacles (``obst_max`` without the cells whose lowest obstacle return
+    ``zobs_min`` lies more than ``top_m`` above the fused ground ``gz``), :func:`base_layers`
+    on them (ground: ``gz``, NaN unknown) and the ``obstacle``, ``count``, ``underside`` and ``top_unseen`` layers of
     :func:`encomp.perception.layers.build_layers` in one pass over the cells: returns ``height,
     cover, ground, trav, obstacle, count, underside, top_unseen``."""
     nx, ny = n_all.shape
@@ -552,26 +424,6 @@ def fused_ground_z(g_sum, g_n, g_min, spread, cone, rise_per_cell, dh0):
 
 
 @nb.njit(cache=True)
-def fused_obstacles(gz, zobs_min, obst_max, top_m):
-    """``obst_max`` with cells whose lowest obstacle return lies more than ``top_m`` above
-    the fused ground ``gz`` (finite) dropped (``-inf``); also ``gz`` with NaN as 0 and the
-    known-ground indicator, the inputs :func:`base_layers` takes."""
-    nx, ny = gz.shape
-    obst = obst_max.copy()
-    g0 = np.zeros((nx, ny))
-    known = np.zeros((nx, ny), np.int64)
-    for i in range(nx):
-        for j in range(ny):
-            v = gz[i, j]
-            if not np.isnan(v):
-                g0[i, j] = v
-                known[i, j] = 1
-                if zobs_min[i, j] < np.inf and zobs_min[i, j] - v > top_m:
-                    obst[i, j] = -np.inf
-    return obst, g0, known
-
-
-@nb.njit(cache=True)
 def chamfer_fill(values, valid):
     """Fill invalid cells with the value of the (chamfer-)nearest valid cell (two raster passes)."""
     nx, ny = values.shape
@@ -659,7 +511,8 @@ def accumulate_scan(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny,
                     zmin_ng, oz, zmax_up, n_orig, g_min, step_m, zobs_min, zcov_min):
     """One pass: cell of each point (GridSpec rule), cover points pushed ``push`` m
     along the ray from ``(ox, oy)`` for the cover counts (``push = 0``: no push),
-    and the statistics of :func:`accumulate`; the cover band tests ``band_h``.
+    and the per-cell statistics of :class:`~encomp.perception.layers.CellStats`; the cover
+    band tests ``band_h``.
     Points with ``skip_band`` set do not enter the cover counts (their object's
     footprint is stamped instead, see :func:`stamp_discs`). ``zmin_ng``: lowest z of
     the non-ground points above the ground (``inf`` none). When ``oz`` (the sensor's
@@ -759,17 +612,6 @@ def bbox3(points):
             if v > hi[d]:
                 hi[d] = v
     return lo, hi
-
-
-@nb.njit(cache=True)
-def crop_xy(points, x0, y0, x1, y1, zabs):
-    """Mask of points inside ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``."""
-    n = points.shape[0]
-    out = np.empty(n, dtype=np.bool_)
-    for k in range(n):
-        out[k] = (points[k, 0] >= x0 and points[k, 0] <= x1 and points[k, 1] >= y0 and points[k, 1] <= y1
-                  and abs(points[k, 2]) <= zabs)
-    return out
 
 
 @nb.njit(cache=True)
@@ -1834,9 +1676,9 @@ def _bilinear1(surface, nx, ny, x0, y0, c, ic, x, y):
 
 @nb.njit(cache=True)
 def candidate_mean(surface, rise, x0, y0, c, points, keep, tol):
-    """:func:`ground_candidates` and :func:`bin_mean` of them in one pass: per-cell mean z of
-    the points within ``tol + rise`` of ``surface`` in kept cells (NaN where none); the
-    points' cells as :func:`cell_index` (``surface`` is on that grid)."""
+    """Per-cell mean z of the ground candidates, the points within ``tol + rise`` of the
+    bilinear ``surface`` in kept cells (NaN where none); the points' cells as
+    :func:`cell_index` (``surface`` is on that grid)."""
     nx, ny = surface.shape
     s = np.zeros((nx, ny))
     cnt = np.zeros((nx, ny))
@@ -1861,7 +1703,8 @@ def candidate_mean(surface, rise, x0, y0, c, points, keep, tol):
 
 @nb.njit(cache=True)
 def classify_points(surface, x0, y0, c, points, tol, below):
-    """:func:`classify` of ``(N, 3)`` points."""
+    """Height above the bilinear ``surface`` and the ground flag (``-below ≤ hag ≤ tol``) of
+    ``(N, 3)`` points."""
     nx, ny = surface.shape
     n = points.shape[0]
     hag = np.empty(n)

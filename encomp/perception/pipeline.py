@@ -126,7 +126,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             bounds) spans more than ``config.ground.max_extent_m``.
     """
     p = as_cloud_array(points, "points")
-    # non-finite rows dropped, then the crop (as clean_points and crop_xy), and the bounds: one pass
+    # non-finite rows dropped, then the crop (as clean_points and the xy and |z| crop), and the bounds: one pass
     crop = bounds_xy_m is not None
     x0, y0, x1, y1 = (float(b) for b in bounds_xy_m) if crop else (0.0, 0.0, 0.0, 0.0)
     keep, n_dropped, n_cropped, lo, hi = finite_crop_bbox(p, crop, x0, y0, x1, y1,

@@ -85,9 +85,9 @@ def test_match_keyframes_gates_on_the_guess_and_on_too_few_points():
     source = true.inverse().transform_points(target)
     cfg = ScanMatchConfig(voxel_m=0.1, max_correspondence_m=1.0)
     assert match_keyframes(source, target, Pose2(0.5, -0.2, 0.05), cfg).accepted
-    # a guess 1 m off converges to the truth, 1 m from the guess: rejected with a 0.5 m gate
-    r = match_keyframes(source, target, Pose2(0.6, -0.3, 0.08).compose(Pose2(0.0, 0.0, 0.0)),
-                        ScanMatchConfig(voxel_m=0.1, max_correspondence_m=1.0, max_jump_m=1e-6))
+    # a guess 0.3 m off converges to the truth, 0.3 m from the guess: rejected with a 0.1 m gate
+    r = match_keyframes(source, target, Pose2(0.3, -0.3, 0.08),
+                        ScanMatchConfig(voxel_m=0.1, max_correspondence_m=1.0, max_jump_m=0.1))
     assert r.converged and not r.accepted
     few = match_keyframes(source[:10], target, Pose2(0.5, -0.2, 0.05), cfg)
     assert not few.accepted and few.fitness == 0.0 and few.delta == Pose2(0.5, -0.2, 0.05)

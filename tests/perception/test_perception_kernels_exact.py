@@ -24,6 +24,94 @@ def cloud(rng, n, span=40.0):
     return p
 
 
+# the plain kernels the package used before session 6 (references only)
+@nb.njit
+def bin_min_max(ci, cj, z, nx, ny):
+    """Per-cell minimum and maximum of ``z`` (``inf`` / ``-inf`` where empty)."""
+    lo = np.full((nx, ny), np.inf)
+    hi = np.full((nx, ny), -np.inf)
+    for k in range(z.shape[0]):
+        i = ci[k]
+        j = cj[k]
+        if z[k] < lo[i, j]:
+            lo[i, j] = z[k]
+        if z[k] > hi[i, j]:
+            hi[i, j] = z[k]
+    return lo, hi
+
+
+@nb.njit
+def bin_mean(ci, cj, z, mask, nx, ny):
+    """Per-cell mean of ``z[mask]`` (NaN where no masked point)."""
+    s = np.zeros((nx, ny))
+    n = np.zeros((nx, ny))
+    for k in range(z.shape[0]):
+        if mask[k]:
+            s[ci[k], cj[k]] += z[k]
+            n[ci[k], cj[k]] += 1.0
+    out = np.full((nx, ny), np.nan)
+    for i in range(nx):
+        for j in range(ny):
+            if n[i, j] > 0:
+                out[i, j] = s[i, j] / n[i, j]
+    return out
+
+
+@nb.njit
+def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
+    """Points within ``tol + rise`` of the first surface, in kept cells."""
+    g = K.bilinear(surface, x0, y0, c, x, y)
+    out = np.empty(x.shape[0], dtype=np.bool_)
+    for k in range(x.shape[0]):
+        out[k] = keep[ci[k], cj[k]] and (z[k] - g[k]) <= tol + rise[ci[k], cj[k]]
+    return out
+
+
+@nb.njit
+def classify(surface, x0, y0, c, x, y, z, tol, below):
+    """Height above the surface and the ground flag (``-below ≤ hag ≤ tol``)."""
+    g = K.bilinear(surface, x0, y0, c, x, y)
+    n = x.shape[0]
+    hag = np.empty(n)
+    isg = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        h = z[k] - g[k]
+        hag[k] = h
+        isg[k] = h <= tol and h >= -below
+    return hag, isg
+
+
+@nb.njit
+def fused_obstacles(gz, zobs_min, obst_max, top_m):
+    """``obst_max`` with cells whose lowest obstacle return lies more than ``top_m`` above
+    the fused ground ``gz`` (finite) dropped (``-inf``); also ``gz`` with NaN as 0 and the
+    known-ground indicator, the inputs :func:`base_layers` takes."""
+    nx, ny = gz.shape
+    obst = obst_max.copy()
+    g0 = np.zeros((nx, ny))
+    known = np.zeros((nx, ny), np.int64)
+    for i in range(nx):
+        for j in range(ny):
+            v = gz[i, j]
+            if not np.isnan(v):
+                g0[i, j] = v
+                known[i, j] = 1
+                if zobs_min[i, j] < np.inf and zobs_min[i, j] - v > top_m:
+                    obst[i, j] = -np.inf
+    return obst, g0, known
+
+
+@nb.njit
+def crop_xy(points, x0, y0, x1, y1, zabs):
+    """Mask of points inside ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``."""
+    n = points.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = (points[k, 0] >= x0 and points[k, 0] <= x1 and points[k, 1] >= y0 and points[k, 1] <= y1
+                  and abs(points[k, 2]) <= zabs)
+    return out
+
+
 @pytest.fixture
 def rng():
     return np.random.default_rng(7)
@@ -47,7 +135,7 @@ def test_ground_bins_equal_cell_index_and_bin_min_max(rng, c):
     rx0 = math.floor(x.min() / c) * c
     ry0 = math.floor(y.min() / c) * c
     ci, cj, rnx, rny = K.cell_index(x, y, rx0, ry0, c)
-    rlo, rhi = K.bin_min_max(ci, cj, z, rnx, rny)
+    rlo, rhi = bin_min_max(ci, cj, z, rnx, rny)
     assert (x0, y0, nx, ny) == (rx0, ry0, rnx, rny)
     assert same(lo, rlo) and same(hi, rhi)
     b = K.ground_bins_in(p, c, x.min(), x.max(), y.min(), y.max())
@@ -63,9 +151,9 @@ def test_candidate_mean_and_classify_split_equal_the_plain_kernels(rng, c):
     keep = rng.random(lo.shape) < 0.8
     x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
     ci, cj, _, _ = K.cell_index(x, y, x0, y0, c)
-    cand = K.ground_candidates(surf, rise, x0, y0, c, x, y, z, ci, cj, keep, 0.1)
-    assert same(K.candidate_mean(surf, rise, x0, y0, c, p, keep, 0.1), K.bin_mean(ci, cj, z, cand, nx, ny))
-    hag, isg = K.classify(surf, x0, y0, c, x, y, z, 0.2, 1.0)
+    cand = ground_candidates(surf, rise, x0, y0, c, x, y, z, ci, cj, keep, 0.1)
+    assert same(K.candidate_mean(surf, rise, x0, y0, c, p, keep, 0.1), bin_mean(ci, cj, z, cand, nx, ny))
+    hag, isg = classify(surf, x0, y0, c, x, y, z, 0.2, 1.0)
     h2, g2, p_ng, h_ng, inb, p_in = K.classify_split(surf, x0, y0, c, p, 0.2, 1.0, True, 0.3, 3.0)
     assert same(h2, hag) and same(g2, isg)
     ng = np.flatnonzero(~isg)
@@ -86,7 +174,7 @@ def test_finite_crop_bbox_equals_clean_crop_bbox(rng):
     keep, n_bad, n_crop, lo, hi = K.finite_crop_bbox(p, True, -45.0, -45.0, 45.0, 45.0, 3.0)
     fin = K.finite_rows(p)
     q = p[fin]
-    inside = K.crop_xy(q, -45.0, -45.0, 45.0, 45.0, 3.0)
+    inside = crop_xy(q, -45.0, -45.0, 45.0, 45.0, 3.0)
     assert n_bad == np.count_nonzero(~fin) and n_crop == np.count_nonzero(~inside)
     assert same(p[keep], q[inside])
     rlo, rhi = K.bbox3(q[inside])
@@ -506,7 +594,7 @@ def test_map_layers_equal_fused_obstacles_base_layers_and_the_numpy_layers(rng, 
     infl = np.ones((3, 3), bool)
     got = K.map_layers(gz, zobs, obst_max, top, n_all, n_band, n_cover, zmax, n_bg, 0.3, 0.5, 1, 0.2, 0.45, infl,
                        0.5, bc, zmin_ng, n_orig, zmax_up)
-    obst, g0, known = K.fused_obstacles(gz, zobs, obst_max, top)
+    obst, g0, known = fused_obstacles(gz, zobs, obst_max, top)
     ref = K.base_layers(n_all, n_band, n_cover, zmax, g0, known, obst, 0.5, 1, 0.2, 0.45, infl, n_bg, 0.3, 0.5, bc)
     # build_layers' numpy expressions before session 6
     ref = ref + (np.where(np.isfinite(obst), obst, np.where(n_all > 0, 0.0, np.nan)), n_all.astype(np.float64),
