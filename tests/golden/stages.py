@@ -25,7 +25,7 @@ from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap
 from encomp.pipeline import PlanConfig, default_critic, planner_config_for, supervised_command, threat_layers, \
-    with_cover_attraction, _supervisor
+    with_cover_attraction
 
 HERE = Path(__file__).parent
 INPUTS = HERE / "stage_inputs.npz"
@@ -137,7 +137,9 @@ def critic_stage(z, name: str, maps: MultiMap, paths: list[np.ndarray]) -> np.nd
 
 def control_stage(z, name: str, maps: MultiMap, path: np.ndarray) -> np.ndarray:
     _, pose, _, _ = scene(z, name)
-    sup = _supervisor(PlanConfig().supervisor)
+    from encomp.control import SafetySupervisor
+
+    sup = SafetySupervisor(PlanConfig().supervisor)
     dec, tl, dens = supervised_command(sup, maps, pose, path)
     return np.array([dec.command[0], dec.command[1], dec.v_max_mps, dec.omega_max_radps, tl, dens])
 
