@@ -343,49 +343,55 @@ class RawLog:
 
 
 class LogReplay:
-    """The Navigator's stages replayed on a raw log: the same maps the closed loop builds.
+    """The Navigator's own parts replayed on a raw log: the maps the closed loop builds.
 
-    A :class:`~encomp.navigator.Navigator` (its ``reset``, ``_localize``,
-    ``_perceive`` and ``_update_belief``) is fed the logged odometry, GPS, scans
-    (sensor frame, lifted with the logged sensor altitude as the Navigator does)
-    and the robot's own detections, cycle by cycle at the log's rate; at a decision
-    step the maps are ``fused.to_multimap`` + :func:`encomp.pipeline.threat_layers`
-    on the updated belief, exactly as in ``Navigator._plan`` (without a trajectory:
-    ρ = τ; the critic reads τ, cover and height). The known threats (the prior) are
-    the logged threats' first positions, as ``MissionContext.from_scenario`` gives them.
-    The fused window is sized to hold the whole world (the Navigator sizes it to hold
-    start and goal); the mission's goal is a placeholder that centres it (the
-    dataset's goals are relabelled later and enter only through the goal vector).
+    A :class:`~encomp.localization.PoseTracker` and a :class:`~encomp.navigation.MapBuilder`
+    with the settings of a :class:`~encomp.navigator.NavigatorConfig` (the parts the
+    Navigator composes) are fed the logged odometry, GPS, scans (sensor frame, lifted
+    with the logged sensor altitude) and the robot's own detections, cycle by cycle at
+    the log's rate; scans are fused when the Navigator would fuse them
+    (:meth:`MapBuilder.scan_due <encomp.navigation.MapBuilder.scan_due>`). At a decision
+    step the maps are :meth:`MapBuilder.planning_maps <encomp.navigation.MapBuilder.planning_maps>`
+    at the navigation pose, as the Navigator plans on them (the cover attraction of its
+    planner included; no tracked path: ρ = τ). The known threats (the prior) are the
+    logged threats' first positions, as ``MissionContext.from_scenario`` gives them. The
+    fused window is sized to hold the whole world (the Navigator sizes it to hold start
+    and goal); the mission's goal is a placeholder that centres it (the dataset's goals
+    are relabelled later and enter only through the goal vector).
     """
 
     def __init__(self, log: RawLog, nav_config=None, with_maps: bool = True):
-        from encomp.evaluation.runner import MissionContext
-        from encomp.navigator import Navigator, NavigatorConfig
+        from encomp.localization import PoseTracker
+        from encomp.navigation import MapBuilder
+        from encomp.navigator import NavigatorConfig
+        from encomp.types import MissionContext
 
         cfg = nav_config or NavigatorConfig()
         x0, y0, x1, y1 = log.bounds_m
-        size = max(x1 - x0, y1 - y0) + 24.0
-        from dataclasses import replace
-
-        cfg = replace(cfg, planner="phi-grid", use_critic=False, map_size_m=size)
+        cfg = cfg.with_overrides(map_size_m=max(x1 - x0, y1 - y0) + 24.0)
+        self.config = cfg
         self.log, self.with_maps = log, with_maps
-        self.nav = Navigator(cfg)
         centre = np.array([0.5 * (x0 + x1), 0.5 * (y0 + y1)])
         goal = 2.0 * centre - log.start.xy  # midpoint of start and goal = world centre
         th = log.threats
         dt = float(np.median(np.diff(log.t_s))) if len(log.t_s) > 1 else 0.1
-        ctx = MissionContext(tuple(goal), log.start, log.bounds_m,
-                             np.array([t["waypoints"][0] for t in th], float).reshape(-1, 2),
-                             np.array([t["range_m"] for t in th], float), np.array([t["eye_height_m"] for t in th], float),
-                             float(log.t_s[-1]) + 1.0, dt, 1.0, 0)
-        self.nav.reset(ctx)
+        self.context = MissionContext(tuple(goal), log.start, log.bounds_m,
+                                      np.array([t["waypoints"][0] for t in th], float).reshape(-1, 2),
+                                      np.array([t["range_m"] for t in th], float),
+                                      np.array([t["eye_height_m"] for t in th], float),
+                                      float(log.t_s[-1]) + 1.0, dt, 1.0, 0)
+        self.pose_tracker = PoseTracker(cfg.pose)
+        self.pose_tracker.reset(log.start, dt)
+        self.map_builder = MapBuilder(cfg.maps)
+        self.map_builder.reset(self.context)
+        self.cover_weight = cfg.cover_weight if cfg.planner == "encomp" else 0.0
         self._scan_at = {int(s): k for k, s in enumerate(log.scan_step)}
         self.i = -1  # last cycle replayed
         self.est = np.zeros((len(log.t_s), 3))
 
-    def _observation(self, i: int):
-        from encomp.evaluation.runner import Observation
-        from encomp.sim import GpsFix, LidarScan, OdomReading
+    def observation(self, i: int):
+        """The robot's :class:`~encomp.types.Observation` at cycle ``i`` of the log."""
+        from encomp.types import GpsFix, LidarScan, Observation, OdomReading
 
         L = self.log
         pose = Pose2.from_array(L.odom[i])
@@ -404,16 +410,13 @@ class LogReplay:
 
     def advance(self, i: int):
         """Replay cycles up to ``i`` (inclusive); returns the last Observation."""
-        nav = self.nav
         obs = None
         while self.i < i:
             self.i += 1
-            obs = self._observation(self.i)
-            nav._localize(obs)
-            self.est[self.i] = nav.est.as_array()
-            if obs.scan is not None and nav.k % nav.config.perceive_every == 0:
-                nav._perceive(obs)
-            nav.k += 1
+            obs = self.observation(self.i)
+            pose = self.pose_tracker.update(obs)
+            self.est[self.i] = pose.as_array()
+            self.map_builder.observe(obs, pose)
         return obs
 
     def maps_at(self, i: int):
@@ -422,24 +425,19 @@ class LogReplay:
         grid) for the collision reward. Fused over scans taken at pose estimates ~1 m apart, the
         Navigator's own ``traversable`` marked 42 % of the swept arcs of a log blocked where the
         robot drove without a collision; one scan registered at one pose is self-consistent (0 %)."""
+        from encomp.navigation import registered_cloud
         from encomp.perception import FusedMap
-        from encomp.pipeline import threat_layers
 
-        obs = self.advance(i) if i > self.i else self._observation(i)
-        nav = self.nav
-        maps = nav.fused.to_multimap(tuple(nav.goal))
-        nav._update_belief(obs, maps)
-        maps, _ = threat_layers(maps, nav.belief.p, None, nav._atave)
+        obs = self.advance(i) if i > self.i else self.observation(i)
+        pose = self.pose_tracker.pose
+        mb = self.map_builder
+        maps, _ = mb.planning_maps(obs.t_s, pose, obs.detections_xy, None, self.cover_weight)
         if obs.scan is not None:
-            fused, g = nav.fused, nav.fused.grid
+            fused, g = mb.fused, mb.fused.grid
             half = 0.5 * fused.n * fused.resolution_m
             one = FusedMap(2 * half, fused.resolution_m, fused.config, recenter_m=fused.recenter_m,
                            center_xy_m=(g.x_min_m + half, g.y_min_m + half))
-            nav.fused = one  # the Navigator's own _perceive (same transform and perception) into a fresh map
-            try:
-                nav._perceive(obs)
-            finally:
-                nav.fused = fused
+            one.update(registered_cloud(obs.scan, pose), pose)
             if one.grid.same_as(g):
                 maps = maps.with_layers(traversable_scan=one.to_multimap()["traversable"])
         return maps

@@ -74,7 +74,7 @@ def jittered_start(scenario, world, rng: np.random.Generator, jitter_m: float = 
 
 def decision(scenario, seed: int, world, warm_s: float = 1.0):
     """The Navigator's candidate set after ``warm_s`` standing still; ``(RecordingRanker, Navigator)``."""
-    from encomp.evaluation.runner import MissionContext, Observation
+    from encomp.types import MissionContext, Observation
     from encomp.navigator import Navigator
     from encomp.sim import Simulator
 

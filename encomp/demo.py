@@ -47,7 +47,7 @@ def run_demo(scenario: str, out_dir: Path, seed: int | None = None, planner: str
     out_dir.mkdir(parents=True, exist_ok=True)
     scn = load_scenario(scenario)
     sim = Simulator(scn, seed=seed)
-    nav = Navigator(planner=planner, perceive_every=2)
+    nav = Navigator(planner=planner)
     rec = run_episode(scn, nav, sim.seed, sim=sim, scan_every=2, max_time_s=max_time_s)
     m = rec.metrics
     xy = np.asarray(rec.pose)[:, :2]

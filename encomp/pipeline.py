@@ -12,19 +12,17 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from encomp import _validate as V
-from encomp._edt import bounded_sq_edt, clipped_ramp
-from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
-from encomp._memo import LastResults
-from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, assess
-from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
+from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig
+from encomp.control import SafetySupervisor, SupervisorConfig
 from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
+from encomp.navigation import (control_inputs, default_critic, planner_config_for, supervised_command, threat_layers,
+                               with_cover_attraction)
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "default_critic", "threat_layers", "with_predicted_unknown", "with_geofence", "control_inputs", "supervised_command", "planner_config_for",
-           "with_cover_attraction"]
+__all__ = ["PlanConfig", "Plan", "plan"]
 
 
 @dataclass(frozen=True)
@@ -118,186 +116,7 @@ class Plan:
         return self.maps["phi_atave"] if "phi_atave" in self.maps else self.maps["phi"]
 
 
-# ------------------------------------------------------------------ shared stages
-def threat_layers(maps: MultiMap, belief_p: np.ndarray, trajectory_xy, config: AtaveConfig) -> tuple[MultiMap, AtaveResult]:
-    """ATAVE on ``maps``: returns the maps with ``belief``, ``tau``, ``phi`` added, and the result.
-
-    φ is set to NaN on never-observed cells (NaN height): ATAVE's line of sight treats
-    unknown cells as transparent, which makes every unexplored area look exposed; the
-    planner prices NaN φ at its ``CostConfig.unknown_phi`` instead (a documented prior)."""
-    res = assess(maps, belief_p, trajectory_xy=trajectory_xy, config=config)
-    phi_m = np.where(np.isnan(np.asarray(maps["height"], dtype=np.float64)), np.nan, res.phi)
-    return maps.with_layers(phi=phi_m, tau=res.tau, belief=res.belief), res
-
-
-def with_cover_attraction(maps: MultiMap, weight: float, near_m: float = 2.0, far_m: float = 3.0,
-                          cover_min: float = 0.5) -> MultiMap:
-    """The planning cost for ``encomp``: ``φ + w·a`` (clipped to [0, 1]) where φ is known.
-
-    ``a`` is 0 within ``near_m`` of a cover cell (``cover ≥ cover_min``), rises linearly
-    to 1 at ``far_m`` and stays 1 beyond (centre distances, m): among hidden routes the
-    one beside cover is cheaper (the paper's cover reward and its cover-utilization
-    metric), and being closer than ``near_m`` earns nothing, so the robot does not
-    scrape walls. With w = 0.1 (the default) and ``phi_weight`` 10 a metre away from cover costs 2 m
-    of travel beside it. ATAVE's φ stays in ``phi_atave``. No cover cell: unchanged.
-    """
-    if weight <= 0 or "cover" not in maps:
-        return maps
-    if not 0 <= near_m < far_m:
-        raise InputError(f"with_cover_attraction needs 0 <= near_m < far_m, got near_m={near_m!r}, far_m={far_m!r}")
-    cover = nan_to_num(np.asarray(maps["cover"], dtype=np.float64), nan=0.0) >= cover_min
-    if not cover.any():
-        return maps
-    a = _COVER_PENALTY(cover, float(maps.grid.resolution_m), float(near_m), float(far_m))
-    phi = np.asarray(maps["phi"], dtype=np.float64)
-    return maps.with_layers(phi_atave=phi, cover_attraction=1.0 - a, phi=np.clip(phi + weight * a, 0.0, 1.0))
-
-
-def _cover_penalty(cover: np.ndarray, resolution_m: float, near_m: float, far_m: float) -> np.ndarray:
-    reach = int(math.ceil(far_m / resolution_m)) + 1  # beyond it the penalty is 1 whatever the distance
-    if reach <= 32:
-        # exact squared distances up to ``reach`` cells (encomp._edt), the root taken as the EDT does
-        # (one pass: clip((sqrt(d2)·res - near) / (far - near), 0, 1), inf beyond reach)
-        return clipped_ramp(bounded_sq_edt(cover, reach), reach, resolution_m, near_m, far_m)
-    else:
-        from scipy import ndimage
-
-        d_m = ndimage.distance_transform_edt(~cover) * resolution_m
-    return np.clip((d_m - near_m) / (far_m - near_m), 0.0, 1.0)
-
-
-# the cover layer changes only when a scan is fused: its EDT is memoized on its content
-_COVER_PENALTY = LastResults(_cover_penalty, size=2)
-
-
-def with_predicted_unknown(maps: MultiMap, phi_atave: np.ndarray, floor: float) -> MultiMap:
-    """Fill never-observed cells of ``maps["phi"]`` with ``max(floor, φ_ATAVE)``.
-
-    ATAVE's sight lines run over unknown cells as if they were open ground (they never
-    occlude), so on a never-observed cell its φ is what the *known* occluders alone
-    predict: a cell behind an observed wall or bush belt comes out hidden, one in the
-    open comes out seen. That keeps the planner from preferring an unexplored open
-    field to a known exposed strip, or a known exposed strip to the unexplored lee of
-    a belt of cover (both happened with a flat ``unknown_phi``). ``floor`` (in [0, 1])
-    is the premium for not having seen the cell: where the prediction says hidden, a
-    metre there still costs ``1 + phi_weight·floor``. Observed cells are unchanged.
-
-    Args:
-        maps: with a ``phi`` layer, NaN on never-observed cells.
-        phi_atave: ``maps.grid.shape`` ATAVE's φ on every cell (``AtaveResult.phi``).
-    """
-    if not 0.0 <= floor <= 1.0:
-        raise InputError(f"with_predicted_unknown needs floor in [0, 1], got {floor!r}")
-    phi_atave = np.asarray(phi_atave, dtype=np.float64)
-    if phi_atave.shape != maps.grid.shape:
-        raise InputError(f"with_predicted_unknown needs phi_atave of shape {maps.grid.shape}, got {phi_atave.shape}")
-    phi = np.asarray(maps["phi"], dtype=np.float64)
-    unknown = np.isnan(phi)
-    if not unknown.any():
-        return maps
-    pred = np.maximum(floor, nan_to_num(phi_atave, nan=1.0))
-    return maps.with_layers(phi=np.where(unknown, np.clip(pred, 0.0, 1.0), phi))
-
-
-def with_geofence(maps: MultiMap, bounds_m) -> MultiMap:
-    """Cells whose centres lie outside the operating area are not traversable.
-
-    ``bounds_m``: ``(x_min, y_min, x_max, y_max)``, world frame, m (the mission's area,
-    ``MissionContext.bounds_m``). Beyond it the LiDAR sees nothing, so those cells stay
-    unknown, and where ATAVE predicts them hidden a route along the outside of the area
-    is cheap (measured: forest seeds 5 and 6 drove along the world's southern edge, at
-    y ≈ 0, until the time limit). The edge is not inflated: the robot's centre may come
-    up to it. Other layers are unchanged.
-    """
-    b = np.asarray(bounds_m, dtype=np.float64).ravel()
-    if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= b[0] or b[3] <= b[1]:
-        raise InputError(f"bounds_m must be finite (x_min, y_min, x_max, y_max) with x_min < x_max and "
-                         f"y_min < y_max, got {bounds_m!r}")
-    X, Y = maps.grid.cell_centers()
-    out = (X < b[0]) | (X > b[2]) | (Y < b[1]) | (Y > b[3])
-    if not out.any():
-        return maps
-    trav = np.asarray(maps["traversable"], dtype=np.float64)
-    return maps.with_layers(traversable=np.where(out, 0.0, trav))
-
-
-def planner_config_for(unknown_phi: float, base=None):
-    """A ``PlannerConfig`` whose cost prices unobserved cells at ``unknown_phi``."""
-    from dataclasses import replace as _replace
-
-    from planners.registry import PlannerConfig
-
-    base = base or PlannerConfig()
-    cand = _replace(base.candidates, cost=_replace(base.candidates.cost, unknown_phi=float(unknown_phi)))
-    return _replace(base, candidates=cand)
-
-
-def control_inputs(maps: MultiMap, pose: Pose2, path_xy: np.ndarray) -> tuple[float, float, np.ndarray]:
-    """``(threat_level, obstacle_density, obstacle_points)`` for the supervisor: threat from
-    τ at and ahead of the robot along the path, obstacles from perception's ``obstacle``
-    layer (body-height points above the ground, so a canopy overhead is not one), else
-    from heights above the ground."""
-    g = maps.grid
-    if "obstacle" in maps:
-        rel = maps["obstacle"]
-    else:
-        rel = maps["height"] - maps["ground"] if "ground" in maps else maps["height"]
-    tl = threat_level(maps["tau"], g, pose, path_xy_m=path_xy if len(path_xy) >= 2 else None)
-    dens = obstacle_density(rel, g, pose, ground_z_m=0.0)
-    obst = obstacle_points(rel, g, pose, ground_z_m=0.0)
-    return tl, dens, obst
-
-
-def supervised_command(supervisor: SafetySupervisor, maps: MultiMap, pose: Pose2, path_xy: np.ndarray,
-                       current_command=(0.0, 0.0)):
-    """One supervised control step (MPC, DWA fallback) on ``path_xy``; returns
-    ``(ControlDecision, threat_level, obstacle_density)``."""
-    tl, dens, obst = control_inputs(maps, pose, path_xy)
-    dec = supervisor.step(pose, path_xy, threat=tl, density=dens, current_command=current_command, obstacles_xy_m=obst)
-    return dec, tl, dens
-
-
-class GatedCritic:
-    """The CQL critic as a safety-gated ranker (a ``planners.registry.Ranker``).
-
-    Candidates whose objective (``∫ length + φ``) exceeds the cheapest one's by more than
-    ``tolerance`` are ranked below every candidate inside the gate; inside it, the critic's
-    conservative value ``min(Q1, Q2)`` orders them. Measured on ``urban`` (seed 0): ranking
-    by the raw critic drove the robot through the open (94 % exposure, detected) while
-    φ-cost ranking reached the goal unseen, so the critic only decides among candidates that
-    ATAVE rates (nearly) as safe. ``tolerance=inf`` gives the paper's pure critic ranking.
-    """
-
-    def __init__(self, critic, tolerance: float = 0.1):
-        if not (tolerance >= 0):
-            raise ConfigError(f"GatedCritic.tolerance must be >= 0, got {tolerance!r}")
-        self.critic = critic
-        self.tolerance = float(tolerance)
-
-    def rank(self, state, candidates) -> np.ndarray:
-        cs = self.critic.observe(state.maps, state.pose, state.goal_xy)
-        q = np.asarray(self.critic.rank(cs, [c.points_m for c in candidates]).q_min, dtype=np.float64)
-        cost = np.array([c.cost for c in candidates], dtype=np.float64)
-        ok = cost <= (1.0 + self.tolerance) * np.min(cost) + 1e-9
-        span = float(np.ptp(q)) + 1.0
-        return np.where(ok, q, q - 1e3 * span)  # finite, and every gated-out score below every kept one
-
-
-_CRITIC_CACHE: dict = {}
 _SUPERVISOR_CACHE: dict = {}
-
-
-def default_critic(tolerance: float = 0.1):
-    """``(GatedCritic | None, message)``: the shipped critic behind the safety gate, loaded
-    once per process; ``None`` with the reason when it cannot be loaded (φ-cost ranking)."""
-    if tolerance not in _CRITIC_CACHE:
-        try:
-            from learned import load_default_critic
-
-            _CRITIC_CACHE[tolerance] = (GatedCritic(load_default_critic(), tolerance), "")
-        except Exception as exc:
-            _CRITIC_CACHE[tolerance] = (None, f"critic unavailable ({type(exc).__name__}: {exc}); ranked by φ cost")
-    return _CRITIC_CACHE[tolerance]
 
 
 def _supervisor(config: SupervisorConfig) -> SafetySupervisor:

@@ -7,7 +7,7 @@ import pytest
 import encomp
 from encomp.errors import InputError
 from encomp.evaluation import run_episode
-from encomp.evaluation.runner import MissionContext, Observation
+from encomp.types import MissionContext, Observation
 from encomp.navigator import Navigator
 from encomp.sim import Simulator, load_scenario
 

@@ -10,15 +10,14 @@ ever collides. Seeds change the sensors only: the per-run odometry scale error a
 gyro bias, the white odometry noise, GPS (1 Hz, σ 2 m, 2 % random loss) and the
 LiDAR noise, all from ``encomp.sim.Simulator``'s defaults.
 
-Localization is the Navigator's own code, not a copy: each variant is a
-:class:`~encomp.navigator.Navigator` (``NavigatorConfig`` defaults apart from what
-the variant names), ``reset`` on the scenario's mission, and fed the simulator's
-:class:`~encomp.evaluation.runner.Observation` every 10 Hz cycle through
-``Navigator._localize`` (odometry, scan matching against the last keyframe every
-``scan_match_period_s`` with ``Navigator._scan_match``, GPS, iSAM2 update, the
-navigation pose), as :class:`encomp.collect.LogReplay` does. A LiDAR scan is taken
-every ``SCAN_EVERY`` cycles (1 s: the Navigator matches one keyframe per second;
-perception, planning and control are not run). Two probes on the Navigator's
+Localization is the Navigator's own part, not a copy: each variant is a
+:class:`~encomp.localization.PoseTracker` (the Navigator's ``NavigatorConfig().pose``
+apart from what the variant names), ``reset`` on the scenario's start, and fed the
+simulator's :class:`~encomp.types.Observation` every 10 Hz cycle (odometry, scan
+matching against the last keyframe every ``scan_match_period_s``, GPS, iSAM2
+update, the navigation pose), as :class:`encomp.collect.LogReplay` does. A LiDAR
+scan is taken every ``SCAN_EVERY`` cycles (1 s: the Navigator matches one keyframe
+per second; perception, planning and control are not run). Two probes on the
 localizer record what it does without changing it: each ``update``'s
 ``LocalizationEstimate.update_ms`` and each accepted scan-matching factor
 ``(i, j, dx, dy, dyaw)``.
@@ -131,10 +130,10 @@ WORLDS = ("urban", "forest", "mixed")
 
 @dataclass(frozen=True)
 class LocVariant:
-    """A localizer variant of the Navigator: ``NavigatorConfig`` defaults apart from these.
+    """A localization variant: the Navigator's ``PoseTrackerConfig`` apart from these.
 
     ``scan_match`` False sets ``scan_match_period_s = 0`` (GPS + odometry only);
-    ``sigmas`` None keeps ``NavigatorConfig.scan_match_sigmas``; ``kernel`` /
+    ``sigmas`` None keeps ``PoseTrackerConfig.scan_match_sigmas``; ``kernel`` /
     ``kernel_k`` set ``LocalizerConfig.relative_kernel`` / ``relative_kernel_k``.
     """
 
@@ -146,13 +145,14 @@ class LocVariant:
     #: the localizer's noise model set to the simulator's sensors
     #: (:func:`encomp.bench._loc_eval.sim_matched_config`): its covariance is then the Bayesian bound
     sim_noise: bool = False
-    #: further ``NavigatorConfig`` fields, ``((name, value), ...)``
-    navigator: tuple = ()
+    #: further ``PoseTrackerConfig`` fields, ``((name, value), ...)``
+    pose: tuple = ()
 
-    def navigator_config(self, base=None):
+    def pose_config(self, base=None):
+        """The :class:`~encomp.localization.PoseTrackerConfig` of this variant (``base``: the Navigator's)."""
         from encomp.navigator import NavigatorConfig
 
-        cfg = base or NavigatorConfig()
+        cfg = base or NavigatorConfig().pose
         kw = {"scan_match_period_s": cfg.scan_match_period_s if self.scan_match else 0.0}
         if self.sigmas is not None:
             kw["scan_match_sigmas"] = tuple(float(s) for s in self.sigmas)
@@ -165,7 +165,7 @@ class LocVariant:
             loc = replace(loc, relative_kernel=self.kernel, relative_kernel_k=float(self.kernel_k))
         if loc != cfg.localization:
             kw["localization"] = loc
-        kw.update(dict(self.navigator))
+        kw.update(dict(self.pose))
         return replace(cfg, **kw)
 
 
@@ -181,11 +181,9 @@ EXTRA_VARIANTS = (LocVariant("scan_tight", sigmas=TIGHT_SIGMAS),
 MEASURED_SIGMAS = (0.06, 0.025, 0.0025)
 MEASURED_VARIANTS = (LocVariant("scan_meas", sigmas=MEASURED_SIGMAS),
                      LocVariant("scan_meas_huber", sigmas=MEASURED_SIGMAS, kernel="huber", kernel_k=1.345))
-#: what session 6 changed, one thing at a time: the scan factors constraining yaw only (the sigmas
-#: before session 6), and the navigation pose on raw odometry
-SESSION6_VARIANTS = (LocVariant("scan_yaw_only", sigmas=(1.0, 1.0, 0.004)),
-                     LocVariant("scan_raw_nav_odom", navigator=(("calibrated_nav_odometry", False),)))
-VARIANTS = {v.name: v for v in DEFAULT_VARIANTS + EXTRA_VARIANTS + MEASURED_VARIANTS + SESSION6_VARIANTS}
+#: scan factors constraining yaw only (σ 1 m, 1 m, 0.004 rad)
+YAW_ONLY_VARIANTS = (LocVariant("scan_yaw_only", sigmas=(1.0, 1.0, 0.004)),)
+VARIANTS = {v.name: v for v in DEFAULT_VARIANTS + EXTRA_VARIANTS + MEASURED_VARIANTS + YAW_ONLY_VARIANTS}
 
 
 def out_and_back_route(scenario) -> np.ndarray:
@@ -267,10 +265,9 @@ def _cached_commands(scenario) -> np.ndarray:
 
 
 class _Probe:
-    """Records a Navigator's localizer updates and accepted scan factors (the calls pass through unchanged)."""
+    """Records a localizer's updates and accepted scan factors (the calls pass through unchanged)."""
 
-    def __init__(self, nav):
-        loc = nav.localizer
+    def __init__(self, loc):
         self.update_ms: list[float] = []
         self.relative: list[tuple] = []
         self.sigma_xy_m: list[float] = []
@@ -293,10 +290,10 @@ class _Probe:
 
 @dataclass
 class VariantRun:
-    """One Navigator's localization over a drive: per cycle ``(N+1, 3)`` estimates and timings."""
+    """One variant's navigation pose over a drive: per cycle ``(N+1, 3)`` estimates and timings."""
 
-    online: list = field(default_factory=list)        #: the localizer's estimate (``Navigator.loc_est``)
-    nav: list = field(default_factory=list)           #: the navigation pose (``Navigator.est``)
+    online: list = field(default_factory=list)        #: the localizer's estimate (``PoseTracker.estimate``)
+    nav: list = field(default_factory=list)           #: the navigation pose (``PoseTracker.pose``)
     localize_ms: list = field(default_factory=list)
     keyframe: list = field(default_factory=list)      #: cycle had a scan
     probe: _Probe | None = None
@@ -316,6 +313,10 @@ class ScenarioDrive:
     wall_s: float
 
 
+def _count_error(run: VariantRun) -> None:
+    run.n_errors += 1
+
+
 def _masked(obs, outage_s):
     from encomp.evaluation.faults import without_gps
 
@@ -324,11 +325,11 @@ def _masked(obs, outage_s):
 
 def scenario_drive(name: str, seed: int, variants=DEFAULT_VARIANTS, outage_s=OUTAGE_S,
                    max_steps: int | None = None) -> ScenarioDrive:
-    """Drive scenario ``name`` with sensor seed ``seed``; every variant's Navigator localizes it (see module docstring).
+    """Drive scenario ``name`` with sensor seed ``seed``; every variant's PoseTracker localizes it (see module docstring).
 
     ``max_steps``: stop after this many cycles (tests)."""
-    from encomp.evaluation.runner import MissionContext, Observation
-    from encomp.navigator import Navigator
+    from encomp.types import MissionContext, Observation
+    from encomp.localization import PoseTracker
     from encomp.sim import load_scenario
     from encomp.sim.simulator import Simulator
 
@@ -342,10 +343,11 @@ def scenario_drive(name: str, seed: int, variants=DEFAULT_VARIANTS, outage_s=OUT
     navs = {}
     for v in variants:
         for drop in (False, True):
-            nav = Navigator(v.navigator_config(), planner="phi-grid", use_critic=False)
-            nav.reset(ctx)
-            run = VariantRun(probe=_Probe(nav))
-            navs[(v.name, drop)] = (nav, run)
+            run = VariantRun()
+            tracker = PoseTracker(v.pose_config(), on_error=lambda stage, exc, run=run: _count_error(run))
+            tracker.reset(ctx.start, ctx.dt_s)
+            run.probe = _Probe(tracker.localizer)
+            navs[(v.name, drop)] = (tracker, run)
     step = sim.last
     t, truth = [], []
     for k in range(len(cmds) + 1):
@@ -356,18 +358,18 @@ def scenario_drive(name: str, seed: int, variants=DEFAULT_VARIANTS, outage_s=OUT
         for (vname, drop), (nav, run) in navs.items():
             o = _masked(obs, outage_s) if drop else obs
             c0 = time.perf_counter()
-            nav._localize(o)
+            nav.update(o)
             run.localize_ms.append((time.perf_counter() - c0) * 1e3)
             run.keyframe.append(scan is not None)
-            run.online.append(nav.loc_est.as_array())
-            run.nav.append(nav.est.as_array())
+            run.online.append(nav.estimate.as_array())
+            run.nav.append(nav.pose.as_array())
         if k == len(cmds):
             break
         step = sim.step(*cmds[k])
         if step.collided:
             raise RuntimeError(f"{name} seed {seed}: collided at t={step.t_s:.1f} s")
     for nav, run in navs.values():
-        run.n_resets, run.n_errors = nav.localizer.n_resets, nav.n_errors
+        run.n_resets = nav.localizer.n_resets
     return ScenarioDrive(scn.name, int(seed), np.array(t), np.array(truth),
                          {k: r for k, (_, r) in navs.items()}, time.perf_counter() - t0)
 

@@ -8,7 +8,7 @@ import numpy as np
 
 
 def run(reps: int, rng: np.random.Generator) -> dict[str, float]:
-    from encomp.evaluation.runner import MissionContext, Observation
+    from encomp.types import MissionContext, Observation
     from encomp.navigator import Navigator
     from encomp.sim import Simulator, ThreatSpec, load_scenario
 

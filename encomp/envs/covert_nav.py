@@ -16,12 +16,12 @@ Observation (``gymnasium.spaces.Dict``), the critic's state
 * ``goal``: ``(3,)`` float32 ``(x, y, distance)`` of the goal in the robot frame, m.
 * ``robot``: ``(2,)`` float32 the robot's current ``(v m/s, ω rad/s)``.
 
-The maps are the Navigator's planning maps, built as the offline dataset builds them
-(:class:`encomp.collect.LogReplay`): the :class:`~encomp.navigator.Navigator`'s own
-perception fuses one LiDAR scan per step into its world-frame map, its threat belief
-(prior: the known threats' first positions) is updated from the robot's viewshed and
-its own detections, and ATAVE's τ is the ``threat`` channel
-(:func:`encomp.pipeline.threat_layers`). The environment gives the agent its true pose:
+The maps are the Navigator's planning maps, built by its own
+:class:`~encomp.navigation.MapBuilder` as the offline dataset builds them
+(:class:`encomp.collect.LogReplay`): one LiDAR scan per step is fused into the
+world-frame map, the threat belief (prior: the known threats' first positions) is
+updated from the robot's viewshed and its own detections, and ATAVE's τ is the
+``threat`` channel. The environment gives the agent its true pose:
 it models sensing of the world, not localization (the Navigator runs the full stack).
 
 Action: ``Box([0, -1.5], [2, 1.5])`` (the Jackal's v, ω limits, from
@@ -216,32 +216,25 @@ class CovertNavEnv(gym.Env):
 
     # ------------------------------------------------------------------ observation
     def _nav_reset(self, scn) -> None:
-        """A Navigator whose stages build the maps (as :class:`encomp.collect.LogReplay`)."""
-        from dataclasses import replace
-
-        from encomp.evaluation.runner import MissionContext
-        from encomp.navigator import Navigator, NavigatorConfig
+        """The Navigator's :class:`~encomp.navigation.MapBuilder` (as :class:`encomp.collect.LogReplay`),
+        its window holding the whole world."""
+        from encomp.navigation import MapBuilder
+        from encomp.navigator import NavigatorConfig
+        from encomp.types import MissionContext
 
         x0, y0, x1, y1 = scn.bounds_m
-        size = max(x1 - x0, y1 - y0) + 24.0
-        cfg = replace(NavigatorConfig(), planner="phi-grid", use_critic=False, map_size_m=size,
-                      map_resolution_m=self.config.map_resolution_m)
-        if getattr(self, "_nav", None) is None or self._nav.config != cfg:
-            self._nav = Navigator(cfg)
-        self._nav.reset(MissionContext.from_scenario(scn, self._sim_config.dt_s, 0))
+        cfg = NavigatorConfig().with_overrides(map_size_m=max(x1 - x0, y1 - y0) + 24.0,
+                                               map_resolution_m=self.config.map_resolution_m)
+        self._cover_weight = cfg.cover_weight if cfg.planner == "encomp" else 0.0
+        if getattr(self, "_map_builder", None) is None or self._map_builder.config != cfg.maps:
+            self._map_builder = MapBuilder(cfg.maps)
+        self._map_builder.reset(MissionContext.from_scenario(scn, self._sim_config.dt_s, 0))
 
     def _build_maps(self, st):
-        """Fuse one scan at the true pose; belief and τ as the Navigator's ``_plan`` builds them."""
-        from encomp.evaluation.runner import Observation
-        from encomp.pipeline import threat_layers
-
-        nav = self._nav
-        nav.est = self.sim.pose
-        obs = Observation(st.t_s, st.odom, st.gps, self.sim.scan(), st.detections_xy)
-        nav._perceive(obs)
-        maps = nav.fused.to_multimap(tuple(nav.goal))
-        nav._update_belief(obs, maps)
-        maps, _ = threat_layers(maps, nav.belief.p, None, nav._atave)
+        """Fuse one scan at the true pose; the planning maps as the Navigator plans on them."""
+        mb, pose = self._map_builder, self.sim.pose
+        mb.add_scan(self.sim.scan(), pose)
+        maps, _ = mb.planning_maps(st.t_s, pose, st.detections_xy, None, self._cover_weight)
         return maps
 
     def _observation(self) -> dict[str, np.ndarray]:

@@ -6,6 +6,7 @@
   summaries with 95 % intervals, the paper-style Markdown table; local or Ray backend
 """
 from encomp.evaluation.metrics import EvalConfig, RunMetrics, compute_metrics
-from encomp.evaluation.runner import Action, Observation, Policy, RunRecord, run_episode
+from encomp.evaluation.runner import RunRecord, run_episode
+from encomp.types import Action, Observation, Policy
 
 __all__ = ["EvalConfig", "RunMetrics", "compute_metrics", "Action", "Observation", "Policy", "RunRecord", "run_episode"]

@@ -37,7 +37,7 @@ import numpy as np
 
 from encomp import _validate as V
 from encomp.errors import ConfigError, InputError
-from encomp.evaluation.runner import Action, MissionContext, Observation
+from encomp.types import Action, MissionContext, Observation
 
 __all__ = ["FAULT_NAMES", "without_gps", "UnknownFaultError", "FaultConfig", "FaultSchedule", "FaultInjector", "FailingMpc",
            "check_fault", "parse_faults", "inject_faults", "fault_horizon_s"]
@@ -50,7 +50,7 @@ _WINDOWED = ("gps-dropout", "lidar-blackout", "planner-timeout")
 
 def without_gps(obs: Observation) -> Observation:
     """``obs`` with its GPS fix withheld (not available, NaN position, same σ)."""
-    from encomp.sim import GpsFix
+    from encomp.types import GpsFix
 
     return replace(obs, gps=GpsFix(False, np.full(2, np.nan), obs.gps.sigma_m))
 

@@ -78,7 +78,8 @@ def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_
             nav = make_policy(job.planner, perception=config_with(PerceptionConfig(), perception_sets))
         else:
             nav = make_policy(job.planner)
-        every = getattr(getattr(nav, "config", None), "perceive_every", 1)  # scan only when it is used
+        cfg = getattr(nav, "config", None)
+        every = cfg.maps.perceive_every if hasattr(cfg, "maps") else 1  # scan only when it is used
         policy = inject_faults(nav, job.fault, scn, job.seed, max_time_s=max_time_s)
         rec = run_episode(scn, policy, job.seed, EvalConfig(cover_radius_m=cover_radius_m), max_time_s=max_time_s,
                           scan_every=every)

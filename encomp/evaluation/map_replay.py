@@ -51,7 +51,7 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
     """
     from encomp.evaluation.perception import trav_truth_masks
     from encomp.geometry import Pose2
-    from encomp.navigator import NavigatorConfig, mission_fused_map
+    from encomp.navigation import MapConfig, mission_fused_map, registered_cloud
     from encomp.sim import Lidar, World
 
     if poses not in ("estimate", "truth"):
@@ -64,7 +64,7 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
     t_end = float(t[-1]) if t_s is None else float(t_s)
     world, lidar, rng = World(scenario), Lidar(), np.random.default_rng(seed)
     goal = np.asarray(scenario.goal_xy, float)
-    fused = mission_fused_map(NavigatorConfig(perception=config), scenario.start.xy, goal)  # the Navigator's window
+    fused = mission_fused_map(MapConfig(perception=config), scenario.start.xy, goal)  # the Navigator's window
     n = 0
     for k in range(0, len(t), every):
         if t[k] > t_end + 1e-9:
@@ -74,9 +74,7 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
             continue
         scan = lidar.scan(world, Pose2(*true_p[k]), rng)
         pose = Pose2(*src)
-        pw = pose.transform_points(scan.points_sensor)  # as Navigator._perceive
-        pw[:, 2] += float(scan.origin_world[2])
-        fused.update(pw.astype(np.float32), pose)
+        fused.update(registered_cloud(scan, pose), pose)  # as the Navigator's MapBuilder
         n += 1
     mm = fused.to_multimap(tuple(goal))
     free, solid = trav_truth_masks(world, mm.grid, config)

@@ -11,7 +11,7 @@ import math
 import numpy as np
 
 from encomp.errors import InputError
-from encomp.evaluation.runner import Action, MissionContext, Observation
+from encomp.types import Action, MissionContext, Observation
 from encomp.geometry import wrap_angle
 
 __all__ = ["StraightLinePolicy", "make_policy", "policy_names"]

@@ -10,85 +10,19 @@ from __future__ import annotations
 import math
 import time
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any
 
 import numpy as np
 
 from encomp.evaluation.metrics import EvalConfig, RunMetrics, compute_metrics
 from encomp.geometry import Pose2
-from encomp.sim import COVER_KINDS, GpsFix, LidarScan, OdomReading, Scenario, Simulator
+from encomp.sim import COVER_KINDS, Scenario, Simulator
+from encomp.types import MODES, Action, MissionContext, Observation, PlanSnapshot, Policy
 from encomp.sim.world import objects_clearance
 
-__all__ = ["Observation", "Action", "PlanSnapshot", "Policy", "MissionContext", "RunRecord", "run_episode"]
+__all__ = ["RunRecord", "run_episode"]
 
 
-@dataclass(frozen=True)
-class MissionContext:
-    """What the robot is told before it starts: the goal, the start pose, the world
-    bounds, the known threats (priors: position, eye height, range) and the time limit."""
-
-    goal_xy: tuple[float, float]
-    start: Pose2
-    bounds_m: tuple[float, float, float, float]
-    known_threats_xy: np.ndarray  # (M, 2)
-    known_threats_range_m: np.ndarray  # (M,)
-    known_threats_eye_m: np.ndarray  # (M,)
-    time_limit_s: float
-    dt_s: float
-    goal_tolerance_m: float
-    seed: int
-
-    @classmethod
-    def from_scenario(cls, scn: Scenario, dt_s: float, seed: int, t_s: float = 0.0) -> "MissionContext":
-        xy = np.array([th.position_at(t_s)[0] for th in scn.threats]).reshape(-1, 2)
-        return cls(scn.goal_xy, scn.start, scn.bounds_m, xy, np.array([t.range_m for t in scn.threats]),
-                   np.array([t.eye_height_m for t in scn.threats]), scn.time_limit_s, dt_s, scn.goal_tolerance_m, seed)
-
-
-@dataclass(frozen=True)
-class Observation:
-    """The robot's sensors at one cycle (no ground truth)."""
-
-    t_s: float
-    odom: OdomReading
-    gps: GpsFix
-    scan: LidarScan | None
-    detections_xy: np.ndarray
-
-
-@dataclass(frozen=True)
-class PlanSnapshot:
-    """What a replan produced, for the log: chosen path, candidates, maps."""
-
-    t_s: float
-    chosen_xy: np.ndarray  # (P, 2)
-    candidates_xy: tuple[np.ndarray, ...] = ()
-    maps: dict[str, np.ndarray] = field(default_factory=dict)  # layer -> (nx, ny) on `grid`
-    grid_origin_m: tuple[float, float] = (0.0, 0.0)
-    grid_resolution_m: float = 1.0
-
-
-@dataclass(frozen=True)
-class Action:
-    """A command and what the policy wants logged about the cycle."""
-
-    v_mps: float
-    omega_radps: float
-    mode: str = "track"  # e.g. "mpc", "dwa", "stop", "error"
-    est_pose: Pose2 | None = None
-    timings_ms: dict[str, float] = field(default_factory=dict)
-    plan: PlanSnapshot | None = None
-
-
-class Policy(Protocol):
-    name: str
-
-    def reset(self, context: MissionContext) -> None: ...
-
-    def act(self, obs: Observation) -> Action: ...
-
-
-MODES = ("track", "mpc", "dwa", "stop", "error", "replan")
 
 
 @dataclass

@@ -9,6 +9,7 @@ import open3d as o3d
 
 from encomp import _validate as V
 from encomp.geometry import Pose2
+from encomp.types import LidarScan
 
 __all__ = ["LidarConfig", "Lidar", "LidarScan", "VLP32C_ELEVATIONS_DEG"]
 
@@ -53,30 +54,6 @@ class LidarConfig:
     @property
     def n_rays(self) -> int:
         return len(self.elevations_deg) * self.n_azimuth
-
-
-@dataclass(frozen=True)
-class LidarScan:
-    """One revolution.
-
-    Attributes:
-        points_sensor: ``(N, 3)`` float32 returns in the sensor frame (x forward, z up; level).
-        points_world: ``(N, 3)`` float32 the same returns in the world frame.
-        origin_world: ``(3,)`` sensor position in the world frame.
-        pose: the robot pose the scan was taken at (ground truth in simulation).
-        ring: ``(N,)`` beam index of each return.
-        t_s: time stamp.
-    """
-
-    points_sensor: np.ndarray
-    points_world: np.ndarray
-    origin_world: np.ndarray
-    pose: Pose2
-    ring: np.ndarray
-    t_s: float = 0.0
-
-    def __len__(self) -> int:
-        return len(self.points_world)
 
 
 class Lidar:

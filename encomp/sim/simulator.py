@@ -14,7 +14,8 @@ import numpy as np
 from encomp import _validate as V
 from encomp.errors import InputError
 from encomp.geometry import Pose2, wrap_angle
-from encomp.sim.lidar import Lidar, LidarConfig, LidarScan
+from encomp.sim.lidar import Lidar, LidarConfig
+from encomp.types import GpsFix, LidarScan, OdomReading
 from encomp.sim.scenario import Scenario
 from encomp.sim.world import World
 
@@ -109,25 +110,6 @@ def body_points(pose: Pose2, ground_z_m: float, robot: RobotConfig) -> np.ndarra
     w = pose.transform_points(local)
     w[:, 2] += ground_z_m
     return w
-
-
-@dataclass(frozen=True)
-class OdomReading:
-    """Wheel odometry: measured (v, ω) over the last step and the integrated odometry pose."""
-
-    v_mps: float
-    omega_radps: float
-    pose: Pose2
-    delta: Pose2
-
-
-@dataclass(frozen=True)
-class GpsFix:
-    """A GPS fix; ``available`` is False during dropouts (``xy_m`` is then NaN)."""
-
-    available: bool
-    xy_m: np.ndarray
-    sigma_m: float
 
 
 @dataclass(frozen=True)

@@ -12,7 +12,7 @@ from encomp.evaluation.faults import (FAULT_NAMES, FailingMpc, FaultConfig, Faul
                                       UnknownFaultError, fault_horizon_s, inject_faults, parse_faults)
 from encomp.evaluation.harness import EvalJob, markdown_table, run_grid, run_one, summarize, summarize_faults
 from encomp.evaluation.policies import StraightLinePolicy
-from encomp.evaluation.runner import MissionContext, Observation
+from encomp.types import MissionContext, Observation
 from encomp.navigator import Navigator
 from encomp.sim import Simulator, load_scenario
 

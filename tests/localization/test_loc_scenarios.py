@@ -40,9 +40,9 @@ def test_route_is_out_and_back_and_the_drive_collision_free(name):
 
 
 def test_masked_observation_drops_gps_only_inside_the_outage():
-    from encomp.evaluation.runner import Observation
+    from encomp.types import Observation
     from encomp.geometry import Pose2
-    from encomp.sim.simulator import GpsFix, OdomReading
+    from encomp.types import GpsFix, OdomReading
 
     odom = OdomReading(1.0, 0.0, Pose2(0, 0, 0), Pose2(0.1, 0, 0))
     fix = GpsFix(True, np.array([1.0, 2.0]), 2.0)
@@ -59,7 +59,7 @@ def test_short_drive_runs_the_navigators_scan_matching_unchanged():
     of the truth in median), the GPS + odometry variant none; the probes do not change the estimate (a bare
     Navigator fed the same observations gives the same poses); the dropout twin differs only from the outage on."""
     pytest.importorskip("open3d")
-    from encomp.evaluation.runner import MissionContext, Observation
+    from encomp.types import MissionContext, Observation
     from encomp.navigator import Navigator
     from encomp.sim import load_scenario
     from encomp.sim.simulator import Simulator
