@@ -17,8 +17,8 @@ machine does not afford for 30+ episodes × 3 selectors):
    * ``phi``: the cheapest by the planner's objective ``∫ length + φ`` (what ``encomp``
      does without a critic);
    * ``critic``: the highest ``Q_min`` of the action the path implies (the paper's pure
-     critic ranking; :class:`~encomp.pipeline.GatedCritic` with ``tolerance=inf``);
-   * ``gated``: :class:`~encomp.pipeline.GatedCritic` (the critic among candidates
+     critic ranking; :class:`~encomp.navigation.GatedCritic` with ``tolerance=inf``);
+   * ``gated``: :class:`~encomp.navigation.GatedCritic` (the critic among candidates
      within 10 % of the cheapest; what ``Navigator``/``plan()`` do by default).
 4. Each chosen path is driven open loop (no replanning) in a fresh simulator with the
    same seed (so the threats move identically), pure pursuit (:func:`pursuit`) on the true pose at
@@ -181,7 +181,7 @@ def run_episode(name: str, seed: int, critic, jitter_m: float = 4.0, warm_s: flo
     ``cache``: a folder keeping each episode's candidate set and critic state (``.npz``)
     and each drive's outcome (``.json``), so another critic is evaluated on the same
     decisions without rerunning the Navigator or repeating a drive."""
-    from encomp.pipeline import GatedCritic
+    from encomp.navigation import GatedCritic
     from encomp.sim import World, load_scenario
     from learned.critic import CriticState
 

@@ -39,7 +39,7 @@ from encomp.geometry import Pose2
 from encomp.localization import PoseTracker, PoseTrackerConfig
 from encomp.maps import MultiMap
 from encomp.navigation import (MapBuilder, MapConfig, ReplanConfig, ReplanPolicy, Watchdog, WatchdogConfig,
-                               default_critic, planner_config_for, supervised_command)
+                               default_critic, goal_in_window, planner_config_for, supervised_command)
 from encomp.types import Action, MissionContext, Observation, PlanSnapshot
 
 __all__ = ["NavigatorConfig", "Navigator"]
@@ -306,7 +306,7 @@ class Navigator:
         t0 = time.perf_counter()
         if self._over_budget is not None and self._over_budget(obs.t_s):
             return self._planner_timeout(obs, maps, res)  # injected: the call is skipped, its result too late
-        pr = self._planner.plan(maps, self.est, self._goal_in(maps.grid), ranker=self.critic)
+        pr = self._planner.plan(maps, self.est, goal_in_window(self.goal, maps.grid), ranker=self.critic)
         timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
         if self.config.planner_budget_ms is not None and timings["planner_ms"] > self.config.planner_budget_ms:
             return self._planner_timeout(obs, maps, res)
@@ -326,17 +326,6 @@ class Navigator:
         cost = self._planner_config.cost
         return self.replan.keep_current(self.path, self.est.xy, new_path,
                                         lambda paths: [c.cost for c in path_costs(maps, paths, cost)])
-
-    def _goal_in(self, grid) -> np.ndarray:
-        """The goal, or when the rolling map window has left it behind (a detour far from
-        the start-goal line), the point of the window nearest to it, one cell inside: the
-        planner then leads towards the goal instead of failing with GOAL_OUTSIDE_MAP and
-        leaving the robot stopped (measured: forest seed 1 stood for 110 s)."""
-        if grid.contains(self.goal):
-            return self.goal
-        x0, x1, y0, y1 = grid.extent_m
-        m = grid.resolution_m
-        return np.array([min(max(self.goal[0], x0 + m), x1 - m), min(max(self.goal[1], y0 + m), y1 - m)])
 
     def _planner_timeout(self, obs: Observation, maps: MultiMap, res) -> bool:
         """Over budget: fresh maps for the supervisor, the previous path kept (stop when none)."""

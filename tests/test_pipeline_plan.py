@@ -106,7 +106,7 @@ def test_cover_attraction_penalises_distance_from_cover_only_beyond_near():
     from encomp.errors import InputError
     from encomp.grid import GridSpec
     from encomp.maps import MultiMap
-    from encomp.pipeline import with_cover_attraction
+    from encomp.navigation import with_cover_attraction
 
     g = GridSpec(0.0, 0.0, 1.0, (9, 1))
     cover = np.full(g.shape, np.nan)
@@ -127,7 +127,7 @@ def test_cover_attraction_penalises_distance_from_cover_only_beyond_near():
 
 def test_unknown_cells_take_atave_prediction_from_known_occluders():
     from encomp.atave import AtaveConfig
-    from encomp.pipeline import threat_layers, with_predicted_unknown
+    from encomp.navigation import threat_layers, with_predicted_unknown
 
     g = GridSpec(0.0, 0.0, 1.0, (40, 20))
     h = np.zeros(g.shape)
@@ -151,7 +151,7 @@ def test_unknown_cells_take_atave_prediction_from_known_occluders():
 
 
 def test_predicted_unknown_rejects_a_phi_of_another_shape():
-    from encomp.pipeline import with_predicted_unknown
+    from encomp.navigation import with_predicted_unknown
 
     g = GridSpec(0.0, 0.0, 1.0, (4, 3))
     m = MultiMap(g, {"phi": np.full(g.shape, np.nan)})
@@ -160,7 +160,7 @@ def test_predicted_unknown_rejects_a_phi_of_another_shape():
 
 
 def test_geofence_blocks_cells_outside_the_mission_area_only():
-    from encomp.pipeline import with_geofence
+    from encomp.navigation import with_geofence
 
     g = GridSpec(-2.0, -2.0, 1.0, (6, 6))  # cell centres -1.5 .. 3.5
     trav = np.full(g.shape, np.nan)  # never observed

@@ -20,7 +20,7 @@ import numpy as np
 from encomp.control import (MpcConfig, MpcController, ReferencePath, SafetySupervisor, SupervisorConfig,
                             unicycle_step)
 from encomp.localization import Localizer, LocalizerConfig, ate_rmse
-from encomp.navigator import NavigatorConfig
+from encomp.localization import PoseTrackerConfig
 
 
 @dataclass(frozen=True)
@@ -119,9 +119,9 @@ def _weave_omega(k: int, dt: float) -> float:
     return 0.25 * math.sin(2 * math.pi * k * dt / 60.0) + 0.1 * math.sin(2 * math.pi * k * dt / 23.0)
 
 
-#: the Navigator's scan-matching settings (encomp/navigator.py ``NavigatorConfig`` / ``_scan_match``)
-SCAN_MATCH_PERIOD_S = NavigatorConfig.scan_match_period_s
-SCAN_MATCH_SIGMAS = NavigatorConfig.scan_match_sigmas
+#: the Navigator's scan-matching settings (its ``PoseTrackerConfig`` defaults)
+SCAN_MATCH_PERIOD_S = PoseTrackerConfig().scan_match_period_s
+SCAN_MATCH_SIGMAS = PoseTrackerConfig().scan_match_sigmas
 
 
 def courtyard_scenario(seed: int, path_xy: np.ndarray, clearance_m: float = 2.5) -> dict:

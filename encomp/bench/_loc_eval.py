@@ -39,7 +39,7 @@ buildings and walls around it, clutter beside the route) with a VLP-32C scan eve
 1 s matched by ICP to the previous one as the Navigator does
 (:func:`encomp.bench._drive.sim_scan_drive`). The same figures, prefixed
 ``odom_gps_`` (the identical data without the ICP factors) and ``scan_`` (with
-them, sigmas ``(1 m, 1 m, 0.004 rad)`` as in ``NavigatorConfig.scan_match_sigmas``);
+them, sigmas ``(1 m, 1 m, 0.004 rad)`` as in ``PoseTrackerConfig.scan_match_sigmas`` before the translation sigmas);
 the dropout twin is the same run with the outage's fixes removed. ``icp_err_rms_*``:
 the accepted ICP matches' RMS error against the true relative poses (body frame of
 the older keyframe), to set against those sigmas. A separate figure:

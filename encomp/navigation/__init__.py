@@ -8,7 +8,7 @@ and :func:`encomp.plan`, and used on their own by data collection and the Gymnas
 
 The navigation pose (localizer + keyframe matching) is :class:`encomp.localization.PoseTracker`.
 """
-from encomp.navigation.decide import GatedCritic, control_inputs, default_critic, planner_config_for, supervised_command
+from encomp.navigation.decide import GatedCritic, control_inputs, goal_in_window, default_critic, planner_config_for, supervised_command
 from encomp.navigation.maps import (MapBuilder, MapConfig, mission_fused_map, mission_window_m, registered_cloud, threat_layers,
                                     with_cover_attraction, with_geofence, with_predicted_unknown)
 from encomp.navigation.replan import ReplanConfig, ReplanPolicy
@@ -16,4 +16,4 @@ from encomp.navigation.watchdog import Watchdog, WatchdogConfig
 
 __all__ = ["MapBuilder", "MapConfig", "mission_fused_map", "mission_window_m", "registered_cloud", "threat_layers", "with_cover_attraction",
            "with_geofence", "with_predicted_unknown", "ReplanConfig", "ReplanPolicy", "Watchdog", "WatchdogConfig",
-           "GatedCritic", "control_inputs", "default_critic", "planner_config_for", "supervised_command"]
+           "GatedCritic", "control_inputs", "goal_in_window", "default_critic", "planner_config_for", "supervised_command"]

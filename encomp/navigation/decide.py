@@ -10,7 +10,20 @@ from encomp.errors import ConfigError
 from encomp.geometry import Pose2
 from encomp.maps import MultiMap
 
-__all__ = ["planner_config_for", "control_inputs", "supervised_command", "GatedCritic", "default_critic"]
+__all__ = ["goal_in_window", "planner_config_for", "control_inputs", "supervised_command", "GatedCritic", "default_critic"]
+
+
+def goal_in_window(goal_xy, grid) -> np.ndarray:
+    """``(2,)`` the goal (world, m), or when the map window does not hold it, the point of the
+    window nearest to it, one cell inside: a rolling window can leave the goal behind on a
+    detour, and the planner then leads towards the goal instead of failing with
+    GOAL_OUTSIDE_MAP and leaving the robot stopped (measured: forest seed 1 stood for 110 s)."""
+    goal = np.asarray(goal_xy, dtype=np.float64)
+    if grid.contains(goal):
+        return goal
+    x0, x1, y0, y1 = grid.extent_m
+    m = grid.resolution_m
+    return np.array([min(max(goal[0], x0 + m), x1 - m), min(max(goal[1], y0 + m), y1 - m)])
 
 
 def planner_config_for(unknown_phi: float, base=None):

@@ -22,7 +22,9 @@ def test_bounded_sq_edt_is_exact_within_reach(seed):
 
 
 def test_cover_penalty_equals_the_edt_formula_bit_for_bit():
-    from encomp.pipeline import _cover_penalty
+    from encomp.grid import GridSpec
+    from encomp.maps import MultiMap
+    from encomp.navigation import with_cover_attraction
 
     rng = np.random.default_rng(7)
     for _ in range(150):
@@ -33,7 +35,10 @@ def test_cover_penalty_equals_the_edt_formula_bit_for_bit():
         near = float(rng.uniform(0.0, 3.0))
         far = near + float(rng.uniform(0.1, 3.0))
         want = np.clip((ndimage.distance_transform_edt(~m) * res - near) / (far - near), 0.0, 1.0)
-        got = _cover_penalty(m, res, near, far)
+        g = GridSpec(0.0, 0.0, res, (int(nx), int(ny)))
+        # with φ = 0 and weight 1 the planning cost is the penalty itself: clip(0 + 1·a, 0, 1) = a
+        maps = MultiMap(g, {"cover": m.astype(float), "phi": np.zeros((nx, ny))})
+        got = np.asarray(with_cover_attraction(maps, 1.0, near_m=near, far_m=far)["phi"])
         assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
 
 

@@ -2,6 +2,8 @@
 fault is a resumable grid axis, unknown names are typed errors."""
 import math
 
+from types import SimpleNamespace
+
 import numpy as np
 import pytest
 
@@ -168,7 +170,7 @@ def test_planner_over_budget_stops_without_a_path_keeps_the_old_one_and_recovers
     late["on"] = True
     acts = _drive(nav, sim, 25)
     assert np.array_equal(nav.path, old)  # kept tracking the previous path
-    assert max(a.v_mps for a in acts[-10:]) <= nav.config.degraded_speed_mps + 1e-9  # stale path: slowed
+    assert max(a.v_mps for a in acts[-10:]) <= nav.config.watchdog.degraded_speed_mps + 1e-9  # stale path: slowed
     assert nav.n_degraded > 0 and nav.n_errors == 0
 
 
@@ -191,10 +193,17 @@ def test_no_scans_means_no_driving_and_a_blackout_slows_then_recovers(urban):
     _drive(nav, sim, 30)
     assert sim.v > 0.5
     acts = _drive(nav, sim, 12, scans=False)  # 1.2 s blackout: slowed after 0.5 s, not stopped
-    assert max(a.v_mps for a in acts[-5:]) <= nav.config.degraded_speed_mps + 1e-9
+    assert max(a.v_mps for a in acts[-5:]) <= nav.config.watchdog.degraded_speed_mps + 1e-9
     assert min(a.v_mps for a in acts[-5:]) > 0.0
     _drive(nav, sim, 20)
-    assert sim.v > nav.config.degraded_speed_mps + 0.1 and not sim.collided  # recovered
+    assert sim.v > nav.config.watchdog.degraded_speed_mps + 0.1 and not sim.collided  # recovered
+
+
+class HoldStill:
+    """A supervisor that commands standing still."""
+
+    def step(self, *args, **kwargs):
+        return SimpleNamespace(command=(0.0, 0.0), source="dwa")
 
 
 def test_held_still_too_long_the_fused_map_is_cleared_and_rebuilt(urban):
@@ -204,14 +213,15 @@ def test_held_still_too_long_the_fused_map_is_cleared_and_rebuilt(urban):
     _drive(nav, sim, 10)
     old, grid = nav.fused, nav.fused.grid
     assert old.n_scans >= 5
-    nav._control = lambda: ((0.0, 0.0), "dwa", {})  # e.g. a phantom obstacle holds the robot
+    supervisor = nav.supervisor
+    nav.supervisor = HoldStill()  # e.g. a phantom obstacle holds the robot
     _drive(nav, sim, 19)
     assert nav.n_map_clears == 0 and nav.fused is old
     _drive(nav, sim, 3)
     assert nav.n_map_clears == 1 and nav.fused is not old and nav.fused.grid.same_as(grid)
     _drive(nav, sim, 4)
     assert 2 <= nav.fused.n_scans <= 3  # rebuilt from the scans since (every 2nd cycle)
-    del nav._control
+    nav.supervisor = supervisor
     _drive(nav, sim, 20)
     assert sim.v > 0.3 and nav.n_map_clears == 1
 

@@ -24,8 +24,9 @@ from encomp.grid import GridSpec
 from encomp.localization import Localizer, LocalizerConfig
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap
-from encomp.pipeline import PlanConfig, default_critic, planner_config_for, supervised_command, threat_layers, \
+from encomp.navigation import default_critic, planner_config_for, supervised_command, threat_layers, \
     with_cover_attraction
+from encomp.pipeline import PlanConfig
 
 HERE = Path(__file__).parent
 INPUTS = HERE / "stage_inputs.npz"

@@ -67,27 +67,29 @@ def test_bad_collect_inputs(tmp_path):
 
 
 def test_maps_equal_the_navigators(raw_dir):
-    """The build's maps are the Navigator's: replaying the log through LogReplay twice gives
-    identical layers, and they equal a Navigator driven by hand on the same observations."""
+    """The dataset's maps are the Navigator's: a logged run replayed through the data-collection
+    path (LogReplay) and through a Navigator fed the same observations gives identical planning
+    maps at every replan."""
     from encomp.collect import LogReplay, RawLog
-    from encomp.pipeline import threat_layers
+    from encomp.navigator import Navigator
 
     log = RawLog.read(raw_dir / "world-00000.h5")
-    a = LogReplay(log).maps_at(20)
-    ref = LogReplay(log)
-    nav = ref.nav
-    for i in range(21):  # the Navigator's act() order: localize, perceive every 2nd cycle with a scan
-        obs = ref._observation(i)
-        nav._localize(obs)
-        if obs.scan is not None and nav.k % nav.config.perceive_every == 0:
-            nav._perceive(obs)
-        nav.k += 1
-    maps = nav.fused.to_multimap(tuple(nav.goal))
-    nav._update_belief(obs, maps)
-    b, _ = threat_layers(maps, nav.belief.p, None, nav._atave)
-    for name in ("height", "cover", "tau", "belief"):
-        np.testing.assert_array_equal(np.asarray(a[name]), np.asarray(b[name]))
-    assert np.nanmax(a["height"]) > np.nanmin(a["height"])  # the scans were fused
+    replay = LogReplay(log)
+    nav = Navigator(replay.config, use_critic=False)
+    nav.reset(replay.context)
+    plans = {}
+    for i in range(min(len(log.t_s), 45)):
+        act = nav.act(replay.observation(i))
+        if act.mode == "replan":
+            plans[i] = nav.maps
+    assert len(plans) >= 3
+    collected = LogReplay(log)
+    for i, maps in plans.items():
+        got = collected.maps_at(i)
+        assert set(maps) <= set(got)
+        for name in maps:
+            np.testing.assert_array_equal(np.asarray(got[name]), np.asarray(maps[name]), err_msg=f"cycle {i}: {name}")
+    assert np.nanmax(got["height"]) > np.nanmin(got["height"])  # the scans were fused
 
 
 def test_old_raw_log_format_is_refused(raw_dir, tmp_path):

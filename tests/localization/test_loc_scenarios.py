@@ -55,12 +55,12 @@ def test_masked_observation_drops_gps_only_inside_the_outage():
 
 
 def test_short_drive_runs_the_navigators_scan_matching_unchanged():
-    """30 s of forest: the scan variant's Navigator adds one ICP factor per 1 s keyframe (relative yaw within 0.1 deg
+    """30 s of forest: the scan variant's PoseTracker adds one ICP factor per 1 s keyframe (relative yaw within 0.1 deg
     of the truth in median), the GPS + odometry variant none; the probes do not change the estimate (a bare
-    Navigator fed the same observations gives the same poses); the dropout twin differs only from the outage on."""
+    PoseTracker fed the same observations gives the same poses); the dropout twin differs only from the outage on."""
     pytest.importorskip("open3d")
-    from encomp.types import MissionContext, Observation
-    from encomp.navigator import Navigator
+    from encomp.localization import PoseTracker
+    from encomp.types import Observation
     from encomp.sim import load_scenario
     from encomp.sim.simulator import Simulator
 
@@ -79,19 +79,19 @@ def test_short_drive_runs_the_navigators_scan_matching_unchanged():
     first_fix_in_outage = np.nonzero(t >= outage[0])[0][0]
     assert np.array_equal(on[:first_fix_in_outage], on2[:first_fix_in_outage])
     assert not np.allclose(on[t >= outage[1]], on2[t >= outage[1]])
-    # a bare Navigator on the same observations (same seed, same scan schedule): bitwise the same estimates
+    # a bare PoseTracker on the same observations (same seed, same scan schedule): bitwise the same estimates
     sc = load_scenario("forest")
     from encomp.bench._loc_scenarios import SCAN_EVERY, _cached_commands
 
     sim = Simulator(sc, seed=3)
-    nav = Navigator(LocVariant("scan").navigator_config(), planner="phi-grid", use_critic=False)
-    nav.reset(MissionContext.from_scenario(sc, sim.config.dt_s, 3))
+    nav = PoseTracker(LocVariant("scan").pose_config())
+    nav.reset(sc.start, sim.config.dt_s)
     step, bare = sim.last, []
     cmds = _cached_commands(sc)[:60]
     for k in range(len(cmds) + 1):
         s = sim.scan() if k % SCAN_EVERY == 0 else None
-        nav._localize(Observation(step.t_s, step.odom, step.gps, s, step.detections_xy))
-        bare.append(nav.loc_est.as_array())
+        nav.update(Observation(step.t_s, step.odom, step.gps, s, step.detections_xy))
+        bare.append(nav.estimate.as_array())
         if k < len(cmds):
             step = sim.step(*cmds[k])
     # the lockstep run drew the same simulator samples: the first 60 cycles match bit for bit
@@ -136,10 +136,10 @@ def test_relative_kernel_downweights_a_wrong_scan_match_and_none_is_the_default(
 def test_variant_configs():
     from encomp.navigator import NavigatorConfig
 
-    base = NavigatorConfig()
-    assert LocVariant("scan").navigator_config() == base                 # the system as it runs
-    assert LocVariant("o", scan_match=False).navigator_config().scan_match_period_s == 0.0
-    c = LocVariant("t", sigmas=(0.05, 0.05, 0.001), kernel="huber", kernel_k=2.0).navigator_config()
+    base = NavigatorConfig().pose
+    assert LocVariant("scan").pose_config() == base                 # the system as it runs
+    assert LocVariant("o", scan_match=False).pose_config().scan_match_period_s == 0.0
+    c = LocVariant("t", sigmas=(0.05, 0.05, 0.001), kernel="huber", kernel_k=2.0).pose_config()
     assert c.scan_match_sigmas == (0.05, 0.05, 0.001)
     assert (c.localization.relative_kernel, c.localization.relative_kernel_k) == ("huber", 2.0)
 
