@@ -265,9 +265,9 @@ def collect(out_dir: str | os.PathLike, n_worlds: int, seed: int = 0, cfg: Colle
                 _job(a)
                 bar.update(1)
         else:
-            import multiprocessing as mp
+            from encomp._workers import spawn_pool
 
-            with mp.get_context("spawn").Pool(workers) as pool:
+            with spawn_pool(workers) as pool:  # its workers end with this process, even on SIGKILL
                 for _ in pool.imap_unordered(_job, todo):
                     bar.update(1)
     finally:

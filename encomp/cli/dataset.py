@@ -97,9 +97,9 @@ def _build(args: argparse.Namespace) -> int:
     parts = []
     with _bar(len(sources), args.no_progress, "build") as bar:
         if args.workers > 1:
-            import multiprocessing as mp
+            from encomp._workers import spawn_pool
 
-            with mp.get_context("spawn").Pool(args.workers) as pool:
+            with spawn_pool(args.workers) as pool:
                 for part in pool.imap(_build_one, jobs):  # ordered: the result does not depend on workers
                     parts.append(part)
                     bar.update(1)

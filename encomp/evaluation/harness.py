@@ -193,16 +193,18 @@ def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_di
             _append_row(rows_path, run_one(j, log_dir, cover_radius_m, max_time_s, perception_sets))
             bar.update(1)
     else:
-        import multiprocessing as mp
-        from concurrent.futures import ProcessPoolExecutor, as_completed
+        from concurrent.futures import as_completed
+
+        from encomp._workers import spawn_executor
 
         # SIGTERM (a scheduler, `kill`) ends the pool's workers too: by default only this
         # process would die and the spawned workers would run on. Rows written so far stay.
+        # A SIGKILL cannot be caught: the workers watch this process and end with it.
         prev = None
         if threading.current_thread() is threading.main_thread():
             prev = signal.signal(signal.SIGTERM, _exit_on_signal)
         try:
-            with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn")) as ex:
+            with spawn_executor(workers) as ex:
                 try:
                     futs = [ex.submit(run_one, j, log_dir, cover_radius_m, max_time_s, perception_sets) for j in todo]
                     for f in as_completed(futs):
