@@ -1,10 +1,10 @@
-"""Small validation helpers shared by the config dataclasses (core layer)."""
+"""Small validation helpers shared by the config dataclasses and the entry points (core layer)."""
 from __future__ import annotations
 
 import math
 from typing import Any
 
-from encomp.errors import ConfigError
+from encomp.errors import ConfigError, InputError
 
 
 def finite(owner: str, name: str, value: Any) -> float:
@@ -57,3 +57,20 @@ def check_fields(obj: Any, **rules: Any) -> None:
             fn(owner, name, value, *args)
         else:
             rule(owner, name, value)
+
+
+def check_names(arg: str, values: Any, known: Any, what: str = "name") -> list[str]:
+    """``values`` (a non-empty sequence of names) as a list, each one of ``known``.
+
+    Raises:
+        InputError: naming ``arg`` (the argument, e.g. ``--planners``), the first unknown
+            value and the known names; or that ``values`` is empty.
+    """
+    known = list(known)
+    values = [values] if isinstance(values, str) else list(values)
+    if not values:
+        raise InputError(f"{arg}: give at least one {what} (known: {', '.join(known)})")
+    for v in values:
+        if v not in known:
+            raise InputError(f"{arg}: unknown {what} {v!r} (known: {', '.join(known)})")
+    return values

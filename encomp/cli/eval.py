@@ -37,23 +37,36 @@ def _scenario_list(spec: str) -> list[str]:
         if not files:
             raise InputError(f"--scenarios: folder {spec!r} holds no .toml files")
         return files
-    return [s for s in spec.split(",") if s]
+    return [s.strip() for s in spec.split(",") if s.strip()]
+
+
+#: the options that carry each argument of run_grid, as error messages name them
+_ARG_NAMES = {"scenarios": "--scenarios", "planners": "--planners", "seeds": "--seeds", "faults": "--faults",
+              "perception_sets": "--perception-set", "backend": "--backend", "workers": "--workers",
+              "max_time_s": "--max-time", "cover_radius_m": "--cover-radius"}
 
 
 def _run(args) -> int:
     import json
 
     from encomp.evaluation.faults import parse_faults
-    from encomp.evaluation.harness import markdown_table, run_grid, summarize, summarize_faults
+    from encomp.evaluation.harness import check_grid, markdown_table, run_grid, summarize, summarize_faults
     from encomp.errors import InputError
 
     if args.seeds < 1:
         raise InputError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.seed_offset < 0:
+        raise InputError(f"--seed-offset must be >= 0, got {args.seed_offset}")
     scenarios = _scenario_list(args.scenarios)
-    planners = [p for p in args.planners.split(",") if p]
-    faults = parse_faults(args.faults)  # an unknown name fails here, before any run
+    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+    faults = [f.strip() for f in args.faults.split(",") if f.strip()]
+    seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
+    # every name, scenario file and setting is checked before the first run (nothing is written)
+    check_grid(scenarios, planners, seeds, faults, tuple(args.perception_set), args.backend, args.workers,
+               args.max_time, args.cover_radius, arg_names=_ARG_NAMES)
+    faults = parse_faults(faults)
     out = Path(args.out)
-    rows = run_grid(scenarios, planners, list(range(args.seed_offset, args.seed_offset + args.seeds)), out,
+    rows = run_grid(scenarios, planners, seeds, out,
                     backend=args.backend, workers=args.workers, ray_address=args.address,
                     cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs,
                     faults=faults, perception_sets=tuple(args.perception_set))

@@ -35,7 +35,8 @@ import numpy as np
 
 from encomp.errors import InputError
 
-__all__ = ["EvalJob", "run_grid", "read_rows", "summarize", "summarize_faults", "markdown_table", "run_one"]
+__all__ = ["EvalJob", "check_grid", "run_grid", "read_rows", "summarize", "summarize_faults", "markdown_table",
+           "run_one"]
 
 
 @dataclass(frozen=True)
@@ -139,6 +140,77 @@ def _repair_tail(path: Path) -> None:
     os.replace(tmp, path)
 
 
+#: how :func:`check_grid` names each argument unless told otherwise
+_ARGS = {"scenarios": "scenarios", "planners": "planners", "seeds": "seeds", "faults": "faults",
+         "perception_sets": "perception_sets", "backend": "backend", "workers": "workers",
+         "max_time_s": "max_time_s", "cover_radius_m": "cover_radius_m"}
+
+
+def check_grid(scenarios: list[str], planners: list[str], seeds: list[int], faults=("none",),
+               perception_sets: tuple[str, ...] = (), backend: str = "local", workers: int = 1,
+               max_time_s: float | None = None, cover_radius_m: float = 3.0,
+               arg_names: dict[str, str] | None = None) -> None:
+    """Check every argument of :func:`run_grid` without running anything: each planner is a
+    policy name, each scenario loads (an unknown name or a malformed file fails), each fault
+    is known, each ``perception_sets`` item sets a :class:`~encomp.perception.PerceptionConfig`
+    field to a valid value, two scenario files do not share a name (their rows' key).
+
+    ``arg_names`` maps argument names to the names the message shows (e.g. a command's
+    ``{"planners": "--planners"}``).
+
+    Raises:
+        InputError, ConfigError: naming the argument, the bad value and, for names, the known ones.
+    """
+    from encomp._validate import check_names
+    from encomp.evaluation.checks import check_scenarios
+    from encomp.evaluation.faults import FAULT_NAMES, UnknownFaultError
+    from encomp.evaluation.perception import config_with
+    from encomp.evaluation.policies import policy_names
+    from encomp.perception import PerceptionConfig
+    from encomp.sim import scenario_path
+
+    arg = {**_ARGS, **(arg_names or {})}
+    check_names(arg["planners"], _as_list(planners), policy_names(), "planner")
+    scenarios = _as_list(scenarios)
+    check_scenarios(arg["scenarios"], scenarios)
+    first: dict[str, str] = {}
+    for spec in scenarios:
+        stem = Path(spec).stem
+        if stem in first and scenario_path(first[stem]).resolve() != scenario_path(spec).resolve():
+            raise InputError(f"{arg['scenarios']}: {str(first[stem])!r} and {str(spec)!r} are different scenario "
+                             f"files of one name {stem!r}, which keys their rows; rename one")
+        first.setdefault(stem, spec)
+    seeds = _as_list(seeds)
+    if not seeds:
+        raise InputError(f"{arg['seeds']}: give at least one seed")
+    for k in seeds:
+        if isinstance(k, bool) or not isinstance(k, (int, np.integer)) or k < 0:
+            raise InputError(f"{arg['seeds']}: a seed must be an int >= 0, got {k!r}")
+    for f in _as_list(faults):
+        if not isinstance(f, str) or f not in FAULT_NAMES:
+            raise UnknownFaultError(f"{arg['faults']}: unknown fault {f!r} (known: {', '.join(FAULT_NAMES)})")
+    config_with(PerceptionConfig(), _as_list(perception_sets), arg=arg["perception_sets"])
+    if backend not in ("local", "ray"):
+        raise InputError(f"{arg['backend']} must be 'local' or 'ray', got {backend!r}")
+    if backend == "ray":
+        import importlib.util
+
+        if importlib.util.find_spec("ray") is None:
+            raise InputError(f"{arg['backend']} 'ray' needs Ray, which is not installed "
+                             "(pip install 'encomp-nav[ray]')")
+    if isinstance(workers, bool) or not isinstance(workers, (int, np.integer)) or workers < 1:
+        raise InputError(f"{arg['workers']} must be an int >= 1, got {workers!r}")
+    if max_time_s is not None and not (isinstance(max_time_s, (int, float)) and 0 < max_time_s < math.inf):
+        raise InputError(f"{arg['max_time_s']} must be a finite number > 0, got {max_time_s!r}")
+    if not (isinstance(cover_radius_m, (int, float)) and 0 < cover_radius_m < math.inf):
+        raise InputError(f"{arg['cover_radius_m']} must be a finite number > 0, got {cover_radius_m!r}")
+
+
+def _as_list(x) -> list:
+    """One name (a string or path) or a number as a list of one; any other iterable as a list."""
+    return [x] if isinstance(x, (str, os.PathLike, int, np.integer)) else list(x)
+
+
 def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_dir: str | Path,
              backend: str = "local", workers: int = 1, ray_address: str | None = None,
              cover_radius_m: float = 3.0, max_time_s: float | None = None, progress: bool = True,
@@ -147,28 +219,24 @@ def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_di
     """Run every scenario × planner × fault × seed; append rows as runs finish; return all rows.
 
     ``perception_sets`` (``SUB.FIELD=VALUE``) override every Navigator's perception config;
-    they are not part of the resume key, so give each setting its own ``out_dir``.
+    they are not part of the resume key, so give each setting its own ``out_dir``. A job
+    given twice runs once.
 
     Raises:
-        InputError: a bad backend or worker count; an unknown fault name (before any run).
+        InputError, ConfigError: any argument :func:`check_grid` rejects (an unknown planner,
+            scenario or fault, a scenario file that does not load, a bad perception setting,
+            a bad backend or worker count), before any run and before ``out_dir`` is created.
     """
-    from encomp.evaluation.faults import check_fault
-    from encomp.evaluation.perception import config_with
-    from encomp.perception import PerceptionConfig
-
-    faults = [check_fault(f) for f in faults]
-    perception_sets = tuple(perception_sets)
-    config_with(PerceptionConfig(), perception_sets)  # a bad key or value fails here, before any run
-    if backend not in ("local", "ray"):
-        raise InputError(f"backend must be 'local' or 'ray', got {backend!r}")
-    if workers < 1:
-        raise InputError(f"workers must be >= 1, got {workers}")
+    scenarios, planners, seeds = _as_list(scenarios), _as_list(planners), _as_list(seeds)
+    faults, perception_sets = _as_list(faults), tuple(_as_list(perception_sets))
+    check_grid(scenarios, planners, seeds, faults, perception_sets, backend, workers, max_time_s, cover_radius_m)
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     rows_path = out / "runs.jsonl"
     _repair_tail(rows_path)
     done = {r["key"] for r in read_rows(rows_path)}
     jobs = [EvalJob(s, p, int(k), f) for s in scenarios for p in planners for f in faults for k in seeds]
+    jobs = list({j.key: j for j in jobs}.values())  # one run per key
     todo = [j for j in jobs if j.key not in done]
     log_dir = str(out / "logs") if write_logs else None
     from tqdm import tqdm

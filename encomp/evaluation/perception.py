@@ -259,11 +259,21 @@ def _trav_figures(world, grid, trav: np.ndarray, canopy: np.ndarray, config: Per
     return trav_scores(trav, *trav_truth_masks(world, grid, config), canopy)
 
 
-def config_with(cfg: PerceptionConfig, sets) -> PerceptionConfig:
-    """``cfg`` with ``SUB.FIELD=VALUE`` overrides (VALUE parsed as JSON, else a string)."""
+def config_with(cfg: PerceptionConfig, sets, arg: str = "--set") -> PerceptionConfig:
+    """``cfg`` with ``SUB.FIELD=VALUE`` overrides (VALUE parsed as JSON, else a string).
+
+    Raises:
+        InputError: an item that is not ``SUB.FIELD=VALUE`` or names no field;
+        ConfigError: a value the field rejects. Both name ``arg`` (the option or argument
+            that carried the items) and the item.
+    """
     from dataclasses import replace
 
+    from encomp.errors import ConfigError
+
     for item in sets:
+        if not isinstance(item, str) or "=" not in item:
+            raise InputError(f"{arg} {item!r}: expected SUB.FIELD=VALUE")
         key, _, val = item.partition("=")
         sub, _, fld = key.partition(".")
         try:
@@ -278,7 +288,9 @@ def config_with(cfg: PerceptionConfig, sets) -> PerceptionConfig:
             else:
                 cfg = replace(cfg, **{sub: v})
         except (AttributeError, TypeError) as exc:  # no such section or field
-            raise InputError(f"--set {item!r}: not a PerceptionConfig field ({exc})") from None
+            raise InputError(f"{arg} {item!r}: not a PerceptionConfig field ({exc})") from None
+        except ConfigError as exc:
+            raise ConfigError(f"{arg} {item!r}: {exc}") from None
     return cfg
 
 

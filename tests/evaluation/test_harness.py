@@ -9,7 +9,7 @@ from encomp.evaluation import EvalConfig, compute_metrics, run_episode
 from encomp.evaluation.harness import markdown_table, read_rows, run_grid, summarize
 from encomp.evaluation.log import load_run_log
 from encomp.evaluation.policies import StraightLinePolicy
-from encomp.sim import load_scenario
+from encomp.sim import load_scenario, scenario_path
 
 FAST = dict(max_time_s=4.0, progress=False)
 
@@ -65,16 +65,54 @@ def test_resume_never_duplicates_or_loses_rows(tmp_path):
     assert r1["exposure_pct"] == r1b["exposure_pct"] and r1["length_m"] == r1b["length_m"]
 
 
-def test_failures_are_recorded_and_evaluation_goes_on(tmp_path):
-    bad = tmp_path / "broken.toml"
-    bad.write_text("[world\n")
-    rows = run_grid([str(bad), "urban"], ["no-such-planner", "straight-line"], [0], tmp_path / "ev", **FAST)
+def test_failures_are_recorded_and_evaluation_goes_on(tmp_path, monkeypatch):
+    from encomp.evaluation import policies
+
+    make = policies.make_policy
+    monkeypatch.setattr(policies, "make_policy",
+                        lambda name, **kw: Exploding() if name == "shortest" else make(name, **kw))
+    rows = run_grid(["urban"], ["shortest", "straight-line"], [0], tmp_path / "ev", **FAST)
     by = {r["key"]: r for r in rows}
-    assert by["broken|straight-line|0"]["status"] == "failed" and "ScenarioError" in by["broken|straight-line|0"]["error"]
-    assert "no-such-planner" in by["urban|no-such-planner|0"]["error"]
+    assert by["urban|shortest|0"]["status"] == "failed" and by["urban|shortest|0"]["error"] == "RuntimeError: boom"
     assert by["urban|straight-line|0"]["status"] == "ok"
     table = markdown_table(summarize(rows))
     assert "Threat exposure" in table and "straight-line" in table
+
+
+@pytest.mark.parametrize("grid, match", [
+    (dict(planners=["straight-line", "bogus"]),
+     r"^planners: unknown planner 'bogus' \(known: straight-line, .*encomp"),
+    (dict(scenarios=["urban", "no-such-world"]), r"^scenarios: no-such-world: .*\(known names: .*urban"),
+    (dict(scenarios=["urban", "BROKEN"]), r"^scenarios: .*broken\.toml: field '<toml>': malformed TOML"),
+    (dict(faults=["none", "nope"]), r"^faults: unknown fault 'nope' \(known: none, gps-dropout"),
+    (dict(planners=[]), r"^planners: give at least one planner"),
+    (dict(seeds=[0, -1]), r"^seeds: a seed must be an int >= 0, got -1"),
+])
+def test_every_name_is_checked_before_any_run(tmp_path, grid, match):
+    from encomp.errors import InputError
+
+    broken = tmp_path / "broken.toml"
+    broken.write_text("[world\n")
+    args = dict(scenarios=["urban"], planners=["straight-line"], seeds=[0], faults=["none"])
+    args.update(grid)
+    args["scenarios"] = [str(broken) if s == "BROKEN" else s for s in args["scenarios"]]
+    with pytest.raises(InputError, match=match):
+        run_grid(args.pop("scenarios"), args.pop("planners"), args.pop("seeds"), tmp_path / "ev", **args, **FAST)
+    assert not (tmp_path / "ev").exists()  # no rows, no folder
+
+
+def test_a_job_given_twice_runs_once_and_two_scenario_files_of_one_name_fail(tmp_path):
+    from encomp.errors import InputError
+
+    rows = run_grid(["urban", "urban"], ["straight-line", "straight-line"], [0, 0], tmp_path / "ev",
+                    write_logs=False, max_time_s=1.0, progress=False)
+    assert [r["key"] for r in rows] == ["urban|straight-line|0"]
+    own = tmp_path / "mine" / "urban.toml"  # another file, the same name: its rows would be taken for urban's
+    own.parent.mkdir()
+    own.write_text(scenario_path("urban").read_text())
+    with pytest.raises(InputError, match=r"^scenarios: 'urban' and '.*mine/urban\.toml' are different"):
+        run_grid(["urban", str(own)], ["straight-line"], [0], tmp_path / "ev2", **FAST)
+    assert not (tmp_path / "ev2").exists()
 
 
 class Exploding(StraightLinePolicy):
