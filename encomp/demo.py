@@ -12,7 +12,7 @@ import numpy as np
 
 from encomp.sim import Simulator, load_scenario
 
-__all__ = ["run_demo", "run_straight_line", "write_json_atomic"]
+__all__ = ["check_demo", "run_demo", "run_straight_line", "write_json_atomic"]
 
 
 def write_json_atomic(path: Path, obj) -> None:
@@ -33,19 +33,46 @@ def run_straight_line(scenario: str, seed: int | None = None, speed_mps: float =
     return rec.metrics, np.asarray(rec.pose)[:, :2], np.asarray(rec.exposed, bool)
 
 
+def check_demo(scenario: str, planner: str = "encomp", max_time_s: float | None = None,
+               arg_names: dict[str, str] | None = None):
+    """Check :func:`run_demo`'s arguments without running anything; returns the loaded scenario.
+
+    ``arg_names`` maps argument names to the names the message shows (a command's options).
+
+    Raises:
+        InputError: a scenario that does not load (unknown name, malformed file), a planner
+            that is not registered, a ``max_time_s`` that is not > 0; naming the argument.
+    """
+    import math
+
+    from encomp._validate import check_names
+    from encomp.errors import InputError
+    from encomp.evaluation.checks import check_scenarios
+    from planners.registry import names as planner_names
+
+    arg = {"scenario": "scenario", "planner": "planner", "max_time_s": "max_time_s", **(arg_names or {})}
+    check_names(arg["planner"], [planner], planner_names(), "planner")
+    if max_time_s is not None and not (isinstance(max_time_s, (int, float)) and 0 < max_time_s < math.inf):
+        raise InputError(f"{arg['max_time_s']} must be a finite number > 0, got {max_time_s!r}")
+    return check_scenarios(arg["scenario"], [scenario])[0]
+
+
 def run_demo(scenario: str, out_dir: Path, seed: int | None = None, planner: str = "encomp",
              gif: bool = False, max_time_s: float | None = None) -> Path:
     """Run the Navigator with ``planner`` on ``scenario``; write ``top_view.png``,
     ``summary.json``, ``run.npz`` (replay log) and ``replay_summary.png`` (and
-    ``replay.gif`` with ``gif``) into ``out_dir``."""
+    ``replay.gif`` with ``gif``) into ``out_dir``.
+
+    Raises:
+        InputError: see :func:`check_demo` (before ``out_dir`` is created)."""
     from encomp.evaluation import run_episode
     from encomp.evaluation.log import load_run_log, save_run_log
     from encomp.navigator import Navigator
     from encomp.plots.replay import render_replay
     from encomp.plots.scenario import save_scenario_figure
 
+    scn = check_demo(scenario, planner, max_time_s)
     out_dir.mkdir(parents=True, exist_ok=True)
-    scn = load_scenario(scenario)
     sim = Simulator(scn, seed=seed)
     nav = Navigator(planner=planner, perceive_every=2)
     rec = run_episode(scn, nav, sim.seed, sim=sim, scan_every=2, max_time_s=max_time_s)

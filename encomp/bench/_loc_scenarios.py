@@ -195,7 +195,8 @@ def out_and_back_route(scenario) -> np.ndarray:
     from encomp.errors import ScenarioError
 
     if not scenario.covert_route:
-        raise ScenarioError(f"scenario {scenario.name!r} has no [reference] covert_route to drive")
+        raise ScenarioError(scenario.source, "reference.covert_route",
+                            f"scenario {scenario.name!r} has no reference route to drive")
     out = np.array([tuple(scenario.start.xy)] + [tuple(p) for p in scenario.covert_route] + [tuple(scenario.goal_xy)],
                    dtype=float)
     xy = np.vstack([out, out[-2::-1]])

@@ -82,8 +82,11 @@ def _resample(xy: np.ndarray, step_m: float) -> np.ndarray:
 
 def _show(args) -> int:
     from encomp.atave import AtaveConfig, assess
+    from encomp.errors import InputError
     from encomp.plots.atave import save_atave_figure
 
+    if isinstance(args.vantage, bool) or args.vantage < 1:  # checked before the scenario is built
+        raise InputError(f"--vantage must be >= 1, got {args.vantage}")
     sim, g, maps, belief, routes = scenario_inputs(args.scenario, args.resolution, args.sigma)
     cfg = AtaveConfig(max_vantage_points=args.vantage, max_range_m=max(t.range_m for t in sim.scenario.threats),
                       eye_height_m=float(np.mean([t.eye_height_m for t in sim.scenario.threats])),

@@ -91,6 +91,14 @@ def _build(args: argparse.Namespace) -> int:
     from encomp.collect import raw_log_sources
     from learned.dataset import BuildConfig, merge_datasets, write_dataset
 
+    from pathlib import Path
+
+    from encomp.errors import InputError
+
+    if args.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
+    if Path(args.out).is_dir():  # found now, not when the built dataset is written
+        raise InputError(f"--out {args.out!r} is a folder; give the HDF5 file to write")
     cfg = BuildConfig(segments_per_log=args.segments_per_log, augment_fraction=args.augment_fraction)
     sources = raw_log_sources(args.raw)
     jobs = [(args.raw, k, cfg, args.seed) for k in range(len(sources))]

@@ -18,8 +18,10 @@ def register(sub) -> None:
 def _run(args) -> int:
     import json
 
-    from encomp.demo import run_demo
+    from encomp.demo import check_demo, run_demo
 
+    check_demo(args.scenario, args.planner, args.max_time,
+               arg_names={"scenario": "--scenario", "planner": "--planner", "max_time_s": "--max-time"})
     out = run_demo(args.scenario, Path(args.out), args.seed, args.planner, args.gif, args.max_time)
     s = json.loads((out / "summary.json").read_text())
     print(f"scenario {s['scenario']} / {s['planner']}: success {s['success']} (goal {s['reached_goal']}, detected "

@@ -53,8 +53,12 @@ def _run(args) -> int:
 
     if args.seeds < 1:
         raise InputError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.first_seed < 0:
+        raise InputError(f"--first-seed must be >= 0, got {args.first_seed}")
     if not args.recovery_bound > 0:
         raise InputError(f"--recovery-bound must be > 0, got {args.recovery_bound}")
+    if args.plaza_steps is not None and args.plaza_steps < 1:
+        raise InputError(f"--plaza-steps must be >= 1, got {args.plaza_steps}")
 
     def progress(seed, fig, wall):
         if not args.json:
@@ -62,18 +66,24 @@ def _run(args) -> int:
                   flush=True)
 
     seeds = range(args.first_seed, args.first_seed + args.seeds)
-    worlds = None
-    if args.scenarios is not None:
-        from encomp.bench._loc_scenarios import WORLDS
+    worlds = variants = None
+    if args.scenarios is not None:  # every world and variant is checked before the first drive
+        from encomp._validate import check_names
+        from encomp.bench._loc_scenarios import DEFAULT_VARIANTS, EXTRA_VARIANTS, VARIANTS, WORLDS
+        from encomp.evaluation.checks import check_scenarios
 
         worlds = WORLDS if args.scenarios == "all" else tuple(w.strip() for w in args.scenarios.split(",") if w.strip())
         if not worlds:
             raise InputError("--scenarios must name scenario worlds (e.g. urban,forest,mixed or all), "
                              f"got {args.scenarios!r}")
-        from encomp.sim import load_scenario
-
-        for w in worlds:  # a bad name fails now, not after the other worlds ran
-            load_scenario(w)
+        for scn in check_scenarios("--scenarios", worlds):
+            if not scn.covert_route:
+                raise InputError(f"--scenarios: {scn.source}: field 'reference.covert_route': scenario "
+                                 f"{scn.name!r} has no reference route to drive")
+        variants = DEFAULT_VARIANTS + (EXTRA_VARIANTS if args.scan_variants else ())
+        if args.variants is not None:
+            names = [v.strip() for v in args.variants.split(",") if v.strip()]
+            variants = tuple(VARIANTS[n] for n in check_names("--variants", names, sorted(VARIANTS), "variant"))
     elif args.scan_variants or args.variants is not None:
         raise InputError("--scan-variants and --variants need --scenarios")
     out = {}
@@ -83,7 +93,7 @@ def _run(args) -> int:
     if args.scan_match:
         out["gps_scan_match"] = scan_figures(seeds, cfg, recovery_bound_m=args.recovery_bound, progress=progress)
     if worlds is not None:
-        from encomp.bench._loc_scenarios import DEFAULT_VARIANTS, EXTRA_VARIANTS, VARIANTS, scenario_figures
+        from encomp.bench._loc_scenarios import scenario_figures
 
         def sprogress(world, seed, figs, wall):
             if args.json:  # one JSON line per seed on stderr: a run cut short keeps what it measured
@@ -94,13 +104,6 @@ def _run(args) -> int:
                     print(f"{world} seed {seed} {name}: " + " ".join(f"{k} {v:.3f}" for k, v in f.items()), flush=True)
                 print(f"[{wall:.0f} s]", flush=True)
 
-        variants = DEFAULT_VARIANTS + (EXTRA_VARIANTS if args.scan_variants else ())
-        if args.variants is not None:
-            names = [v.strip() for v in args.variants.split(",") if v.strip()]
-            bad = [n for n in names if n not in VARIANTS]
-            if bad or not names:
-                raise InputError(f"--variants must name variants of {sorted(VARIANTS)}, got {args.variants!r}")
-            variants = tuple(VARIANTS[n] for n in names)
         out["scenarios"] = scenario_figures(worlds, seeds, variants, recovery_bound_m=args.recovery_bound,
                                             progress=sprogress)
     if not args.no_plaza:
