@@ -43,6 +43,7 @@ from pathlib import Path
 
 import numpy as np
 
+from encomp._io import atomic_path
 from encomp.geometry import Pose2, wrap_angle
 
 SELECTORS = ("phi", "critic", "gated")
@@ -165,11 +166,10 @@ def _decide_cached(name: str, seed: int, sc, world, warm_s: float, cache: Path |
                plan_s=time.perf_counter() - t0)
     if f is not None:
         f.parent.mkdir(parents=True, exist_ok=True)
-        tmp = f.with_name(f".{f.stem}.tmp.npz")
-        np.savez(tmp, crop=out["crop"], goal_r=out["goal_r"], pose=st.pose.as_array(), cost=out["cost"],
-                 n=len(out["paths"]), plan_s=out["plan_s"], obs_spec=json.dumps(spec.to_dict()),
-                 **{f"path{k}": p for k, p in enumerate(out["paths"])})
-        tmp.replace(f)
+        with atomic_path(f) as tmp:
+            np.savez(tmp, crop=out["crop"], goal_r=out["goal_r"], pose=st.pose.as_array(), cost=out["cost"],
+                     n=len(out["paths"]), plan_s=out["plan_s"], obs_spec=json.dumps(spec.to_dict()),
+                     **{f"path{k}": p for k, p in enumerate(out["paths"])})
     return out
 
 

@@ -43,6 +43,7 @@ def _scenario_list(spec: str) -> list[str]:
 def _run(args) -> int:
     import json
 
+    from encomp._io import write_atomic
     from encomp.evaluation.faults import parse_faults
     from encomp.evaluation.harness import markdown_table, run_grid, summarize, summarize_faults
     from encomp.errors import InputError
@@ -58,12 +59,12 @@ def _run(args) -> int:
                     cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs,
                     faults=faults, perception_sets=tuple(args.perception_set))
     summ = summarize(rows)
-    _write_atomic(out / "summary.json", json.dumps(summ, indent=2))
+    write_atomic(out / "summary.json", json.dumps(summ, indent=2))
     by_fault = summarize_faults(rows)
     if by_fault:
-        _write_atomic(out / "faults.json", json.dumps(by_fault, indent=2))
+        write_atomic(out / "faults.json", json.dumps(by_fault, indent=2))
     table = markdown_table(summ, by_fault)
-    _write_atomic(out / "table.md", table)
+    write_atomic(out / "table.md", table)
     if not args.no_plots:
         from encomp.plots.eval import write_eval_plots
 
@@ -75,10 +76,3 @@ def _run(args) -> int:
     print(out.resolve())
     return 0
 
-
-def _write_atomic(path: Path, text: str) -> None:
-    import os
-
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)

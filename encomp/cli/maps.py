@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 
 
 def register(sub) -> None:
@@ -21,20 +20,14 @@ def write_npz(mm, path: str) -> str:
     """Write a MultiMap's layers and grid to ``path`` (atomically)."""
     import numpy as np
 
+    from encomp._io import atomic_path
+
     g = mm.grid
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(suffix=".npz", dir=d)
-    os.close(fd)
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez_compressed(fh, **{f"layer_{k}": np.asarray(v) for k, v in mm.layers.items()},
-                                grid_origin_m=np.array([g.x_min_m, g.y_min_m]),
-                                grid_resolution_m=np.array(g.resolution_m), grid_shape=np.array(g.shape),
-                                grid_frame_id=np.array(g.frame_id))
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
+    with atomic_path(path) as tmp, open(tmp, "wb") as fh:
+        np.savez_compressed(fh, **{f"layer_{k}": np.asarray(v) for k, v in mm.layers.items()},
+                            grid_origin_m=np.array([g.x_min_m, g.y_min_m]),
+                            grid_resolution_m=np.array(g.resolution_m), grid_shape=np.array(g.shape),
+                            grid_frame_id=np.array(g.frame_id))
     return path
 
 

@@ -25,8 +25,9 @@ def register(sub) -> None:
 
 def _run(args) -> int:
     import json
-    import os
     from pathlib import Path
+
+    from encomp._io import write_atomic
 
     from encomp.errors import InputError
     from encomp.plan_eval import atave_phi, compare_planners, comparison_json, truth_maps
@@ -52,11 +53,9 @@ def _run(args) -> int:
     out.mkdir(parents=True, exist_ok=True)
     png = save_plan_figure(comp, out / f"{comp.scenario}_plan.png", sim=sim)
     js = out / f"{comp.scenario}_plan.json"
-    tmp = js.with_name(f".{js.name}.tmp")
     source = "truth maps, oracle phi (true sight regions)" if args.phi == "oracle" else \
         "truth maps, ATAVE phi from known-threat priors (sigma 2 m)"
-    tmp.write_text(json.dumps(comparison_json(comp, maps_source=source), indent=1))
-    os.replace(tmp, js)
+    write_atomic(js, json.dumps(comparison_json(comp, maps_source=source), indent=1))
     print(f"{comp.scenario} (phi: {args.phi}): grid {comp.maps.grid.shape}, encomp best/phi-grid J = "
           f"{comp.encomp_best_over_phi_grid:.3f}, valid {comp.encomp_valid}, median pairwise Hausdorff "
           f"{comp.encomp_hausdorff_m:.1f} m")

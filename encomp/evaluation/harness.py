@@ -33,6 +33,7 @@ from pathlib import Path
 
 import numpy as np
 
+from encomp._io import write_atomic
 from encomp.errors import InputError
 
 __all__ = ["EvalJob", "run_grid", "read_rows", "summarize", "summarize_faults", "markdown_table", "run_one"]
@@ -134,9 +135,7 @@ def _repair_tail(path: Path) -> None:
     if data.endswith(b"\n"):
         return
     cut = data.rfind(b"\n") + 1
-    tmp = path.with_suffix(".jsonl.tmp")
-    tmp.write_bytes(data[:cut])
-    os.replace(tmp, path)
+    write_atomic(path, data[:cut])
 
 
 def run_grid(scenarios: list[str], planners: list[str], seeds: list[int], out_dir: str | Path,

@@ -17,10 +17,11 @@ from __future__ import annotations
 import base64
 import json
 import math
-import os
 from pathlib import Path
 
 import numpy as np
+
+from encomp._io import atomic_path
 
 __all__ = ["export_mcap"]
 
@@ -43,8 +44,7 @@ def export_mcap(log, path: str | Path) -> Path:
 
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    with open(tmp, "wb") as f:
+    with atomic_path(path) as tmp, open(tmp, "wb") as f:
         w = Writer(f)
         w.start(profile="", library="encomp-nav")
         sid = {n: w.register_schema(name=n, encoding="jsonschema", data=json.dumps(_SCHEMA).encode())
@@ -101,5 +101,4 @@ def export_mcap(log, path: str | Path) -> Path:
                                        "fields": [{"name": "value", "offset": 0, "type": 7}],
                                        "data": base64.b64encode(data.tobytes()).decode()})
         w.finish()
-    os.replace(tmp, path)
     return path

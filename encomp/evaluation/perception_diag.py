@@ -28,6 +28,7 @@ import time
 
 import numpy as np
 
+from encomp._io import atomic_path
 from encomp.evaluation.perception import config_with, trav_scores
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
@@ -84,10 +85,9 @@ def cached_drive(name: str, cache_dir: str, n_scans: int = 8, resolution_m: floa
            "grid": np.array([grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny], float),
            "goal_xy": np.asarray(sc.goal_xy, float), "center": np.asarray(center, float), "size": np.float64(size)}
     os.makedirs(cache_dir, exist_ok=True)
-    tmp = path + ".tmp.npz"
-    np.savez_compressed(tmp, n_scans=np.int64(n_scans), **{f"p{i}": p for i, p in enumerate(pts)},
-                        **{k: v for k, v in out.items() if k != "points"})
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, n_scans=np.int64(n_scans), **{f"p{i}": p for i, p in enumerate(pts)},
+                            **{k: v for k, v in out.items() if k != "points"})
     return out
 
 
@@ -108,9 +108,8 @@ def trav_truth(name: str, cache_dir: str, drive: dict, config: PerceptionConfig 
     free, solid = trav_truth_masks(world, grid, config)
     out = {"free": free, "solid": solid,
            "canopy": world.footprint_mask(grid, kinds=("tree",), include_canopy=True, min_fraction=1e-9)}
-    tmp = path + ".tmp.npz"
-    np.savez_compressed(tmp, **out)
-    os.replace(tmp, path)
+    with atomic_path(path) as tmp:
+        np.savez_compressed(tmp, **out)
     return out
 
 

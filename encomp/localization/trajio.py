@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import math
 import os
-import tempfile
 from dataclasses import dataclass
 
 import numpy as np
 
+from encomp._io import atomic_path
 from encomp.errors import InputError
 
 __all__ = ["write_tum", "read_tum", "AteResult", "ate_rmse", "associate"]
@@ -37,18 +37,9 @@ def write_tum(path: str | os.PathLike, t_s, poses) -> None:
     half = 0.5 * p[:, 2]
     rows = np.column_stack([t, p[:, 0], p[:, 1], np.zeros(len(t)), np.zeros(len(t)), np.zeros(len(t)),
                             np.sin(half), np.cos(half)])
-    path = os.fspath(path)
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(prefix=".tum-", dir=d)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write("# timestamp tx ty tz qx qy qz qw\n")
-            np.savetxt(f, rows, fmt="%.9f")
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    with atomic_path(path) as tmp, open(tmp, "w") as f:
+        f.write("# timestamp tx ty tz qx qy qz qw\n")
+        np.savetxt(f, rows, fmt="%.9f")
 
 
 def read_tum(path: str | os.PathLike) -> tuple[np.ndarray, np.ndarray]:

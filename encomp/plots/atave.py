@@ -8,6 +8,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.colors import LogNorm
 
+from encomp._io import atomic_path
 from encomp.grid import GridSpec
 
 __all__ = ["draw_atave", "save_atave_figure"]
@@ -61,8 +62,9 @@ def save_atave_figure(path: str | Path, grid: GridSpec, belief, tau, phi, dpi: i
     fig, axes = plt.subplots(1, 3, figsize=(17, 5.6))
     draw_atave(axes, grid, belief, tau, phi, **kw)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi)
+    finally:
+        plt.close(fig)
     return path

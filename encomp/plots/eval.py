@@ -7,19 +7,23 @@ from pathlib import Path
 import matplotlib.pyplot as plt
 import numpy as np
 
+from encomp._io import atomic_path
+
 __all__ = ["write_eval_plots"]
 
 _PALETTE = ["#1565c0", "#c62828", "#2e7d32", "#6a1b9a", "#ef6c00", "#00838f", "#4e342e", "#000000"]
 
 
 def _save(fig, path: Path) -> None:
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=120)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=120)
+    finally:
+        plt.close(fig)
 
 
 def write_eval_plots(out_dir: Path, rows: list[dict], summary: dict) -> list[Path]:
+    from encomp.errors import EncompError, InputError
     from encomp.evaluation.log import load_run_log
     from encomp.plots.scenario import draw_scenario
     from encomp.sim import Simulator, load_scenario

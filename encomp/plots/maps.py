@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import os
-import tempfile
 
 import matplotlib
 
@@ -10,6 +9,7 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from encomp._io import atomic_path  # noqa: E402
 from encomp.maps import MultiMap  # noqa: E402
 
 __all__ = ["save_layer_png", "save_layers_png", "save_comparison_png"]
@@ -22,16 +22,8 @@ _RANGES = {"cover": (0, 1), "shelter": (0, 1), "traversable": (0, 1), "goal_dist
 
 
 def _atomic_savefig(fig, path: str) -> None:
-    d = os.path.dirname(os.path.abspath(path))
-    fd, tmp = tempfile.mkstemp(suffix=".png", dir=d)
-    os.close(fd)
-    try:
+    with atomic_path(path) as tmp:
         fig.savefig(tmp, dpi=120, bbox_inches="tight")
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600 files
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.remove(tmp)
 
 
 def save_layer_png(mm: MultiMap, name: str, path: str, title: str | None = None) -> str:

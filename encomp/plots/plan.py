@@ -6,11 +6,12 @@ top view with the true sight regions and the same paths.
 """
 from __future__ import annotations
 
-import os
 from pathlib import Path
 
 import matplotlib.pyplot as plt
 import numpy as np
+
+from encomp._io import atomic_path
 
 __all__ = ["PLANNER_COLORS", "draw_phi_paths", "save_plan_figure"]
 
@@ -73,8 +74,9 @@ def save_plan_figure(comparison, out_path, sim=None) -> Path:
                       title=f"{sc.scenario}: true sight regions (red) and paths")
         axes[0, 1].legend(loc="upper left", fontsize=6, framealpha=0.8)
     fig.tight_layout()
-    tmp = out.with_name(f".{out.stem}.tmp{out.suffix}")
-    fig.savefig(tmp, dpi=130)
-    plt.close(fig)
-    os.replace(tmp, out)
+    try:
+        with atomic_path(out) as tmp:
+            fig.savefig(tmp, dpi=130)
+    finally:
+        plt.close(fig)
     return out

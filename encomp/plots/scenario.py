@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Circle, Polygon
 
+from encomp._io import atomic_path
 from encomp.grid import GridSpec
 
 __all__ = ["draw_scenario", "save_scenario_figure"]
@@ -93,8 +94,9 @@ def save_scenario_figure(sim, path: str | Path, trajectories=None, title: str | 
     fig, ax = plt.subplots(figsize=(7.5, 7.5))
     draw_scenario(ax, sim, trajectories=trajectories, title=title)
     fig.tight_layout()
-    tmp = path.with_name(path.name + ".tmp.png")
-    fig.savefig(tmp, dpi=dpi)
-    plt.close(fig)
-    tmp.replace(path)
+    try:
+        with atomic_path(path) as tmp:
+            fig.savefig(tmp, dpi=dpi)
+    finally:
+        plt.close(fig)
     return path
