@@ -1,7 +1,8 @@
 """Simulator with ground truth (layer 2; a consumer of the core, never imported by
 perception, ATAVE, planners or the critic).
 
-* :func:`load_scenario` / :class:`Scenario` — scenario files (TOML), see :mod:`encomp.sim.scenario`
+* :func:`load_scenario` / :class:`Scenario` — scenario files (TOML), see :mod:`encomp.sim.scenario`;
+  :func:`scenario_to_toml` / :func:`save_scenario` write one back (exact round trip)
 * :class:`World` — true 3-D geometry (Open3D ray casting) and ground-truth queries
 * :class:`Lidar` — VLP-32C model
 * :class:`Simulator` — robot, odometry, GPS, threats, exposure and detection at 10 Hz
@@ -10,13 +11,15 @@ perception, ATAVE, planners or the critic).
 from encomp.sim.generate import generate
 from encomp.sim.lidar import Lidar, LidarConfig, LidarScan
 from encomp.sim.scenario import (COVER_KINDS, OBJECT_KINDS, ObjectSpec, Scenario, Terrain, ThreatSpec,
-                                 load_scenario, parse_scenario, scenario_path)
+                                 load_scenario, parse_scenario, parse_scenario_text, save_scenario, scenario_names,
+                                 scenario_path, scenario_to_toml)
 from encomp.sim.simulator import (GpsFix, OdomReading, RobotConfig, SensorConfig, SimConfig, SimStep, Simulator,
                                   ThreatTruth, body_points, route_exposure)
 from encomp.sim.world import World
 
 __all__ = [
     "generate", "Lidar", "LidarConfig", "LidarScan", "COVER_KINDS", "OBJECT_KINDS", "ObjectSpec", "Scenario",
-    "Terrain", "ThreatSpec", "load_scenario", "parse_scenario", "scenario_path", "GpsFix", "OdomReading",
+    "Terrain", "ThreatSpec", "load_scenario", "parse_scenario", "parse_scenario_text", "save_scenario",
+    "scenario_names", "scenario_path", "scenario_to_toml", "GpsFix", "OdomReading",
     "RobotConfig", "SensorConfig", "SimConfig", "SimStep", "Simulator", "ThreatTruth", "body_points", "route_exposure", "World",
 ]

@@ -3,6 +3,7 @@
 A scenario is a TOML file (read with the standard library's ``tomllib``)::
 
     name = "urban"                 # optional, default: file stem
+    description = "..."            # optional free text
     seed = 7                       # int, seeds every random draw of a run
     time_limit_s = 150.0
 
@@ -47,9 +48,14 @@ A scenario is a TOML file (read with the standard library's ``tomllib``)::
 
 Every violation raises :class:`~encomp.errors.ScenarioError` naming the file,
 the field (``objects[3].size``) and the bad value.
+
+:func:`scenario_to_toml` / :func:`save_scenario` write a :class:`Scenario` back in this
+schema, every field explicit and every float as ``repr`` (so it parses back bit for bit):
+``parse_scenario_text(scenario_to_toml(s), s.source) == s``.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import tomllib
 from dataclasses import dataclass, field
@@ -58,12 +64,13 @@ from typing import Any
 
 import numpy as np
 
+from encomp._io import write_atomic
 from encomp.errors import ScenarioError
 from encomp.geometry import Pose2
 
 __all__ = [
-    "Scenario", "Terrain", "ObjectSpec", "ThreatSpec", "load_scenario", "parse_scenario",
-    "scenario_path", "OBJECT_KINDS", "SCENARIO_DIR",
+    "Scenario", "Terrain", "ObjectSpec", "ThreatSpec", "load_scenario", "parse_scenario", "parse_scenario_text",
+    "scenario_to_toml", "save_scenario", "scenario_names", "scenario_path", "OBJECT_KINDS", "SCENARIO_DIR",
 ]
 
 OBJECT_KINDS = ("building", "box", "wall", "tree", "bush", "rock")
@@ -172,6 +179,7 @@ class Scenario:
     covert_route: tuple[tuple[float, float], ...] = ()
     source: str = "<memory>"
     extra: dict = field(default_factory=dict, compare=False)
+    description: str = ""
 
     @property
     def size_m(self) -> tuple[float, float]:
@@ -259,6 +267,9 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     name = data.get("name", Path(source).stem)
     if not isinstance(name, str):
         raise r.fail("name", f"must be a string, got {name!r}")
+    description = data.get("description", "")
+    if not isinstance(description, str):
+        raise r.fail("description", f"must be a string, got {description!r}")
     seed = r.integer(data, "seed", "seed", default=0)
     time_limit_s = r.number(data, "time_limit_s", "time_limit_s", default=180.0, positive=True)
 
@@ -378,7 +389,7 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
 
     scn = Scenario(name=name, seed=seed, time_limit_s=time_limit_s, bounds_m=bounds, terrain=terrain,
                    objects=tuple(objects), threats=tuple(threats), start=start, goal_xy=goal,
-                   goal_tolerance_m=tol, covert_route=route, source=source)
+                   goal_tolerance_m=tol, covert_route=route, source=source, description=description)
     # start/goal inside an object: the robot could never be there
     from encomp.sim.world import point_in_objects  # local: world imports this module
 
@@ -389,27 +400,163 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
     return scn
 
 
+def scenario_names() -> list[str]:
+    """Names of the bundled scenarios (``forest``, ``mixed``, ``urban``), sorted."""
+    return sorted(q.stem for q in SCENARIO_DIR.glob("*.toml"))
+
+
 def scenario_path(name_or_path: str | Path) -> Path:
-    """Resolve a scenario name (``urban``) or a file path to a path."""
+    """Resolve a scenario name (``urban``) or a file path to a path.
+
+    A ``.toml`` suffix or an existing path is taken as a file (it need not exist yet);
+    anything else must be a bundled name. Raises :class:`ScenarioError` naming the
+    argument and the known names when it is neither."""
     p = Path(name_or_path)
     if p.suffix == ".toml" or p.exists():
         return p
     cand = SCENARIO_DIR / f"{name_or_path}.toml"
-    if cand.exists():
+    if cand.is_file():
         return cand
-    known = sorted(q.stem for q in SCENARIO_DIR.glob("*.toml"))
-    raise ScenarioError(str(name_or_path), "<file>", f"no such scenario file or name (known names: {', '.join(known)})")
+    raise ScenarioError(str(name_or_path), "<file>",
+                        f"no such scenario file or name (known names: {', '.join(scenario_names())})")
+
+
+def parse_scenario_text(text: str, source: str = "<memory>") -> Scenario:
+    """Validate a scenario given as TOML text; ``source`` names it in errors (and
+    becomes ``Scenario.source``; the ``name`` defaults to its stem). Raises
+    :class:`ScenarioError` (field ``<toml>`` for malformed TOML)."""
+    if not isinstance(text, str):
+        raise ScenarioError(source, "<toml>", f"must be TOML text (str), got {type(text).__name__}")
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ScenarioError(source, "<toml>", f"malformed TOML: {exc}") from None
+    return parse_scenario(data, source=source)
 
 
 def load_scenario(name_or_path: str | Path) -> Scenario:
-    """Load and validate a scenario from a TOML file or a shipped name (urban, forest, mixed)."""
+    """Load and validate a scenario from a TOML file or a bundled name (urban, forest, mixed).
+    Raises :class:`ScenarioError` naming the file, the field and the bad value."""
     path = scenario_path(name_or_path)
     try:
-        text = path.read_bytes()
+        raw = path.read_bytes()
     except OSError as exc:
         raise ScenarioError(str(path), "<file>", f"cannot read: {exc.strerror}") from None
     try:
-        data = tomllib.loads(text.decode("utf-8"))
-    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
         raise ScenarioError(str(path), "<toml>", f"malformed TOML: {exc}") from None
-    return parse_scenario(data, source=str(path))
+    return parse_scenario_text(text, source=str(path))
+
+
+# ----------------------------------------------------------------------------- writing
+def _toml_str(s: str, source: str, fld: str) -> str:
+    """A TOML basic string: quotes, backslashes and control characters escaped."""
+    out = []
+    for ch in s:
+        c = ord(ch)
+        if ch == '"':
+            out.append('\\"')
+        elif ch == "\\":
+            out.append("\\\\")
+        elif c < 0x20 or c == 0x7F:
+            out.append(f"\\u{c:04x}")
+        elif 0xD800 <= c <= 0xDFFF:
+            raise ScenarioError(source, fld, f"cannot be written as TOML (lone surrogate U+{c:04X}): {s!r}")
+        else:
+            out.append(ch)
+    return '"' + "".join(out) + '"'
+
+
+def _num(x: float) -> str:
+    """A float as TOML, exact: ``repr`` parses back to the same double."""
+    return repr(float(x))
+
+
+def _vec(v) -> str:
+    return "[" + ", ".join(_num(x) for x in v) + "]"
+
+
+def _vecs(vs) -> str:
+    return "[" + ", ".join(_vec(v) for v in vs) + "]"
+
+
+def _first_difference(a, b, fld: str) -> tuple[str, Any] | None:
+    """The first field (dotted, with indices) where ``a`` and ``b`` differ, and ``a``'s value."""
+    if dataclasses.is_dataclass(a) and type(a) is type(b):
+        for f in dataclasses.fields(a):
+            if f.compare:
+                d = _first_difference(getattr(a, f.name), getattr(b, f.name), f"{fld}.{f.name}" if fld else f.name)
+                if d is not None:
+                    return d
+        return None
+    if isinstance(a, tuple) and isinstance(b, tuple) and len(a) == len(b):
+        for i, (x, y) in enumerate(zip(a, b)):
+            d = _first_difference(x, y, f"{fld}[{i}]")
+            if d is not None:
+                return d
+        return None
+    return None if a == b else (fld, a)
+
+
+def scenario_to_toml(scn: Scenario) -> str:
+    """The scenario as TOML text in the schema of this module.
+
+    Every field is written (no defaults relied on) and floats as ``repr``, so
+    ``parse_scenario_text(scenario_to_toml(scn), scn.source) == scn`` exactly; the text
+    is checked that way before it is returned. Raises :class:`ScenarioError` naming
+    the field when ``scn`` has something the schema cannot express (e.g. a patrol
+    of one waypoint, a threat with several waypoints and speed 0, a radius on a
+    building) or would not load (an invalid scenario).
+    """
+    src = scn.source
+    L = [f"name = {_toml_str(scn.name, src, 'name')}"]
+    if scn.description:
+        L.append(f"description = {_toml_str(scn.description, src, 'description')}")
+    L += [f"seed = {int(scn.seed)}", f"time_limit_s = {_num(scn.time_limit_s)}", "",
+          "[world]", f"bounds_m = {_vec(scn.bounds_m)}", "", "[world.terrain]"]
+    t = scn.terrain
+    L += [f"kind = {_toml_str(t.kind, src, 'world.terrain.kind')}", f"seed = {int(t.seed)}",
+          f"n_hills = {int(t.n_hills)}", f"amplitude_m = {_num(t.amplitude_m)}", f"sigma_m = {_vec(t.sigma_m)}",
+          f"resolution_m = {_num(t.resolution_m)}", f"hills = {_vecs(t.hills)}", "",
+          "[robot]", f"start = {_vec((scn.start.x_m, scn.start.y_m, scn.start.yaw_rad))}",
+          f"goal = {_vec(scn.goal_xy)}", f"goal_tolerance_m = {_num(scn.goal_tolerance_m)}"]
+    if scn.covert_route:
+        L += ["", "[reference]", f"covert_route = {_vecs(scn.covert_route)}"]
+    for k, th in enumerate(scn.threats):
+        L += ["", "[[threats]]"]
+        if len(th.waypoints) == 1 and th.speed_mps == 0.0:
+            L.append(f"position = {_vec(th.waypoints[0])}")
+        elif len(th.waypoints) >= 2 and th.speed_mps > 0.0:
+            L += [f"waypoints = {_vecs(th.waypoints)}", f"speed_mps = {_num(th.speed_mps)}"]
+        else:
+            raise ScenarioError(src, f"threats[{k}]", "cannot be written: a static threat has one waypoint and "
+                                f"speed 0, a patrol >= 2 waypoints and speed > 0; got {len(th.waypoints)} "
+                                f"waypoint(s) at speed_mps={th.speed_mps!r}")
+        L += [f"eye_height_m = {_num(th.eye_height_m)}", f"range_m = {_num(th.range_m)}",
+              f"fov_deg = {_num(th.fov_deg)}", f"heading_deg = {_num(th.heading_deg)}",
+              f"detection_time_s = {_num(th.detection_time_s)}"]
+    for k, o in enumerate(scn.objects):
+        L += ["", "[[objects]]", f"kind = {_toml_str(o.kind, src, f'objects[{k}].kind')}", f"center = {_vec(o.center)}"]
+        if o.kind in ("building", "box", "wall"):
+            L += [f"size = {_vec(o.size)}", f"yaw_deg = {_num(o.yaw_deg)}"]
+        elif o.kind == "tree":
+            L += [f"trunk_radius_m = {_num(o.trunk_radius_m)}", f"trunk_height_m = {_num(o.trunk_height_m)}",
+                  f"canopy_radius_m = {_num(o.canopy_radius_m)}", f"canopy_base_m = {_num(o.canopy_base_m)}"]
+        else:
+            L += [f"radius_m = {_num(o.radius_m)}", f"height_m = {_num(o.height_m)}"]
+    text = "\n".join(L) + "\n"
+    back = parse_scenario_text(text, source=src)
+    if back != scn:
+        fld, val = _first_difference(scn, back, "") or ("<scenario>", scn)
+        raise ScenarioError(src, fld, f"cannot be written to TOML exactly (the schema has no place for {val!r})")
+    return text
+
+
+def save_scenario(scn: Scenario, path: str | Path) -> Path:
+    """Write ``scn`` to ``path`` as TOML (:func:`scenario_to_toml`), atomically; returns
+    the path. ``load_scenario(path)`` gives ``scn`` back, with ``source`` the path."""
+    path = Path(path)
+    text = scenario_to_toml(scn)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    return write_atomic(path, text)
