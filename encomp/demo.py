@@ -5,39 +5,45 @@ ground truth. :func:`run_straight_line` is the straight-line reference.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
 import numpy as np
 
-from encomp.sim import Simulator, load_scenario
+from encomp._io import write_atomic
+from encomp.sim import Scenario, Simulator, load_scenario
 
 __all__ = ["run_demo", "run_straight_line", "write_json_atomic"]
 
 
 def write_json_atomic(path: Path, obj) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(obj, indent=2))
-    os.replace(tmp, path)
+    """Write ``obj`` as indented JSON to ``path``, atomically."""
+    write_atomic(path, json.dumps(obj, indent=2))
 
 
-def run_straight_line(scenario: str, seed: int | None = None, speed_mps: float = 1.0):
-    """The straight-line reference on odometry (no map, no threat model). Returns its
+def _scenario(scenario: str | Path | Scenario) -> Scenario:
+    return scenario if isinstance(scenario, Scenario) else load_scenario(scenario)
+
+
+def run_straight_line(scenario: str | Path | Scenario, seed: int | None = None, speed_mps: float = 1.0):
+    """The straight-line reference on odometry (no map, no threat model) on ``scenario``
+    (a bundled name, a scenario file or a :class:`~encomp.sim.Scenario`). Returns its
     ground-truth metrics, the true ``(N, 2)`` xy and the per-step exposure mask."""
     from encomp.evaluation import run_episode
     from encomp.evaluation.policies import StraightLinePolicy
 
-    scn = load_scenario(scenario)
+    scn = _scenario(scenario)
     sim = Simulator(scn, seed=seed)
     rec = run_episode(scn, StraightLinePolicy(speed_mps), sim.seed, sim=sim, scan_every=10**9)
     return rec.metrics, np.asarray(rec.pose)[:, :2], np.asarray(rec.exposed, bool)
 
 
-def run_demo(scenario: str, out_dir: Path, seed: int | None = None, planner: str = "encomp",
+def run_demo(scenario: str | Path | Scenario, out_dir: Path, seed: int | None = None, planner: str = "encomp",
              gif: bool = False, max_time_s: float | None = None) -> Path:
     """Run the Navigator with ``planner`` on ``scenario``; write ``top_view.png``,
     ``summary.json``, ``run.npz`` (replay log) and ``replay_summary.png`` (and
-    ``replay.gif`` with ``gif``) into ``out_dir``."""
+    ``replay.gif`` with ``gif``) into ``out_dir``. ``scenario``: a bundled name, a
+    scenario file or a :class:`~encomp.sim.Scenario`; the log carries it, so
+    ``encomp replay`` needs nothing else."""
     from encomp.evaluation import run_episode
     from encomp.evaluation.log import load_run_log, save_run_log
     from encomp.navigator import Navigator
@@ -45,14 +51,14 @@ def run_demo(scenario: str, out_dir: Path, seed: int | None = None, planner: str
     from encomp.plots.scenario import save_scenario_figure
 
     out_dir.mkdir(parents=True, exist_ok=True)
-    scn = load_scenario(scenario)
+    scn = _scenario(scenario)
     sim = Simulator(scn, seed=seed)
     nav = Navigator(planner=planner, perceive_every=2)
     rec = run_episode(scn, nav, sim.seed, sim=sim, scan_every=2, max_time_s=max_time_s)
     m = rec.metrics
     xy = np.asarray(rec.pose)[:, :2]
     ex = np.asarray(rec.exposed, bool)
-    straight, sxy, sex = run_straight_line(scenario, seed)
+    straight, sxy, sex = run_straight_line(scn, seed)
     save_scenario_figure(Simulator(scn, seed=seed), out_dir / "top_view.png",
                          trajectories=[(f"Navigator ({planner})", xy, "black", ex), ("straight line", sxy, "#9e9e9e")],
                          title=f"{scn.name}: exposure {m.exposure_pct:.1f} % (straight line {straight.exposure_pct:.1f} %), "

@@ -2,6 +2,7 @@
 import json
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -21,6 +22,25 @@ def test_demo_writes_png_and_summary(tmp_path):
     assert s["planner"] == "encomp" and s["error"] is None and s["time_s"] == pytest.approx(4.0)
     assert (out / "top_view.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert (out / "run.npz").exists() and (out / "replay_summary.png").exists()
+
+
+def test_demo_on_own_scenario_file_then_replay_elsewhere_after_it_is_gone(tmp_path):
+    from encomp.sim import load_scenario
+
+    own = tmp_path / "worlds" / "own.toml"
+    own.parent.mkdir()
+    own.write_text(Path(load_scenario("urban").source).read_text().replace('name = "urban"', 'name = "own"'))
+    out = tmp_path / "demo"
+    r = encomp("demo", "--scenario", str(own), "--out", str(out), "--max-time", "3")
+    assert r.returncode == 0, r.stderr
+    assert json.loads((out / "summary.json").read_text())["scenario"] == "own"
+    assert (out / "replay_summary.png").stat().st_size > 10_000
+    own.unlink()
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    rp = encomp("replay", str(out / "run.npz"), "--out", "rp", "--stride", "10", "--no-mcap", cwd=elsewhere)
+    assert rp.returncode == 0, rp.stderr
+    assert (elsewhere / "rp" / "summary.png").stat().st_size > 10_000
 
 
 def test_scenario_show(tmp_path):

@@ -43,3 +43,16 @@ def test_tum_trajectory_has_the_umask_mode(tmp_path, umask):
     write_tum(tmp_path / "t.tum", [0.0, 1.0], np.zeros((2, 3)))
     assert _mode(tmp_path / "t.tum") == 0o666 & ~umask
 
+
+def test_scenario_file_and_run_log_have_the_umask_mode(tmp_path, umask):
+    from encomp.evaluation.log import save_run_log
+    from encomp.evaluation.policies import StraightLinePolicy
+    from encomp.evaluation.runner import run_episode
+    from encomp.sim import load_scenario, save_scenario
+
+    scn = load_scenario("urban")
+    save_scenario(scn, tmp_path / "s.toml")
+    assert _mode(tmp_path / "s.toml") == 0o666 & ~umask
+    rec = run_episode(scn, StraightLinePolicy(), 0, max_time_s=0.3, scan_every=10**9)
+    save_run_log(rec, tmp_path / "run.npz")
+    assert _mode(tmp_path / "run.npz") == 0o666 & ~umask

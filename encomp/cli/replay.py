@@ -10,6 +10,9 @@ def register(sub) -> None:
     p.add_argument("--out", required=True, help="output folder")
     p.add_argument("--stride", type=int, default=5, help="animate every N-th step (default 5)")
     p.add_argument("--no-mcap", action="store_true")
+    p.add_argument("--scenario", default=None,
+                   help="scenario name or file to draw instead of the one the log carries (logs from before "
+                        "logs carried their scenario, when it is not found by its name)")
     p.set_defaults(func=_run)
 
 
@@ -18,7 +21,7 @@ def _run(args) -> int:
     from encomp.plots.replay import render_replay
 
     log = load_run_log(args.run)
-    files = render_replay(log, args.out, stride=args.stride)
+    files = render_replay(log, args.out, stride=args.stride, scenario=log.scenario(args.scenario))
     if not args.no_mcap:
         from encomp.evaluation.mcap_export import export_mcap
 

@@ -96,19 +96,18 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
 def main(argv: list[str] | None = None) -> int:
     from encomp.evaluation.log import load_run_log
     from encomp.evaluation.perception import config_with
-    from encomp.sim import load_scenario
 
     ap = argparse.ArgumentParser(description="the Navigator's fused map at its own poses vs at the true poses")
     ap.add_argument("run", help="a run log (.npz) written by 'encomp eval'")
     ap.add_argument("--at", type=float, default=None, help="score the map fused up to this time, s (default: end)")
     ap.add_argument("--every", type=int, default=2, help="fuse every N-th step (the Navigator's perceive_every)")
-    ap.add_argument("--scenario", default=None, help="scenario name or file (default: the log's)")
+    ap.add_argument("--scenario", default=None, help="scenario name or file (default: the one the log carries)")
     ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
                     help="perception config override (repeatable), as the run had them")
     ap.add_argument("--json", action="store_true")
     a = ap.parse_args(argv)
     log = load_run_log(a.run)
-    scn = load_scenario(a.scenario or log.meta["scenario"])
+    scn = log.scenario(a.scenario)
     cfg = config_with(PerceptionConfig(), a.set)
     res = {p: replay_map(log, scn, cfg, p, a.at, a.every) for p in ("truth", "estimate")}
     if a.json:

@@ -25,6 +25,11 @@ class StraightLinePolicy:
     def __init__(self, speed_mps: float = 1.0):
         self.speed_mps = speed_mps
 
+    @property
+    def config(self) -> dict:
+        """Its one setting, for the run log."""
+        return {"speed_mps": self.speed_mps}
+
     def reset(self, context: MissionContext) -> None:
         self.goal = np.asarray(context.goal_xy, dtype=float)
 

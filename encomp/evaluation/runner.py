@@ -7,6 +7,7 @@ the runner records what really happened (true pose, true sight lines, true cover
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 import time
 from dataclasses import dataclass, field
@@ -19,7 +20,8 @@ from encomp.geometry import Pose2
 from encomp.sim import COVER_KINDS, GpsFix, LidarScan, OdomReading, Scenario, Simulator
 from encomp.sim.world import objects_clearance
 
-__all__ = ["Observation", "Action", "PlanSnapshot", "Policy", "MissionContext", "RunRecord", "run_episode"]
+__all__ = ["Observation", "Action", "PlanSnapshot", "Policy", "MissionContext", "RunRecord", "run_episode",
+           "policy_config"]
 
 
 @dataclass(frozen=True)
@@ -91,13 +93,40 @@ class Policy(Protocol):
 MODES = ("track", "mpc", "dwa", "stop", "error", "replan")
 
 
+def policy_config(policy) -> dict:
+    """What a run log records about ``policy``: ``class`` (its type name), ``name``,
+    ``config`` (its ``config`` attribute: a dataclass as :func:`dataclasses.asdict`, or a
+    dict; absent when it has none), ``schedule`` (a wrapper's dataclass ``schedule``, e.g.
+    a fault injector's) and ``inner`` (the wrapped policy's entry, for wrappers with an
+    ``inner`` policy). Values are what ``asdict`` gives (tuples, numbers, strings, None)."""
+    out: dict[str, Any] = {"class": type(policy).__name__, "name": getattr(policy, "name", type(policy).__name__)}
+    cfg = getattr(policy, "config", None)
+    if dataclasses.is_dataclass(cfg) and not isinstance(cfg, type):
+        out["config"] = dataclasses.asdict(cfg)
+    elif isinstance(cfg, dict):
+        out["config"] = dict(cfg)
+    sched = getattr(policy, "schedule", None)
+    if dataclasses.is_dataclass(sched) and not isinstance(sched, type):
+        out["schedule"] = dataclasses.asdict(sched)
+    inner = getattr(policy, "inner", None)
+    if inner is not None and inner is not policy:
+        out["inner"] = policy_config(inner)
+    return out
+
+
 @dataclass
 class RunRecord:
-    """The true per-step record of a run plus the policy's log."""
+    """The true per-step record of a run plus the policy's log.
+
+    ``scenario`` is the scenario's name; ``scenario_spec`` the scenario itself and
+    ``policy_config`` the policy's settings (:func:`policy_config`), both written into
+    the run log so that it replays on its own."""
 
     scenario: str
     policy: str
     seed: int
+    scenario_spec: Scenario | None = None
+    policy_config: dict | None = None
     t_s: list = field(default_factory=list)
     pose: list = field(default_factory=list)
     est_pose: list = field(default_factory=list)
@@ -136,7 +165,8 @@ def run_episode(scenario: Scenario, policy: Policy, seed: int, eval_config: Eval
     """
     sim = sim or Simulator(scenario, seed=seed)
     cover_objs = tuple(o for o in scenario.objects if o.kind in COVER_KINDS)
-    rec = RunRecord(scenario.name, getattr(policy, "name", type(policy).__name__), seed)
+    rec = RunRecord(scenario.name, getattr(policy, "name", type(policy).__name__), seed, scenario_spec=scenario,
+                    policy_config=policy_config(policy))
     t0 = time.perf_counter()
     step = sim.last
     last_plan_t = -math.inf

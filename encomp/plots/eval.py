@@ -2,6 +2,7 @@
 metric bar charts with 95 % intervals (plotting layer)."""
 from __future__ import annotations
 
+import contextlib
 from pathlib import Path
 
 import matplotlib.pyplot as plt
@@ -35,17 +36,20 @@ def write_eval_plots(out_dir: Path, rows: list[dict], summary: dict) -> list[Pat
     colors = {p: _PALETTE[i % len(_PALETTE)] for i, p in enumerate(planners)}
     for scn_name, by_p in summary.items():
         # trajectories: the lowest seed with a log, per planner
-        trajs = []
+        trajs, scn = [], None
         for p in planners:
             rs = sorted((r for r in rows if r["scenario"] == scn_name and r["planner"] == p and r.get("log")),
                         key=lambda r: r["seed"])
             if rs and Path(rs[0]["log"]).exists():
                 lg = load_run_log(rs[0]["log"])
                 trajs.append((f"{p} (seed {rs[0]['seed']})", lg["pose"][:, :2], colors[p], lg["exposed"]))
-        try:
-            sim = Simulator(load_scenario(scn_name))
-        except Exception:
-            sim = None
+                if scn is None:
+                    with contextlib.suppress(InputError):
+                        scn = lg.scenario()  # the scenario the run had (also one from a file elsewhere)
+        if scn is None:
+            with contextlib.suppress(EncompError):
+                scn = load_scenario(scn_name)
+        sim = Simulator(scn) if scn is not None else None
         if sim is not None:
             fig, ax = plt.subplots(figsize=(7.5, 7.5))
             draw_scenario(ax, sim, trajectories=trajs, show_route=False,

@@ -7,17 +7,21 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.animation import FuncAnimation, PillowWriter
 
+from encomp._io import atomic_path
+
 __all__ = ["render_replay", "render_summary"]
 
 
-def render_summary(log, path: str | Path) -> Path:
-    """A summary figure of a run log: the trajectory over the truth sight map, and
-    exposure, cover clearance and speed over time."""
+def render_summary(log, path: str | Path, scenario=None) -> Path:
+    """A summary figure of a run log (:class:`~encomp.evaluation.log.RunLog`): the
+    trajectory over the truth sight map, and exposure, cover clearance and speed over time.
+    ``scenario``: the run's :class:`~encomp.sim.Scenario` (default: the one the log
+    carries, :meth:`RunLog.scenario`, which raises ``InputError`` when it has none)."""
     from encomp.plots.scenario import draw_scenario
-    from encomp.sim import Simulator, load_scenario
+    from encomp.sim import Simulator
 
     path = Path(path)
-    sim = Simulator(load_scenario(log.meta["scenario"]))
+    sim = Simulator(scenario if scenario is not None else log.scenario())
     pose, t, exposed = log["pose"], log["t_s"], log["exposed"]
     m = log.meta.get("metrics") or {}
 
@@ -41,15 +45,19 @@ def render_summary(log, path: str | Path) -> Path:
     return path
 
 
-def render_replay(log, out_dir: str | Path, fps: int = 10, stride: int = 5, max_frames: int = 300) -> dict[str, Path]:
-    """Write ``replay.gif`` and ``summary.png`` for ``log`` into ``out_dir``."""
+def render_replay(log, out_dir: str | Path, fps: int = 10, stride: int = 5, max_frames: int = 300,
+                  scenario=None) -> dict[str, Path]:
+    """Write ``replay.gif`` and ``summary.png`` for ``log`` into ``out_dir``; ``scenario``
+    as in :func:`render_summary`."""
     from encomp.plots.scenario import draw_scenario
-    from encomp.sim import Simulator, load_scenario
+    from encomp.sim import Simulator
 
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    summary = render_summary(log, out / "summary.png")
-    sim = Simulator(load_scenario(log.meta["scenario"]))
+    if scenario is None:
+        scenario = log.scenario()
+    summary = render_summary(log, out / "summary.png", scenario=scenario)
+    sim = Simulator(scenario)
     pose, t, exposed = log["pose"], log["t_s"], log["exposed"]
 
     frames = list(range(0, len(t), max(stride, 1)))[:max_frames]
@@ -82,8 +90,9 @@ def render_replay(log, out_dir: str | Path, fps: int = 10, stride: int = 5, max_
 
     anim = FuncAnimation(fig, update, frames=frames, blit=False)
     gif = out / "replay.gif"
-    tmp = out / ".replay.tmp.gif"
-    anim.save(tmp, writer=PillowWriter(fps=fps))
-    plt.close(fig)
-    tmp.replace(gif)
+    try:
+        with atomic_path(gif) as tmp:
+            anim.save(tmp, writer=PillowWriter(fps=fps))
+    finally:
+        plt.close(fig)
     return {"gif": gif, "summary": summary}
