@@ -6,7 +6,9 @@ from pathlib import Path
 
 def register(sub) -> None:
     p = sub.add_parser("eval", help="closed-loop evaluation with the paper's metrics (resumable)")
-    p.add_argument("--scenarios", default="scenarios/", help="a folder of .toml files, or comma-separated names/files")
+    p.add_argument("--scenarios", default=None,
+                   help="a folder of .toml files, or comma-separated names/files (default: the bundled "
+                        "forest, mixed, urban)")
     p.add_argument("--planners", default="encomp,cover-only,phi-grid,shortest", help="comma-separated planner names")
     p.add_argument("--seeds", type=int, default=20, help="number of seeds (0..N-1)")
     p.add_argument("--seed-offset", type=int, default=0)
@@ -28,9 +30,13 @@ def register(sub) -> None:
     p.set_defaults(func=_run)
 
 
-def _scenario_list(spec: str) -> list[str]:
+def _scenario_list(spec: str | None) -> list[str]:
     from encomp.errors import InputError
 
+    if spec is None:
+        from encomp.sim import scenario_names
+
+        return scenario_names()
     path = Path(spec)
     if path.is_dir():
         files = sorted(str(f) for f in path.glob("*.toml"))

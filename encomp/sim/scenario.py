@@ -51,13 +51,16 @@ the field (``objects[3].size``) and the bad value.
 
 :func:`scenario_to_toml` / :func:`save_scenario` write a :class:`Scenario` back in this
 schema, every field explicit and every float as ``repr`` (so it parses back bit for bit):
-``parse_scenario_text(scenario_to_toml(s), s.source) == s``.
+``parse_scenario_text(scenario_to_toml(s), s.source) == s``. The bundled scenarios
+(``urban``, ``forest``, ``mixed``) are package data, ``encomp._scenarios``, read with
+:mod:`importlib.resources` (the repository's ``scenarios/`` folder).
 """
 from __future__ import annotations
 
 import dataclasses
+import importlib.resources
 import math
-import tomllib
+import tomllib  # standard library from Python 3.11 (pyproject: requires-python >= 3.11)
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -76,7 +79,24 @@ __all__ = [
 OBJECT_KINDS = ("building", "box", "wall", "tree", "bush", "rock")
 #: Object kinds that give cover (taller than the robot, block sight).
 COVER_KINDS = ("building", "box", "wall", "tree", "bush")
-SCENARIO_DIR = Path(__file__).resolve().parents[2] / "scenarios"
+
+
+def _bundled_dir() -> Path:
+    """The folder of the bundled scenario files.
+
+    A source checkout (an editable install, or the repository on ``sys.path``) reads its
+    own ``scenarios/`` folder, the one ``encomp._scenarios`` maps to in ``pyproject.toml``:
+    the package name could resolve through another checkout's editable install. Anywhere
+    else (an installed wheel) the files are the package data of ``encomp._scenarios``.
+    """
+    root = Path(__file__).resolve().parents[2]
+    if (root / "pyproject.toml").is_file() and (root / "scenarios" / "__init__.py").is_file():
+        return root / "scenarios"
+    return Path(str(importlib.resources.files("encomp._scenarios")))
+
+
+#: Folder of the bundled scenarios (``<name>.toml``), see :func:`scenario_names`.
+SCENARIO_DIR = _bundled_dir()
 
 
 @dataclass(frozen=True)
