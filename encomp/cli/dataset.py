@@ -91,15 +91,23 @@ def _build(args: argparse.Namespace) -> int:
     from encomp.collect import raw_log_sources
     from learned.dataset import BuildConfig, merge_datasets, write_dataset
 
+    from pathlib import Path
+
+    from encomp.errors import InputError
+
+    if args.workers < 1:
+        raise InputError(f"--workers must be >= 1, got {args.workers}")
+    if Path(args.out).is_dir():  # found now, not when the built dataset is written
+        raise InputError(f"--out {args.out!r} is a folder; give the HDF5 file to write")
     cfg = BuildConfig(segments_per_log=args.segments_per_log, augment_fraction=args.augment_fraction)
     sources = raw_log_sources(args.raw)
     jobs = [(args.raw, k, cfg, args.seed) for k in range(len(sources))]
     parts = []
     with _bar(len(sources), args.no_progress, "build") as bar:
         if args.workers > 1:
-            import multiprocessing as mp
+            from encomp._workers import spawn_pool
 
-            with mp.get_context("spawn").Pool(args.workers) as pool:
+            with spawn_pool(args.workers) as pool:
                 for part in pool.imap(_build_one, jobs):  # ordered: the result does not depend on workers
                     parts.append(part)
                     bar.update(1)

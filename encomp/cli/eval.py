@@ -6,7 +6,9 @@ from pathlib import Path
 
 def register(sub) -> None:
     p = sub.add_parser("eval", help="closed-loop evaluation with the paper's metrics (resumable)")
-    p.add_argument("--scenarios", default="scenarios/", help="a folder of .toml files, or comma-separated names/files")
+    p.add_argument("--scenarios", default=None,
+                   help="a folder of .toml files, or comma-separated names/files (default: the bundled "
+                        "forest, mixed, urban)")
     p.add_argument("--planners", default="encomp,cover-only,phi-grid,shortest", help="comma-separated planner names")
     p.add_argument("--seeds", type=int, default=20, help="number of seeds (0..N-1)")
     p.add_argument("--seed-offset", type=int, default=0)
@@ -28,42 +30,60 @@ def register(sub) -> None:
     p.set_defaults(func=_run)
 
 
-def _scenario_list(spec: str) -> list[str]:
+def _scenario_list(spec: str | None) -> list[str]:
     from encomp.errors import InputError
 
+    if spec is None:
+        from encomp.sim import scenario_names
+
+        return scenario_names()
     path = Path(spec)
     if path.is_dir():
         files = sorted(str(f) for f in path.glob("*.toml"))
         if not files:
             raise InputError(f"--scenarios: folder {spec!r} holds no .toml files")
         return files
-    return [s for s in spec.split(",") if s]
+    return [s.strip() for s in spec.split(",") if s.strip()]
+
+
+#: the options that carry each argument of run_grid, as error messages name them
+_ARG_NAMES = {"scenarios": "--scenarios", "planners": "--planners", "seeds": "--seeds", "faults": "--faults",
+              "perception_sets": "--perception-set", "backend": "--backend", "workers": "--workers",
+              "max_time_s": "--max-time", "cover_radius_m": "--cover-radius"}
 
 
 def _run(args) -> int:
     import json
 
+    from encomp._io import write_atomic
     from encomp.evaluation.faults import parse_faults
-    from encomp.evaluation.harness import markdown_table, run_grid, summarize, summarize_faults
+    from encomp.evaluation.harness import check_grid, markdown_table, run_grid, summarize, summarize_faults
     from encomp.errors import InputError
 
     if args.seeds < 1:
         raise InputError(f"--seeds must be >= 1, got {args.seeds}")
+    if args.seed_offset < 0:
+        raise InputError(f"--seed-offset must be >= 0, got {args.seed_offset}")
     scenarios = _scenario_list(args.scenarios)
-    planners = [p for p in args.planners.split(",") if p]
-    faults = parse_faults(args.faults)  # an unknown name fails here, before any run
+    planners = [p.strip() for p in args.planners.split(",") if p.strip()]
+    faults = [f.strip() for f in args.faults.split(",") if f.strip()]
+    seeds = list(range(args.seed_offset, args.seed_offset + args.seeds))
+    # every name, scenario file and setting is checked before the first run (nothing is written)
+    check_grid(scenarios, planners, seeds, faults, tuple(args.perception_set), args.backend, args.workers,
+               args.max_time, args.cover_radius, arg_names=_ARG_NAMES)
+    faults = parse_faults(faults)
     out = Path(args.out)
-    rows = run_grid(scenarios, planners, list(range(args.seed_offset, args.seed_offset + args.seeds)), out,
+    rows = run_grid(scenarios, planners, seeds, out,
                     backend=args.backend, workers=args.workers, ray_address=args.address,
                     cover_radius_m=args.cover_radius, max_time_s=args.max_time, write_logs=not args.no_logs,
                     faults=faults, perception_sets=tuple(args.perception_set))
     summ = summarize(rows)
-    _write_atomic(out / "summary.json", json.dumps(summ, indent=2))
+    write_atomic(out / "summary.json", json.dumps(summ, indent=2))
     by_fault = summarize_faults(rows)
     if by_fault:
-        _write_atomic(out / "faults.json", json.dumps(by_fault, indent=2))
+        write_atomic(out / "faults.json", json.dumps(by_fault, indent=2))
     table = markdown_table(summ, by_fault)
-    _write_atomic(out / "table.md", table)
+    write_atomic(out / "table.md", table)
     if not args.no_plots:
         from encomp.plots.eval import write_eval_plots
 
@@ -75,10 +95,3 @@ def _run(args) -> int:
     print(out.resolve())
     return 0
 
-
-def _write_atomic(path: Path, text: str) -> None:
-    import os
-
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    os.replace(tmp, path)
