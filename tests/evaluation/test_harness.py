@@ -209,7 +209,7 @@ def test_perception_sets_reach_the_navigator_and_bad_keys_fail_first(tmp_path, m
 
     def spy(name, **kw):
         nav = make(name, **kw)
-        seen.append(nav.config.perception)
+        seen.append(nav.config.maps.perception)
         return nav
 
     monkeypatch.setattr(policies, "make_policy", spy)
