@@ -6,11 +6,12 @@ Start here::
     plan = encomp.plan(...)          # one decision (see encomp.pipeline)
     nav = encomp.Navigator(...)      # closed loop
 
-Layers (imports only go down): core types (``grid``, ``maps``, ``geometry``)
-<- stages (``perception``, ``atave``, ``localization``, ``control``, ``sim``)
-<- ``planners``, ``learned`` <- pipeline, CLI, plots. ``plan`` and
-``Navigator`` are resolved lazily so importing the core never imports the
-layers above it.
+Layers (imports only go down): core types (``types``, ``grid``, ``maps``,
+``geometry``, ``errors``) <- stages (``perception``, ``atave``, ``localization``,
+``control``) <- ``planners``, ``learned`` <- the pipeline (``navigation``,
+``navigator``, ``pipeline``) <- the simulator, evaluation, bench, CLI, plots and
+the Gymnasium env (``encomp.envs``). ``plan`` and ``Navigator`` are resolved
+lazily so importing the core never imports the layers above it.
 """
 from __future__ import annotations
 
@@ -19,17 +20,13 @@ from encomp.geometry import Pose2, Trajectory
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 
-__version__ = "0.1.0"
+from encomp._version import __version__
 
 __all__ = [
     "__version__", "GridSpec", "MultiMap", "Pose2", "Trajectory",
     "EncompError", "ConfigError", "InputError", "GridError", "ScenarioError",
     "plan", "Navigator",
 ]
-
-from encomp import _gym_hook
-
-_gym_hook.install()  # encomp/CovertNav-v0 for gymnasium.make, without importing gymnasium here
 
 _LAZY = {"plan": ("encomp.pipeline", "plan"), "Navigator": ("encomp.navigator", "Navigator")}
 

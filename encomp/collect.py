@@ -141,7 +141,7 @@ def collect_world(path: str | os.PathLike, k: int, seed: int, cfg: CollectConfig
     """Drive world ``k`` and write its log atomically to ``path``."""
     import h5py
 
-    from encomp import __version__
+    from encomp._version import __version__
     from encomp.sim import Simulator, generate
 
     kind = cfg.kinds[k % len(cfg.kinds)]

@@ -36,7 +36,7 @@ def truth_maps(sim, resolution_m: float = 0.5, t_s: float = 0.0, shelter_radius_
     """Ground-truth planner maps of a :class:`encomp.sim.Simulator`'s scenario (see module doc)."""
     from encomp.sim import COVER_KINDS
 
-    from encomp.sim.world import objects_clearance
+    from encomp.sim.footprints import objects_clearance
 
     b = sim.scenario.bounds_m
     grid = GridSpec.from_bounds(b[0], b[1], b[2], b[3], resolution_m)

@@ -89,7 +89,7 @@ def _load_tensors(path: Path, sha: str | None) -> dict[str, torch.Tensor]:
 
 
 def _check_version(meta: dict, path: Path) -> None:
-    from encomp import __version__
+    from encomp._version import __version__
 
     if meta.get("format") not in (FORMAT, FORMAT + "-training"):
         raise CheckpointError(f"{path}: field 'format' is {meta.get('format')!r}, expected {FORMAT!r}")
@@ -130,7 +130,7 @@ class CriticFiles:
 def save_critic(stem: str | os.PathLike, twin: TwinQ, spec: ObservationSpec, cfg: CQLConfig,
                 map_mean, map_std, training: dict[str, Any] | None = None) -> Path:
     """Write ``<stem>.safetensors`` and ``<stem>.json`` (each atomically). Returns the JSON path."""
-    from encomp import __version__
+    from encomp._version import __version__
 
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
@@ -186,7 +186,7 @@ def _optim_tensors(optim: torch.optim.Optimizer) -> tuple[dict[str, torch.Tensor
 def save_training_state(out_dir: Path, step: int, twin: TwinQ, target: TwinQ, optim: torch.optim.Optimizer,
                         gen: torch.Generator, meta: dict[str, Any], keep_last: int = 2) -> Path:
     """Write ``ckpt-<step>/`` atomically (temp dir + rename), then ``latest.json``; prune old ones."""
-    from encomp import __version__
+    from encomp._version import __version__
 
     out_dir = Path(out_dir)
     final = out_dir / f"ckpt-{step:08d}"

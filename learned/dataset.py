@@ -273,7 +273,7 @@ def write_dataset(ds: OfflineDataset, path: str | os.PathLike, source: str = "")
     """Write ``ds`` to HDF5 atomically (temporary file, then rename). Validates first."""
     import h5py
 
-    from encomp import __version__
+    from encomp._version import __version__
 
     path = Path(path)
     ds.validate(str(path))

@@ -25,7 +25,7 @@ def _commands() -> list[str]:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from encomp import __version__
+    from encomp._version import __version__
 
     p = argparse.ArgumentParser(prog="encomp", description="Covert navigation for ground robots (EnCoMP).")
     p.add_argument("--version", action="version", version=f"encomp-nav {__version__}")

@@ -4,12 +4,13 @@
 (:class:`encomp.envs.covert_nav.CovertNavEnv`)::
 
     import gymnasium
-    import encomp                      # registers the id once gymnasium is imported
-    env = gymnasium.make("encomp/CovertNav-v0", scenario="forest")
+    env = gymnasium.make("encomp.envs:encomp/CovertNav-v0", scenario="forest")
     obs, info = env.reset(seed=0)
 
-``import encomp`` never imports gymnasium: it registers the environment as soon as
-gymnasium is (or has been) imported. ``import encomp.envs`` registers it at once.
+The ``module:id`` form makes gymnasium import :mod:`encomp.envs`, which registers the
+id (``import encomp.envs`` does the same; ``import encomp`` never imports gymnasium).
+The package also declares the ``gymnasium.envs`` entry point (``register_envs``) for
+Gymnasium releases that load plugins at import; 1.0 does not.
 """
 from __future__ import annotations
 

@@ -263,7 +263,7 @@ class CovertNavEnv(gym.Env):
         if self.render_mode != "rgb_array" or self.sim is None:
             return None
         from encomp.sim import COVER_KINDS
-        from encomp.sim.world import objects_clearance
+        from encomp.sim.footprints import objects_clearance
 
         scn = self.scenario
         x0, y0, x1, y1 = scn.bounds_m

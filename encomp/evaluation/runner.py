@@ -19,7 +19,7 @@ from encomp.evaluation.metrics import EvalConfig, RunMetrics, compute_metrics
 from encomp.geometry import Pose2
 from encomp.sim import COVER_KINDS, Scenario, Simulator
 from encomp.types import MODES, Action, MissionContext, Observation, PlanSnapshot, Policy
-from encomp.sim.world import objects_clearance
+from encomp.sim.footprints import objects_clearance
 
 __all__ = ["RunRecord", "run_episode", "policy_config"]
 

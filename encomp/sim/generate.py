@@ -12,7 +12,7 @@ import numpy as np
 from encomp.errors import InputError
 from encomp.geometry import Pose2
 from encomp.sim.scenario import ObjectSpec, Scenario, Terrain, ThreatSpec
-from encomp.sim.world import objects_clearance
+from encomp.sim.footprints import objects_clearance
 
 __all__ = ["generate", "KINDS"]
 

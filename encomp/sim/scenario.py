@@ -68,6 +68,7 @@ from typing import Any
 import numpy as np
 
 from encomp._io import write_atomic
+from encomp.sim.footprints import point_in_objects
 from encomp.errors import ScenarioError
 from encomp.geometry import Pose2
 
@@ -411,8 +412,6 @@ def parse_scenario(data: dict, source: str = "<memory>") -> Scenario:
                    objects=tuple(objects), threats=tuple(threats), start=start, goal_xy=goal,
                    goal_tolerance_m=tol, covert_route=route, source=source, description=description)
     # start/goal inside an object: the robot could never be there
-    from encomp.sim.world import point_in_objects  # local: world imports this module
-
     for fld, xy in (("robot.start", start_v[:2]), ("robot.goal", goal)):
         k = point_in_objects(scn.objects, np.asarray(xy), clearance_m=0.0)
         if k >= 0:
