@@ -7,11 +7,12 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from encomp.errors import InputError
 
-__all__ = ["Pose2", "Trajectory", "wrap_angle", "rotation_2d", "path_length"]
+__all__ = ["Pose2", "Trajectory", "wrap_angle", "rotation_2d", "path_length", "densify_polyline"]
 
 
 def wrap_angle(a):
@@ -145,3 +146,39 @@ class Trajectory:
     @classmethod
     def empty(cls) -> "Trajectory":
         return cls(np.zeros(0), np.zeros((0, 3)), np.zeros((0, 2)))
+
+
+@nb.njit(cache=True)
+def _densify(pts, spacing):
+    total = 0
+    for k in range(pts.shape[0] - 1):
+        L = math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
+        total += max(1, int(math.ceil(L / spacing)))
+    out = np.empty((total + 1, 2))
+    c = 0
+    for k in range(pts.shape[0] - 1):
+        L = math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
+        m = max(1, int(math.ceil(L / spacing)))
+        for s in range(m):
+            t = s / m
+            out[c, 0] = pts[k, 0] + t * (pts[k + 1, 0] - pts[k, 0])
+            out[c, 1] = pts[k, 1] + t * (pts[k + 1, 1] - pts[k, 1])
+            c += 1
+    out[c, 0] = pts[-1, 0]
+    out[c, 1] = pts[-1, 1]
+    return out
+
+
+def densify_polyline(xy_m, max_step_m: float) -> np.ndarray:
+    """``(M, 2)`` the polyline ``xy_m`` ``(N, 2)`` with every segment cut into equal steps of at
+    most ``max_step_m`` (m); every vertex is kept, the first and last exactly.
+
+    Raises:
+        InputError: ``xy_m`` not a finite ``(N, 2)`` array with N >= 1, or ``max_step_m`` <= 0.
+    """
+    a = np.ascontiguousarray(xy_m, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != 2 or len(a) < 1 or not np.all(np.isfinite(a)):
+        raise InputError(f"xy_m must be a finite (N, 2) polyline with N >= 1, got shape {a.shape}")
+    if not (max_step_m > 0 and math.isfinite(max_step_m)):
+        raise InputError(f"max_step_m must be finite and > 0, got {max_step_m!r}")
+    return _densify(a, float(max_step_m))

@@ -5,7 +5,6 @@ decision made here equals the one the Navigator makes from the same maps.
 """
 from __future__ import annotations
 
-import math
 import time
 from dataclasses import dataclass, field
 

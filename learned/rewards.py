@@ -49,7 +49,7 @@ class RewardConfig:
     cover_layers: tuple[str, ...] = ("shelter", "cover")
     threat_layers: tuple[str, ...] = ("tau", "threat", "belief")
     #: traversability layers (1 free, 0 blocked, NaN unknown), first present wins; () = height rule only.
-    #: ``traversable_scan`` (the latest scan alone, see encomp.collect.LogReplay) before the fused one.
+    #: ``traversable_scan`` (the latest scan alone, see encomp.evaluation.collect.LogReplay) before the fused one.
     collision_layers: tuple[str, ...] = ("traversable_scan", "traversable")
 
     def __post_init__(self) -> None:

@@ -1,21 +1,9 @@
-"""encomp.critic_eval: the path tracker and the statistics (the rollouts themselves are an experiment)."""
-import math
+"""encomp.evaluation.critic: the recording ranker and the statistics (the rollouts themselves are an experiment)."""
 
 import numpy as np
 import pytest
 
-from encomp.critic_eval import RecordingRanker, pursuit, summarize
-from encomp.geometry import Pose2
-
-
-def test_pursuit_steers_toward_the_path_ahead():
-    path = np.array([[0.0, 0.0], [10.0, 0.0]])
-    v, w = pursuit(path, Pose2(2.0, 0.0, 0.0), 1.0)
-    assert v == pytest.approx(1.0) and w == pytest.approx(0.0)
-    v, w = pursuit(path, Pose2(2.0, 1.0, 0.0), 1.0)  # left of the path: turn right
-    assert w < 0 and 0 < v < 1.0
-    v, w = pursuit(path, Pose2(2.0, 0.0, math.pi), 1.0)  # facing backwards: turn on the spot
-    assert v == 0.0 and abs(w) == pytest.approx(1.5)
+from encomp.evaluation.critic import RecordingRanker, summarize
 
 
 def test_recording_ranker_ranks_by_cost():

@@ -74,6 +74,6 @@ def test_sigkill_of_eval_leaves_no_worker(tmp_path):
 
 def test_sigkill_of_dataset_collect_leaves_no_worker(tmp_path):
     # a world of 1800 s takes its worker about a minute: long enough to outlive the parent
-    code = ("from encomp.collect import CollectConfig, collect; "
+    code = ("from encomp.evaluation.collect import CollectConfig, collect; "
             f"collect({str(tmp_path / 'raw')!r}, 2, cfg=CollectConfig(duration_s=1800.0), workers=2, progress=False)")
     assert _workers_left_after_sigkill(code) == []

@@ -14,7 +14,7 @@ import time
 import numpy as np
 
 from encomp.bench import median_ms
-from encomp.bench._drive import reference_paths
+from encomp.evaluation.drives import reference_paths
 from encomp.control import DwaConfig, MpcConfig, MpcController, ReferencePath, dwa_command, unicycle_step
 
 

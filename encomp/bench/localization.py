@@ -5,7 +5,7 @@
   GPS drive (10 Hz odometry, 1 Hz GPS), median over the updates after step 1000.
 * ``localization_scan_ms``: the same with a relative-pose factor every 1 s as the
   Navigator's scan matching adds (rows from the true poses,
-  :func:`encomp.bench._drive.relative_from_truth`, the Navigator's sigmas).
+  :func:`encomp.evaluation.drives.relative_from_truth`, the Navigator's sigmas).
 * ``localization_plaza_ms``: the same on the CMU Plaza1 log (odometry + ranges to
   four beacons with range scale/offset), median over steps 1000–2000 (absent
   when gtsam's data file is missing).
@@ -16,7 +16,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from encomp.bench._drive import gps_drive, relative_from_truth, run_gps_drive
+from encomp.evaluation.drives import gps_drive, relative_from_truth, run_gps_drive
 
 
 def _drive_ms(reps: int, rng: np.random.Generator, scan: bool = False) -> float:

@@ -34,54 +34,9 @@ def register(sub) -> None:
     va.set_defaults(func=_validate)
 
 
-def scenario_inputs(name: str, resolution_m: float = 0.5, sigma_m: float = 2.0):
-    """``(sim, grid, MultiMap, ThreatBelief, routes)`` from the simulator's ground truth (module doc)."""
-    from encomp.atave import KnownThreat, ThreatBelief, ThreatBeliefConfig
-    from encomp.bench.atave import underside_truth
-    from encomp.errors import InputError
-    from encomp.grid import GridSpec
-    from encomp.maps import MultiMap
-    from encomp.sim import COVER_KINDS, Simulator, load_scenario
-
-    if not resolution_m > 0:
-        raise InputError(f"--resolution must be > 0, got {resolution_m}")
-    if not sigma_m > 0:
-        raise InputError(f"--sigma must be > 0, got {sigma_m}")
-    sim = Simulator(load_scenario(name), seed=0)
-    scn, w = sim.scenario, sim.world
-    g = GridSpec.from_bounds(*scn.bounds_m, resolution_m)
-    X, Y = g.cell_centers()
-    xy = np.column_stack([X.ravel(), Y.ravel()])
-    gd = np.hypot(X - scn.goal_xy[0], Y - scn.goal_xy[1])
-    maps = MultiMap(g, {
-        "height": w.height_truth(g),
-        "ground": w.terrain_height(xy).reshape(g.shape),
-        "underside": underside_truth(sim, g),
-        "cover": w.footprint_fraction(g, COVER_KINDS),
-        "goal_dist": gd / gd.max(),
-    })
-    txy, _, _ = sim.threat_states(0.0)
-    speed = max([t.speed_mps for t in scn.threats] + [0.0])
-    belief = ThreatBelief.from_prior(g, [KnownThreat(tuple(p), sigma_m, 1.0) for p in txy],
-                                     ThreatBeliefConfig(threat_speed_mps=speed))
-    direct = np.array([scn.start.xy, scn.goal_xy])
-    routes = [("direct", _resample(direct, 0.5), "#1565c0")]
-    if scn.covert_route:
-        routes.append(("covert route", _resample(np.vstack([scn.start.xy, scn.covert_route, scn.goal_xy]), 0.5),
-                       "#2e7d32"))
-    return sim, g, maps, belief, routes
-
-
-def _resample(xy: np.ndarray, step_m: float) -> np.ndarray:
-    """Points every ``step_m`` along a polyline (the robot's predicted positions r_k)."""
-    seg = np.hypot(*np.diff(xy, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    t = np.arange(0.0, s[-1] + 1e-9, step_m)
-    return np.column_stack([np.interp(t, s, xy[:, 0]), np.interp(t, s, xy[:, 1])])
-
-
 def _show(args) -> int:
     from encomp.atave import AtaveConfig, assess
+    from encomp.evaluation.atave import scenario_inputs
     from encomp.errors import InputError
     from encomp.plots.atave import save_atave_figure
 
@@ -126,7 +81,7 @@ def _scaling(args) -> int:
 
 
 def _validate(args) -> int:
-    from encomp.bench.atave import dem_iou, find_lidar_dem, truth_agreement
+    from encomp.evaluation.atave import dem_iou, find_lidar_dem, truth_agreement
 
     for s in ("urban", "forest", "mixed"):
         for under in (True, False):

@@ -66,7 +66,7 @@ def _synth(args: argparse.Namespace) -> int:
 
 
 def _collect(args: argparse.Namespace) -> int:
-    from encomp.collect import CollectConfig, collect
+    from encomp.evaluation.collect import CollectConfig, collect
 
     cfg = CollectConfig(duration_s=args.duration_s, size_m=args.size_m,
                         kinds=tuple(k.strip() for k in args.kinds.split(",") if k.strip()))
@@ -79,7 +79,7 @@ def _collect(args: argparse.Namespace) -> int:
 def _build_one(job):
     import numpy as np
 
-    from encomp.collect import raw_log_sources
+    from encomp.evaluation.collect import raw_log_sources
     from learned.dataset import build_dataset
 
     raw, k, cfg, seed = job
@@ -88,7 +88,7 @@ def _build_one(job):
 
 
 def _build(args: argparse.Namespace) -> int:
-    from encomp.collect import raw_log_sources
+    from encomp.evaluation.collect import raw_log_sources
     from learned.dataset import BuildConfig, merge_datasets, write_dataset
 
     from pathlib import Path

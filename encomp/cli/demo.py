@@ -18,7 +18,7 @@ def register(sub) -> None:
 def _run(args) -> int:
     import json
 
-    from encomp.demo import check_demo, run_demo
+    from encomp.evaluation.demo import check_demo, run_demo
 
     check_demo(args.scenario, args.planner, args.max_time,
                arg_names={"scenario": "--scenario", "planner": "--planner", "max_time_s": "--max-time"})

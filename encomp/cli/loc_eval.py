@@ -2,19 +2,19 @@
 
 The localization figures of issue 7.
 
-See :mod:`encomp.bench._loc_eval` for what is measured (sim GPS drive ATE and yaw
+See :mod:`encomp.evaluation.loc_eval` for what is measured (sim GPS drive ATE and yaw
 error, 60 s dropout growth and recovery, Plaza1 ATE, update times), seeded, medians
 over seeds. ``--scan-match`` adds the courtyard drive with LiDAR scan matching
 (GPS + odometry with and without the ICP factors on the same data; ~25 s a seed).
 ``--sim-noise`` runs the sim drives with the noise model of the simulator's sensors
-(:func:`encomp.bench._loc_eval.sim_matched_config`) instead of the defaults.
+(:func:`encomp.evaluation.loc_eval.sim_matched_config`) instead of the defaults.
 ``--scenarios urban,forest,mixed`` (or ``all``) adds the system as it runs: the
 Navigator's own localization (GPS + odometry + LiDAR scan matching, its default
 configuration) on a ~230 m out-and-back drive along each scenario's reference route
 with a 60 s GPS dropout, beside the same Navigator with scan matching off (GPS +
 odometry only); ``--scan-variants`` adds the opt-in scan-factor variants (sigmas from
 the measured ICP accuracy, without and with a Huber kernel). See
-:mod:`encomp.bench._loc_scenarios` (about 40 s a seed and world for the three default variants on a free core).
+:mod:`encomp.evaluation.loc_scenarios` (about 40 s a seed and world for the three default variants on a free core).
 """
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def register(sub) -> None:
                    help="with --scenarios: also the opt-in scan-factor variants scan_tight, scan_tight_huber")
     p.add_argument("--variants", default=None,
                    help="with --scenarios: comma-separated localizer variants instead (names in "
-                        "encomp.bench._loc_scenarios.VARIANTS; default scan,odom_gps,odom_gps_sim_noise)")
+                        "encomp.evaluation.loc_scenarios.VARIANTS; default scan,odom_gps,odom_gps_sim_noise)")
     p.add_argument("--json", action="store_true", help="print JSON")
     p.set_defaults(func=_run)
 
@@ -48,7 +48,7 @@ def _run(args) -> int:
     import json
     import sys
 
-    from encomp.bench._loc_eval import gps_figures, plaza_figures, scan_figures, sim_matched_config
+    from encomp.evaluation.loc_eval import gps_figures, plaza_figures, scan_figures, sim_matched_config
     from encomp.errors import InputError
 
     if args.seeds < 1:
@@ -69,7 +69,7 @@ def _run(args) -> int:
     worlds = variants = None
     if args.scenarios is not None:  # every world and variant is checked before the first drive
         from encomp._validate import check_names
-        from encomp.bench._loc_scenarios import DEFAULT_VARIANTS, EXTRA_VARIANTS, VARIANTS, WORLDS
+        from encomp.evaluation.loc_scenarios import DEFAULT_VARIANTS, EXTRA_VARIANTS, VARIANTS, WORLDS
         from encomp.evaluation.checks import check_scenarios
 
         worlds = WORLDS if args.scenarios == "all" else tuple(w.strip() for w in args.scenarios.split(",") if w.strip())
@@ -93,7 +93,7 @@ def _run(args) -> int:
     if args.scan_match:
         out["gps_scan_match"] = scan_figures(seeds, cfg, recovery_bound_m=args.recovery_bound, progress=progress)
     if worlds is not None:
-        from encomp.bench._loc_scenarios import scenario_figures
+        from encomp.evaluation.loc_scenarios import scenario_figures
 
         def sprogress(world, seed, figs, wall):
             if args.json:  # one JSON line per seed on stderr: a run cut short keeps what it measured

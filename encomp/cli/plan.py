@@ -30,7 +30,7 @@ def _run(args) -> int:
     from encomp._io import write_atomic
 
     from encomp.errors import InputError
-    from encomp.plan_eval import atave_phi, compare_planners, comparison_json, truth_maps
+    from encomp.evaluation.planners import atave_phi, compare_planners, comparison_json, truth_maps
     from encomp.plots.plan import save_plan_figure
     from encomp.sim import Simulator, load_scenario
     from planners import registry

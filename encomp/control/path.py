@@ -1,12 +1,14 @@
 """Reference paths for tracking: validated waypoint polylines with arc-length queries."""
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from encomp.errors import InputError
 from encomp.geometry import wrap_angle
 
-__all__ = ["ReferencePath", "unicycle_step", "unicycle_rollout"]
+__all__ = ["ReferencePath", "pure_pursuit", "unicycle_step", "unicycle_rollout"]
 
 
 class ReferencePath:
@@ -44,7 +46,8 @@ class ReferencePath:
         return float(self.s[-1])
 
     def project(self, xy_m, s_min: float = 0.0, s_max: float | None = None) -> float:
-        """Arc length of the point of the path nearest ``xy_m`` with ``s`` in ``[s_min, s_max]``."""
+        """Arc length of the point of the path nearest ``xy_m`` with ``s`` in ``[s_min, s_max]``
+        (the smallest such ``s`` when several are equally near)."""
         x = np.asarray(xy_m, dtype=np.float64)[:2]
         a, d = self.xy[:-1], np.diff(self.xy, axis=0)
         t = np.clip(np.einsum("ij,ij->i", x - a, d) / np.maximum(self.seg_len ** 2, 1e-12), 0.0, 1.0)
@@ -52,7 +55,10 @@ class ReferencePath:
         lo, hi = s_min, self.length_m if s_max is None else s_max
         s_cand = np.clip(s_cand, lo, hi)
         pts = self.point(s_cand)
-        return float(s_cand[int(np.argmin(np.hypot(pts[:, 0] - x[0], pts[:, 1] - x[1])))])
+        dist = np.hypot(pts[:, 0] - x[0], pts[:, 1] - x[1])
+        # the first of the nearest (within 1 nm): on a path that retraces itself the two legs are
+        # equally near up to rounding, and the earlier one keeps progress monotone
+        return float(s_cand[int(np.flatnonzero(dist <= dist.min() + 1e-9)[0])])
 
     def point(self, s) -> np.ndarray:
         """``(..., 2)`` positions at arc lengths ``s`` (clamped to the path)."""
@@ -75,6 +81,46 @@ class ReferencePath:
         proj = a[None] + t[..., None] * d[None]
         dist = np.hypot(proj[..., 0] - flat[:, None, 0], proj[..., 1] - flat[:, None, 1]).min(axis=1)
         return dist.reshape(x.shape[:-1])
+
+
+#: a vertex where the path turns by more than this is a cusp (the path doubles back)
+_CUSP_RAD = math.radians(120.0)
+
+
+def pure_pursuit(path: ReferencePath, pose, speed_mps: float, lookahead_m: float = 1.5, s_min_m: float = 0.0,
+                 window_m: float | None = None, omega_max_radps: float = 1.5,
+                 turn_in_place_rad: float = math.radians(60.0)) -> tuple[float, float, float]:
+    """Pure pursuit: ``(v m/s, ω rad/s, s m)`` steering ``pose`` (``Pose2``, world frame) at the
+    first point of ``path`` beyond the robot's projection ``s`` that is ``lookahead_m`` away.
+
+    The projection is searched in ``[s_min_m, s_min_m + window_m]`` (the whole path from
+    ``s_min_m`` when ``window_m`` is None): passing back the returned ``s`` as ``s_min_m`` keeps
+    progress monotone on a path that doubles back on itself. ``ω = 2 v sin(α) / d`` (α the
+    bearing of the target, d its distance), clipped to ``omega_max_radps``; the goal point never
+    lies beyond a cusp (a vertex turning by more than 120°) ahead of the robot, so it drives into a
+    U-turn's apex before turning back; with the target more
+    than ``turn_in_place_rad`` off the heading the robot turns in place. Reference drives and
+    baselines use it; the Navigator tracks with the MPC.
+    """
+    xy = np.array([pose.x_m, pose.y_m])
+    s = path.project(xy, s_min_m, None if window_m is None else min(s_min_m + window_m, path.length_m))
+    # the goal point: the first point past s at least lookahead_m from the robot (searched every
+    # 5 cm over 3 lookaheads of path), else the farthest one searched; by distance, not arc length,
+    # so at a U-turn the robot reaches the apex before the target swings back along the return
+    end = s + 3.0 * lookahead_m
+    turn = np.abs(wrap_angle(np.diff(path.seg_yaw)))
+    cusps = path.s[1:-1][turn > _CUSP_RAD]
+    cusps = cusps[cusps > s + 1e-6]
+    if len(cusps):  # never past a cusp (a U-turn) the robot has not reached
+        end = min(end, float(cusps[0]))
+    ahead = path.point(np.append(np.arange(s, end, 0.05), end))
+    far = np.hypot(ahead[:, 0] - xy[0], ahead[:, 1] - xy[1]) >= lookahead_m
+    tgt = ahead[int(np.argmax(far))] if far.any() else ahead[-1]
+    alpha = float(wrap_angle(math.atan2(tgt[1] - xy[1], tgt[0] - xy[0]) - pose.yaw_rad))
+    if abs(alpha) > turn_in_place_rad:
+        return 0.0, math.copysign(omega_max_radps, alpha), s
+    d = max(float(np.hypot(*(tgt - xy))), 1e-3)
+    return float(speed_mps), float(np.clip(2.0 * speed_mps * math.sin(alpha) / d, -omega_max_radps, omega_max_radps)), s
 
 
 def unicycle_step(state, v_mps: float, omega_radps: float, dt_s: float) -> np.ndarray:

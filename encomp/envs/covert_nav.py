@@ -18,7 +18,7 @@ Observation (``gymnasium.spaces.Dict``), the critic's state
 
 The maps are the Navigator's planning maps, built by its own
 :class:`~encomp.navigation.MapBuilder` as the offline dataset builds them
-(:class:`encomp.collect.LogReplay`): one LiDAR scan per step is fused into the
+(:class:`encomp.evaluation.collect.LogReplay`): one LiDAR scan per step is fused into the
 world-frame map, the threat belief (prior: the known threats' first positions) is
 updated from the robot's viewshed and its own detections, and ATAVE's τ is the
 ``threat`` channel. The environment gives the agent its true pose:
@@ -216,7 +216,7 @@ class CovertNavEnv(gym.Env):
 
     # ------------------------------------------------------------------ observation
     def _nav_reset(self, scn) -> None:
-        """The Navigator's :class:`~encomp.navigation.MapBuilder` (as :class:`encomp.collect.LogReplay`),
+        """The Navigator's :class:`~encomp.navigation.MapBuilder` (as :class:`encomp.evaluation.collect.LogReplay`),
         its window holding the whole world."""
         from encomp.navigation import MapBuilder
         from encomp.navigator import NavigatorConfig

@@ -16,9 +16,8 @@ from typing import Any
 import numpy as np
 
 from encomp.evaluation.metrics import EvalConfig, RunMetrics, compute_metrics
-from encomp.geometry import Pose2
 from encomp.sim import COVER_KINDS, Scenario, Simulator
-from encomp.types import MODES, Action, MissionContext, Observation, PlanSnapshot, Policy
+from encomp.types import MODES, Action, MissionContext, Observation, Policy
 from encomp.sim.footprints import objects_clearance
 
 __all__ = ["RunRecord", "run_episode", "policy_config"]

@@ -83,7 +83,7 @@ configuration; ``loc-eval --scenarios all``, session 5, seeds 0–9) on a 230 m
 out-and-back drive of each scenario's reference route: online ATE 0.51 / 0.58 / 0.52 m
 (urban / forest / mixed; max 0.71 / 0.78 / 0.84), dropout recovery median 0 s (max
 10.9 / 9 / 25 s); GPS + odometry only 0.72 / 0.70 / 0.63 m, Bayesian bound 0.72 m
-(:mod:`encomp.bench._loc_scenarios`).
+(:mod:`encomp.evaluation.loc_scenarios`).
 
 Bad input raises :class:`~encomp.errors.InputError` naming the value: NaN or
 infinite odometry / GPS / range, times going backwards, ranges ``<= 0``,

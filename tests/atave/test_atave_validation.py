@@ -2,7 +2,7 @@
 whitebox-workflows' viewshed on a real 1 m LiDAR DEM (optional extras)."""
 import pytest
 
-from encomp.bench.atave import dem_iou, find_lidar_dem, truth_agreement
+from encomp.evaluation.atave import dem_iou, find_lidar_dem, truth_agreement
 
 
 @pytest.mark.parametrize("scenario", ["urban", "forest", "mixed"])

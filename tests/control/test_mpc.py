@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from encomp.bench._drive import closed_loop, reference_paths
+from encomp.evaluation.drives import closed_loop, reference_paths
 
 PATHS = reference_paths(0.3)  # shorter than the bench's paths, same shapes (fast tests)
 from encomp.control import (MpcConfig, MpcController, MpcStatus, ReferencePath, SafetySupervisor, f_omega, f_v,

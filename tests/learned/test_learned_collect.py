@@ -3,7 +3,7 @@ import h5py
 import numpy as np
 import pytest
 
-from encomp.collect import CollectConfig, collect, raw_log_sources
+from encomp.evaluation.collect import CollectConfig, collect, raw_log_sources
 from encomp.errors import ConfigError, InputError
 from learned.dataset import BuildConfig, build_dataset
 
@@ -70,7 +70,7 @@ def test_maps_equal_the_navigators(raw_dir):
     """The dataset's maps are the Navigator's: a logged run replayed through the data-collection
     path (LogReplay) and through a Navigator fed the same observations gives identical planning
     maps at every replan."""
-    from encomp.collect import LogReplay, RawLog
+    from encomp.evaluation.collect import LogReplay, RawLog
     from encomp.navigator import Navigator
 
     log = RawLog.read(raw_dir / "world-00000.h5")

@@ -3,7 +3,7 @@ import math
 
 import numpy as np
 
-from encomp.bench._loc_eval import _recovery, yaw_errors_deg
+from encomp.evaluation.loc_eval import _recovery, yaw_errors_deg
 from encomp.cli import main
 
 

@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from encomp.bench._loc_scenarios import (LocVariant, _masked, drive_commands, icp_errors, out_and_back_route,
+from encomp.evaluation.loc_scenarios import (LocVariant, _masked, drive_commands, icp_errors, out_and_back_route,
                                          run_figures, scenario_drive)
 from encomp.cli import main
 from encomp.errors import ConfigError
@@ -81,7 +81,7 @@ def test_short_drive_runs_the_navigators_scan_matching_unchanged():
     assert not np.allclose(on[t >= outage[1]], on2[t >= outage[1]])
     # a bare PoseTracker on the same observations (same seed, same scan schedule): bitwise the same estimates
     sc = load_scenario("forest")
-    from encomp.bench._loc_scenarios import SCAN_EVERY, _cached_commands
+    from encomp.evaluation.loc_scenarios import SCAN_EVERY, _cached_commands
 
     sim = Simulator(sc, seed=3)
     nav = PoseTracker(LocVariant("scan").pose_config())

@@ -3,7 +3,7 @@ import math
 import numpy as np
 import pytest
 
-from encomp.bench._drive import gps_drive, run_gps_drive
+from encomp.evaluation.drives import gps_drive, run_gps_drive
 from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
 from encomp.localization import Localizer, LocalizerConfig, ate_rmse
@@ -127,7 +127,7 @@ def test_gps_drive_short_and_dropout_degrades_gracefully():
 def test_sim_odometry_and_gps_through_localizer():
     """encomp.sim's odometry deltas and GPS fixes feed the localizer directly (short drive)."""
     pytest.importorskip("open3d")
-    from encomp.bench._drive import sim_gps_drive
+    from encomp.evaluation.drives import sim_gps_drive
 
     d = sim_gps_drive(0, length_m=40.0)
     r = run_gps_drive(d)

@@ -3,8 +3,8 @@ import math
 
 import numpy as np
 
-from encomp.bench._drive import Drive, batch_smooth, run_gps_drive
-from encomp.bench._loc_eval import sim_matched_config
+from encomp.evaluation.drives import Drive, batch_smooth, run_gps_drive
+from encomp.evaluation.loc_eval import sim_matched_config
 from encomp.localization import Localizer, LocalizerConfig, ate_rmse
 
 
@@ -99,7 +99,7 @@ def test_sim_matched_config_follows_the_simulator_sensors():
 
 
 def test_relative_errors_of_true_rows_are_zero_and_offsets_show():
-    from encomp.bench._drive import relative_errors, relative_from_truth
+    from encomp.evaluation.drives import relative_errors, relative_from_truth
 
     t = 0.1 * np.arange(41)
     truth = np.column_stack([np.cos(t), np.sin(t), t + math.pi / 2])   # a circle, heading wraps past pi

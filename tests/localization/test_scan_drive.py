@@ -4,7 +4,7 @@ import math
 import numpy as np
 import pytest
 
-from encomp.bench._drive import courtyard_scenario, gps_drive, mask_gps, relative_from_truth, run_gps_drive
+from encomp.evaluation.drives import courtyard_scenario, gps_drive, mask_gps, relative_from_truth, run_gps_drive
 from encomp.localization import Localizer, LocalizerConfig
 
 
@@ -86,7 +86,7 @@ def test_extra_iterations_relinearize_whatever_the_skip(skip):
 def test_short_courtyard_drive_scan_matches_like_the_navigator():
     """8 m of the courtyard drive: every 1 s keyframe pair is ICP-matched, relative yaw within 0.2 deg of the truth."""
     pytest.importorskip("open3d")
-    from encomp.bench._drive import sim_scan_drive
+    from encomp.evaluation.drives import sim_scan_drive
 
     sd = sim_scan_drive(0, length_m=8.0)
     assert sd.n_attempts == 8 and len(sd.relative) >= 6

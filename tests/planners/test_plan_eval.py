@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from encomp.cli import main
-from encomp.plan_eval import compare_planners, truth_maps
+from encomp.evaluation.planners import compare_planners, truth_maps
 from planners.candidates import CandidateConfig
 from planners.registry import PlannerConfig
 

@@ -486,7 +486,7 @@ def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.
 
 
 def report(seeds: int = 5) -> None:
-    """Print the issue-7 figures (``python -m encomp.bench._drive [--seeds N]``; ``--seeds 0``: tracking only).
+    """Print the issue-7 figures (``python -m encomp.evaluation.drives [--seeds N]``; ``--seeds 0``: tracking only).
 
     Tracking: cross-track RMS / max of the supervisor (MPC + DWA) against a perfect
     unicycle on :func:`reference_paths` at the controller's default 1.0 m/s, with

@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from encomp.geometry import Pose2
+from encomp.geometry import Pose2, densify_polyline
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 
@@ -141,7 +141,7 @@ def compare_planners(scenario, planners=("shortest", "cover-only", "phi-grid", "
         if res.ok:
             c = res.candidates[res.chosen]
             exp = route_exposure(sim, res.path_m, spacing_m=0.5, t_s=0.0, speed_mps=speed)
-            dense = _densify(res.path_m, 0.25)
+            dense = densify_polyline(res.path_m, 0.25)
             coll = bool(any(sim.world.collides(p, radius) for p in dense[1:]))
             runs[name] = PlannerRun(name, res.status.value, res.path_m, [x.points_m for x in res.candidates],
                                     res.scores.tolist(), c.length_m, c.phi_cost, 100.0 * float(exp.mean()),
@@ -162,12 +162,6 @@ def compare_planners(scenario, planners=("shortest", "cover-only", "phi-grid", "
             haus = float(np.median(hs)) if hs else 0.0
     return Comparison(sc.name, mm, runs, ratio, valid, haus)
 
-
-def _densify(xy: np.ndarray, spacing: float) -> np.ndarray:
-    seg = np.hypot(*np.diff(xy, axis=0).T)
-    s = np.concatenate([[0.0], np.cumsum(seg)])
-    q = np.linspace(0.0, s[-1], max(2, int(math.ceil(s[-1] / spacing)) + 1))
-    return np.column_stack([np.interp(q, s, xy[:, 0]), np.interp(q, s, xy[:, 1])])
 
 
 def comparison_json(c: Comparison, maps_source: str = "truth (oracle phi)") -> dict:

@@ -21,13 +21,13 @@ machine does not afford for 30+ episodes × 3 selectors):
    * ``gated``: :class:`~encomp.navigation.GatedCritic` (the critic among candidates
      within 10 % of the cheapest; what ``Navigator``/``plan()`` do by default).
 4. Each chosen path is driven open loop (no replanning) in a fresh simulator with the
-   same seed (so the threats move identically), pure pursuit (:func:`pursuit`) on the true pose at
+   same seed (so the threats move identically), pure pursuit (:func:`encomp.control.path.pure_pursuit`) on the true pose at
    ``speed_mps``, until the goal, a collision, the end of the path or the time limit.
    Ground truth from the simulator: exposure (fraction of 10 Hz steps in some threat's
    sight), detection, collision, goal. ``success`` = goal reached, no collision, never
    detected (the paper's).
 
-Run: ``python -m encomp.critic_eval --episodes 10 --out FILE.jsonl [--cache DIR]`` (appends;
+Run: ``python -m encomp.evaluation.critic --episodes 10 --out FILE.jsonl [--cache DIR]`` (appends;
 finished episodes are skipped, so it resumes; ``--cache`` keeps the candidate sets and drive
 outcomes, so a second critic is scored on the same decisions); the summary (means with 95 % intervals, paired
 differences against ``phi``) is printed and written next to it as ``FILE.summary.json``.
@@ -92,28 +92,13 @@ def decision(scenario, seed: int, world, warm_s: float = 1.0):
     return rec, nav
 
 
-def pursuit(path: np.ndarray, pose: Pose2, speed_mps: float, lookahead_m: float = 1.5) -> tuple[float, float]:
-    """(v, ω) toward the point ``lookahead_m`` along ``path`` past the robot's projection on it."""
-    a, b = path[:-1], path[1:]
-    ab = b - a
-    L = np.hypot(ab[:, 0], ab[:, 1])
-    t = np.clip(((pose.xy - a) * ab).sum(1) / np.maximum(L ** 2, 1e-12), 0.0, 1.0)
-    proj = a + t[:, None] * ab
-    k = int(np.argmin(np.hypot(*(proj - pose.xy).T)))
-    s = np.r_[0.0, np.cumsum(L)]
-    s_t = min(s[k] + t[k] * L[k] + lookahead_m, s[-1])
-    tgt = np.array([np.interp(s_t, s, path[:, 0]), np.interp(s_t, s, path[:, 1])])
-    err = float(wrap_angle(math.atan2(tgt[1] - pose.y_m, tgt[0] - pose.x_m) - pose.yaw_rad))
-    w = float(np.clip(2.0 * err, -1.5, 1.5))
-    v = 0.0 if abs(err) > 1.0 else speed_mps * math.cos(err) ** 2
-    return v, w
-
-
 def drive(scenario, seed: int, world, path: np.ndarray, speed_mps: float = 1.0, max_s: float | None = None) -> dict:
     """Pure pursuit along ``path`` on the true pose; ground-truth outcome."""
+    from encomp.control.path import ReferencePath, pure_pursuit
     from encomp.sim import Simulator
 
     sim = Simulator(scenario, seed=seed, world=world)
+    ref = ReferencePath(path)
     step = sim.last
     limit = scenario.time_limit_s if max_s is None else min(max_s, scenario.time_limit_s)
     end = np.asarray(path[-1], dtype=np.float64)
@@ -121,7 +106,7 @@ def drive(scenario, seed: int, world, path: np.ndarray, speed_mps: float = 1.0, 
     while not (step.goal_reached or step.collided or step.t_s >= limit):
         if np.hypot(*(step.pose.xy - end)) < 0.3:
             break  # end of the path short of the goal (a snapped goal): stop there
-        v, w = pursuit(path, step.pose, speed_mps)
+        v, w, _ = pure_pursuit(ref, step.pose, speed_mps)
         step = sim.step(v, w)
         n += 1
         n_exp += bool(step.exposed)
@@ -279,7 +264,7 @@ def summarize(rows: list[dict]) -> dict:
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m encomp.critic_eval", description=__doc__.split("\n")[0])
+    ap = argparse.ArgumentParser(prog="python -m encomp.evaluation.critic", description=__doc__.split("\n")[0])
     ap.add_argument("--episodes", type=int, default=10, help="seeds per scenario (0..N-1)")
     ap.add_argument("--scenarios", default="urban,forest,mixed")
     ap.add_argument("--critic", default=None, help="critic.json (default: the shipped one)")

@@ -2,7 +2,7 @@
 
 GPS drive (``gps_figures``): the weaving 200 m drive through ``encomp.sim`` (open
 flat world, 1 m/s, 10 Hz odometry with the simulator's per-run scale error and
-gyro bias, GPS 1 Hz σ 2 m with 2 % random loss; :func:`encomp.bench._drive.sim_gps_drive`),
+gyro bias, GPS 1 Hz σ 2 m with 2 % random loss; :func:`encomp.evaluation.drives.sim_gps_drive`),
 one run per seed without and one with a GPS outage ``[80, 140)`` s (60 s).
 Per seed:
 
@@ -11,7 +11,7 @@ Per seed:
   ``ate_smoothed_m`` the same for ``Localizer.trajectory()`` at the end;
   ``ate_dead_reckoning_m`` for integrated odometry; ``ate_batch_m`` for the
   full-batch (offline) smoothing of the whole drive with the same factors
-  (:func:`encomp.bench._drive.batch_smooth`, the "final estimate"; about 3 s a run);
+  (:func:`encomp.evaluation.drives.batch_smooth`, the "final estimate"; about 3 s a run);
   ``ate_online_predicted_m``: ``sqrt(mean(trace Σ_xy))`` over the run, the online
   RMS error the localizer's own covariance predicts (with the simulator's noise
   model in the config it is the Bayesian bound on the online error, see
@@ -34,10 +34,10 @@ Per seed:
   ``n_resets``: smoother restarts in both runs (0 expected).
 
 Courtyard drive with LiDAR (``scan_figures``, ``encomp loc-eval --scan-match``): the
-same weaving drive through a structured world (:func:`encomp.bench._drive.courtyard_scenario`:
+same weaving drive through a structured world (:func:`encomp.evaluation.drives.courtyard_scenario`:
 buildings and walls around it, clutter beside the route) with a VLP-32C scan every
 1 s matched by ICP to the previous one as the Navigator does
-(:func:`encomp.bench._drive.sim_scan_drive`). The same figures, prefixed
+(:func:`encomp.evaluation.drives.sim_scan_drive`). The same figures, prefixed
 ``odom_gps_`` (the identical data without the ICP factors) and ``scan_`` (with
 them, sigmas ``(1 m, 1 m, 0.004 rad)`` as in ``PoseTrackerConfig.scan_match_sigmas`` before the translation sigmas);
 the dropout twin is the same run with the outage's fixes removed. ``icp_err_rms_*``:
@@ -58,7 +58,7 @@ import time
 
 import numpy as np
 
-from encomp.bench._drive import (batch_smooth, mask_gps, relative_errors, run_gps_drive, sim_gps_drive,
+from encomp.evaluation.drives import (batch_smooth, mask_gps, relative_errors, run_gps_drive, sim_gps_drive,
                                  sim_scan_drive)
 from encomp.geometry import wrap_angle
 from encomp.localization import LocalizerConfig

@@ -15,7 +15,7 @@ Localization is the Navigator's own part, not a copy: each variant is a
 apart from what the variant names), ``reset`` on the scenario's start, and fed the
 simulator's :class:`~encomp.types.Observation` every 10 Hz cycle (odometry, scan
 matching against the last keyframe every ``scan_match_period_s``, GPS, iSAM2
-update, the navigation pose), as :class:`encomp.collect.LogReplay` does. A LiDAR
+update, the navigation pose), as :class:`encomp.evaluation.collect.LogReplay` does. A LiDAR
 scan is taken every ``SCAN_EVERY`` cycles (1 s: the Navigator matches one keyframe
 per second; perception, planning and control are not run). Two probes on the
 localizer record what it does without changing it: each ``update``'s
@@ -34,7 +34,7 @@ own covariance predicts; with ``sim_noise`` it is the Bayesian bound of those se
 yaw error median / p95 (deg), the dropout figures (``error_before_m``: RMS over the
 30 s before it; ``dropout_peak_m``: largest error during it; ``error_at_60s_m``:
 error when GPS returns; ``sigma_at_return_m``: the localizer's σ then;
-``recovery_s``: :func:`encomp.bench._loc_eval._recovery` with the 1 m bound held
+``recovery_s``: :func:`encomp.evaluation.loc_eval._recovery` with the 1 m bound held
 10 s, 0 when the error never left the bound, NaN when it never recovered;
 ``recovery_band_s``: the same with the bound ``max(1 m, 95th percentile of the
 seed's no-dropout error)``), ``update_ms_median`` (the iSAM2 update, the figure
@@ -119,7 +119,6 @@ from dataclasses import asdict, dataclass, field, replace
 
 import numpy as np
 
-from encomp.geometry import wrap_angle
 
 OUTAGE_S = (80.0, 140.0)
 ROUTE_SPEED_MPS = 1.0
@@ -143,7 +142,7 @@ class LocVariant:
     kernel: str = "none"
     kernel_k: float = 1.345
     #: the localizer's noise model set to the simulator's sensors
-    #: (:func:`encomp.bench._loc_eval.sim_matched_config`): its covariance is then the Bayesian bound
+    #: (:func:`encomp.evaluation.loc_eval.sim_matched_config`): its covariance is then the Bayesian bound
     sim_noise: bool = False
     #: further ``PoseTrackerConfig`` fields, ``((name, value), ...)``
     pose: tuple = ()
@@ -158,7 +157,7 @@ class LocVariant:
             kw["scan_match_sigmas"] = tuple(float(s) for s in self.sigmas)
         loc = cfg.localization
         if self.sim_noise:
-            from encomp.bench._loc_eval import sim_matched_config
+            from encomp.evaluation.loc_eval import sim_matched_config
 
             loc = sim_matched_config(loc)
         if self.kernel != "none" or self.kernel_k != loc.relative_kernel_k:
@@ -202,14 +201,6 @@ def out_and_back_route(scenario) -> np.ndarray:
     return xy[keep]
 
 
-def _densify(xy: np.ndarray, step_m: float = 0.1) -> np.ndarray:
-    pts = [xy[:1]]
-    for a, b in zip(xy[:-1], xy[1:]):
-        n = max(1, int(math.ceil(np.hypot(*(b - a)) / step_m)))
-        pts.append(a + np.linspace(0.0, 1.0, n + 1)[1:, None] * (b - a))
-    return np.vstack(pts)
-
-
 def drive_commands(scenario, *, speed_mps: float = ROUTE_SPEED_MPS, lookahead_m: float = 1.0,
                    max_steps: int = 4000) -> np.ndarray:
     """``(K, 2)`` commands ``(v, ω)`` of a pure-pursuit driver on the true pose along :func:`out_and_back_route`.
@@ -219,32 +210,20 @@ def drive_commands(scenario, *, speed_mps: float = ROUTE_SPEED_MPS, lookahead_m:
     place when the lookahead point is more than 60° off the heading (the U-turn at the
     goal, the sharp corners at the start). Raises RuntimeError on a collision.
     """
+    from encomp.control.path import ReferencePath, pure_pursuit
     from encomp.sim.simulator import Simulator
 
-    dense = _densify(out_and_back_route(scenario))
+    route = ReferencePath(out_and_back_route(scenario))
     sim = Simulator(scenario, seed=0)
     wmax = sim.config.robot.omega_max_radps
     cmds = []
-    i = 0  # progress index along the dense route (monotone: the route doubles back on itself)
+    s = 0.0  # progress along the route (monotone: the route doubles back on itself)
     for _ in range(max_steps):
         p = sim.pose
-        xy = np.array([p.x_m, p.y_m])
-        # nearest point ahead within a short window, then the lookahead point beyond it
-        win = dense[i:i + 40]
-        i += int(np.argmin(np.hypot(*(win - xy).T)))
-        if i >= len(dense) - 1 and np.hypot(*(dense[-1] - xy)) < 0.3:
+        if s >= route.length_m - 0.3 and np.hypot(*(route.point(route.length_m) - p.xy)) < 0.3:
             break
-        j = i
-        while j < len(dense) - 1 and np.hypot(*(dense[j] - xy)) < lookahead_m:
-            j += 1
-        tgt = dense[j]
-        alpha = float(wrap_angle(math.atan2(tgt[1] - xy[1], tgt[0] - xy[0]) - p.yaw_rad))
-        if abs(alpha) > math.radians(60.0):
-            v, w = 0.0, math.copysign(min(1.0, wmax), alpha)
-        else:
-            d = max(float(np.hypot(*(tgt - xy))), 1e-3)
-            v = speed_mps
-            w = float(np.clip(2.0 * v * math.sin(alpha) / d, -wmax, wmax))
+        v, w, s = pure_pursuit(route, p, speed_mps, lookahead_m, s_min_m=s, window_m=4.0,
+                               omega_max_radps=min(1.0, wmax))
         st = sim.step(v, w)
         if st.collided:
             raise RuntimeError(f"{scenario.name}: the route drive collided at t={st.t_s:.1f} s near "
@@ -377,7 +356,7 @@ def scenario_drive(name: str, seed: int, variants=DEFAULT_VARIANTS, outage_s=OUT
 
 def icp_errors(truth: np.ndarray, relative) -> dict[str, float]:
     """Accuracy of scan-matching factors ``(i, j, dx, dy, dyaw)`` against the true relative poses."""
-    from encomp.bench._drive import Drive, relative_errors
+    from encomp.evaluation.drives import Drive, relative_errors
 
     rel = np.asarray(relative, dtype=float).reshape(-1, 5)
     if not len(rel):
@@ -403,7 +382,7 @@ def icp_errors(truth: np.ndarray, relative) -> dict[str, float]:
 def run_figures(drive: ScenarioDrive, variant: str, recovery_bound_m: float = 1.0,
                 outage_s=OUTAGE_S) -> dict[str, float]:
     """The figures of one variant on one drive (see module docstring)."""
-    from encomp.bench._loc_eval import _recovery, yaw_errors_deg
+    from encomp.evaluation.loc_eval import _recovery, yaw_errors_deg
     from encomp.localization import ate_rmse
 
     t, truth = drive.t_s, drive.truth
