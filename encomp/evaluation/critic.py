@@ -27,14 +27,13 @@ machine does not afford for 30+ episodes × 3 selectors):
    sight), detection, collision, goal. ``success`` = goal reached, no collision, never
    detected (the paper's).
 
-Run: ``python -m encomp.evaluation.critic --episodes 10 --out FILE.jsonl [--cache DIR]`` (appends;
+Run: ``encomp critic-eval --episodes 10 --out FILE.jsonl [--cache DIR]`` (appends;
 finished episodes are skipped, so it resumes; ``--cache`` keeps the candidate sets and drive
 outcomes, so a second critic is scored on the same decisions); the summary (means with 95 % intervals, paired
 differences against ``phi``) is printed and written next to it as ``FILE.summary.json``.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
@@ -44,6 +43,7 @@ from pathlib import Path
 import numpy as np
 
 from encomp._io import atomic_path
+from encomp.evaluation.stats import mean_interval, wilson_interval
 from encomp.geometry import Pose2, wrap_angle
 
 SELECTORS = ("phi", "critic", "gated")
@@ -214,28 +214,15 @@ class _Cand:
 
 
 # ------------------------------------------------------------------------ statistics
-def _t95(n: int) -> float:
-    from scipy import stats
-
-    return float(stats.t.ppf(0.975, n - 1)) if n > 1 else float("nan")
-
-
 def _ci_mean(x) -> list[float]:
-    x = np.asarray(x, float)
-    if len(x) < 2:
-        return [float(x.mean()) if len(x) else float("nan")] * 3
-    h = _t95(len(x)) * x.std(ddof=1) / math.sqrt(len(x))
-    return [float(x.mean()), float(x.mean() - h), float(x.mean() + h)]
+    """``[mean, lo, hi]`` (a single value: all three the mean; none: NaN)."""
+    m, lo, hi, n = mean_interval(x)
+    return [m, m, m] if n == 1 else [m, lo, hi]
 
 
-def _wilson(k: int, n: int) -> list[float]:
-    if n == 0:
-        return [float("nan")] * 3
-    p, z = k / n, 1.96
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return [p, max(0.0, c - h), min(1.0, c + h)]
+def _rate(k: int, n: int) -> list[float]:
+    """``[rate, lo, hi]`` with the Wilson 95 % interval."""
+    return [k / n if n else float("nan"), *wilson_interval(k, n)]
 
 
 def summarize(rows: list[dict]) -> dict:
@@ -253,7 +240,7 @@ def summarize(rows: list[dict]) -> dict:
             n = len(x)
             b = dict(n=n, exposure_mean_ci95=_ci_mean([r["exposure"] for r in x]))
             for k in ("success", "reached", "detected", "collided", "same_as_phi"):
-                b[f"{k}_rate_ci95"] = _wilson(sum(bool(r[k]) for r in x), n)
+                b[f"{k}_rate_ci95"] = _rate(sum(bool(r[k]) for r in x), n)
             pair = [(r, phi[(r["scenario"], r["seed"])]) for r in x if (r["scenario"], r["seed"]) in phi]
             if sel != "phi" and pair:
                 b["exposure_minus_phi_ci95"] = _ci_mean([a["exposure"] - p["exposure"] for a, p in pair])
@@ -261,47 +248,3 @@ def summarize(rows: list[dict]) -> dict:
             block[sel] = b
         out[scope] = block
     return out
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m encomp.evaluation.critic", description=__doc__.split("\n")[0])
-    ap.add_argument("--episodes", type=int, default=10, help="seeds per scenario (0..N-1)")
-    ap.add_argument("--scenarios", default="urban,forest,mixed")
-    ap.add_argument("--critic", default=None, help="critic.json (default: the shipped one)")
-    ap.add_argument("--out", required=True, help="JSONL of rows (appended; finished episodes are skipped)")
-    ap.add_argument("--jitter-m", type=float, default=4.0)
-    ap.add_argument("--max-s", type=float, default=None, help="cap on each drive's simulated time, s")
-    ap.add_argument("--cache", default=None, help="folder for candidate sets and drive outcomes (reused across critics)")
-    a = ap.parse_args(argv)
-    import torch
-
-    from learned.critic import Critic, load_default_critic
-
-    torch.set_num_threads(1)  # batch-1 inference: one thread is fastest and leaves a core to the sim
-    critic = Critic.from_checkpoint(a.critic) if a.critic else load_default_critic()
-    out = Path(a.out)
-    rows = [json.loads(l) for l in out.read_text().splitlines() if l.strip()] if out.exists() else []
-    done = {(r["scenario"], r["seed"]) for r in rows}
-    for seed in range(a.episodes):
-        for name in a.scenarios.split(","):
-            if (name, seed) in done:
-                continue
-            t0 = time.time()
-            new = run_episode(name, seed, critic, a.jitter_m, max_s=a.max_s, cache=a.cache)
-            for r in new:
-                r["wall_s"] = round(time.time() - t0, 1)
-            rows += new
-            with open(out, "a") as f:
-                f.writelines(json.dumps(r) + "\n" for r in new)
-            print(json.dumps([{k: r.get(k) for k in ("scenario", "seed", "selector", "chosen", "exposure", "success")}
-                              for r in new]), flush=True)
-    summary = summarize(rows)
-    from learned.checkpoint import atomic_write_text
-
-    atomic_write_text(out.with_suffix(".summary.json"), json.dumps(summary, indent=1) + "\n")
-    print(json.dumps(summary["all"], indent=1))
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

@@ -486,7 +486,7 @@ def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.
 
 
 def report(seeds: int = 5) -> None:
-    """Print the issue-7 figures (``python -m encomp.evaluation.drives [--seeds N]``; ``--seeds 0``: tracking only).
+    """Print the tracking and GPS-drive figures (``encomp tracking [--seeds N]``; ``--seeds 0``: tracking only).
 
     Tracking: cross-track RMS / max of the supervisor (MPC + DWA) against a perfect
     unicycle on :func:`reference_paths` at the controller's default 1.0 m/s, with
@@ -525,11 +525,3 @@ def report(seeds: int = 5) -> None:
               f"(to within 0.25 m of the no-dropout estimate; to the 95% error band {band:.2f} m: {r3.recovery_s:.1f} s) "
               f"(sigma_xy before {r2.sigma_xy_m[799]:.2f} end of dropout {r2.sigma_xy_m[1399]:.2f} m) "
               f"update median {np.median(r.update_ms):.3f} ms [{_time.perf_counter() - t0:.0f} s]")
-
-
-if __name__ == "__main__":
-    import argparse
-
-    ap = argparse.ArgumentParser(description="issue-7 control/localization figures (tracking; GPS drives)")
-    ap.add_argument("--seeds", type=int, default=5, help="GPS-drive seeds (0: the tracking figures only)")
-    report(ap.parse_args().seeds)

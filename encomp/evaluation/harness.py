@@ -35,6 +35,7 @@ import numpy as np
 
 from encomp._io import write_atomic
 from encomp.errors import InputError
+from encomp.evaluation.stats import mean_interval, wilson_interval
 
 __all__ = ["EvalJob", "check_grid", "run_grid", "read_rows", "summarize", "summarize_faults", "markdown_table",
            "run_one"]
@@ -58,7 +59,7 @@ def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_
     """Run one job; never raises. Returns the JSONL row.
 
     ``perception_sets``: ``SUB.FIELD=VALUE`` overrides of the Navigator's
-    :class:`~encomp.perception.PerceptionConfig` (as ``python -m encomp.evaluation.perception
+    :class:`~encomp.perception.PerceptionConfig` (as ``encomp perception-eval
     --set``); the row then carries them as ``perception_sets``."""
     from encomp.evaluation.faults import inject_faults
     from encomp.evaluation.log import save_run_log
@@ -295,31 +296,11 @@ def _exit_on_signal(signum, frame):
 
 
 # ------------------------------------------------------------------ aggregation
-def _wilson(k: int, n: int, z: float = 1.96) -> tuple[float, float]:
-    if n == 0:
-        return (math.nan, math.nan)
-    p = k / n
-    d = 1 + z * z / n
-    c = (p + z * z / (2 * n)) / d
-    h = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / d
-    return (max(0.0, c - h), min(1.0, c + h))
-
-
-def _mean_ci(x: list[float], bounds: tuple[float, float] | None = None) -> dict:
-    """Mean and t 95 % interval; ``bounds`` clips the interval to the metric's range."""
-    a = np.asarray([v for v in x if v is not None and math.isfinite(v)], dtype=float)
-    if len(a) == 0:
-        return {"mean": None, "lo": None, "hi": None, "n": 0}
-    m = float(a.mean())
-    if len(a) < 2:
-        return {"mean": m, "lo": None, "hi": None, "n": 1}
-    from scipy import stats
-
-    h = float(stats.t.ppf(0.975, len(a) - 1) * a.std(ddof=1) / math.sqrt(len(a)))
-    lo, hi = m - h, m + h
-    if bounds is not None:
-        lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
-    return {"mean": m, "lo": lo, "hi": hi, "n": int(len(a))}
+def _ci(x, bounds: tuple[float, float] | None = None) -> dict:
+    """Mean and t 95 % interval as a JSON-ready dict (None for undefined values)."""
+    m, lo, hi, n = mean_interval(x, bounds)
+    return {k: (None if isinstance(v, float) and math.isnan(v) else v)
+            for k, v in (("mean", m), ("lo", lo), ("hi", hi), ("n", n))}
 
 
 def _fault_of(row: dict) -> str:
@@ -362,18 +343,18 @@ def _summary_of(rs: list[dict]) -> dict:
     n = len(rs)
     ok = [r for r in rs if r.get("status") == "ok"]
     succ = [r for r in ok if r.get("success")]
-    lo, hi = _wilson(len(succ), n)
+    lo, hi = wilson_interval(len(succ), n)
     return {
         "runs": n, "errors": n - len(ok),
         "success_pct": {"mean": 100.0 * len(succ) / n if n else None, "lo": 100 * lo, "hi": 100 * hi, "n": n},
-        "time_s": _mean_ci([r["time_s"] for r in succ], (0.0, math.inf)),
-        "length_m": _mean_ci([r["length_m"] for r in succ], (0.0, math.inf)),
+        "time_s": _ci([r["time_s"] for r in succ], (0.0, math.inf)),
+        "length_m": _ci([r["length_m"] for r in succ], (0.0, math.inf)),
         # every run that reached the goal, detected or not: the reference of the length
         # ratio against ``shortest``, which is seen on the way and never succeeds
-        "length_reached_m": _mean_ci([r["length_m"] for r in ok if r.get("reached_goal")], (0.0, math.inf)),
-        "exposure_pct": _mean_ci([r["exposure_pct"] for r in ok], (0.0, 100.0)),
-        "cover_pct": _mean_ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
-        "pose_rmse_m": _mean_ci([r.get("pose_rmse_m") for r in ok], (0.0, math.inf)),
+        "length_reached_m": _ci([r["length_m"] for r in ok if r.get("reached_goal")], (0.0, math.inf)),
+        "exposure_pct": _ci([r["exposure_pct"] for r in ok], (0.0, 100.0)),
+        "cover_pct": _ci([r["cover_pct"] for r in ok], (0.0, 100.0)),
+        "pose_rmse_m": _ci([r.get("pose_rmse_m") for r in ok], (0.0, math.inf)),
         "detected_pct": 100.0 * sum(bool(r.get("detected")) for r in ok) / max(len(ok), 1),
         "collided_pct": 100.0 * sum(bool(r.get("collided")) for r in ok) / max(len(ok), 1),
         "timed_out_pct": 100.0 * sum(bool(r.get("timed_out")) for r in ok) / max(len(ok), 1),

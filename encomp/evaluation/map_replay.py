@@ -15,20 +15,18 @@ cells inside solids (:func:`~encomp.evaluation.perception.trav_truth_masks`), co
 IoU over seen cells and false cover cells (:func:`World.footprint_mask`). The scans are
 new draws (``default_rng(seed)``), not the run's own: same geometry, other noise.
 
-``python -m encomp.evaluation.map_replay RUN.npz --at 86 [--set SUB.FIELD=VALUE ...]``
+``encomp map-replay RUN.npz --at 86 [--set SUB.FIELD=VALUE ...]``
 prints both pose sources side by side.
 """
 from __future__ import annotations
 
-import argparse
-import json
 
 import numpy as np
 
 from encomp.errors import InputError
 from encomp.perception import PerceptionConfig
 
-__all__ = ["replay_map", "main"]
+__all__ = ["replay_map"]
 
 
 def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), poses: str = "estimate",
@@ -89,36 +87,3 @@ def replay_map(log, scenario, config: PerceptionConfig = PerceptionConfig(), pos
             "free_in_solid": int(np.count_nonzero(known & solid & (tr == 1))),
             "cover_iou": np.count_nonzero(lab & fp & seen) / max(np.count_nonzero((lab | fp) & seen), 1),
             "false_cover_cells": int(np.count_nonzero(lab & ~fp & seen))}
-
-
-def main(argv: list[str] | None = None) -> int:
-    from encomp.evaluation.log import load_run_log
-    from encomp.evaluation.perception import config_with
-
-    ap = argparse.ArgumentParser(description="the Navigator's fused map at its own poses vs at the true poses")
-    ap.add_argument("run", help="a run log (.npz) written by 'encomp eval'")
-    ap.add_argument("--at", type=float, default=None, help="score the map fused up to this time, s (default: end)")
-    ap.add_argument("--every", type=int, default=2, help="fuse every N-th step (the Navigator's perceive_every)")
-    ap.add_argument("--scenario", default=None, help="scenario name or file (default: the one the log carries)")
-    ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
-                    help="perception config override (repeatable), as the run had them")
-    ap.add_argument("--json", action="store_true")
-    a = ap.parse_args(argv)
-    log = load_run_log(a.run)
-    scn = log.scenario(a.scenario)
-    cfg = config_with(PerceptionConfig(), a.set)
-    res = {p: replay_map(log, scn, cfg, p, a.at, a.every) for p in ("truth", "estimate")}
-    if a.json:
-        print(json.dumps(res, indent=2))
-        return 0
-    print(f"{a.run}  t = {res['truth']['t_s']:.1f} s, {res['truth']['n_scans']} scans")
-    print("| poses | falsely blocked free cells (rate) | traversable in solids | cover IoU | false cover cells |")
-    print("|---|---|---|---|---|")
-    for p, r in res.items():
-        print(f"| {p} | {r['blocked_free']} ({100 * r['blocked_free_rate']:.2f} %) | {r['free_in_solid']} | "
-              f"{r['cover_iou']:.3f} | {r['false_cover_cells']} |")
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())

@@ -52,15 +52,14 @@ Added in session 3 (beside the figures above, which are unchanged):
   map knows which heights are only lower bounds (canopies, bush tops, facades
   above the sensor). ``n_top_marked_cells`` counts them.
 
-Run ``python -m encomp.evaluation.perception [--out DIR]`` for all three scenarios.
+Run ``encomp perception-eval [--out DIR]`` for all three scenarios.
 """
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import time
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -70,7 +69,7 @@ from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig, process_scan
 
 __all__ = ["PerceptionScore", "route_poses", "route_scans", "evaluate_perception", "config_with", "trav_truth_masks", "trav_scores",
-           "main"]
+           ]
 
 
 @dataclass(frozen=True)
@@ -297,49 +296,3 @@ def config_with(cfg: PerceptionConfig, sets, arg: str = "--set") -> PerceptionCo
 def _relabel(code):
     # code = labelled + 2·truth: 0 open, 1 false cover, 2 missed, 3 hit
     return code
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="perception vs simulator ground truth")
-    ap.add_argument("--scenarios", default="urban,forest,mixed")
-    ap.add_argument("--scans", type=int, default=8)
-    ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--out", default=None, help="folder for figures and scores.json")
-    ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
-                    help="perception config override, e.g. cover.round_max_radius_m=2.5 (repeatable)")
-    a = ap.parse_args(argv)
-    cfg = config_with(PerceptionConfig(), a.set)
-    scores = []
-    for name in a.scenarios.split(","):
-        s, mm, truth = evaluate_perception(name, a.scans, seed=a.seed, config=cfg)
-        scores.append(asdict(s))
-        print(json.dumps(asdict(s)))
-        if a.out:
-            import os
-
-            from encomp.plots.maps import save_comparison_png
-
-            os.makedirs(a.out, exist_ok=True)
-            err = np.abs(mm["height"] - truth["height_truth"])
-            lab_b = np.nan_to_num(mm["cover"]) >= 0.5
-            # 0 open (right), 1 false cover, 2 missed cover, 3 cover (right); NaN unseen
-            lab = np.where(np.isfinite(mm["cover"]), lab_b.astype(float) + 2 * truth["footprint"] - (
-                lab_b & truth["footprint"]) * 0, np.nan)
-            save_comparison_png(
-                [("cover (LiDAR)", mm["cover"], (0, 1, "viridis")),
-                 ("0 open 1 false 2 missed 3 hit", _relabel(lab), (-0.5, 3.5, "tab10_4")),
-                 ("|h - h_true| (m)", err, (0, 1, "magma")),
-                 ("traversable", mm["traversable"], (0, 1, "RdYlGn"))],
-                mm.grid.extent_m, os.path.join(a.out, f"perception_{name}.png"),
-                suptitle=f"{name}: IoU {s.cover_iou:.3f}, median |dh| {s.height_median_abs_err_m:.3f} m, "
-                         f"false cover {100 * s.false_cover_rate:.2f} %")
-    if a.out:
-        import os
-
-        with open(os.path.join(a.out, "scores.json"), "w") as fh:
-            json.dump(scores, fh, indent=2)
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

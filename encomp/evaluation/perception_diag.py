@@ -15,14 +15,12 @@ evaluation, so the fused map is bit-identical) and splits the IoU's error:
   object (within one cell of a truth cell), *far* (elsewhere: open ground,
   rocks, the ground under canopies).
 
-Run ``python -m encomp.evaluation.perception_diag --cache DIR [--scenarios forest,mixed]``;
+Run ``encomp perception-diag --cache DIR [--scenarios forest,mixed]``;
 the first run draws the scans and the truth layers into ``DIR/<name>.npz`` (minutes),
 later runs read them (seconds per configuration).
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
 import time
 
@@ -199,24 +197,3 @@ def score_cached(name: str, cache_dir: str, config: PerceptionConfig = Perceptio
     tt = trav_truth(name, cache_dir, drive, config)
     out.update(trav_scores(mm["traversable"], tt["free"], tt["solid"], tt["canopy"]))
     return out
-
-
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(description="cover IoU breakdown from cached scans")
-    ap.add_argument("--scenarios", default="urban,forest,mixed")
-    ap.add_argument("--cache", required=True, help="folder of the cached drives")
-    ap.add_argument("--round-max-radius", type=float, default=None, help="CoverConfig.round_max_radius_m")
-    ap.add_argument("--set", action="append", default=[], metavar="SUB.FIELD=VALUE",
-                    help="override a config field, e.g. cover.cell_base_max_m=2.5 (repeatable)")
-    a = ap.parse_args(argv)
-    sets = list(a.set)
-    if a.round_max_radius is not None:
-        sets.append(f"cover.round_max_radius_m={a.round_max_radius}")
-    cfg = config_with(PerceptionConfig(), sets)
-    for name in a.scenarios.split(","):
-        print(json.dumps(score_cached(name, a.cache, cfg)))
-    return 0
-
-
-if __name__ == "__main__":  # pragma: no cover
-    raise SystemExit(main())

@@ -349,7 +349,7 @@ class CoverConfig:
             Session 5, on main 4561f81 (the Navigator changed since): with 2.5 m alone the forest
             seeds 0 and 2 both reach the goal (115.4 s / 146.0 m, 110.7 s / 139.5 m), so that
             failure no longer reproduces.
-            Measured (``python -m encomp.evaluation.perception``, seed 0; IoU / false cover,
+            Measured (``encomp perception-eval``, seed 0; IoU / false cover,
             off → on): urban 0.849 / 0.28 % → 0.851 / 0.28 %, forest 0.693 / 1.65 % → 0.774 /
             1.66 %, mixed 0.731 / 0.48 % → 0.780 / 0.48 %; on generated worlds
             (``encomp.sim.generate``, straight start→goal route, 8 scans) forest-1 0.445 /
@@ -514,7 +514,7 @@ class TraversabilityConfig:
             the cover of its returns only (as without completion), so the completed discs are
             cover in the cover layer but do not narrow corridors; the disc's far half is still
             blocked where a return (an obstacle, or cover returns) says so. Measured on the
-            routes (``python -m encomp.evaluation.perception_diag``): the cover layer is the same;
+            routes (``encomp perception-diag``): the cover layer is the same;
             traversable cells inside true solids rise back to the level without completion
             (forest 1.54 → 1.83 %, mixed 1.62 → 1.92 %, with the other defaults), truly free cells
             falsely blocked do not change (forest 2.76 %, mixed 0.32 %): the completed discs lie
