@@ -34,7 +34,7 @@ import numpy as np
 from encomp import _validate as V
 from encomp.control import SafetySupervisor, SupervisorConfig
 from encomp.control.mpc import MpcConfig
-from encomp.errors import ConfigError
+from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
 from encomp.localization import PoseTracker, PoseTrackerConfig
 from encomp.maps import MultiMap
@@ -182,7 +182,12 @@ class Navigator:
         return self._critic
 
     def reset(self, context: MissionContext) -> None:
-        """Start a mission (see :class:`~encomp.types.MissionContext`)."""
+        """Start a mission (see :class:`~encomp.types.MissionContext`); its ``seed`` seeds every
+        random draw of the episode (the planner's roadmap).
+
+        Raises:
+            InputError: a seed that is not an int >= 0.
+        """
         cfg = self.config
         self.ctx = context
         self.goal = np.asarray(context.goal_xy, dtype=np.float64)
@@ -192,7 +197,11 @@ class Navigator:
         self.replan.reset(start.xy)
         self.watchdog.reset(2 * cfg.maps.perceive_every * float(context.dt_s))
         self.supervisor = SafetySupervisor(cfg.supervisor)
-        self._planner = self._get_planner(cfg.planner, self._planner_config)
+        seed = context.seed
+        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+            raise InputError(f"MissionContext.seed must be an int >= 0, got {seed!r}")
+        # the episode's seed draws the planner's roadmap: same seed, same run
+        self._planner = self._get_planner(cfg.planner, replace(self._planner_config, seed=int(seed)))
         self.critic = self._critic_or_none()
         self.path = np.zeros((0, 2))
         self.path_t = -math.inf

@@ -141,3 +141,22 @@ def test_overrides_reach_the_parts_and_unknown_names_fail():
         ("phi-grid", 1, 0.5, 0.0)
     with pytest.raises(ConfigError, match="perceive_evry"):
         Navigator(perceive_evry=1)
+
+
+def test_the_episode_seed_draws_the_roadmap(urban):
+    """Same seed, same decision; another seed, another roadmap (the encomp planner samples one)."""
+    def first_candidates(seed):
+        sim = Simulator(urban, seed=0)  # the same sensor readings for every planner seed
+        nav = Navigator(planner="encomp", use_critic=False)
+        nav.reset(MissionContext.from_scenario(urban, sim.config.dt_s, seed))
+        st = sim.last
+        act = nav.act(Observation(st.t_s, st.odom, st.gps, sim.scan(), st.detections_xy))
+        assert act.plan is not None
+        return [np.asarray(c) for c in act.plan.candidates_xy]
+
+    a, b, c = first_candidates(1), first_candidates(1), first_candidates(2)
+    assert len(a) == len(b) and all(np.array_equal(x, y) for x, y in zip(a, b))
+    assert len(a) != len(c) or not all(x.shape == y.shape and np.array_equal(x, y) for x, y in zip(a, c))
+    nav = Navigator(planner="phi-grid")
+    with pytest.raises(InputError, match="seed"):
+        nav.reset(MissionContext.from_scenario(urban, 0.1, -1))
