@@ -1,4 +1,4 @@
-"""Small validation helpers shared by the config dataclasses and the entry points (core layer)."""
+"""Small validation functions shared by the config dataclasses and the entry points (core layer)."""
 from __future__ import annotations
 
 import math

@@ -11,7 +11,7 @@ The watch polls ``os.getppid()`` against the parent's pid. A dead parent's child
 are re-parented (to init or a subreaper), so the value changes whatever killed the
 parent. ``prctl(PR_SET_PDEATHSIG)`` is not used: it fires when the *thread* that
 started the worker ends, and both pool types start replacement workers from their
-own helper threads (``max_tasks_per_child``, a worker that died), which end while
+own threads (``max_tasks_per_child``, a worker that died), which end while
 the parent lives on; a pool started from a short-lived thread would lose its
 workers the same way.
 

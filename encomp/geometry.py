@@ -1,4 +1,4 @@
-"""Poses, trajectories and small planar geometry helpers (core layer).
+"""Poses, trajectories and small planar geometry functions (core layer).
 
 Frames: world x east, y north, z up; yaw counter-clockwise from +x, rad.
 """

@@ -12,7 +12,7 @@
   on maps without that layer, if a swept cell's height above the local ground exceeds ``h_max``.
 
 Where the paper is loose: the cover term reads the ``shelter`` layer when the
-map has it (cover spread around cover objects, per DESIGN.md: raw cover density
+map has it (cover spread around cover objects, since the raw cover density
 is non-zero only *on* obstacles, so rewarding it would reward driving into
 them), else ``cover``; the threat term reads ``tau`` (ATAVE's
 ``max_j v(c, v_j) p_t(v_j)``), else ``threat``/``belief``. Both are config fields.

@@ -1,7 +1,5 @@
 """``encomp loc-eval [--seeds N] [--scan-match] [--scenarios LIST] [--sim-noise] [--no-plaza] [--json]``.
 
-The localization figures of issue 7.
-
 See :mod:`encomp.evaluation.loc_eval` for what is measured (sim GPS drive ATE and yaw
 error, 60 s dropout growth and recovery, Plaza1 ATE, update times), seeded, medians
 over seeds. ``--scan-match`` adds the courtyard drive with LiDAR scan matching

@@ -1,6 +1,6 @@
-"""Ranking value of the critic: critic-ranked vs φ-cost-ranked candidates (top layer).
+"""Ranking value of the critic: critic-ranked vs φ-cost-ranked candidates (evaluation layer).
 
-Open-loop rollouts of the chosen candidate (the issue allows them; closed loop costs
+Open-loop rollouts of the chosen candidate (closed loop costs
 ~40 ms per 10 Hz cycle for minutes of simulated time per run, which the shared 2-core
 machine does not afford for 30+ episodes × 3 selectors):
 

@@ -1,4 +1,4 @@
-"""Localization figures of issue 7, reproducible: ``encomp loc-eval`` (top layer).
+"""Localization figures, reproducible: ``encomp loc-eval`` (evaluation layer).
 
 GPS drive (``gps_figures``): the weaving 200 m drive through ``encomp.sim`` (open
 flat world, 1 m/s, 10 Hz odometry with the simulator's per-run scale error and
@@ -25,7 +25,7 @@ Per seed:
   ``recovery_s``: seconds after GPS returns until the online error is below
   ``recovery_bound_m`` (default 1.0 m, twice the ATE target) and stays below it
   for 10 s (0 when it never left the bound); ``recovery_rel_s``: the same but
-  "within 0.25 m of the same seed's no-dropout estimate" (session 1's definition);
+  "within 0.25 m of the same seed's no-dropout estimate";
   ``recovery_band_s``: the same with the bound ``max(recovery_bound_m, 95th
   percentile of the seed's no-dropout online error)`` (for seeds whose normal
   error already exceeds the fixed bound).

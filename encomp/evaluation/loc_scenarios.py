@@ -39,77 +39,13 @@ error when GPS returns; ``sigma_at_return_m``: the localizer's σ then;
 ``recovery_band_s``: the same with the bound ``max(1 m, 95th percentile of the
 seed's no-dropout error)``), ``update_ms_median`` (the iSAM2 update, the figure
 ``localization_scan_ms`` of ``encomp bench`` measures on synthetic factors),
-``localize_keyframe_ms_median`` (the whole ``_localize`` on keyframe cycles: ICP +
+``localize_keyframe_ms_median`` (the whole ``PoseTracker.update`` on keyframe cycles: ICP +
 update), ``n_scan_factors``, ``n_resets``. ICP accuracy (:func:`icp_errors`): the
 accepted factors of the no-dropout run against the true relative poses (body frame
 of the older keyframe): RMS, median and 95th percentile of ``|error|`` in x, y
 (m) and yaw (deg), and the translation scale ``Σ dx_icp / Σ dx_true − 1``.
 
-Measured in session 6 on main 0428848 (``encomp loc-eval --seeds 10 --scenarios WORLD
---variants scan --no-gps --no-plaza --json``, one process per world, ``OMP_NUM_THREADS=1``,
-under load; seeds 0–9, median [max]; 230 m drive, 233 scan factors per run)::
-
-                                   urban               forest              mixed
-    online ATE, m                  0.416 [0.594]       0.461 [0.618]       0.440 [0.698]
-    navigation pose ATE, m         0.383               0.443               0.423
-    dropout peak, m                0.67 [1.11]         0.95 [1.42]         0.96 [1.40]
-    error at 60 s, m               0.49                0.54                0.74
-    recovery (1 m), s              0 [0]               0 [0.1]             0 [0]
-    nav-pose yaw error p95, °      0.35                0.92                0.84
-    ICP rms x, cm; yaw, °          2.7; 0.015          1.2; 0.051          1.4; 0.033
-    ICP translation scale          +0.64 %             +0.52 %             +0.45 %
-
-Against session 5 (the same drives; scan factors on yaw only, σ (1, 1, 0.004), point-to-point
-ICP on the points above −0.4 m in the sensor frame): online ATE 0.514 [0.710], 0.583 [0.783],
-0.524 [0.841]; recovery max 10.9, 9.0, 25 s; ICP scale +0.4, −1.6, −7.8 %. What changed:
-
-* the ground is dropped by each 2 m column's lowest return before matching (the fixed cut let
-  hillside ground rings in: −7.8 % on mixed; offline on the mixed seed-0 drive, point-to-point
-  ICP went from 14.7 to 4.4 cm RMS in x and from −7.8 to −0.2 % scale with this alone);
-* generalized ICP (1.1–2.9 cm, 0.02–0.06° per step against 3–6 cm, 0.08–0.13°);
-* the scan factors constrain translation: σ (0.02, 0.02, 0.001). With the old yaw-only sigmas
-  and the new matching (variant ``scan_yaw_only``; seeds 0–5, one process per world, an earlier
-  commit without the calibrated nav odometry, which reaches the localizer only through ICP's
-  initial guess):
-  0.437 / 0.568 / 0.472; with (0.02, 0.02, 0.001) on the same seeds 0.416 / 0.469 / 0.421;
-* the navigation pose dead-reckons the localizer's calibrated odometry (``scan_raw_nav_odom``
-  is the variant without it).
-
-With perfect relative motion (the true relative poses fed as scan factors at σ 1 mm, an
-experiment outside this module) the online ATE on mixed seeds 0 / 1 is 0.49 / 0.31 m: the
-rest is GPS noise (σ 2 m at 1 Hz) and the start prior (0.5 m, 0.1 rad), so the seeds above
-0.5 m are near what these sensors allow without loop closures.
-
-Measured in session 5 (``encomp loc-eval --seeds 10 --scenarios all --no-gps --no-plaza``;
-seeds 0–9, median [max]; 230 m drive, 233 scan factors per run, no smoother restart)::
-
-                                   urban               forest              mixed
-    scan: online ATE, m            0.514 [0.710]       0.583 [0.783]       0.524 [0.841]
-    scan: dropout peak, m          1.30 [2.49]         1.59 [2.57]         1.12 [1.95]
-    scan: error at 60 s, m         0.56 [1.22]         0.85 [1.13]         0.67 [1.41]
-    scan: recovery (1 m), s        0 [10.9]            0 [9.0]             0 [25]
-    GPS+odom: online ATE, m        0.722 [0.821]       0.696 [0.924]       0.632 [0.963]
-    GPS+odom: recovery (1 m), s    10 [44]             8 [31]              10 [26]
-    Bayesian bound GPS+odom, m     0.717               0.720               0.717
-    ICP rms x / y, cm              5.5 / 2.2           3.4 / 2.7           14.8 / 7.2
-    ICP yaw rms (median|p95), °    0.126 (0.035|0.22)  0.079 (0.049|0.17)  0.111 (0.046|0.25)
-    ICP translation scale          +0.4 %              −1.6 %              −7.8 %
-
-("scan": the Navigator's defaults; "GPS+odom": the same with ``scan_match_period_s = 0``;
-the bound: ``ate_online_predicted_m`` of ``odom_gps_sim_noise``.) The ATE target 0.5 m
-is not met on this route; scan matching is what takes the estimate below the GPS +
-odometry bound. Opt-in scan-factor sigmas (``--variants``), online ATE median [max]
-against the default (1, 1, 0.004) = 0.514 / 0.583 / 0.524:
-
-* (0.05, 0.05, 0.001): urban 0.554 [1.080] (recovery max 50 s); with Huber
-  (``scan_tight_huber``) urban 0.532 [0.913], forest 0.653 [0.840], mixed 1.34 [1.45]
-  (seeds 0–3 only; the default 0.52 on the same seeds);
-* (0.06, 0.025, 0.0025), the RMS ICP error on urban: urban 0.527 [0.924]; with Huber
-  (``scan_meas_huber``) urban 0.499 [0.742], forest 0.582 [0.731], mixed 1.11 [1.15]
-  (seeds 0–3).
-
-Tight translation sigmas broke mixed, where ICP translation read 7.8 % short: the cause was
-the ground rings (see session 6 above).
+The measured figures, with their commands and commits, are in ``docs/results/``.
 """
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Perception against the simulator's ground truth (top layer; issue 3 figures).
+"""Perception against the simulator's ground truth (evaluation layer).
 
 Drives a LiDAR along the scenario's reference route (``covert_route``, else the
 straight start→goal line), fuses the scans into a world map covering the
@@ -16,7 +16,7 @@ scenario and compares with :class:`encomp.sim.World`'s truth:
   and the ground under canopies count as open), as a share of the observed
   open cells.
 
-Added in session 2 (the figures above are unchanged, these are reported beside them):
+Reported beside them:
 
 * ``cover_iou_core`` / ``false_cover_rate_core``: the same with the *partial*
   cells left out (cells whose true footprint fraction is above 0 but below the
@@ -43,7 +43,7 @@ Added in session 2 (the figures above are unchanged, these are reported beside t
   solid footprint but labelled traversable; ``trav_blocked_free_under_canopy``
   counts the falsely blocked cells under a tree canopy.
 
-Added in session 3 (beside the figures above, which are unchanged):
+And:
 
 * ``height_median_abs_err_top_marked_m``: the height error over the observed cells
   that perception itself marks as having a seen top (``top_unseen`` layer 0: the
