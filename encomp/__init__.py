@@ -14,7 +14,7 @@ layers above it.
 """
 from __future__ import annotations
 
-from encomp.errors import ConfigError, EncompError, GridError, InputError, ScenarioError
+from encomp.errors import ConfigError, EncompError, GoalError, GridError, InputError, ScenarioError
 from encomp.geometry import Pose2, Trajectory
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
@@ -23,7 +23,7 @@ __version__ = "0.1.0"
 
 __all__ = [
     "__version__", "GridSpec", "MultiMap", "Pose2", "Trajectory",
-    "EncompError", "ConfigError", "InputError", "GridError", "ScenarioError",
+    "EncompError", "ConfigError", "InputError", "GridError", "GoalError", "ScenarioError",
     "plan", "Navigator",
 ]
 

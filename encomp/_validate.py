@@ -1,10 +1,13 @@
-"""Small validation helpers shared by the config dataclasses (core layer)."""
+"""Small validation helpers shared by the config dataclasses and the public entry
+points (core layer)."""
 from __future__ import annotations
 
 import math
 from typing import Any
 
-from encomp.errors import ConfigError
+import numpy as np
+
+from encomp.errors import ConfigError, InputError
 
 
 def finite(owner: str, name: str, value: Any) -> float:
@@ -57,3 +60,36 @@ def check_fields(obj: Any, **rules: Any) -> None:
             fn(owner, name, value, *args)
         else:
             rule(owner, name, value)
+
+
+def describe(value: Any, limit: int = 80) -> str:
+    """A short ``repr`` of ``value`` for an error message (arrays by shape and dtype)."""
+    if isinstance(value, np.ndarray) and value.size > 8:
+        return f"array of shape {value.shape} and dtype {value.dtype}"
+    r = repr(value)
+    return r if len(r) <= limit else r[:limit - 3] + "..."
+
+
+def as_float_array(name: str, value: Any) -> np.ndarray:
+    """``np.asarray(value, dtype=float64)``; a value numpy cannot read as numbers (a string,
+    a ragged list, an object) is an :class:`~encomp.errors.InputError` naming ``name``."""
+    try:
+        return np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be numeric, got {describe(value)}") from None
+
+
+def finite_scalar(name: str, value: Any, *, lo: float = -math.inf, hi: float = math.inf) -> float:
+    """``value`` as a finite float in ``[lo, hi]``, else an :class:`~encomp.errors.InputError`
+    naming ``name`` and the value (a bool, an array or a string is not a number)."""
+    try:
+        if isinstance(value, (bool, np.bool_, str, bytes)) or np.ndim(value) != 0:
+            raise TypeError
+        v = float(value)
+    except (TypeError, ValueError):
+        raise InputError(f"{name} must be a number, got {describe(value)}") from None
+    if not (math.isfinite(v) and lo <= v <= hi):
+        rng = ("" if (lo, hi) == (-math.inf, math.inf) else f" >= {lo:g}" if hi == math.inf
+               else f" <= {hi:g}" if lo == -math.inf else f" in [{lo:g}, {hi:g}]")
+        raise InputError(f"{name} must be a finite number{rng}, got {describe(value)}")
+    return v

@@ -6,7 +6,7 @@ working. Messages name the argument (or file and field) and the bad value.
 """
 from __future__ import annotations
 
-__all__ = ["EncompError", "ConfigError", "InputError", "GridError", "ScenarioError"]
+__all__ = ["EncompError", "ConfigError", "InputError", "GridError", "GoalError", "ScenarioError"]
 
 
 class EncompError(Exception):
@@ -23,6 +23,12 @@ class InputError(EncompError, ValueError):
 
 class GridError(InputError):
     """A grid spec is invalid, or layers / points do not match a grid."""
+
+
+class GoalError(InputError):
+    """A goal is out of reach of the map: farther from the robot than the configured
+    maximum distance, or outside the map the caller passed; the message names
+    ``goal_xy``, its value and the limit."""
 
 
 class ScenarioError(EncompError, ValueError):

@@ -17,11 +17,13 @@ from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
 from encomp._memo import LastResults
 from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, assess
 from encomp.control import SafetySupervisor, SupervisorConfig, obstacle_density, obstacle_points, threat_level
-from encomp.errors import ConfigError, InputError
+from encomp.errors import ConfigError, GoalError, InputError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
+from encomp.perception.cloud import as_cloud_array
+from encomp.perception.fusion import MAX_WINDOW_CELLS
 
 __all__ = ["PlanConfig", "Plan", "plan", "GatedCritic", "default_critic", "threat_layers", "with_predicted_unknown", "with_geofence", "control_inputs", "supervised_command", "planner_config_for",
            "with_cover_attraction"]
@@ -37,7 +39,13 @@ class PlanConfig:
             ``critic_tolerance`` (see :class:`GatedCritic`; falls back to φ-cost order,
             with a message, when no critic can be loaded).
         map_size_m, map_resolution_m: the map built from a point cloud (centred between
-            the robot and the goal; None = sized to hold both).
+            the robot and the goal; None = sized to hold both: the start–goal distance
+            + 24 m, at least 100 m). The window holds at most
+            :data:`~encomp.perception.fusion.MAX_WINDOW_CELLS` cells per side.
+        max_goal_distance_m: with a point cloud, a goal farther than this from the pose
+            (m) is a :class:`~encomp.errors.GoalError` before any work: the map window is
+            sized from that distance. A ground LiDAR sees ~100 m, so a goal much farther
+            is out of reach of one decision; raise it for bigger given clouds.
         threat_prior_sigma_m: position uncertainty of threats given as positions.
     """
 
@@ -46,6 +54,7 @@ class PlanConfig:
     critic_tolerance: float = 0.1
     map_size_m: float | None = None
     map_resolution_m: float = 0.5
+    max_goal_distance_m: float = 500.0
     threat_prior_sigma_m: float = 1.5
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     # a cost field for the planner (rho_reading="field"), and vantage points that gather a
@@ -60,7 +69,7 @@ class PlanConfig:
     cover_weight: float = 0.1
 
     def __post_init__(self) -> None:
-        V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive,
+        V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive, max_goal_distance_m=V.positive,
                        unknown_phi=(V.in_range, 0.0, 1.0), cover_weight=(V.in_range, 0.0, 1.0))
         if self.map_size_m is not None:
             V.positive("PlanConfig", "map_size_m", self.map_size_m)
@@ -335,6 +344,55 @@ def _belief_from(belief, threats, grid: GridSpec, cfg: PlanConfig) -> np.ndarray
     return p
 
 
+def _xy(value) -> str:
+    a = np.asarray(value, dtype=np.float64).ravel()
+    return f"({a[0]:.6g}, {a[1]:.6g})"
+
+
+def _window_size(cfg: PlanConfig, goal_xy, d_goal: float) -> float:
+    """The edge of the map window ``plan`` builds from a cloud, m; GoalError / ConfigError
+    when the goal is too far or the window would have too many cells."""
+    if d_goal > cfg.max_goal_distance_m:
+        raise GoalError(f"goal_xy={_xy(goal_xy)} is {d_goal:.6g} m from the pose, beyond "
+                        f"PlanConfig.max_goal_distance_m={cfg.max_goal_distance_m:g} m (the map window is sized from it)")
+    size = cfg.map_size_m or max(100.0, d_goal + 24.0)
+    cells = size / cfg.map_resolution_m
+    if cells < 0.5:
+        raise ConfigError(f"PlanConfig.map_size_m={cfg.map_size_m!r} is smaller than one cell of "
+                          f"map_resolution_m={cfg.map_resolution_m!r} m")
+    if cells > MAX_WINDOW_CELLS:
+        if cfg.map_size_m is None and d_goal + 24.0 > 100.0:
+            raise GoalError(f"goal_xy={_xy(goal_xy)} is {d_goal:.6g} m from the pose: the map window holding both "
+                            f"({size:.6g} m at PlanConfig.map_resolution_m={cfg.map_resolution_m!r}) would be "
+                            f"{cells:.4g} cells per side, more than {MAX_WINDOW_CELLS}")
+        raise ConfigError(f"PlanConfig.map_size_m={cfg.map_size_m!r} (window {size:.6g} m) at "
+                          f"map_resolution_m={cfg.map_resolution_m!r} would be {cells:.4g} cells per side, "
+                          f"more than {MAX_WINDOW_CELLS}")
+    return size
+
+
+def _check_cloud(cloud) -> None:
+    a = as_cloud_array(cloud, "cloud")
+    if len(a) == 0:
+        raise InputError("cloud is empty: no point to build the maps from")
+    if not np.isfinite(a).all(axis=1).any():
+        raise InputError(f"cloud has no finite point ({len(a)} rows, all with NaN or inf)")
+
+
+def _check_call_inputs(threats, planner, ranker, current_command) -> None:
+    scalar = isinstance(threats, (str, bytes)) or not hasattr(threats, "__iter__") or (
+        isinstance(threats, np.ndarray) and threats.ndim == 0)
+    if threats is not None and scalar:
+        raise InputError(f"threats must be a sequence of (x, y) or KnownThreat, got {V.describe(threats)}")
+    if planner is not None and not isinstance(planner, str) and not callable(getattr(planner, "plan", None)):
+        raise InputError(f"planner must be a registry name or a planner instance (with .plan), got {V.describe(planner)}")
+    if ranker is not None and not callable(getattr(ranker, "rank", None)):
+        raise InputError(f"ranker must have a .rank method (planners.registry.Ranker), got {V.describe(ranker)}")
+    u = V.as_float_array("current_command", current_command).ravel()
+    if u.shape != (2,) or not np.all(np.isfinite(u)):
+        raise InputError(f"current_command must be a finite (v_mps, omega_radps), got {V.describe(current_command)}")
+
+
 def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.ndarray | None = None,
          belief=None, threats=None, config: PlanConfig | None = None, planner=None, ranker=None,
          trajectory_xy=None, current_command=(0.0, 0.0), time_budget_s: float | None = None) -> Plan:
@@ -359,6 +417,17 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
     Returns:
         a :class:`Plan`; conditions the loop must survive come back as ``status``.
 
+    Raises:
+        GoalError: with ``cloud``, ``goal_xy`` farther than ``config.max_goal_distance_m``
+            from ``pose`` (or a window to hold both over ``MAX_WINDOW_CELLS`` per side);
+            with ``maps``, ``goal_xy`` outside the maps' grid. Before any work.
+        ConfigError: a bad ``config``, or ``map_size_m``/``map_resolution_m`` giving a window
+            over ``MAX_WINDOW_CELLS`` cells per side.
+        InputError: a malformed ``pose``, ``goal_xy``, ``cloud`` (wrong shape, empty, no
+            finite point, none inside the window), ``maps``, ``belief``/``threats``,
+            ``planner``, ``ranker``, ``current_command``, ``trajectory_xy`` or ``time_budget_s``;
+            the message names the argument.
+
     Example::
 
         >>> import numpy as np, encomp
@@ -380,22 +449,34 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
             pose = Pose2.from_array(pose)
         except (TypeError, ValueError):
             raise InputError(f"pose must be a Pose2 or (x, y[, yaw]), got {pose!r}") from None
-    goal = np.asarray(goal_xy, dtype=np.float64).ravel()
+    goal = V.as_float_array("goal_xy", goal_xy).ravel()
     if goal.shape != (2,) or not np.all(np.isfinite(goal)):
         raise InputError(f"goal_xy must be a finite (x, y), got {goal_xy!r}")
+    _check_call_inputs(threats, planner, ranker, current_command)
+    d_goal = float(np.hypot(*(goal - pose.xy)))
+    if maps is None:
+        if cloud is None:
+            raise InputError("give maps or cloud (a world-frame point cloud)")
+        size = _window_size(cfg, goal_xy, d_goal)
+        _check_cloud(cloud)
+    elif not isinstance(maps, MultiMap):
+        raise InputError(f"maps must be a MultiMap, got {type(maps).__name__}")
+    elif not maps.grid.contains(goal):
+        g = maps.grid
+        raise GoalError(f"goal_xy={_xy(goal_xy)} is outside the map: x [{g.x_min_m}, {g.x_max_m}), "
+                        f"y [{g.y_min_m}, {g.y_max_m}) m")
     timings: dict[str, float] = {}
     msg = []
     t0 = time.perf_counter()
     if maps is None:
-        if cloud is None:
-            raise InputError("give maps or cloud (a world-frame point cloud)")
-        size = cfg.map_size_m or max(100.0, float(np.hypot(*(goal - pose.xy))) + 24.0)
         fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=size, center_xy_m=tuple(0.5 * (pose.xy + goal)))
         fused.update(cloud, pose)
         maps = fused.to_multimap(tuple(goal))
+        if not np.isfinite(maps["height"]).any():
+            g = maps.grid
+            raise InputError(f"cloud: no point lies in the map window x [{g.x_min_m}, {g.x_max_m}), "
+                             f"y [{g.y_min_m}, {g.y_max_m}) m around pose and goal_xy")
         timings["perception_ms"] = (time.perf_counter() - t0) * 1e3
-    elif not isinstance(maps, MultiMap):
-        raise InputError(f"maps must be a MultiMap, got {type(maps).__name__}")
     elif "goal_dist" not in maps:
         from encomp.perception import goal_layers
 

@@ -85,10 +85,10 @@ def test_plan_api_statuses(urban):
     assert p.ok and p.status in ("ok", "ok_snapped") and len(p.candidates) >= 1
     assert p.command[0] >= 0 and p.v_max_mps <= 2.0 and 0 <= p.threat_level <= 1
     assert p.phi.shape == p.maps.grid.shape and "atave_ms" in p.timings_ms
-    # a goal far outside the map: a typed status, not an exception
-    far = encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=(5000.0, 5000.0), threats=threats,
-                      config=encomp.pipeline.PlanConfig(planner="shortest"))
-    assert not far.ok and far.status == "goal_outside_map" and far.command == (0.0, 0.0)
+    # a goal outside the given maps: a typed error naming goal_xy, before any work
+    with pytest.raises(encomp.GoalError, match=r"goal_xy=\(5000, 5000\) is outside the map"):
+        encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=(5000.0, 5000.0), threats=threats,
+                    config=encomp.pipeline.PlanConfig(planner="shortest"))
     with pytest.raises(InputError, match="goal_xy"):
         encomp.plan(maps=p.maps, pose=sim.pose, goal_xy=(np.nan, 1.0), threats=threats)
     with pytest.raises(InputError, match="belief"):

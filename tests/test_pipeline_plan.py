@@ -67,9 +67,6 @@ def test_warm_planner_instance_and_other_planners():
 
 def test_statuses_not_exceptions():
     m = _maps()
-    p = encomp.plan(m, encomp.Pose2(2.0, 10.0), (50.0, 10.0), config=CFG)
-    assert p.status == "goal_outside_map" and not p.ok
-    assert p.command == (0.0, 0.0) and p.path_m.shape == (0, 2)
     p = encomp.plan(m, encomp.Pose2(2.0, 10.0), (38.0, 10.0), config=CFG, time_budget_s=0.0)
     assert p.status == "no_candidates_in_budget"
     p = encomp.plan(m, encomp.Pose2(2.0, 10.0), (16.0, 10.0), config=CFG)  # goal inside the wall
@@ -176,3 +173,67 @@ def test_geofence_blocks_cells_outside_the_mission_area_only():
     for bad in ((0.0, 0.0, 3.0), (0.0, 0.0, -1.0, 3.0), (0.0, np.nan, 3.0, 3.0)):
         with pytest.raises(InputError, match="bounds_m"):
             with_geofence(m, bad)
+
+
+# ------------------------------------------------------------------ goals out of reach
+def _cloud():
+    from encomp.perception.synthetic import lattice_box, lattice_ground
+
+    return np.concatenate([lattice_ground(-10, 10, -10, 10, 0.25), lattice_box(2, 3, 2, 3, 0, 1, 0.1)])
+
+
+def _no_perception(monkeypatch):
+    import encomp.pipeline as mod
+
+    def fail(*a, **k):
+        raise AssertionError("perception started before the input was checked")
+
+    monkeypatch.setattr(mod, "FusedMap", fail)
+
+
+def test_goal_beyond_max_distance_is_goal_error_naming_goal_xy_before_any_work(monkeypatch):
+    _no_perception(monkeypatch)
+    with pytest.raises(encomp.GoalError, match=r"goal_xy.*1e\+09.*max_goal_distance_m=500"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0, 0.0), goal_xy=(1e9, 0.0), threats=[(5.0, 5.0)], config=CFG)
+    assert issubclass(encomp.GoalError, InputError) and issubclass(encomp.GoalError, ValueError)
+
+
+def test_max_goal_distance_is_a_config_field(monkeypatch):
+    _no_perception(monkeypatch)
+    cfg = PlanConfig(use_critic=False, max_goal_distance_m=50.0)
+    with pytest.raises(encomp.GoalError, match=r"goal_xy=\(60, 0\) is 60 m .*max_goal_distance_m=50 m"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0), goal_xy=(60.0, 0.0), threats=[(5.0, 5.0)], config=cfg)
+    with pytest.raises(ConfigError, match="max_goal_distance_m"):
+        PlanConfig(max_goal_distance_m=float("nan"))
+
+
+def test_map_window_too_many_cells_is_typed_error_before_any_work(monkeypatch):
+    _no_perception(monkeypatch)
+    with pytest.raises(ConfigError, match=r"map_resolution_m=0\.0001.*cells"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0), goal_xy=(5.0, 0.0), threats=[(5.0, 5.0)],
+                    config=PlanConfig(use_critic=False, map_resolution_m=1e-4))
+    with pytest.raises(ConfigError, match=r"map_size_m=100000000\.0 .*cells per side"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0), goal_xy=(5.0, 0.0), threats=[(5.0, 5.0)],
+                    config=PlanConfig(use_critic=False, map_size_m=1e8))
+
+
+def test_goal_outside_given_maps_is_goal_error_naming_the_map_extent():
+    with pytest.raises(encomp.GoalError, match=r"goal_xy=\(50, 10\) is outside the map: x \[0\.0, 40\.0\)"):
+        encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (50.0, 10.0), config=CFG)
+
+
+def test_cloud_garbage_is_typed_error_naming_cloud(monkeypatch):
+    _no_perception(monkeypatch)
+    for bad in ("abc", np.zeros((10, 2)), np.full((0, 3), 1.0), np.full((10, 3), np.nan)):
+        with pytest.raises(InputError, match="cloud"):
+            encomp.plan(cloud=bad, pose=(0.0, 0.0), goal_xy=(5.0, 0.0), threats=[(5.0, 5.0)], config=CFG)
+
+
+def test_threats_planner_and_command_of_the_wrong_kind_are_typed_errors():
+    with pytest.raises(InputError, match="threats"):
+        encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), threats=5, config=CFG)
+    with pytest.raises(InputError, match="planner"):
+        encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), planner=5, config=CFG)
+    for bad in ("x", (np.nan, 0.0), (1.0,)):
+        with pytest.raises(InputError, match="current_command"):
+            encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), current_command=bad, config=CFG)

@@ -6,7 +6,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encomp.errors import InputError
+from encomp._validate import as_float_array, finite_scalar
+from encomp.errors import GridError, InputError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
@@ -14,7 +15,11 @@ from encomp.perception.config import PerceptionConfig
 from encomp.perception.layers import CellStats, build_layers
 from encomp.perception.pipeline import ScanResult, process_scan, scan_stats
 
-__all__ = ["FusedMap", "crop_layer", "robot_crop", "critic_stack", "CRITIC_LAYERS"]
+__all__ = ["FusedMap", "crop_layer", "robot_crop", "critic_stack", "CRITIC_LAYERS", "MAX_WINDOW_CELLS"]
+
+#: Most cells per side of a :class:`FusedMap` window (4096² cells hold about 2 GB of cell
+#: statistics): a bound against sizes that cannot be allocated, not a recommendation.
+MAX_WINDOW_CELLS = 4096
 
 #: Default critic channels (the paper's ``s = [C, T, H, M_g, ...]`` perception part).
 CRITIC_LAYERS = ("cover", "height", "traversable", "goal_dist", "goal_angle")
@@ -31,7 +36,8 @@ class FusedMap:
 
     Args:
         size_m: window edge, m.
-        resolution_m: cell size, m.
+        resolution_m: cell size, m; ``size_m / resolution_m`` is at most
+            :data:`MAX_WINDOW_CELLS`.
         config: perception settings.
         recenter_m: distance from the centre that triggers a shift (default size/4).
         center_xy_m: initial window centre, m.
@@ -45,16 +51,25 @@ class FusedMap:
                  config: PerceptionConfig = PerceptionConfig(), recenter_m: float | None = None,
                  center_xy_m=(0.0, 0.0), ground_prior: bool = True) -> None:
         for name, v in (("size_m", size_m), ("resolution_m", resolution_m)):
-            if not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
+            if isinstance(v, bool) or not (isinstance(v, (int, float)) and math.isfinite(v) and v > 0):
                 raise InputError(f"{name} must be a positive finite number, got {v!r}")
+        if not isinstance(config, PerceptionConfig):
+            raise InputError(f"config must be a PerceptionConfig, got {type(config).__name__}")
+        c = as_float_array("center_xy_m", center_xy_m).ravel()
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise InputError(f"center_xy_m must be two finite numbers (m), got {center_xy_m!r}")
         self.config = config
         self.resolution_m = float(resolution_m)
-        self.n = int(round(size_m / resolution_m))
+        cells = size_m / resolution_m
+        if cells > MAX_WINDOW_CELLS:
+            raise InputError(f"size_m={size_m!r} at resolution_m={resolution_m!r} is {cells:.4g} cells per side, "
+                             f"more than MAX_WINDOW_CELLS={MAX_WINDOW_CELLS}")
+        self.n = int(round(cells))
         if self.n < 1:
             raise InputError(f"size_m={size_m!r} is smaller than one cell of {resolution_m!r} m")
         self.recenter_m = float(size_m) / 4 if recenter_m is None else float(recenter_m)
         self.ground_prior = bool(ground_prior)
-        self.stats = CellStats.empty(self._grid_at(center_xy_m))
+        self.stats = CellStats.empty(self._grid_at((float(c[0]), float(c[1]))))
         self.n_scans = 0
 
     @property
@@ -65,9 +80,13 @@ class FusedMap:
         d = self.resolution_m
         half = 0.5 * self.n * d
         # Snap the origin to whole cells so shifted windows stay aligned.
-        x0 = math.floor((center_xy_m[0] - half) / d + 0.5) * d
-        y0 = math.floor((center_xy_m[1] - half) / d + 0.5) * d
-        return GridSpec(x0, y0, d, (self.n, self.n))
+        try:
+            x0 = math.floor((center_xy_m[0] - half) / d + 0.5) * d
+            y0 = math.floor((center_xy_m[1] - half) / d + 0.5) * d
+            return GridSpec(x0, y0, d, (self.n, self.n))
+        except (OverflowError, GridError):  # |x| near the float range: no cell of d m there
+            raise InputError(f"window centre ({center_xy_m[0]:.6g}, {center_xy_m[1]:.6g}) m (center_xy_m or the "
+                             f"pose) is too far from the origin to place {d} m cells") from None
 
     def _recenter(self, xy) -> None:
         g = self.grid
@@ -142,7 +161,7 @@ class FusedMap:
             if n.sum() > 0:
                 z = float(self.stats.g_sum[i0:i1, j0:j1].sum() / n.sum())
         if z is None:
-            a = np.asarray(scan, dtype=np.float64)
+            a = as_float_array("scan", scan)
             if a.ndim != 2 or a.shape[1] != 3 or len(a) == 0:
                 return None
             near = (np.abs(a[:, 0] - x) <= 3.0) & (np.abs(a[:, 1] - y) <= 3.0) & np.isfinite(a[:, 2])
@@ -164,10 +183,17 @@ def crop_layer(layer: np.ndarray, grid: GridSpec, pose: Pose2, shape: tuple[int,
     ``x_u = (u − (H−1)/2)·δ`` forward and ``y_v = (v − (W−1)/2)·δ`` left; its value
     is the world cell under ``pose ⊕ (x_u, y_v)`` (nearest cell), ``fill`` off the map.
     """
-    H, W = int(shape[0]), int(shape[1])
-    if H < 1 or W < 1:
-        raise InputError(f"shape must be two positive ints, got {shape!r}")
-    d = grid.resolution_m if resolution_m is None else float(resolution_m)
+    try:
+        H, W = (int(v) for v in shape)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"shape must be two positive ints (H, W), got {shape!r}") from None
+    if not (1 <= H <= MAX_WINDOW_CELLS and 1 <= W <= MAX_WINDOW_CELLS):
+        raise InputError(f"shape must be two ints in [1, MAX_WINDOW_CELLS={MAX_WINDOW_CELLS}], got {shape!r}")
+    if not isinstance(pose, Pose2):
+        raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")
+    d = grid.resolution_m if resolution_m is None else finite_scalar("resolution_m", resolution_m)
+    if not d > 0:
+        raise InputError(f"resolution_m must be a positive finite number, got {resolution_m!r}")
     xu = (np.arange(H) - 0.5 * (H - 1)) * d
     yv = (np.arange(W) - 0.5 * (W - 1)) * d
     XU, YV = np.meshgrid(xu, yv, indexing="ij")
@@ -186,10 +212,25 @@ def crop_layer(layer: np.ndarray, grid: GridSpec, pose: Pose2, shape: tuple[int,
 
 def robot_crop(mm: MultiMap, pose: Pose2, shape: tuple[int, int] = (64, 64),
                resolution_m: float | None = None, names=None) -> MultiMap:
-    """Robot-centric crops of ``mm``'s layers as a MultiMap on a ``robot``-frame grid."""
+    """Robot-centric crops of ``mm``'s layers as a MultiMap on a ``robot``-frame grid.
+
+    Raises:
+        InputError: a layer of ``names`` that ``mm`` lacks, a ``shape`` that is not two ints in
+            ``[1, MAX_WINDOW_CELLS]``, a ``resolution_m`` that is not positive and finite.
+    """
+    if not isinstance(mm, MultiMap):
+        raise InputError(f"mm must be a MultiMap, got {type(mm).__name__}")
     names = list(mm.layers) if names is None else list(names)
-    d = mm.grid.resolution_m if resolution_m is None else float(resolution_m)
-    H, W = shape
+    missing = [n for n in names if n not in mm]
+    if missing:
+        raise InputError(f"names: the map has no layer(s) {missing} (has: {sorted(mm.layers)})")
+    d = mm.grid.resolution_m if resolution_m is None else finite_scalar("resolution_m", resolution_m)
+    if not d > 0:
+        raise InputError(f"resolution_m must be a positive finite number, got {resolution_m!r}")
+    try:
+        H, W = (int(v) for v in shape)
+    except (TypeError, ValueError, OverflowError):
+        raise InputError(f"shape must be two positive ints (H, W), got {shape!r}") from None
     g = GridSpec(-0.5 * H * d, -0.5 * W * d, d, (H, W), frame_id="robot")
     return MultiMap(g, {n: crop_layer(mm[n], mm.grid, pose, shape, d) for n in names})
 
@@ -203,6 +244,7 @@ def critic_stack(mm: MultiMap, pose: Pose2, names=CRITIC_LAYERS, shape: tuple[in
     ``nan_value``; with ``with_known`` one last channel is 1 where the first
     layer was observed and 0 where it was NaN, so the fill is never silent.
     Height is made relative to the ground under the robot when known.
+    Raises the errors of :func:`robot_crop`.
     """
     crops = robot_crop(mm, pose, shape, resolution_m, names)
     chans = []
