@@ -56,7 +56,11 @@ class Pose2:
 
     @classmethod
     def from_array(cls, a) -> "Pose2":
-        a = np.asarray(a, dtype=np.float64).ravel()
+        """``(x, y[, yaw])`` (m, m, rad) as a pose; anything else is an :class:`InputError`."""
+        try:
+            a = np.asarray(a, dtype=np.float64).ravel()
+        except (TypeError, ValueError):
+            raise InputError(f"pose array must be numeric (x, y[, yaw]), got {type(a).__name__}") from None
         if a.shape not in ((2,), (3,)):
             raise InputError(f"pose array must have 2 or 3 entries (x, y[, yaw]), got shape {a.shape}")
         return cls(a[0], a[1], a[2] if len(a) == 3 else 0.0)

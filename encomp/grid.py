@@ -28,10 +28,29 @@ import numpy as np
 
 from encomp.errors import GridError
 
-__all__ = ["GridSpec", "SNAP_CELLS"]
+__all__ = ["GridSpec", "SNAP_CELLS", "RESOLUTION_RANGE_M", "MAX_CELLS"]
 
 #: Tolerance (in cells) used to snap coordinates onto cell boundaries.
 SNAP_CELLS = 1e-9
+
+#: Range of ``GridSpec.resolution_m``, m: finer or coarser cells map no robot's world, and
+#: quantities derived from them (cell areas, radii in cells) overflow.
+RESOLUTION_RANGE_M = (1e-6, 1e6)
+
+#: Most cells of one grid (8192²; a float64 layer of it is 512 MiB): every layer is
+#: allocated at the grid's shape, so a bigger grid is an error, not an allocation.
+MAX_CELLS = 8192 * 8192
+
+
+def _number(name: str, v, positive: bool = False) -> float:
+    """``v`` as a finite float (> 0 with ``positive``), else a :class:`GridError` naming ``name``."""
+    try:
+        f = float(v) if not isinstance(v, (bool, str, bytes)) and np.ndim(v) == 0 else math.nan
+    except (TypeError, ValueError):
+        f = math.nan
+    if not math.isfinite(f) or (positive and f <= 0):
+        raise GridError(f"{name} must be a {'positive ' if positive else ''}finite number, got {v!r}")
+    return f
 
 
 @dataclass(frozen=True)
@@ -40,8 +59,9 @@ class GridSpec:
 
     Attributes:
         x_min_m, y_min_m: world coordinates of the lower-left corner of cell (0, 0), m.
-        resolution_m: cell edge length δ, m (> 0).
-        shape: ``(nx, ny)``: number of cells along x (axis 0) and y (axis 1).
+        resolution_m: cell edge length δ, m, in :data:`RESOLUTION_RANGE_M`.
+        shape: ``(nx, ny)``: number of cells along x (axis 0) and y (axis 1), at most
+            :data:`MAX_CELLS` in all.
         frame_id: name of the frame the grid lives in (``"world"`` or ``"robot"``).
     """
 
@@ -61,6 +81,9 @@ class GridSpec:
             object.__setattr__(self, name, float(v))
         if self.resolution_m <= 0:
             raise GridError(f"GridSpec.resolution_m must be > 0, got {self.resolution_m!r}")
+        lo, hi = RESOLUTION_RANGE_M
+        if not lo <= self.resolution_m <= hi:
+            raise GridError(f"GridSpec.resolution_m must be in [{lo:g}, {hi:g}] m, got {self.resolution_m!r}")
         shape = self.shape
         if (
             not isinstance(shape, (tuple, list))
@@ -69,6 +92,8 @@ class GridSpec:
         ):
             raise GridError(f"GridSpec.shape must be two positive ints (nx, ny), got {shape!r}")
         object.__setattr__(self, "shape", (int(shape[0]), int(shape[1])))
+        if self.shape[0] * self.shape[1] > MAX_CELLS:
+            raise GridError(f"GridSpec.shape {self.shape} has more than MAX_CELLS={MAX_CELLS} cells")
         if not isinstance(self.frame_id, str) or not self.frame_id:
             raise GridError(f"GridSpec.frame_id must be a non-empty string, got {self.frame_id!r}")
 
@@ -84,6 +109,8 @@ class GridSpec:
         frame_id: str = "world",
     ) -> "GridSpec":
         """Smallest grid with origin ``(x_min_m, y_min_m)`` that covers the bounds."""
+        for name, v in (("x_min_m", x_min_m), ("y_min_m", y_min_m), ("x_max_m", x_max_m), ("y_max_m", y_max_m)):
+            _number(name, v)
         if not (x_max_m > x_min_m and y_max_m > y_min_m):
             raise GridError(
                 f"bounds must satisfy x_max > x_min and y_max > y_min, got "
@@ -91,15 +118,37 @@ class GridSpec:
             )
         if not resolution_m > 0:
             raise GridError(f"resolution_m must be > 0, got {resolution_m!r}")
-        nx = int(math.ceil((x_max_m - x_min_m) / resolution_m - SNAP_CELLS))
-        ny = int(math.ceil((y_max_m - y_min_m) / resolution_m - SNAP_CELLS))
+        fx = (x_max_m - x_min_m) / resolution_m - SNAP_CELLS
+        fy = (y_max_m - y_min_m) / resolution_m - SNAP_CELLS
+        if not (math.isfinite(fx) and math.isfinite(fy)):
+            raise GridError(f"bounds ({x_min_m}, {y_min_m}, {x_max_m}, {y_max_m}) at resolution_m={resolution_m!r} "
+                            "give an infinite number of cells")
+        nx = int(math.ceil(fx))
+        ny = int(math.ceil(fy))
         return cls(x_min_m, y_min_m, resolution_m, (max(nx, 1), max(ny, 1)), frame_id)
 
     @classmethod
     def centered(cls, center_xy_m: tuple[float, float], size_m: float, resolution_m: float,
                  frame_id: str = "world") -> "GridSpec":
-        """Square grid of ``size_m`` edge centred on ``center_xy_m``."""
-        n = int(round(size_m / resolution_m))
+        """Square grid of ``size_m`` edge centred on ``center_xy_m`` (``size_m / resolution_m``
+        rounded to whole cells).
+
+        Raises:
+            GridError: a size or resolution that is not a positive finite number, a
+                centre that is not two finite numbers, or a size under half a cell.
+        """
+        _number("size_m", size_m, positive=True)
+        _number("resolution_m", resolution_m, positive=True)
+        try:
+            c = np.asarray(center_xy_m, dtype=np.float64).ravel()
+        except (TypeError, ValueError):
+            c = np.zeros(0)
+        if c.shape != (2,) or not np.all(np.isfinite(c)):
+            raise GridError(f"center_xy_m must be two finite numbers, got {center_xy_m!r}")
+        f = size_m / resolution_m
+        if not math.isfinite(f):
+            raise GridError(f"size_m={size_m!r} at resolution_m={resolution_m!r} gives an infinite number of cells")
+        n = int(round(f))
         half = 0.5 * n * resolution_m
         return cls(center_xy_m[0] - half, center_xy_m[1] - half, resolution_m, (n, n), frame_id)
 
@@ -139,7 +188,10 @@ class GridSpec:
             ``(..., 2)`` int64 ``(i, j)``; points outside the grid get indices
             outside ``[0, nx) × [0, ny)`` (use :meth:`contains` or :meth:`in_bounds`).
         """
-        xy = np.asarray(xy_m, dtype=np.float64)
+        try:
+            xy = np.asarray(xy_m, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise GridError(f"xy_m must be numeric with shape (..., 2), got {type(xy_m).__name__}") from None
         if xy.ndim == 0 or xy.shape[-1] < 2:
             raise GridError(f"xy_m must have shape (..., 2), got {xy.shape}")
         q = np.empty(xy.shape[:-1] + (2,), dtype=np.float64)
@@ -177,7 +229,11 @@ class GridSpec:
 
     def check_layer(self, name: str, array: np.ndarray) -> np.ndarray:
         """Raise :class:`GridError` unless ``array`` has this grid's shape."""
-        a = np.asarray(array)
+        try:
+            a = np.asarray(array)
+        except ValueError:  # a ragged nested list
+            raise GridError(f"layer '{name}' must be an array of shape {self.shape}, got a ragged "
+                            f"{type(array).__name__}") from None
         if a.shape[:2] != self.shape:
             raise GridError(f"layer '{name}' has shape {a.shape}, grid {self.frame_id} needs {self.shape}")
         return a

@@ -54,7 +54,11 @@ class MultiMap:
         for name, arr in dict(self.layers).items():
             if not isinstance(name, str) or not name:
                 raise GridError(f"MultiMap layer names must be non-empty strings, got {name!r}")
-            a = np.asarray(arr)
+            try:
+                a = np.asarray(arr)
+            except ValueError:  # a ragged nested list
+                raise GridError(f"MultiMap layer '{name}' must be an array of shape {self.grid.shape}, "
+                                f"got a ragged {type(arr).__name__}") from None
             if a.shape != self.grid.shape:
                 raise GridError(f"MultiMap layer '{name}' has shape {a.shape}, grid needs {self.grid.shape}")
             if not np.issubdtype(a.dtype, np.number) and a.dtype != bool:

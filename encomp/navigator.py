@@ -29,7 +29,7 @@ from encomp.atave import AtaveConfig, KnownThreat, ThreatBelief, ThreatBeliefCon
 from encomp.control import SafetySupervisor, SupervisorConfig
 from encomp.control.mpc import MpcConfig
 from encomp.control.path import ReferencePath
-from encomp.errors import ConfigError, InputError
+from encomp.errors import ConfigError, GoalError, InputError
 from encomp.evaluation.runner import Action, MissionContext, Observation, PlanSnapshot
 from encomp.geometry import Pose2, wrap_angle
 from encomp.localization import Localizer, LocalizerConfig
@@ -67,6 +67,9 @@ class NavigatorConfig:
     perceive_every: int = 2
     map_size_m: float | None = None
     map_resolution_m: float = 0.5
+    #: a mission whose goal lies farther than this from the start (m) is a GoalError at
+    #: ``reset``: the fused window is sized from that distance (:func:`mission_fused_map`)
+    max_goal_distance_m: float = 500.0
     threat_prior_sigma_m: float = 1.5
     #: stop within this distance of the goal, by the estimate: well inside the mission's
     #: tolerance (1.5 m in the scenarios), since the estimate itself is off by ~0.5–1 m
@@ -155,6 +158,7 @@ class NavigatorConfig:
 
     def __post_init__(self) -> None:
         V.check_fields(self, replan_period_s=V.positive, perceive_every=V.positive_int, map_resolution_m=V.positive,
+                       max_goal_distance_m=V.positive,
                        threat_prior_sigma_m=V.positive, goal_tolerance_m=V.positive, cruise_speed_mps=V.positive,
                        seen_range_m=V.positive, unknown_phi=(V.in_range, 0.0, 1.0),
                        unknown_phi_floor=(V.in_range, 0.0, 1.0),
@@ -189,6 +193,38 @@ def mission_fused_map(config: NavigatorConfig, start_xy, goal_xy) -> FusedMap:
                     center_xy_m=tuple(0.5 * (start + goal)))
 
 
+def _check_context(ctx, cfg: NavigatorConfig) -> None:
+    """Raise InputError / GoalError on a MissionContext the Navigator cannot start from."""
+    if not isinstance(ctx, MissionContext):
+        raise InputError(f"context must be a MissionContext, got {type(ctx).__name__}")
+    if not isinstance(ctx.start, Pose2):
+        raise InputError(f"context.start must be a Pose2, got {V.describe(ctx.start)}")
+    goal = V.as_float_array("context.goal_xy", ctx.goal_xy).ravel()
+    if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+        raise InputError(f"context.goal_xy must be a finite (x, y), m, got {V.describe(ctx.goal_xy)}")
+    d = float(np.hypot(*(goal - ctx.start.xy)))
+    if d > cfg.max_goal_distance_m:
+        raise GoalError(f"context.goal_xy=({goal[0]:.6g}, {goal[1]:.6g}) is {d:.6g} m from the start, beyond "
+                        f"NavigatorConfig.max_goal_distance_m={cfg.max_goal_distance_m:g} m (the map window is sized from it)")
+    xy = V.as_float_array("context.known_threats_xy", ctx.known_threats_xy)
+    xy = xy.reshape(0, 2) if xy.size == 0 else xy
+    if xy.ndim != 2 or xy.shape[1] != 2 or not np.all(np.isfinite(xy)):
+        raise InputError(f"context.known_threats_xy must be a finite (M, 2) array, m, got shape {xy.shape}")
+    for name, lo in (("known_threats_range_m", "> 0"), ("known_threats_eye_m", ">= 0")):
+        a = V.as_float_array(f"context.{name}", getattr(ctx, name))
+        bad = a.ndim > 1 or (np.any(a <= 0) if lo == "> 0" else np.any(a < 0))
+        a = a.ravel()
+        if bad or (len(a) and (len(a) != len(xy) or not np.all(np.isfinite(a)))):
+            raise InputError(f"context.{name} must be {len(xy)} finite values {lo}, got {V.describe(getattr(ctx, name))}")
+    if not V.finite_scalar("context.dt_s", ctx.dt_s) > 0:
+        raise InputError(f"context.dt_s must be a time step > 0, s, got {ctx.dt_s!r}")
+    if ctx.bounds_m is not None:
+        b = V.as_float_array("context.bounds_m", ctx.bounds_m).ravel()
+        if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= b[0] or b[3] <= b[1]:
+            raise InputError(f"context.bounds_m must be finite (x_min, y_min, x_max, y_max) with x_min < x_max "
+                             f"and y_min < y_max, got {V.describe(ctx.bounds_m)}")
+
+
 class Navigator:
     """Closed-loop covert navigation; implements the evaluation harness's policy protocol.
 
@@ -203,8 +239,13 @@ class Navigator:
 
     def __init__(self, config: NavigatorConfig | None = None, planner: str | None = None, critic=None, **overrides):
         cfg = config or NavigatorConfig()
+        if not isinstance(cfg, NavigatorConfig):
+            raise ConfigError(f"config must be a NavigatorConfig, got {type(cfg).__name__}")
         if planner is not None:
             overrides["planner"] = planner
+        unknown = sorted(set(overrides) - set(NavigatorConfig.__dataclass_fields__))
+        if unknown:
+            raise ConfigError(f"Navigator got unknown NavigatorConfig field(s) {unknown}")
         self.config = replace(cfg, **overrides) if overrides else cfg
         from planners.registry import get as get_planner
 
@@ -229,7 +270,18 @@ class Navigator:
         return self._critic
 
     def reset(self, context: MissionContext) -> None:
+        """Start a mission: an empty fused map sized for ``context`` (see :func:`mission_fused_map`),
+        the localizer at ``context.start``, the threat prior from the known threats.
+
+        Raises:
+            GoalError: ``context.goal_xy`` farther than ``max_goal_distance_m`` from the start.
+            InputError: a malformed ``context`` (not a MissionContext, a goal or start that is
+                not finite, threats not ``(M, 2)`` finite with ``(M,)`` positive ranges and
+                non-negative eye heights, ``dt_s`` not a positive time, malformed ``bounds_m``);
+                nothing is reset.
+        """
         cfg = self.config
+        _check_context(context, cfg)
         self.ctx = context
         self.goal = np.asarray(context.goal_xy, dtype=np.float64)
         start = context.start
@@ -490,6 +542,8 @@ class Navigator:
 
     # ------------------------------------------------------------------ the cycle
     def act(self, obs: Observation) -> Action:
+        if not isinstance(obs, Observation):
+            raise InputError(f"obs must be an Observation, got {type(obs).__name__}")
         timings: dict[str, float] = {}
         mode = "track"
         plan_snap = None

@@ -24,6 +24,7 @@ import math
 import numba as nb
 import numpy as np
 
+from encomp._validate import as_float_array
 from encomp.errors import GridError, InputError
 from encomp.grid import GridSpec
 
@@ -207,7 +208,7 @@ def nearest_free_cell(free: np.ndarray, cell: np.ndarray, max_dist_cells: float 
 
 
 def _as_cell(name: str, value, grid: GridSpec | None, shape: tuple[int, int]) -> tuple[np.ndarray, bool]:
-    a = np.asarray(value, dtype=np.float64).ravel()
+    a = as_float_array(name, value).ravel()
     if a.shape[0] < 2 or not np.all(np.isfinite(a[:2])):
         raise InputError(f"{name} must be a finite (x, y) point or (i, j) cell, got {value!r}")
     if grid is not None:
@@ -321,7 +322,7 @@ def _grid_optimal_steps(cost, start, goal, *, grid=None, free_mask=None, shape=N
             raise InputError("grid_optimal: give cost, or shape/grid/free_mask when cost is None")
         c = np.zeros(tuple(int(s) for s in shape), dtype=np.float64)
     else:
-        c = np.asarray(cost, dtype=np.float64)
+        c = as_float_array("cost", cost)
         if c.ndim != 2:
             raise InputError(f"grid_optimal: cost must be a 2-D (nx, ny) array, got shape {c.shape}")
     shape = c.shape

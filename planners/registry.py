@@ -183,10 +183,8 @@ def _as_pose(start) -> Pose2:
         return start
     try:
         return Pose2.from_array(start)
-    except InputError:
-        raise
-    except Exception:
-        raise InputError(f"start must be a Pose2 or (x, y[, yaw]), got {start!r}") from None
+    except InputError as exc:
+        raise InputError(f"start must be a Pose2 or (x, y[, yaw]), got {start!r}: {exc}") from None
 
 
 def _goal(goal_xy) -> np.ndarray:
@@ -247,7 +245,10 @@ def _fail(name: str, status: PlanStatus, p: _Prepared | None, start, goal, t0: f
 def _check_budget(time_budget_s) -> float | None:
     if time_budget_s is None:
         return None
-    b = float(time_budget_s)
+    try:
+        b = float(time_budget_s) if np.ndim(time_budget_s) == 0 and not isinstance(time_budget_s, str) else math.nan
+    except (TypeError, ValueError):
+        b = math.nan
     if not (math.isfinite(b) and b >= 0):
         raise InputError(f"time_budget_s must be finite and >= 0, got {time_budget_s!r}")
     return b

@@ -50,7 +50,7 @@ import numpy as np
 
 from encomp._fastnp import nanmedian
 from encomp._memo import LastResults
-from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
+from encomp._validate import as_float_array, check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
@@ -158,7 +158,7 @@ class AtaveResult:
 
 # ----------------------------------------------------------------------------- helpers
 def _check_prob_layer(name: str, a, grid: GridSpec, allow_nan: bool = False) -> np.ndarray:
-    x = np.asarray(a, dtype=np.float64)
+    x = as_float_array(name, a)
     if x.shape != grid.shape:
         raise GridError(f"{name} has shape {x.shape}, grid needs {grid.shape}")
     ok = (x >= 0.0) & (x <= 1.0)
@@ -370,14 +370,14 @@ def rho(tau, grid: GridSpec, trajectory_xy=None, config: AtaveConfig = AtaveConf
         trajectory_xy: ``(K, 2)`` predicted robot positions ``r_k``, m, one per step; None: ρ = τ.
         tau_index: ``(K,)`` ints: which τ slice applies at step k (default: 0 for all).
     """
-    t = np.asarray(tau, dtype=np.float64)
+    t = as_float_array("tau", tau)
     if t.ndim == 2:
         t = t[None]
     if t.ndim != 3 or t.shape[1:] != grid.shape:
         raise GridError(f"tau has shape {np.shape(tau)}, grid needs {grid.shape} or (S, *{grid.shape})")
     if trajectory_xy is None:
         return t[0].copy()
-    xy = np.asarray(trajectory_xy, dtype=np.float64)
+    xy = as_float_array("trajectory_xy", trajectory_xy)
     if xy.ndim != 2 or xy.shape[1] < 2 or len(xy) == 0 or not np.all(np.isfinite(xy[:, :2])):
         raise InputError(f"trajectory_xy must be finite (K, 2) with K >= 1, got shape {xy.shape}")
     kidx = np.zeros(len(xy), dtype=np.int64) if tau_index is None else np.asarray(tau_index, dtype=np.int64)
@@ -474,7 +474,7 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
         if not belief_p.grid.same_as(grid):
             raise GridError(f"belief grid {belief_p.grid} does not match maps grid {grid}")
         belief_p = belief_p.p
-    p = np.asarray(belief_p, dtype=np.float64)  # threat_tau checks it (named "p")
+    p = as_float_array("belief_p", belief_p)  # threat_tau checks it (named "p")
     ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"), underside_m=maps.get("underside"))
     taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)
     r = rho(taus, grid, trajectory_xy, config, tau_index)
@@ -513,8 +513,8 @@ def assess_moving(maps: MultiMap, belief, trajectory_xy, times_s, config: AtaveC
 
     if not isinstance(belief, ThreatBelief):
         raise InputError(f"belief must be a ThreatBelief, got {type(belief).__name__}")
-    t = np.asarray(times_s, dtype=np.float64)
-    xy = np.asarray(trajectory_xy, dtype=np.float64)
+    t = as_float_array("times_s", times_s)
+    xy = as_float_array("trajectory_xy", trajectory_xy)
     if t.ndim != 1 or len(t) != len(xy) or not np.all(np.isfinite(t)) or np.any(np.diff(t) < 0):
         raise InputError(f"times_s must be finite, non-decreasing, one per trajectory point ({len(xy)}), got shape {t.shape}")
     if not prediction_step_s > 0:

@@ -53,7 +53,7 @@ import numpy as np
 from scipy.ndimage import gaussian_filter
 from scipy.special import ndtr
 
-from encomp._validate import check_fields, in_range, non_negative, positive
+from encomp._validate import as_float_array, check_fields, in_range, non_negative, positive
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
@@ -103,7 +103,7 @@ class KnownThreat:
     probability: float = 1.0
 
     def __post_init__(self) -> None:
-        xy = np.asarray(self.xy_m, dtype=np.float64)
+        xy = as_float_array("KnownThreat.xy_m", self.xy_m)
         if xy.shape != (2,) or not np.all(np.isfinite(xy)):
             raise InputError(f"KnownThreat.xy_m must be two finite numbers, got {self.xy_m!r}")
         object.__setattr__(self, "xy_m", (float(xy[0]), float(xy[1])))
@@ -128,14 +128,14 @@ class ThreatObservation:
     detections_xy: np.ndarray = field(default_factory=lambda: np.zeros((0, 2)))
 
     def __post_init__(self) -> None:
-        s = np.asarray(self.seen, dtype=np.float64)
+        s = as_float_array("ThreatObservation.seen", self.seen)
         if s.ndim != 2:
             raise InputError(f"ThreatObservation.seen must be 2-D (nx, ny), got shape {s.shape}")
         bad = ~((s >= 0.0) & (s <= 1.0))
         if bad.any():
             i, j = np.argwhere(bad)[0]
             raise InputError(f"ThreatObservation.seen must be in [0, 1], got {s[i, j]} at cell ({i}, {j})")
-        d = np.asarray(self.detections_xy, dtype=np.float64)
+        d = as_float_array("ThreatObservation.detections_xy", self.detections_xy)
         if d.size == 0:
             d = np.zeros((0, 2))
         if d.ndim != 2 or d.shape[1] != 2 or not np.all(np.isfinite(d)):
@@ -180,7 +180,7 @@ class ThreatBelief:
     def __post_init__(self) -> None:
         if not isinstance(self.grid, GridSpec):
             raise GridError(f"ThreatBelief.grid must be a GridSpec, got {type(self.grid).__name__}")
-        d = np.asarray(self.intensity, dtype=np.float64)
+        d = as_float_array("ThreatBelief.intensity", self.intensity)
         if d.shape != self.grid.shape:
             raise GridError(f"ThreatBelief.intensity has shape {d.shape}, grid needs {self.grid.shape}")
         bad = ~(d >= 0.0) | ~np.isfinite(d)
@@ -208,7 +208,7 @@ class ThreatBelief:
     def from_probabilities(cls, grid: GridSpec, p: np.ndarray,
                            config: ThreatBeliefConfig = ThreatBeliefConfig()) -> "ThreatBelief":
         """A belief from per-cell probabilities ``(nx, ny)`` in [0, 1] (InputError outside)."""
-        a = np.asarray(p, dtype=np.float64)
+        a = as_float_array("p", p)
         if a.shape != grid.shape:
             raise GridError(f"p has shape {a.shape}, grid needs {grid.shape}")
         bad = ~((a >= 0.0) & (a <= 1.0))

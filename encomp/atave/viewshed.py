@@ -60,6 +60,7 @@ import math
 import numba as nb
 import numpy as np
 
+from encomp._validate import as_float_array
 from encomp.errors import GridError, InputError
 from encomp.grid import GridSpec
 
@@ -416,7 +417,7 @@ def _los_pairs(h, a, b, za, zb):
 def _check_height(height_m, grid: GridSpec, name: str = "height_m") -> np.ndarray:
     if not isinstance(grid, GridSpec):
         raise GridError(f"grid must be a GridSpec, got {type(grid).__name__}")
-    h = np.asarray(height_m, dtype=np.float64)
+    h = as_float_array(name, height_m)
     if h.shape != grid.shape:
         raise GridError(f"{name} has shape {h.shape}, grid needs {grid.shape}")
     h = np.ascontiguousarray(h)
@@ -459,9 +460,10 @@ def _check_scalar(name: str, value, *, positive: bool = False, non_negative: boo
 
 
 def _per_observer(name: str, value, m: int, **kw) -> np.ndarray:
-    if np.ndim(value) == 0:
+    a = as_float_array(name, value)
+    if a.ndim == 0:
         return np.full(m, _check_scalar(name, value, **kw))
-    a = np.asarray(value, dtype=np.float64).ravel()
+    a = a.ravel()
     if a.shape != (m,):
         raise InputError(f"{name} must be a scalar or have shape ({m},), got shape {np.shape(value)}")
     for k, v in enumerate(a):
@@ -471,7 +473,7 @@ def _per_observer(name: str, value, m: int, **kw) -> np.ndarray:
 
 def observer_cells(grid: GridSpec, observers_xy) -> np.ndarray:
     """``(M, 2)`` int64 cells of world points ``(M, 2)``; InputError if any is off the grid."""
-    xy = np.asarray(observers_xy, dtype=np.float64)
+    xy = as_float_array("observer_xy", observers_xy)
     if xy.ndim == 1:
         xy = xy[None, :]
     if xy.ndim != 2 or xy.shape[1] != 2:
@@ -494,7 +496,7 @@ def _check_underside(underside_m, ground_m, grid: GridSpec) -> np.ndarray | None
         return None
     if ground_m is None:
         raise InputError("underside_m needs ground_m (the free gap under an overhang reaches down to the ground)")
-    u = np.asarray(underside_m, dtype=np.float64)
+    u = as_float_array("underside_m", underside_m)
     if u.shape != grid.shape:
         raise GridError(f"underside_m has shape {u.shape}, grid needs {grid.shape}")
     if _inf_nan_scan(np.ascontiguousarray(u).reshape(-1))[0]:
@@ -609,7 +611,7 @@ def viewshed(
     See :func:`viewshed_many` for the arguments and the module doc for the
     geometry and the unknown-cell (NaN) rule.
     """
-    xy = np.asarray(observer_xy, dtype=np.float64)
+    xy = as_float_array("observer_xy", observer_xy)
     if xy.shape != (2,):
         raise InputError(f"observer_xy must have shape (2,), got {xy.shape}")
     return viewshed_many(height_m, grid, xy[None], eye_height_m, target_height_m, max_range_m, method,
@@ -621,15 +623,19 @@ def line_of_sight(height_m, grid: GridSpec, a_xyz, b_xyz) -> np.ndarray:
     """Pairwise sight lines between 3-D points over the height map.
 
     Args:
-        a_xyz, b_xyz: ``(P, 3)`` world points (z absolute, m); both ends must be on the grid.
+        a_xyz, b_xyz: ``(P, 3)`` (or ``(3,)``) world points (z absolute, m); both ends must be on the grid.
     Returns:
         ``(P,)`` bool, True when no known cell strictly between the two end cells
         rises above the segment (sampled like the viewshed; symmetric in a and b
         up to the sampling of the major axis).
     """
     h = _check_height(height_m, grid)
-    a = np.asarray(a_xyz, dtype=np.float64).reshape(-1, 3)
-    b = np.asarray(b_xyz, dtype=np.float64).reshape(-1, 3)
+    a = as_float_array("a_xyz", a_xyz)
+    b = as_float_array("b_xyz", b_xyz)
+    for name, v in (("a_xyz", a), ("b_xyz", b)):
+        if v.ndim not in (1, 2) or v.shape[-1] != 3:
+            raise InputError(f"{name} must have shape (3,) or (P, 3), got {v.shape}")
+    a, b = a.reshape(-1, 3), b.reshape(-1, 3)
     if a.shape != b.shape:
         raise InputError(f"a_xyz and b_xyz must have the same shape, got {a.shape} and {b.shape}")
     ia = observer_cells(grid, a[:, :2])

@@ -104,22 +104,21 @@ def dwa_command(pose, current_command, goal_xy_m, obstacles_xy_m, *, v_max_mps: 
         v_max_mps, omega_max_radps: the cycle's limits.
     """
     c = config
-    x0 = np.asarray(pose.as_array() if hasattr(pose, "as_array") else pose, dtype=np.float64).ravel()
+    x0 = V.as_float_array("pose", pose.as_array() if hasattr(pose, "as_array") else pose).ravel()
     if x0.shape != (3,) or not np.all(np.isfinite(x0)):
         raise InputError(f"pose must be 3 finite numbers (x, y, yaw), got {pose!r}")
-    u0 = np.asarray(current_command, dtype=np.float64).ravel()
+    u0 = V.as_float_array("current_command", current_command).ravel()
     if u0.shape != (2,) or not np.all(np.isfinite(u0)):
         raise InputError(f"current_command must be 2 finite numbers, got {current_command!r}")
-    g = np.asarray(goal_xy_m, dtype=np.float64).ravel()
+    g = V.as_float_array("goal_xy_m", goal_xy_m).ravel()
     if g.shape != (2,) or not np.all(np.isfinite(g)):
         raise InputError(f"goal_xy_m must be 2 finite numbers, got {goal_xy_m!r}")
-    obs = np.asarray(obstacles_xy_m if obstacles_xy_m is not None else np.zeros((0, 2)), dtype=np.float64)
+    obs = V.as_float_array("obstacles_xy_m", obstacles_xy_m if obstacles_xy_m is not None else np.zeros((0, 2)))
     if obs.ndim != 2 or obs.shape[1] != 2:
         raise InputError(f"obstacles_xy_m must have shape (K, 2), got {obs.shape}")
     obs = obs[np.all(np.isfinite(obs), axis=1)]
     for name, val in (("v_max_mps", v_max_mps), ("omega_max_radps", omega_max_radps)):
-        if not (math.isfinite(float(val)) and float(val) >= 0):
-            raise InputError(f"{name} must be a finite number >= 0, got {val!r}")
+        V.finite_scalar(name, val, lo=0.0)
     v_lo = max(0.0, u0[0] - c.accel_max_mps2 * c.control_dt_s)
     v_hi = min(float(v_max_mps), u0[0] + c.accel_max_mps2 * c.control_dt_s)
     if v_hi < v_lo:  # limit dropped below the current speed: the limit wins

@@ -88,7 +88,7 @@ class VelocityLimits:
 
 
 def _unit(name: str, value) -> np.ndarray:
-    a = np.asarray(value, dtype=np.float64)
+    a = V.as_float_array(name, value)
     if not np.all(np.isfinite(a)):
         raise InputError(f"{name} must be finite, got {value!r}")
     if np.any(a < 0.0) or np.any(a > 1.0):
@@ -133,13 +133,15 @@ def f_omega(threat: float | np.ndarray, density: float | np.ndarray,
 
 def velocity_limits(threat: float, density: float,
                     config: VelocityLimitConfig = VelocityLimitConfig()) -> VelocityLimits:
-    """Both limits for one cycle as a typed record."""
+    """Both limits for one cycle as a typed record (``threat``, ``density``: scalars in [0, 1])."""
+    threat = V.finite_scalar("threat", threat, lo=0.0, hi=1.0)
+    density = V.finite_scalar("density", density, lo=0.0, hi=1.0)
     return VelocityLimits(float(f_v(threat, density, config)), float(f_omega(threat, density, config)),
                           float(threat), float(density))
 
 
 def _pose_xy_yaw(pose) -> tuple[float, float, float]:
-    a = np.asarray(pose.as_array() if hasattr(pose, "as_array") else pose, dtype=np.float64).ravel()
+    a = V.as_float_array("pose", pose.as_array() if hasattr(pose, "as_array") else pose).ravel()
     if a.shape != (3,) or not np.all(np.isfinite(a)):
         raise InputError(f"pose must be a Pose2 or 3 finite numbers (x, y, yaw), got {pose!r}")
     return float(a[0]), float(a[1]), float(a[2])
@@ -166,7 +168,7 @@ def threat_level(layer: np.ndarray, grid: GridSpec, pose, *, path_xy_m: np.ndarr
     V.positive("threat_level", "normalizer", normalizer)
     step = grid.resolution_m * 0.5 if step_m is None else V.positive("threat_level", "step_m", step_m)
     if path_xy_m is not None:
-        p = np.asarray(path_xy_m, dtype=np.float64)
+        p = V.as_float_array("path_xy_m", path_xy_m)
         if p.ndim != 2 or p.shape[1] != 2 or len(p) < 1 or not np.all(np.isfinite(p)):
             raise InputError(f"path_xy_m must be a finite (N, 2) array, got shape {p.shape}")
         k = int(np.argmin(np.hypot(p[:, 0] - x, p[:, 1] - y)))
@@ -214,7 +216,7 @@ def obstacle_density(height: np.ndarray, grid: GridSpec, pose, *, radius_m: floa
     Args:
         height: ``grid.shape`` max-z layer, m, NaN unobserved.
     """
-    h = np.asarray(grid.check_layer("height", height), dtype=np.float64)
+    h = V.as_float_array("height", grid.check_layer("height", height))
     x, y, _ = _pose_xy_yaw(pose)
     V.positive("obstacle_density", "radius_m", radius_m)
     V.non_negative("obstacle_density", "obstacle_height_m", obstacle_height_m)
@@ -235,8 +237,12 @@ def obstacle_points(height: np.ndarray, grid: GridSpec, pose, *, radius_m: float
     Same obstacle test as :func:`obstacle_density`; feeds the MPC clearance
     parameters and the DWA.
     """
-    h = np.asarray(grid.check_layer("height", height), dtype=np.float64)
+    h = V.as_float_array("height", grid.check_layer("height", height))
     x, y, _ = _pose_xy_yaw(pose)
+    V.positive("obstacle_points", "radius_m", radius_m)
+    V.non_negative("obstacle_points", "obstacle_height_m", obstacle_height_m)
+    if ground_z_m is not None:
+        V.finite("obstacle_points", "ground_z_m", ground_z_m)
     si, sj, mask = _disc(grid, x, y, radius_m)
     win = h[si, sj]
     obs = mask & np.isfinite(win)

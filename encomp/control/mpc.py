@@ -322,7 +322,7 @@ class MpcController:
         """
         cfg = self.config
         N, M = cfg.horizon_steps, cfg.max_obstacles
-        x0 = np.asarray(pose.as_array() if hasattr(pose, "as_array") else pose, dtype=np.float64).ravel()
+        x0 = V.as_float_array("pose", pose.as_array() if hasattr(pose, "as_array") else pose).ravel()
         if x0.shape != (3,) or not np.all(np.isfinite(x0)):
             raise InputError(f"pose must be 3 finite numbers (x, y, yaw), got {pose!r}")
         if not isinstance(path, ReferencePath):
@@ -332,13 +332,13 @@ class MpcController:
                 raise InputError(f"{name} must be a finite number >= 0, got {val!r}")
         vmax = float(min(v_max_mps, cfg.v_robot_max_mps))
         wmax = float(min(omega_max_radps, cfg.omega_robot_max_radps))
-        u_prev = np.asarray(current_command, dtype=np.float64).ravel()
+        u_prev = V.as_float_array("current_command", current_command).ravel()
         if u_prev.shape != (2,) or not np.all(np.isfinite(u_prev)):
             raise InputError(f"current_command must be 2 finite numbers (v, omega), got {current_command!r}")
         u_prev = np.array([np.clip(u_prev[0], 0.0, vmax), np.clip(u_prev[1], -wmax, wmax)])
         obs = np.full((M, 2), _FAR_M)
         if obstacles_xy_m is not None:
-            o = np.asarray(obstacles_xy_m, dtype=np.float64)
+            o = V.as_float_array("obstacles_xy_m", obstacles_xy_m)
             if o.ndim != 2 or o.shape[1] != 2:
                 raise InputError(f"obstacles_xy_m must have shape (K, 2), got {o.shape}")
             o = o[np.all(np.isfinite(o), axis=1)]

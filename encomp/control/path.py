@@ -3,6 +3,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from encomp._validate import as_float_array
 from encomp.errors import InputError
 from encomp.geometry import wrap_angle
 
@@ -21,7 +22,7 @@ class ReferencePath:
     """
 
     def __init__(self, waypoints_xy_m, dedupe_tol_m: float = 1e-6):
-        p = np.asarray(waypoints_xy_m, dtype=np.float64)
+        p = as_float_array("waypoints_xy_m", waypoints_xy_m)
         if p.ndim != 2 or p.shape[1] != 2:
             raise InputError(f"waypoints_xy_m must have shape (N, 2), got {p.shape}")
         if not np.all(np.isfinite(p)):

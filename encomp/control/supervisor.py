@@ -89,6 +89,17 @@ def prediction_collides(predicted: np.ndarray, obstacles_xy_m: np.ndarray | None
     return bool(np.nanmin(d) < radius_m)
 
 
+def _unit_or_worst(value) -> float:
+    """``value`` as a float in [0, 1]; anything else (NaN, out of range, not a number) is 1.0."""
+    try:
+        if isinstance(value, (str, bytes)) or np.ndim(value) != 0:
+            return 1.0
+        v = float(value)
+    except (TypeError, ValueError):
+        return 1.0
+    return v if 0.0 <= v <= 1.0 else 1.0
+
+
 class SafetySupervisor:
     """MPC + DWA with threat-dependent limits; see the module docstring."""
 
@@ -117,14 +128,13 @@ class SafetySupervisor:
             pose: ``Pose2`` or ``(x, y, yaw)`` world frame.
             path: a :class:`ReferencePath` or ``(N, 2)`` waypoints.
             threat, density: in [0, 1] (see :func:`~encomp.control.limits.threat_level`,
-                :func:`~encomp.control.limits.obstacle_density`); NaN or out-of-range
-                values are treated as the worst case (1.0).
+                :func:`~encomp.control.limits.obstacle_density`); NaN, out-of-range or
+                non-scalar values are treated as the worst case (1.0).
             current_command: the (v, ω) being applied.
             obstacles_xy_m: ``(K, 2)`` obstacle points, world frame.
         """
         cfg = self.config
-        t = float(threat) if np.isfinite(threat) and 0.0 <= threat <= 1.0 else 1.0
-        d = float(density) if np.isfinite(density) and 0.0 <= density <= 1.0 else 1.0
+        t, d = _unit_or_worst(threat), _unit_or_worst(density)
         vmax, wmax = float(f_v(t, d, cfg.limits)), float(f_omega(t, d, cfg.limits))
         try:
             ref = path if isinstance(path, ReferencePath) else ReferencePath(path)

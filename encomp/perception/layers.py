@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from functools import lru_cache
 
+from encomp._validate import as_float_array
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
@@ -168,7 +169,7 @@ def shelter(grid: GridSpec, cover: np.ndarray, observed: np.ndarray, radius_m: f
 def goal_layers(grid: GridSpec, goal_xy_m) -> dict[str, np.ndarray]:
     """Paper's goal map: ``goal_dist`` = distance / max distance over the map (in
     [0, 1]) and ``goal_angle = atan2(y_j − y_g, x_i − x_g)`` (rad, the paper's sign)."""
-    g = np.asarray(goal_xy_m, dtype=np.float64).ravel()
+    g = as_float_array("goal_xy_m", goal_xy_m).ravel()
     if g.shape != (2,) or not np.all(np.isfinite(g)):
         raise InputError(f"goal_xy_m must be two finite numbers, got {goal_xy_m!r}")
     dist, ang = _goal_cached(grid, float(g[0]), float(g[1]))

@@ -7,6 +7,7 @@ from functools import lru_cache
 
 import numpy as np
 
+from encomp._validate import as_float_array
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
@@ -128,7 +129,11 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     p = as_cloud_array(points, "points")
     # non-finite rows dropped, then the crop (as clean_points and the xy and |z| crop), and the bounds: one pass
     crop = bounds_xy_m is not None
-    x0, y0, x1, y1 = (float(b) for b in bounds_xy_m) if crop else (0.0, 0.0, 0.0, 0.0)
+    if crop:
+        b = as_float_array("bounds_xy_m", bounds_xy_m).ravel()
+        if b.shape != (4,) or np.isnan(b).any():
+            raise InputError(f"bounds_xy_m must be (x_min, y_min, x_max, y_max), m, got {bounds_xy_m!r}")
+    x0, y0, x1, y1 = (float(v) for v in b) if crop else (0.0, 0.0, 0.0, 0.0)
     keep, n_dropped, n_cropped, lo, hi = finite_crop_bbox(p, crop, x0, y0, x1, y1,
                                                           float(config.ground.max_extent_m))
     if n_dropped or n_cropped:
@@ -331,6 +336,8 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
 def maps_from_points(points, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
                      goal_xy_m=None) -> MultiMap:
     """One cloud to a :class:`MultiMap` on ``grid`` (see :func:`build_layers` for the layers)."""
+    if not isinstance(grid, GridSpec):
+        raise InputError(f"grid must be a GridSpec, got {type(grid).__name__}")
     m = config.ground.margin_m
     res = process_scan(points, config, (grid.x_min_m - m, grid.y_min_m - m, grid.x_max_m + m, grid.y_max_m + m))
     return build_layers(scan_stats(res, grid, config), config, goal_xy_m)
