@@ -68,6 +68,7 @@ from encomp.errors import InputError
 from encomp.geometry import Pose2
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig, process_scan
+from encomp.perception.config import config_with  # re-exported: the CLI and harness parse --set with it
 
 __all__ = ["PerceptionScore", "route_poses", "route_scans", "evaluate_perception", "config_with", "trav_truth_masks", "trav_scores",
            "main"]
@@ -257,29 +258,6 @@ def trav_scores(trav: np.ndarray, free_truth: np.ndarray, solid_truth: np.ndarra
 
 def _trav_figures(world, grid, trav: np.ndarray, canopy: np.ndarray, config: PerceptionConfig) -> dict:
     return trav_scores(trav, *trav_truth_masks(world, grid, config), canopy)
-
-
-def config_with(cfg: PerceptionConfig, sets) -> PerceptionConfig:
-    """``cfg`` with ``SUB.FIELD=VALUE`` overrides (VALUE parsed as JSON, else a string)."""
-    from dataclasses import replace
-
-    for item in sets:
-        key, _, val = item.partition("=")
-        sub, _, fld = key.partition(".")
-        try:
-            v = json.loads(val)
-        except json.JSONDecodeError:
-            v = val
-        if v == "inf":
-            v = float("inf")
-        try:
-            if fld:
-                cfg = replace(cfg, **{sub: replace(getattr(cfg, sub), **{fld: v})})
-            else:
-                cfg = replace(cfg, **{sub: v})
-        except (AttributeError, TypeError) as exc:  # no such section or field
-            raise InputError(f"--set {item!r}: not a PerceptionConfig field ({exc})") from None
-    return cfg
 
 
 def _relabel(code):

@@ -13,7 +13,7 @@ Typical use::
 from encomp.perception.cloud import CleanCloud, clean_points, read_point_cloud
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import (ClusterConfig, CoverConfig, GroundConfig, PerceptionConfig,
-                                      TraversabilityConfig)
+                                      TraversabilityConfig, config_with)
 from encomp.perception.fusion import CRITIC_LAYERS, FusedMap, critic_stack, crop_layer, robot_crop
 from encomp.perception.ground import GroundResult, segment_ground
 from encomp.perception.layers import CellStats, build_layers, goal_layers, shelter, traversability
@@ -22,7 +22,7 @@ from encomp.perception.pipeline import ScanResult, maps_from_points, process_sca
 __all__ = [
     "CleanCloud", "clean_points", "read_point_cloud",
     "ClusterStats", "Clusters", "cluster_points", "cluster_stats", "cover_mask",
-    "ClusterConfig", "CoverConfig", "GroundConfig", "PerceptionConfig", "TraversabilityConfig",
+    "ClusterConfig", "CoverConfig", "GroundConfig", "PerceptionConfig", "TraversabilityConfig", "config_with",
     "CRITIC_LAYERS", "FusedMap", "critic_stack", "crop_layer", "robot_crop",
     "GroundResult", "segment_ground",
     "CellStats", "build_layers", "goal_layers", "shelter", "traversability",

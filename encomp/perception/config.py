@@ -6,12 +6,13 @@ defaults validated on the synthetic and simulated scenes (see
 """
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+import json
+from dataclasses import dataclass, field, fields, is_dataclass, replace
 
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
-from encomp.errors import ConfigError
+from encomp.errors import ConfigError, InputError
 
-__all__ = ["GroundConfig", "ClusterConfig", "CoverConfig", "TraversabilityConfig", "PerceptionConfig"]
+__all__ = ["GroundConfig", "ClusterConfig", "CoverConfig", "TraversabilityConfig", "PerceptionConfig", "config_with"]
 
 
 @dataclass(frozen=True)
@@ -560,3 +561,55 @@ class PerceptionConfig:
             if not isinstance(getattr(self, name), cls):
                 raise ConfigError(f"PerceptionConfig.{name} must be a {cls.__name__}, got {getattr(self, name)!r}")
         check_fields(self, shelter_radius_m=positive, shelter_cover_min=(in_range, 0.0, 1.0))
+
+
+def config_with(cfg: PerceptionConfig, sets) -> PerceptionConfig:
+    """``cfg`` with ``SUB.FIELD=VALUE`` (or top-level ``FIELD=VALUE``) overrides applied in order.
+
+    ``VALUE`` is parsed as JSON (``2.5``, ``true``, ``[3, 5]``; a list becomes a tuple), else
+    taken as a string; ``inf`` is infinity. ``sets`` is an iterable of strings (the CLI's
+    repeatable ``--set``). Each value passes the sub-config's own validation.
+
+    Raises:
+        InputError: an item without ``=``, or a section or field ``PerceptionConfig`` does not
+            have (the message names the item and the known names).
+        ConfigError: a value the field rejects (the message names the item and the field).
+    """
+    if not isinstance(cfg, PerceptionConfig):
+        raise InputError(f"cfg must be a PerceptionConfig, got {type(cfg).__name__}")
+    if isinstance(sets, str):
+        sets = [sets]
+    top = {f.name: f for f in fields(PerceptionConfig)}
+    for item in sets:
+        if not isinstance(item, str) or "=" not in item:
+            raise InputError(f"perception override {item!r}: expected SUB.FIELD=VALUE (e.g. ground.cell_m=2.0)")
+        key, _, val = item.partition("=")
+        sub, _, fld = key.strip().partition(".")
+        try:
+            v = json.loads(val)
+        except json.JSONDecodeError:
+            v = val
+        if v == "inf":
+            v = float("inf")
+        if isinstance(v, list):
+            v = tuple(v)
+        if sub not in top:
+            raise InputError(f"perception override {item!r}: PerceptionConfig has no field {sub!r} "
+                             f"(fields: {sorted(top)})")
+        part = getattr(cfg, sub)
+        if fld:
+            if not is_dataclass(part):
+                raise InputError(f"perception override {item!r}: PerceptionConfig.{sub} has no fields")
+            names = sorted(f.name for f in fields(part))
+            if fld not in names:
+                raise InputError(f"perception override {item!r}: {type(part).__name__} has no field {fld!r} "
+                                 f"(fields: {names})")
+        elif is_dataclass(part):
+            raise InputError(f"perception override {item!r}: give SUB.FIELD for the {sub!r} section")
+        try:
+            cfg = replace(cfg, **{sub: replace(part, **{fld: v})}) if fld else replace(cfg, **{sub: v})
+        except ConfigError as exc:
+            raise ConfigError(f"perception override {item!r}: {exc}") from None
+        except (TypeError, ValueError) as exc:  # a validator comparing a value of the wrong type
+            raise ConfigError(f"perception override {item!r}: bad value for {key.strip()} ({exc})") from None
+    return cfg

@@ -151,6 +151,22 @@ def test_diag_config_overrides():
         config_with(PerceptionConfig(), ["cover.nope=1"])
 
 
+def test_config_with_lives_in_the_perception_config():
+    from encomp.errors import ConfigError, InputError
+    from encomp.evaluation import perception as evaluation_perception
+    from encomp.perception import PerceptionConfig, config_with
+
+    assert evaluation_perception.config_with is config_with  # one parser for eval and maps
+    c = config_with(PerceptionConfig(), ["ground.windows_cells=[3, 5]", "ground.cell_m=2"])
+    assert c.ground.windows_cells == (3, 5) and c.ground.cell_m == 2
+    with pytest.raises(InputError, match=r"'ground\.cell_m'.*SUB\.FIELD=VALUE"):
+        config_with(PerceptionConfig(), ["ground.cell_m"])
+    with pytest.raises(InputError, match=r"'ground=1'.*SUB\.FIELD"):
+        config_with(PerceptionConfig(), ["ground=1"])
+    with pytest.raises(ConfigError, match=r"'ground\.cell_m=abc'.*cell_m"):
+        config_with(PerceptionConfig(), ["ground.cell_m=abc"])
+
+
 def test_iou_breakdown_splits_misses_and_extras():
     from encomp.evaluation.perception_diag import iou_breakdown
     from encomp.maps import MultiMap
