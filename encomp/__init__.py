@@ -15,7 +15,7 @@ lazily so importing the core never imports the layers above it.
 """
 from __future__ import annotations
 
-from encomp.errors import ConfigError, EncompError, GridError, InputError, ScenarioError
+from encomp.errors import ConfigError, EncompError, GoalError, GridError, InputError, ScenarioError
 from encomp.geometry import Pose2, Trajectory
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
@@ -24,7 +24,7 @@ from encomp._version import __version__
 
 __all__ = [
     "__version__", "GridSpec", "MultiMap", "Pose2", "Trajectory",
-    "EncompError", "ConfigError", "InputError", "GridError", "ScenarioError",
+    "EncompError", "ConfigError", "InputError", "GridError", "GoalError", "ScenarioError",
     "plan", "Navigator",
 ]
 

@@ -156,6 +156,8 @@ class Navigator:
         """``overrides``: settings by name (:meth:`NavigatorConfig.with_overrides`); ``critic``:
         a ranker for ``encomp`` (None: the shipped critic when ``use_critic``)."""
         cfg = config or NavigatorConfig()
+        if not isinstance(cfg, NavigatorConfig):
+            raise ConfigError(f"config must be a NavigatorConfig, got {type(cfg).__name__}")
         if planner is not None:
             overrides["planner"] = planner
         self.config = cfg.with_overrides(**overrides) if overrides else cfg
@@ -186,8 +188,11 @@ class Navigator:
         random draw of the episode (the planner's roadmap).
 
         Raises:
-            InputError: a seed that is not an int >= 0.
+            InputError: ``context`` is not a MissionContext.
+            GoalError: the goal is farther than ``maps.max_goal_distance_m`` from the start.
         """
+        if not isinstance(context, MissionContext):
+            raise InputError(f"context must be a MissionContext, got {type(context).__name__}")
         cfg = self.config
         self.ctx = context
         self.goal = np.asarray(context.goal_xy, dtype=np.float64)
@@ -197,11 +202,8 @@ class Navigator:
         self.replan.reset(start.xy)
         self.watchdog.reset(2 * cfg.maps.perceive_every * float(context.dt_s))
         self.supervisor = SafetySupervisor(cfg.supervisor)
-        seed = context.seed
-        if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
-            raise InputError(f"MissionContext.seed must be an int >= 0, got {seed!r}")
         # the episode's seed draws the planner's roadmap: same seed, same run
-        self._planner = self._get_planner(cfg.planner, replace(self._planner_config, seed=int(seed)))
+        self._planner = self._get_planner(cfg.planner, replace(self._planner_config, seed=int(context.seed)))
         self.critic = self._critic_or_none()
         self.path = np.zeros((0, 2))
         self.path_t = -math.inf
@@ -260,7 +262,10 @@ class Navigator:
 
     # ------------------------------------------------------------------ the cycle
     def act(self, obs: Observation) -> Action:
-        """One control cycle: the command for ``obs`` (never raises; see the module docstring)."""
+        """One control cycle: the command for ``obs``. A stage that fails never stops the loop (see
+        the module docstring); only an ``obs`` that is not an Observation raises (InputError)."""
+        if not isinstance(obs, Observation):
+            raise InputError(f"obs must be an Observation, got {type(obs).__name__}")
         timings: dict[str, float] = {}
         mode = "track"
         plan_snap = None

@@ -1,68 +1,33 @@
-"""``encomp.plan()``: one covert-navigation decision from one set of inputs (top layer).
+"""``encomp.plan()``: one covert-navigation decision from one set of inputs (pipeline layer).
 
-The same stage functions drive the closed loop (:class:`encomp.Navigator`), so a
-decision made here equals the one the Navigator makes from the same maps.
+``plan`` is the :class:`~encomp.Navigator`'s decision on one set of inputs: the same
+:class:`~encomp.navigator.NavigatorConfig` with the same defaults, the same
+:class:`~encomp.navigation.MapBuilder` (fusion, geofence, belief, τ/φ, never-observed
+cells priced by ATAVE's prediction, the cover attraction), the same planner (seeded,
+no wall-clock cut unless asked), the same gated critic and the same supervisor. The
+Navigator's first decision of a mission equals ``plan`` on its first scan
+(registered at its pose), its pose and its ``MissionContext``.
 """
 from __future__ import annotations
 
+import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, replace
 
 import numpy as np
 
 from encomp import _validate as V
-from encomp.atave import AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig
-from encomp.control import SafetySupervisor, SupervisorConfig
-from encomp.errors import ConfigError, InputError
+from encomp.atave import AtaveResult, KnownThreat
+from encomp.control import SafetySupervisor, SupervisorConfig, f_omega, f_v
+from encomp.errors import ConfigError, GoalError, InputError
 from encomp.geometry import Pose2
-from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.navigation import (control_inputs, default_critic, planner_config_for, supervised_command, threat_layers,
-                               with_cover_attraction)
-from encomp.perception import FusedMap, PerceptionConfig
+from encomp.navigation import MapBuilder, control_inputs, default_critic, goal_in_window, supervised_command
+from encomp.navigator import NavigatorConfig
+from encomp.perception.cloud import as_cloud_array
+from encomp.types import MissionContext
 
-__all__ = ["PlanConfig", "Plan", "plan"]
-
-
-@dataclass(frozen=True)
-class PlanConfig:
-    """Settings of one decision.
-
-    Attributes:
-        planner: registry name (``encomp``, ``phi-grid``, ``cover-only``, ``shortest``).
-        use_critic: rank ``encomp`` candidates with the shipped CQL critic, gated by
-            ``critic_tolerance`` (see :class:`GatedCritic`; falls back to φ-cost order,
-            with a message, when no critic can be loaded).
-        map_size_m, map_resolution_m: the map built from a point cloud (centred between
-            the robot and the goal; None = sized to hold both).
-        threat_prior_sigma_m: position uncertainty of threats given as positions.
-    """
-
-    planner: str = "encomp"
-    use_critic: bool = True
-    critic_tolerance: float = 0.1
-    map_size_m: float | None = None
-    map_resolution_m: float = 0.5
-    threat_prior_sigma_m: float = 1.5
-    perception: PerceptionConfig = field(default_factory=PerceptionConfig)
-    # a cost field for the planner (rho_reading="field"), and vantage points that gather a
-    # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
-    atave: AtaveConfig = field(default_factory=lambda: AtaveConfig(rho_reading="field", vantage_radius_m=2.0))
-    belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
-    supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
-    planner_config: object = None  # a planners.registry.PlannerConfig, None = defaults
-    #: φ assumed on never-observed cells (see :func:`threat_layers`); used unless planner_config is given
-    unknown_phi: float = 0.5
-    #: ``encomp`` plans on φ + cover_weight·(distance-to-cover penalty) (see :func:`with_cover_attraction`)
-    cover_weight: float = 0.1
-
-    def __post_init__(self) -> None:
-        V.check_fields(self, map_resolution_m=V.positive, threat_prior_sigma_m=V.positive,
-                       unknown_phi=(V.in_range, 0.0, 1.0), cover_weight=(V.in_range, 0.0, 1.0))
-        if self.map_size_m is not None:
-            V.positive("PlanConfig", "map_size_m", self.map_size_m)
-        if not isinstance(self.planner, str) or not self.planner:
-            raise ConfigError(f"PlanConfig.planner must be a planner name, got {self.planner!r}")
+__all__ = ["Plan", "plan"]
 
 
 @dataclass(frozen=True)
@@ -119,63 +84,107 @@ _SUPERVISOR_CACHE: dict = {}
 
 
 def _supervisor(config: SupervisorConfig) -> SafetySupervisor:
-    """One supervisor (and so one built CasADi solver) per config: ``plan()`` is called
-    once per decision and must not rebuild the MPC each time."""
+    """One supervisor (and so one built CasADi solver) per config: ``plan()`` is called once
+    per decision and must not rebuild the MPC each time. Its warm start is cleared, so a
+    decision does not depend on the call before it (the Navigator starts a mission cold)."""
     try:
         if config not in _SUPERVISOR_CACHE:
             _SUPERVISOR_CACHE[config] = SafetySupervisor(config)
-        return _SUPERVISOR_CACHE[config]
+        sup = _SUPERVISOR_CACHE[config]
     except TypeError:  # an unhashable custom config: build it for this call
-        return SafetySupervisor(config)
+        sup = SafetySupervisor(config)
+    sup.mpc.reset()
+    return sup
 
 
-def _belief_from(belief, threats, grid: GridSpec, cfg: PlanConfig) -> np.ndarray:
-    if belief is not None and threats is not None:
-        raise InputError("give either belief or threats, not both")
-    if belief is None:
-        known = []
-        for k, t in enumerate(threats if threats is not None else ()):
-            if isinstance(t, KnownThreat):
-                known.append(t)
-            else:
-                a = np.asarray(t, dtype=np.float64).ravel()
-                if a.shape != (2,) or not np.all(np.isfinite(a)):
-                    raise InputError(f"threats[{k}] must be a KnownThreat or a finite (x, y), got {t!r}")
-                known.append(KnownThreat((a[0], a[1]), sigma_m=cfg.threat_prior_sigma_m))
-        return ThreatBelief.from_prior(grid, known, cfg.belief).p
-    if isinstance(belief, ThreatBelief):
-        if not belief.grid.same_as(grid):
-            raise InputError(f"belief grid {belief.grid} does not match the maps' grid {grid}")
-        return belief.p
-    p = np.asarray(belief, dtype=np.float64)
-    if p.shape != grid.shape:
-        raise InputError(f"belief has shape {p.shape}, the maps' grid needs {grid.shape}")
-    return p
+def _xy(value) -> str:
+    a = np.asarray(value, dtype=np.float64).ravel()
+    return f"({a[0]:.6g}, {a[1]:.6g})"
+
+
+def _known_threats(threats, cfg: NavigatorConfig) -> tuple[np.ndarray, list[KnownThreat]]:
+    """``(M, 2)`` positions and the priors of ``threats`` (positions or KnownThreat)."""
+    scalar = isinstance(threats, (str, bytes)) or not hasattr(threats, "__iter__") or (
+        isinstance(threats, np.ndarray) and threats.ndim == 0)
+    if scalar:
+        raise InputError(f"threats must be a sequence of (x, y) or KnownThreat, got {V.describe(threats)}")
+    known = []
+    for k, t in enumerate(threats):
+        if isinstance(t, KnownThreat):
+            known.append(t)
+            continue
+        a = V.as_float_array(f"threats[{k}]", t).ravel()
+        if a.shape != (2,) or not np.all(np.isfinite(a)):
+            raise InputError(f"threats[{k}] must be a KnownThreat or a finite (x, y), got {t!r}")
+        known.append(KnownThreat((a[0], a[1]), sigma_m=cfg.maps.threat_prior_sigma_m))
+    xy = np.array([t.xy_m for t in known], dtype=np.float64).reshape(-1, 2)
+    return xy, known
+
+
+def _check_cloud(cloud) -> np.ndarray:
+    a = as_cloud_array(cloud, "cloud")
+    if len(a) == 0:
+        raise InputError("cloud is empty: no point to build the maps from")
+    if not np.isfinite(a).all(axis=1).any():
+        raise InputError(f"cloud has no finite point ({len(a)} rows, all with NaN or inf)")
+    return a
+
+
+def _check_call_inputs(planner, ranker, current_command) -> None:
+    if planner is not None and not isinstance(planner, str) and not callable(getattr(planner, "plan", None)):
+        raise InputError(f"planner must be a registry name or a planner instance (with .plan), got {V.describe(planner)}")
+    if ranker is not None and not callable(getattr(ranker, "rank", None)):
+        raise InputError(f"ranker must have a .rank method (planners.registry.Ranker), got {V.describe(ranker)}")
+    u = V.as_float_array("current_command", current_command).ravel()
+    if u.shape != (2,) or not np.all(np.isfinite(u)):
+        raise InputError(f"current_command must be a finite (v_mps, omega_radps), got {V.describe(current_command)}")
 
 
 def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.ndarray | None = None,
-         belief=None, threats=None, config: PlanConfig | None = None, planner=None, ranker=None,
-         trajectory_xy=None, current_command=(0.0, 0.0), time_budget_s: float | None = None) -> Plan:
-    """One decision: maps (given, or from a world-frame point cloud), ATAVE, candidates,
-    ranking, and the first control command.
+         belief=None, threats=None, context: MissionContext | None = None, config: NavigatorConfig | None = None,
+         planner=None, ranker=None, trajectory_xy=None, detections_xy=None, bounds_m=None,
+         current_command=(0.0, 0.0), time_budget_s: float | None = None, seed: int = 0) -> Plan:
+    """One decision: maps (given, or fused from a world-frame point cloud), the threat belief,
+    ATAVE, candidates, ranking, and the first control command — the Navigator's decision.
 
     Args:
         maps: a ready MultiMap with at least ``height`` and ``traversable`` (perception
-            output); when it already has a ``phi`` layer and neither ``belief`` nor
-            ``threats`` is given, that φ is used as is (ATAVE is skipped).
-        cloud: ``(N, 3)`` world-frame LiDAR points, instead of ``maps``.
+            output); when it already has a ``phi`` layer and neither ``belief``, ``threats``
+            nor ``context`` is given, that φ is used as is (ATAVE is skipped).
+        cloud: ``(N, 3)`` world-frame LiDAR points, instead of ``maps``; fused into the
+            Navigator's window for the mission (start–goal distance + 24 m, at least 100 m).
         pose: robot ``Pose2`` (or ``(x, y, yaw)``), world frame.
-        goal_xy: goal ``(x, y)``, m.
-        belief: a :class:`~encomp.atave.ThreatBelief` or ``(nx, ny)`` probabilities on the maps' grid,
-            or ``threats``: known threat positions ``[(x, y), ...]`` / ``KnownThreat`` priors.
+        goal_xy: goal ``(x, y)``, m (default: ``context.goal_xy``).
+        belief: a :class:`~encomp.atave.ThreatBelief` or ``(nx, ny)`` probabilities on the
+            maps' grid, used as given; or ``threats``: known threat positions ``[(x, y), ...]``
+            / ``KnownThreat`` priors, whose prior is updated with the robot's view from
+            ``pose`` (cells in sight hold no threat unless in ``detections_xy``), as the
+            Navigator does.
+        context: the mission (:class:`~encomp.types.MissionContext`): its start sizes the
+            window, its known threats (with their range and eye height), bounds (geofence)
+            and seed are used unless given here.
+        config: the Navigator's settings (default ``NavigatorConfig()``).
         planner: a planner instance (keeps its roadmap warm across calls), a registry name,
             or None for ``config.planner``.
-        ranker: the CQL critic (``learned.Critic``) or any ``planners.registry.Ranker``; None loads
-            the shipped critic for ``encomp`` when ``config.use_critic``.
+        ranker: the CQL critic (``learned.Critic``) or any ``planners.registry.Ranker``; None
+            loads the shipped critic behind its gate for ``encomp`` when ``config.use_critic``.
         trajectory_xy: the previously planned path (ρ's trajectory); None: ρ = τ.
+        detections_xy: ``(K, 2)`` the robot's own threat detections, world frame, m.
+        bounds_m: the operating area ``(x_min, y_min, x_max, y_max)`` (geofence), m.
+        time_budget_s: wall-time budget of the candidate generation (None: the config's).
+        seed: seeds the planner's roadmap (default: ``context.seed``, else 0).
 
     Returns:
         a :class:`Plan`; conditions the loop must survive come back as ``status``.
+
+    Raises:
+        GoalError: with ``cloud``, ``goal_xy`` farther than ``config.maps.max_goal_distance_m``
+            from the window's start; with ``maps``, ``goal_xy`` outside the maps' grid.
+        ConfigError: a ``config`` that is not a NavigatorConfig, or a window with too many cells.
+        InputError: a malformed ``pose``, ``goal_xy``, ``cloud`` (wrong shape, empty, no finite
+            point), ``maps``, ``belief``/``threats``, ``context``, ``planner``, ``ranker``,
+            ``current_command`` or ``time_budget_s``; the message names the argument.
+        All before any work.
 
     Example::
 
@@ -188,79 +197,112 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         >>> p.status in ("ok", "ok_snapped"), p.command[0] >= 0.0
         (True, True)
     """
-    cfg = config or PlanConfig()
-    if not isinstance(cfg, PlanConfig):
-        raise ConfigError(f"config must be a PlanConfig, got {type(cfg).__name__}")
+    cfg = config or NavigatorConfig()
+    if not isinstance(cfg, NavigatorConfig):
+        raise ConfigError(f"config must be a NavigatorConfig, got {type(cfg).__name__}")
+    if context is not None and not isinstance(context, MissionContext):
+        raise InputError(f"context must be a MissionContext, got {type(context).__name__}")
+    if goal_xy is None and context is not None:
+        goal_xy = context.goal_xy
     if pose is None or goal_xy is None:
         raise InputError(f"plan needs pose and goal_xy, got pose={pose!r}, goal_xy={goal_xy!r}")
     if not isinstance(pose, Pose2):
         try:
             pose = Pose2.from_array(pose)
-        except (TypeError, ValueError):
-            raise InputError(f"pose must be a Pose2 or (x, y[, yaw]), got {pose!r}") from None
-    goal = np.asarray(goal_xy, dtype=np.float64).ravel()
+        except (TypeError, ValueError, InputError):
+            raise InputError(f"pose must be a Pose2 or (x, y[, yaw]), got {V.describe(pose)}") from None
+    goal = V.as_float_array("goal_xy", goal_xy).ravel()
     if goal.shape != (2,) or not np.all(np.isfinite(goal)):
         raise InputError(f"goal_xy must be a finite (x, y), got {goal_xy!r}")
+    _check_call_inputs(planner, ranker, current_command)
+    if belief is not None and threats is not None:
+        raise InputError("give either belief or threats, not both")
+    if time_budget_s is not None and not (isinstance(time_budget_s, (int, float)) and 0 <= time_budget_s < math.inf):
+        raise InputError(f"time_budget_s must be a finite time >= 0, s, got {time_budget_s!r}")
+    if detections_xy is None:
+        detections_xy = np.zeros((0, 2))
+    det = V.as_float_array("detections_xy", detections_xy).reshape(-1, 2) if np.size(detections_xy) else np.zeros((0, 2))
+    known = None
+    if threats is not None:
+        xy, known = _known_threats(threats, cfg)
+    else:
+        xy = context.known_threats_xy if context is not None else np.zeros((0, 2))
+    if context is not None:
+        ctx = replace(context, goal_xy=(float(goal[0]), float(goal[1])),
+                      bounds_m=bounds_m if bounds_m is not None else context.bounds_m,
+                      known_threats_xy=xy, **({} if threats is None else
+                                              {"known_threats_range_m": np.zeros(0), "known_threats_eye_m": np.zeros(0)}))
+    else:
+        ctx = MissionContext((float(goal[0]), float(goal[1])), pose, bounds_m, xy, np.zeros(0), np.zeros(0),
+                             math.inf, 0.1, 1.5, 0)
+    seed = int(context.seed) if (context is not None and seed == 0) else seed
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
+        raise InputError(f"seed must be an int >= 0, got {seed!r}")
+
+    mb = MapBuilder(cfg.maps)
     timings: dict[str, float] = {}
     msg = []
     t0 = time.perf_counter()
     if maps is None:
         if cloud is None:
             raise InputError("give maps or cloud (a world-frame point cloud)")
-        size = cfg.map_size_m or max(100.0, float(np.hypot(*(goal - pose.xy))) + 24.0)
-        fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=size, center_xy_m=tuple(0.5 * (pose.xy + goal)))
-        fused.update(cloud, pose)
-        maps = fused.to_multimap(tuple(goal))
+        pts = _check_cloud(cloud)
+        mb.reset(ctx, known=known)
+        mb.add_cloud(pts, pose)
         timings["perception_ms"] = (time.perf_counter() - t0) * 1e3
-    elif not isinstance(maps, MultiMap):
-        raise InputError(f"maps must be a MultiMap, got {type(maps).__name__}")
-    elif "goal_dist" not in maps:
-        from encomp.perception import goal_layers
-
-        maps = maps.with_layers(**goal_layers(maps.grid, tuple(goal)))
-    t0 = time.perf_counter()
-    if "phi" in maps and belief is None and threats is None:
-        ares = None  # the caller's φ
-        if "tau" not in maps:
-            maps = maps.with_layers(tau=np.nan_to_num(np.asarray(maps["phi"], dtype=np.float64)))
     else:
-        p = _belief_from(belief, threats, maps.grid, cfg)
-        maps, ares = threat_layers(maps, p, trajectory_xy, cfg.atave)
-    timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
+        if not isinstance(maps, MultiMap):
+            raise InputError(f"maps must be a MultiMap, got {type(maps).__name__}")
+        if not maps.grid.contains(goal):
+            g = maps.grid
+            x0, x1, y0, y1 = g.extent_m
+            raise GoalError(f"goal_xy={_xy(goal)} is outside the map: x [{x0}, {x1}), y [{y0}, {y1}) m")
+        mb.reset(ctx, known=known, maps=maps)
+    given_phi = maps is not None and "phi" in maps and belief is None and threats is None and context is None
     if planner is None or isinstance(planner, str):
         from planners.registry import get
 
-        planner = get(planner or cfg.planner, cfg.planner_config or planner_config_for(cfg.unknown_phi))
+        planner = get(planner or cfg.planner, replace(cfg.planner_config(), seed=int(seed)))
+    # encomp plans on φ plus the cover attraction, as in the Navigator
+    cover_weight = cfg.cover_weight if getattr(planner, "name", "") == "encomp" else 0.0
+    t0 = time.perf_counter()
+    if given_phi:
+        ares = None  # the caller's φ
+        pmaps = mb.maps()
+        if "tau" not in pmaps:
+            pmaps = pmaps.with_layers(tau=np.nan_to_num(np.asarray(pmaps["phi"], dtype=np.float64)))
+    else:
+        if belief is not None:
+            mb.set_belief(belief)
+        pmaps, ares = mb.planning_maps(0.0, pose, det, trajectory_xy, cover_weight, update_belief=belief is None)
+    timings["atave_ms"] = (time.perf_counter() - t0) * 1e3
     critic = ranker
-    if critic is None and cfg.use_critic and getattr(planner, "name", cfg.planner) == "encomp":
+    if critic is None and cfg.use_critic and getattr(planner, "name", "") == "encomp":
         critic, cmsg = default_critic(cfg.critic_tolerance)
         if cmsg:
             msg.append(cmsg)
-    if getattr(planner, "name", "") == "encomp" and ares is not None:
-        maps = with_cover_attraction(maps, cfg.cover_weight)
     t0 = time.perf_counter()
-    pr = planner.plan(maps, pose, goal, ranker=critic, time_budget_s=time_budget_s)
+    pr = planner.plan(pmaps, pose, goal_in_window(goal, pmaps.grid), ranker=critic, time_budget_s=time_budget_s)
     timings["planner_ms"] = (time.perf_counter() - t0) * 1e3
     timings.update({f"planner.{k}": v for k, v in pr.timings_ms.items()})
     if pr.message:
         msg.append(pr.message)
     t0 = time.perf_counter()
     path = np.asarray(pr.path_m, dtype=np.float64).reshape(-1, 2)
-    sup = _supervisor(cfg.supervisor)
     if len(path) >= 2:
-        dec, tl, dens = supervised_command(sup, maps, pose, path, current_command)
+        dec, tl, dens = supervised_command(_supervisor(cfg.supervisor), pmaps, pose, path, current_command)
         cmd, src, vmax, wmax = dec.command, dec.source, dec.v_max_mps, dec.omega_max_radps
         if dec.reason:
             msg.append(f"control: {dec.reason}")
     else:
-        tl, dens, _ = control_inputs(maps, pose, path)
-        from encomp.control import f_omega, f_v
-
+        tl, dens, _ = control_inputs(pmaps, pose, path)
         cmd, src = (0.0, 0.0), "stop"
-        vmax, wmax = float(f_v(tl, dens, cfg.supervisor.limits)), float(f_omega(tl, dens, cfg.supervisor.limits))
+        vmax = float(f_v(tl, dens, cfg.supervisor.limits))
+        wmax = float(f_omega(tl, dens, cfg.supervisor.limits))
     timings["control_ms"] = (time.perf_counter() - t0) * 1e3
     ranked = "critic" if critic is not None and pr.planner == "encomp" else "phi-cost"
-    return Plan(status=pr.status.value, planner=pr.planner, path_m=path, candidates=tuple(pr.candidates), scores=np.asarray(pr.scores),
-                chosen=int(pr.chosen), ranked_by=ranked, command=(float(cmd[0]), float(cmd[1])), control_source=src,
-                v_max_mps=float(vmax), omega_max_radps=float(wmax), threat_level=float(tl), obstacle_density=float(dens),
-                maps=maps, atave=ares, timings_ms=timings, message="; ".join(msg))
+    return Plan(status=pr.status.value, planner=pr.planner, path_m=path, candidates=tuple(pr.candidates),
+                scores=np.asarray(pr.scores), chosen=int(pr.chosen), ranked_by=ranked,
+                command=(float(cmd[0]), float(cmd[1])), control_source=src, v_max_mps=float(vmax),
+                omega_max_radps=float(wmax), threat_level=float(tl), obstacle_density=float(dens), maps=pmaps,
+                atave=ares, timings_ms=timings, message="; ".join(msg))

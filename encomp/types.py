@@ -15,6 +15,8 @@ from typing import Protocol
 
 import numpy as np
 
+from encomp import _validate as V
+from encomp.errors import InputError
 from encomp.geometry import Pose2
 
 __all__ = ["OdomReading", "GpsFix", "LidarScan", "Observation", "Action", "MissionContext", "PlanSnapshot",
@@ -83,6 +85,9 @@ class MissionContext:
         goal_tolerance_m: the mission's arrival radius, m.
         seed: the episode's seed; every random draw of the policy (planner sampling
             included) derives from it.
+
+    Raises:
+        InputError: a field of the wrong type, shape or range, naming it (``context.goal_xy`` ...).
     """
 
     goal_xy: tuple[float, float]
@@ -95,6 +100,35 @@ class MissionContext:
     dt_s: float
     goal_tolerance_m: float
     seed: int
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.start, Pose2):
+            raise InputError(f"context.start must be a Pose2, got {V.describe(self.start)}")
+        goal = V.as_float_array("context.goal_xy", self.goal_xy).ravel()
+        if goal.shape != (2,) or not np.all(np.isfinite(goal)):
+            raise InputError(f"context.goal_xy must be a finite (x, y), m, got {V.describe(self.goal_xy)}")
+        xy = V.as_float_array("context.known_threats_xy", self.known_threats_xy)
+        xy = xy.reshape(0, 2) if xy.size == 0 else xy
+        if xy.ndim != 2 or xy.shape[1] != 2 or not np.all(np.isfinite(xy)):
+            raise InputError(f"context.known_threats_xy must be a finite (M, 2) array, m, got shape {xy.shape}")
+        object.__setattr__(self, "known_threats_xy", xy)
+        for name, positive in (("known_threats_range_m", True), ("known_threats_eye_m", False)):
+            a = V.as_float_array(f"context.{name}", getattr(self, name))
+            bad = a.ndim > 1 or bool(np.any(a <= 0) if positive else np.any(a < 0))
+            a = a.ravel()
+            if bad or (len(a) and (len(a) != len(xy) or not np.all(np.isfinite(a)))):
+                raise InputError(f"context.{name} must be {len(xy)} finite values {'> 0' if positive else '>= 0'}, "
+                                 f"got {V.describe(getattr(self, name))}")
+            object.__setattr__(self, name, a)
+        if not V.finite_scalar("context.dt_s", self.dt_s) > 0:
+            raise InputError(f"context.dt_s must be a time step > 0, s, got {self.dt_s!r}")
+        if self.bounds_m is not None:
+            b = V.as_float_array("context.bounds_m", self.bounds_m).ravel()
+            if b.shape != (4,) or not np.all(np.isfinite(b)) or b[2] <= b[0] or b[3] <= b[1]:
+                raise InputError(f"context.bounds_m must be finite (x_min, y_min, x_max, y_max) with x_min < x_max "
+                                 f"and y_min < y_max, got {V.describe(self.bounds_m)}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, (int, np.integer)) or self.seed < 0:
+            raise InputError(f"context.seed must be an int >= 0, got {self.seed!r}")
 
     @classmethod
     def from_scenario(cls, scn, dt_s: float, seed: int, t_s: float = 0.0) -> "MissionContext":

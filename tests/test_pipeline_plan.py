@@ -10,15 +10,13 @@ import encomp
 from encomp.errors import ConfigError, InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.pipeline import Plan, PlanConfig
+from encomp.navigator import NavigatorConfig
+from encomp.pipeline import Plan
 from planners import registry
-from planners.candidates import CandidateConfig
-from planners.registry import PlannerConfig
 
 G = GridSpec(0.0, 0.0, 0.5, (80, 80))
 X, Y = G.cell_centers()
-CFG = PlanConfig(use_critic=False,
-                 planner_config=PlannerConfig(candidates=CandidateConfig(k=6, roadmap_nodes=500, time_budget_s=5.0)))
+CFG = NavigatorConfig(use_critic=False)
 
 
 def _maps(phi=None):
@@ -56,7 +54,7 @@ def test_limits_drop_under_threat():
 
 
 def test_warm_planner_instance_and_other_planners():
-    pl = registry.get("encomp", CFG.planner_config)
+    pl = registry.get("encomp", CFG.planner_config())
     a = encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), planner=pl, config=CFG)
     b = encomp.plan(_maps(), encomp.Pose2(3.0, 10.0), (38.0, 12.0), planner=pl, config=CFG)
     assert a.ok and b.ok
@@ -67,9 +65,6 @@ def test_warm_planner_instance_and_other_planners():
 
 def test_statuses_not_exceptions():
     m = _maps()
-    p = encomp.plan(m, encomp.Pose2(2.0, 10.0), (50.0, 10.0), config=CFG)
-    assert p.status == "goal_outside_map" and not p.ok
-    assert p.command == (0.0, 0.0) and p.path_m.shape == (0, 2)
     p = encomp.plan(m, encomp.Pose2(2.0, 10.0), (38.0, 10.0), config=CFG, time_budget_s=0.0)
     assert p.status == "no_candidates_in_budget"
     p = encomp.plan(m, encomp.Pose2(2.0, 10.0), (16.0, 10.0), config=CFG)  # goal inside the wall
@@ -82,7 +77,7 @@ def test_bad_input():
     with pytest.raises(InputError, match="maps"):
         encomp.plan(None, encomp.Pose2(2.0, 10.0), (38.0, 10.0))
     with pytest.raises(ConfigError, match="map_resolution_m"):
-        PlanConfig(map_resolution_m=-2.0)
+        NavigatorConfig().with_overrides(map_resolution_m=-2.0)
     with pytest.raises(ConfigError):
         encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), config="fast")
 
@@ -176,3 +171,93 @@ def test_geofence_blocks_cells_outside_the_mission_area_only():
     for bad in ((0.0, 0.0, 3.0), (0.0, 0.0, -1.0, 3.0), (0.0, np.nan, 3.0, 3.0)):
         with pytest.raises(InputError, match="bounds_m"):
             with_geofence(m, bad)
+
+
+# ------------------------------------------------------------------ goals out of reach
+def _cloud():
+    from encomp.perception.synthetic import lattice_box, lattice_ground
+
+    return np.concatenate([lattice_ground(-10, 10, -10, 10, 0.25), lattice_box(2, 3, 2, 3, 0, 1, 0.1)])
+
+
+def _no_perception(monkeypatch):
+    import encomp.navigation.maps as mod
+
+    def fail(*a, **k):
+        raise AssertionError("perception started before the input was checked")
+
+    monkeypatch.setattr(mod, "FusedMap", fail)
+
+
+def test_goal_beyond_max_distance_is_goal_error_naming_goal_xy_before_any_work(monkeypatch):
+    _no_perception(monkeypatch)
+    with pytest.raises(encomp.GoalError, match=r"goal_xy.*1e\+09.*max_goal_distance_m=500"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0, 0.0), goal_xy=(1e9, 0.0), threats=[(5.0, 5.0)], config=CFG)
+    assert issubclass(encomp.GoalError, InputError) and issubclass(encomp.GoalError, ValueError)
+
+
+def test_max_goal_distance_is_a_config_field(monkeypatch):
+    _no_perception(monkeypatch)
+    cfg = NavigatorConfig().with_overrides(use_critic=False, max_goal_distance_m=50.0)
+    with pytest.raises(encomp.GoalError, match=r"goal_xy=\(60, 0\) is 60 m .*max_goal_distance_m=50 m"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0), goal_xy=(60.0, 0.0), threats=[(5.0, 5.0)], config=cfg)
+    with pytest.raises(ConfigError, match="max_goal_distance_m"):
+        NavigatorConfig().with_overrides(max_goal_distance_m=float("nan"))
+
+
+def test_map_window_too_many_cells_is_typed_error_before_any_work(monkeypatch):
+    _no_perception(monkeypatch)
+    with pytest.raises(ConfigError, match=r"map_resolution_m=0\.0001.*cells"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0), goal_xy=(5.0, 0.0), threats=[(5.0, 5.0)],
+                    config=NavigatorConfig().with_overrides(use_critic=False, map_resolution_m=1e-4))
+    with pytest.raises(ConfigError, match=r"map_size_m=100000000\.0 .*cells per side"):
+        encomp.plan(cloud=_cloud(), pose=(0.0, 0.0), goal_xy=(5.0, 0.0), threats=[(5.0, 5.0)],
+                    config=NavigatorConfig().with_overrides(use_critic=False, map_size_m=1e8))
+
+
+def test_goal_outside_given_maps_is_goal_error_naming_the_map_extent():
+    with pytest.raises(encomp.GoalError, match=r"goal_xy=\(50, 10\) is outside the map: x \[0\.0, 40\.0\)"):
+        encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (50.0, 10.0), config=CFG)
+
+
+def test_cloud_garbage_is_typed_error_naming_cloud(monkeypatch):
+    _no_perception(monkeypatch)
+    for bad in ("abc", np.zeros((10, 2)), np.full((0, 3), 1.0), np.full((10, 3), np.nan)):
+        with pytest.raises(InputError, match="cloud"):
+            encomp.plan(cloud=bad, pose=(0.0, 0.0), goal_xy=(5.0, 0.0), threats=[(5.0, 5.0)], config=CFG)
+
+
+def test_threats_planner_and_command_of_the_wrong_kind_are_typed_errors():
+    with pytest.raises(InputError, match="threats"):
+        encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), threats=5, config=CFG)
+    with pytest.raises(InputError, match="planner"):
+        encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), planner=5, config=CFG)
+    for bad in ("x", (np.nan, 0.0), (1.0,)):
+        with pytest.raises(InputError, match="current_command"):
+            encomp.plan(_maps(), encomp.Pose2(2.0, 10.0), (38.0, 10.0), current_command=bad, config=CFG)
+
+
+@pytest.mark.parametrize("planner", ["encomp", "phi-grid"])
+def test_plan_is_the_navigators_first_decision(planner):
+    """plan() on the Navigator's first scan (registered at its pose), its pose and its mission
+    makes the Navigator's first decision: the same path and the same command."""
+    from encomp.navigation import registered_cloud
+    from encomp.sim import Simulator, load_scenario
+    from encomp.types import MissionContext, Observation
+
+    scn = load_scenario("urban")
+    sim = Simulator(scn, seed=4)
+    ctx = MissionContext.from_scenario(scn, sim.config.dt_s, 4)
+    nav = encomp.Navigator(planner=planner)
+    nav.reset(ctx)
+    st = sim.last
+    obs = Observation(st.t_s, st.odom, st.gps, sim.scan(), st.detections_xy)
+    act = nav.act(obs)
+    assert act.mode == "replan" and len(nav.path) >= 2
+    p = encomp.plan(cloud=registered_cloud(obs.scan, act.est_pose), pose=act.est_pose, context=ctx,
+                    detections_xy=obs.detections_xy, config=nav.config)
+    np.testing.assert_array_equal(p.path_m, nav.path)
+    assert p.command == (act.v_mps, act.omega_radps)
+    for name in ("phi", "tau", "belief", "traversable", "cover"):
+        np.testing.assert_array_equal(p.maps[name], nav.maps[name], err_msg=name)
+    assert p.ranked_by == ("critic" if planner == "encomp" else "phi-cost")

@@ -19,7 +19,7 @@ def _run(a) -> int:
 
     from encomp.evaluation.log import load_run_log
     from encomp.evaluation.map_replay import replay_map
-    from encomp.evaluation.perception import config_with
+    from encomp.perception import config_with
     from encomp.perception import PerceptionConfig
 
     log = load_run_log(a.run)

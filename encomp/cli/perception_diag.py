@@ -15,7 +15,7 @@ def register(sub) -> None:
 def _run(a) -> int:
     import json
 
-    from encomp.evaluation.perception import config_with
+    from encomp.perception import config_with
     from encomp.evaluation.perception_diag import score_cached
     from encomp.perception import PerceptionConfig
 

@@ -17,8 +17,10 @@ def _run(a) -> int:
     from dataclasses import asdict
     import json
 
-    from encomp.evaluation.perception import _relabel, config_with, evaluate_perception, np
-    from encomp.perception import PerceptionConfig
+    import numpy as np
+
+    from encomp.evaluation.perception import evaluate_perception
+    from encomp.perception import PerceptionConfig, config_with
 
     cfg = config_with(PerceptionConfig(), a.set)
     scores = []
@@ -39,7 +41,7 @@ def _run(a) -> int:
                 lab_b & truth["footprint"]) * 0, np.nan)
             save_comparison_png(
                 [("cover (LiDAR)", mm["cover"], (0, 1, "viridis")),
-                 ("0 open 1 false 2 missed 3 hit", _relabel(lab), (-0.5, 3.5, "tab10_4")),
+                 ("0 open 1 false 2 missed 3 hit", lab, (-0.5, 3.5, "tab10_4")),
                  ("|h - h_true| (m)", err, (0, 1, "magma")),
                  ("traversable", mm["traversable"], (0, 1, "RdYlGn"))],
                 mm.grid.extent_m, os.path.join(a.out, f"perception_{name}.png"),

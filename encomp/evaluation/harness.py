@@ -74,7 +74,7 @@ def run_one(job: EvalJob, log_dir: str | None, cover_radius_m: float = 3.0, max_
         scn = load_scenario(job.scenario)
         row["scenario"] = scn.name
         if perception_sets and job.planner != "straight-line":
-            from encomp.evaluation.perception import config_with
+            from encomp.perception import config_with
             from encomp.perception import PerceptionConfig
 
             row["perception_sets"] = list(perception_sets)
@@ -165,7 +165,7 @@ def check_grid(scenarios: list[str], planners: list[str], seeds: list[int], faul
     from encomp._validate import check_names
     from encomp.evaluation.checks import check_scenarios
     from encomp.evaluation.faults import FAULT_NAMES, UnknownFaultError
-    from encomp.evaluation.perception import config_with
+    from encomp.perception import config_with
     from encomp.evaluation.policies import policy_names
     from encomp.perception import PerceptionConfig
     from encomp.sim import scenario_path

@@ -56,19 +56,17 @@ Run ``encomp perception-eval [--out DIR]`` for all three scenarios.
 """
 from __future__ import annotations
 
-import json
 import math
 import time
 from dataclasses import dataclass
 
 import numpy as np
 
-from encomp.errors import InputError
 from encomp.geometry import Pose2
 from encomp.maps import MultiMap
-from encomp.perception import FusedMap, PerceptionConfig, process_scan
+from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["PerceptionScore", "route_poses", "route_scans", "evaluate_perception", "config_with", "trav_truth_masks", "trav_scores",
+__all__ = ["PerceptionScore", "route_poses", "route_scans", "evaluate_perception", "trav_truth_masks", "trav_scores",
            ]
 
 
@@ -257,42 +255,3 @@ def trav_scores(trav: np.ndarray, free_truth: np.ndarray, solid_truth: np.ndarra
 def _trav_figures(world, grid, trav: np.ndarray, canopy: np.ndarray, config: PerceptionConfig) -> dict:
     return trav_scores(trav, *trav_truth_masks(world, grid, config), canopy)
 
-
-def config_with(cfg: PerceptionConfig, sets, arg: str = "--set") -> PerceptionConfig:
-    """``cfg`` with ``SUB.FIELD=VALUE`` overrides (VALUE parsed as JSON, else a string).
-
-    Raises:
-        InputError: an item that is not ``SUB.FIELD=VALUE`` or names no field;
-        ConfigError: a value the field rejects. Both name ``arg`` (the option or argument
-            that carried the items) and the item.
-    """
-    from dataclasses import replace
-
-    from encomp.errors import ConfigError
-
-    for item in sets:
-        if not isinstance(item, str) or "=" not in item:
-            raise InputError(f"{arg} {item!r}: expected SUB.FIELD=VALUE")
-        key, _, val = item.partition("=")
-        sub, _, fld = key.partition(".")
-        try:
-            v = json.loads(val)
-        except json.JSONDecodeError:
-            v = val
-        if v == "inf":
-            v = float("inf")
-        try:
-            if fld:
-                cfg = replace(cfg, **{sub: replace(getattr(cfg, sub), **{fld: v})})
-            else:
-                cfg = replace(cfg, **{sub: v})
-        except (AttributeError, TypeError) as exc:  # no such section or field
-            raise InputError(f"{arg} {item!r}: not a PerceptionConfig field ({exc})") from None
-        except ConfigError as exc:
-            raise ConfigError(f"{arg} {item!r}: {exc}") from None
-    return cfg
-
-
-def _relabel(code):
-    # code = labelled + 2·truth: 0 open, 1 false cover, 2 missed, 3 hit
-    return code

@@ -27,11 +27,11 @@ import time
 import numpy as np
 
 from encomp._io import atomic_path
-from encomp.evaluation.perception import config_with, trav_scores
+from encomp.evaluation.perception import trav_scores
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
 
-__all__ = ["cached_drive", "fuse_cached", "iou_breakdown", "score_cached", "config_with", "trav_truth", "KIND_NAMES"]
+__all__ = ["cached_drive", "fuse_cached", "iou_breakdown", "score_cached", "trav_truth", "KIND_NAMES"]
 
 #: Kind codes of :func:`cached_drive`'s ``kind`` layer (0 none).
 KIND_NAMES = ("none", "building", "box", "wall", "trunk", "bush")

@@ -27,10 +27,11 @@ from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
 from encomp._memo import LastResults
 from encomp.atave import (AtaveConfig, AtaveResult, KnownThreat, ThreatBelief, ThreatBeliefConfig, ThreatObservation,
                           assess, viewshed)
-from encomp.errors import InputError
+from encomp.errors import ConfigError, GoalError, InputError
 from encomp.geometry import Pose2
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap, PerceptionConfig
+from encomp.perception.fusion import MAX_WINDOW_CELLS
 from encomp.types import LidarScan, MissionContext, Observation
 
 __all__ = ["MapConfig", "MapBuilder", "mission_window_m", "mission_fused_map", "registered_cloud", "threat_layers",
@@ -192,6 +193,9 @@ class MapConfig:
             within range hold no threat unless detected), m.
         geofence: cells outside the mission's area (``MissionContext.bounds_m``) are not
             traversable (:func:`with_geofence`).
+        max_goal_distance_m: a mission whose goal lies farther than this from the start (m) is
+            a :class:`~encomp.errors.GoalError` at :meth:`MapBuilder.reset`: the fused window is
+            sized from that distance. A ground LiDAR sees ~100 m.
     """
 
     map_size_m: float | None = None
@@ -203,10 +207,11 @@ class MapConfig:
     threat_prior_sigma_m: float = 1.5
     seen_range_m: float = 40.0
     geofence: bool = True
+    max_goal_distance_m: float = 500.0
 
     def __post_init__(self) -> None:
         V.check_fields(self, map_resolution_m=V.positive, perceive_every=V.positive_int,
-                       threat_prior_sigma_m=V.positive, seen_range_m=V.positive)
+                       threat_prior_sigma_m=V.positive, seen_range_m=V.positive, max_goal_distance_m=V.positive)
         if self.map_size_m is not None:
             V.positive("MapConfig", "map_size_m", self.map_size_m)
 
@@ -227,13 +232,48 @@ class MapBuilder:
     def __init__(self, config: MapConfig | None = None):
         self.config = config or MapConfig()
 
-    def reset(self, context: MissionContext) -> None:
-        """Start a mission: an empty window between start and goal, the known threats' prior."""
+    def reset(self, context: MissionContext, known: list | None = None, maps: MultiMap | None = None) -> None:
+        """Start a mission: an empty window between start and goal, the known threats' prior.
+
+        Args:
+            context: the mission.
+            known: the known threats' priors (:class:`~encomp.atave.KnownThreat`, each with its
+                own σ); default: ``context.known_threats_xy`` with ``threat_prior_sigma_m``.
+            maps: perception maps to plan on instead of fused scans (their grid is the
+                window; :meth:`add_scan` and :meth:`clear` are then unavailable).
+
+        Raises:
+            GoalError: ``context.goal_xy`` farther than ``max_goal_distance_m`` from the start.
+            ConfigError: a window of more than ``MAX_WINDOW_CELLS`` cells per side.
+            InputError: ``maps`` that is not a MultiMap with ``height`` and ``traversable``.
+        """
         cfg = self.config
         self.goal = np.asarray(context.goal_xy, dtype=np.float64)
-        self.fused = mission_fused_map(cfg, context.start.xy, self.goal)
-        self.known = [KnownThreat(tuple(xy), sigma_m=cfg.threat_prior_sigma_m) for xy in context.known_threats_xy]
-        self.belief = ThreatBelief.from_prior(self.fused.grid, self.known, cfg.belief)
+        d = float(np.hypot(*(self.goal - context.start.xy)))
+        if d > cfg.max_goal_distance_m:
+            raise GoalError(f"context.goal_xy=({self.goal[0]:.6g}, {self.goal[1]:.6g}) is {d:.6g} m from the start, "
+                            f"beyond MapConfig.max_goal_distance_m={cfg.max_goal_distance_m:g} m "
+                            f"(the map window is sized from it)")
+        if maps is not None:
+            if not isinstance(maps, MultiMap) or "height" not in maps or "traversable" not in maps:
+                raise InputError(f"maps must be a MultiMap with 'height' and 'traversable' layers, got "
+                                 f"{list(maps) if isinstance(maps, MultiMap) else type(maps).__name__}")
+            self.fused = None
+            self._fixed = maps
+            grid = maps.grid
+        else:
+            size = mission_window_m(context.start.xy, self.goal, cfg.map_size_m)
+            cells = size / cfg.map_resolution_m
+            if cells > MAX_WINDOW_CELLS:
+                raise ConfigError(f"MapConfig.map_size_m={cfg.map_size_m!r} (window {size:.6g} m) at "
+                                  f"map_resolution_m={cfg.map_resolution_m!r} would be {cells:.4g} cells per side, "
+                                  f"more than {MAX_WINDOW_CELLS}")
+            self.fused = mission_fused_map(cfg, context.start.xy, self.goal)
+            self._fixed = None
+            grid = self.fused.grid
+        self.known = list(known) if known is not None else [
+            KnownThreat(tuple(xy), sigma_m=cfg.threat_prior_sigma_m) for xy in context.known_threats_xy]
+        self.belief = ThreatBelief.from_prior(grid, self.known, cfg.belief)
         if len(context.known_threats_range_m):  # the threats' sensing range and eye height, when told
             self.atave = replace(cfg.atave, max_range_m=float(np.max(context.known_threats_range_m)),
                                  eye_height_m=float(np.mean(context.known_threats_eye_m)))
@@ -260,11 +300,42 @@ class MapBuilder:
 
     def add_scan(self, scan: LidarScan, pose: Pose2) -> None:
         """Fuse one scan registered at ``pose`` (whatever is due)."""
-        self.fused.update(registered_cloud(scan, pose), pose)
+        self.add_cloud(registered_cloud(scan, pose), pose)
+
+    def add_cloud(self, cloud_world, pose: Pose2) -> None:
+        """Fuse ``(N, 3)`` world-frame points taken from ``pose``.
+
+        Raises:
+            InputError: the builder plans on fixed maps (``reset(maps=...)``), or a bad cloud.
+        """
+        if self.fused is None:
+            raise InputError("this MapBuilder plans on the maps given to reset(): it fuses no scans")
+        self.fused.update(cloud_world, pose)
+
+    def set_belief(self, belief) -> None:
+        """Replace the threat belief: a :class:`~encomp.atave.ThreatBelief` or ``(nx, ny)``
+        probabilities on the current maps' grid.
+
+        Raises:
+            InputError: a belief on another grid or of another shape.
+        """
+        grid = self.maps().grid
+        if isinstance(belief, ThreatBelief):
+            if not belief.grid.same_as(grid):
+                raise InputError(f"belief grid {belief.grid} does not match the maps' grid {grid}")
+            self.belief = belief
+            return
+        p = V.as_float_array("belief", belief)
+        if p.shape != grid.shape:
+            raise InputError(f"belief has shape {p.shape}, the maps' grid needs {grid.shape}")
+        self.belief = ThreatBelief.from_probabilities(grid, p, self.config.belief)
 
     def maps(self) -> MultiMap:
         """The fused perception layers (and goal layers, geofence), rebuilt only when a scan
-        was fused since the last call (the layers are a pure function of the fused statistics)."""
+        was fused since the last call (the layers are a pure function of the fused statistics);
+        with fixed maps, those (with goal layers and geofence)."""
+        if self._fixed is not None:
+            return self._fixed_maps()
         key = (self.fused, self.fused.n_scans)
         cached = self._cache
         if cached is not None and cached[0][0] is key[0] and cached[0][1] == key[1]:
@@ -298,10 +369,12 @@ class MapBuilder:
         self.belief = self.belief.updated(ThreatObservation(np.clip(seen, 0, 1), det))
 
     def planning_maps(self, t_s: float, pose: Pose2, detections_xy=(), trajectory_xy=None,
-                      cover_weight: float = 0.0, timings: dict | None = None) -> tuple[MultiMap, AtaveResult]:
+                      cover_weight: float = 0.0, timings: dict | None = None,
+                      update_belief: bool = True) -> tuple[MultiMap, AtaveResult]:
         """The maps a decision at ``t_s`` from ``pose`` is made on, and ATAVE's result.
 
-        The belief is updated first (:meth:`update_belief`); then τ and φ along
+        The belief is updated first (:meth:`update_belief`; skipped with ``update_belief``
+        False, for a belief given as final); then τ and φ along
         ``trajectory_xy`` (the path being tracked, or None); never-observed cells are priced
         by ATAVE's prediction (:func:`with_predicted_unknown`); with ``cover_weight`` > 0 φ
         gains the cover attraction (:func:`with_cover_attraction`; ``encomp`` plans on it).
@@ -310,7 +383,8 @@ class MapBuilder:
         t0 = time.perf_counter()
         maps = self.maps()
         t1 = time.perf_counter()
-        self.update_belief(t_s, pose, detections_xy, maps)
+        if update_belief:
+            self.update_belief(t_s, pose, detections_xy, maps)
         maps, res = threat_layers(maps, self.belief.p, trajectory_xy, self.atave)
         if cover_weight > 0:
             maps = with_cover_attraction(maps, cover_weight)
@@ -320,8 +394,23 @@ class MapBuilder:
             timings["atave_ms"] = (time.perf_counter() - t1) * 1e3
         return maps, res
 
+    def _fixed_maps(self) -> MultiMap:
+        if self._cache is None:
+            maps = self._fixed
+            if "goal_dist" not in maps:
+                from encomp.perception import goal_layers
+
+                maps = maps.with_layers(**goal_layers(maps.grid, tuple(self.goal)))
+            if self.bounds_m is not None:
+                maps = with_geofence(maps, self.bounds_m)
+            self._cache = (None, maps)
+        return self._cache[1]
+
     def clear(self) -> None:
-        """Forget the fused map (same window); new scans rebuild it. The belief is kept."""
+        """Forget the fused map (same window); new scans rebuild it. The belief is kept.
+        Nothing to forget with fixed maps."""
+        if self.fused is None:
+            return
         f = self.fused
         g = f.grid
         self.fused = FusedMap(f.n * f.resolution_m, f.resolution_m, f.config, recenter_m=f.recenter_m,

@@ -70,7 +70,7 @@ def test_log_records_the_navigator_configuration(tmp_path):
 
     class Stopped(Navigator):
         def act(self, obs):  # the configuration is what matters here, not the drive
-            from encomp.evaluation.runner import Action
+            from encomp.types import Action
 
             return Action(0.0, 0.0, mode="stop")
 

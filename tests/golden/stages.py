@@ -21,12 +21,14 @@ import numpy as np
 from encomp.atave import KnownThreat, ThreatBelief
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
-from encomp.localization import Localizer, LocalizerConfig
+from encomp.localization import Localizer
 from encomp.maps import MultiMap
 from encomp.perception import FusedMap
-from encomp.navigation import default_critic, planner_config_for, supervised_command, threat_layers, \
-    with_cover_attraction
-from encomp.pipeline import PlanConfig
+from encomp.navigation import default_critic, mission_window_m, supervised_command, threat_layers, with_cover_attraction
+from encomp.navigator import NavigatorConfig
+
+#: the settings every stage runs with: the Navigator's
+CFG = NavigatorConfig()
 
 HERE = Path(__file__).parent
 INPUTS = HERE / "stage_inputs.npz"
@@ -104,9 +106,8 @@ def scene(z, name: str):
 
 def perception_stage(z, name: str) -> MultiMap:
     pts, pose, goal, _ = scene(z, name)
-    cfg = PlanConfig()
-    size = max(100.0, float(np.hypot(*(goal - pose.xy))) + 24.0)  # as encomp.plan sizes it
-    fused = FusedMap(size, cfg.map_resolution_m, cfg.perception, recenter_m=size,
+    size = mission_window_m(pose.xy, goal)
+    fused = FusedMap(size, CFG.maps.map_resolution_m, CFG.maps.perception, recenter_m=size,
                      center_xy_m=tuple(0.5 * (pose.xy + goal)))
     fused.update(pts, pose)
     return fused.to_multimap(tuple(goal))
@@ -114,23 +115,22 @@ def perception_stage(z, name: str) -> MultiMap:
 
 def atave_stage(z, name: str, maps: MultiMap) -> MultiMap:
     _, _, _, threats = scene(z, name)
-    cfg = PlanConfig()
-    known = [KnownThreat((float(x), float(y)), sigma_m=cfg.threat_prior_sigma_m) for x, y in threats]
-    p = ThreatBelief.from_prior(maps.grid, known, cfg.belief).p
-    out, _ = threat_layers(maps, p, None, cfg.atave)
-    return with_cover_attraction(out, cfg.cover_weight)
+    known = [KnownThreat((float(x), float(y)), sigma_m=CFG.maps.threat_prior_sigma_m) for x, y in threats]
+    p = ThreatBelief.from_prior(maps.grid, known, CFG.maps.belief).p
+    out, _ = threat_layers(maps, p, None, CFG.maps.atave)
+    return with_cover_attraction(out, CFG.cover_weight)
 
 
 def planner_stage(z, name: str, maps: MultiMap, planner: str):
     from planners.registry import get
 
     _, pose, goal, _ = scene(z, name)
-    return get(planner, planner_config_for(PlanConfig().unknown_phi)).plan(maps, pose, goal, ranker=None, time_budget_s=1e9)  # no wall-clock cut, as the Navigator
+    return get(planner, CFG.planner_config()).plan(maps, pose, goal, ranker=None)
 
 
 def critic_stage(z, name: str, maps: MultiMap, paths: list[np.ndarray]) -> np.ndarray:
     _, pose, goal, _ = scene(z, name)
-    gated, msg = default_critic()
+    gated, msg = default_critic(CFG.critic_tolerance)
     assert gated is not None, msg
     cs = gated.critic.observe(maps, pose, goal)
     return np.asarray(gated.critic.rank(cs, paths).q_min, np.float64)
@@ -140,13 +140,13 @@ def control_stage(z, name: str, maps: MultiMap, path: np.ndarray) -> np.ndarray:
     _, pose, _, _ = scene(z, name)
     from encomp.control import SafetySupervisor
 
-    sup = SafetySupervisor(PlanConfig().supervisor)
+    sup = SafetySupervisor(CFG.supervisor)
     dec, tl, dens = supervised_command(sup, maps, pose, path)
     return np.array([dec.command[0], dec.command[1], dec.v_max_mps, dec.omega_max_radps, tl, dens])
 
 
 def localization_stage(z) -> np.ndarray:
-    loc = Localizer(LocalizerConfig())
+    loc = Localizer(CFG.pose.localization)
     loc.initialize(0.0, (0.0, 0.0, 0.0))
     gps = z["loc_gps_xy"]
     est = []
