@@ -1,4 +1,4 @@
-"""How much the navigation pose degrades the Navigator's fused map (issues 3 and 7; top layer).
+"""How much the navigation pose degrades the Navigator's fused map (evaluation layer).
 
 The perception figures (:mod:`encomp.evaluation.perception`) fuse scans at their true
 poses. The Navigator fuses each scan at its own navigation pose, so every pose error

@@ -1,4 +1,4 @@
-"""Simulator with ground truth (layer 2; a consumer of the core, never imported by
+"""Simulator with ground truth (test-bench layer; a consumer of the core, never imported by
 perception, ATAVE, planners or the critic).
 
 * :func:`load_scenario` / :class:`Scenario` — scenario files (TOML), see :mod:`encomp.sim.scenario`;
