@@ -39,7 +39,6 @@ refinement, matches or beats the 8-connected grid optimum's cost.
 from __future__ import annotations
 
 import math
-import os
 import time
 from dataclasses import dataclass, field
 
@@ -48,13 +47,12 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
-from encomp._pool import SingleWorker
 from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, edge_costs_reusing, polyline_cost, rate_field
-from planners.grid_optimal import grid_optimal, grid_optimal_start, nearest_free_cell
+from planners.grid_optimal import grid_optimal, nearest_free_cell
 from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
                               any_hausdorff_below, dilate_square, heuristic_to,
                               corridor_mask, penalise_near, refine, shortcut)
@@ -99,11 +97,6 @@ class CandidateConfig:
             through clutter: measured on the forest scenario, the roadmap's cheapest
             candidate cost 653 where the grid optimum through the woods cost 318, and the
             robot turned back onto an exposed strip. Costs one grid search per call.
-        grid_seed_thread: run that grid search's kernel on a worker thread while the roadmap
-            is searched (it depends on the call's field only and releases the GIL). Same
-            candidates either way. Off by default: on the 2-vCPU evaluation box it measured no
-            faster (two such kernels in parallel take as long as one after the other there,
-            paired runs at load 1.2–5.4 within ±1 ms); for machines with cores to spare.
         cost: the objective and robot footprint (:class:`CostConfig`).
     """
 
@@ -128,7 +121,6 @@ class CandidateConfig:
     safe_phi: float = 0.5
     obstacle_band_share: float = 0.4
     grid_seed: bool = True
-    grid_seed_thread: bool = False
     cost: CostConfig = field(default_factory=CostConfig)
 
     def __post_init__(self) -> None:
@@ -253,20 +245,12 @@ class CandidateGenerator:
         return pts
 
     def _grid_seed(self, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
-                   start: np.ndarray, goal: np.ndarray, executor=None):
+                   start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
         """The whole grid's optimal path from ``start`` to ``goal`` (free cells), shortcut on
-        the true cost; None when there is none or it is not collision-free. With ``executor``
-        the search kernel runs there: a callable returning that path is returned instead."""
+        the true cost; None when there is none or it is not collision-free."""
         cfg = self.config.cost
-        args = (np.where(free, (rate - cfg.length_weight), np.inf), start, goal)
-        kw = dict(grid=grid, free_mask=free, length_weight=cfg.length_weight, snap=False)
-        if executor is not None:
-            pending = grid_optimal_start(executor, *args, **kw)
-            return lambda: self._grid_seed_path(pending.result(), grid, rate, phi, start, goal)
-        return self._grid_seed_path(grid_optimal(*args, **kw), grid, rate, phi, start, goal)
-
-    def _grid_seed_path(self, r, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, start: np.ndarray,
-                        goal: np.ndarray) -> np.ndarray | None:
+        r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), start, goal, grid=grid,
+                         free_mask=free, length_weight=cfg.length_weight, snap=False)
         if not r.ok or len(r.points_m) < 2:
             return None
         q = np.vstack([start, r.points_m[1:-1], goal]) if len(r.points_m) > 2 else np.vstack([start, goal])
@@ -388,13 +372,6 @@ class CandidateGenerator:
                 return done(PlanStatus.GOAL_BLOCKED, msg=f"no free cell near goal_xy {goal.tolist()}")
             g_use, snapped = grid.cell_to_world(c), True
 
-        # the whole-grid search needs only this call's field: start it now beside the roadmap work
-        seed_job = None
-        if cfg.grid_seed and cfg.grid_seed_thread and (os.cpu_count() or 1) > 1:
-            # set-up here, only the (GIL-free) search kernel on the worker: the two threads do not
-            # contend for the GIL
-            seed_job = self._grid_seed(grid, rate, phi_f, free, s_use, g_use, executor=_seed_pool())
-
         # 1. roadmap (cold: grown now, warm: reused)
         cold = self.roadmap is None or not self.roadmap.grid.same_as(grid)
         ta = time.perf_counter()
@@ -493,7 +470,7 @@ class CandidateGenerator:
             dense_off = np.cumsum([0] + [len(x) for x in dense]).astype(np.int64)
             kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
         if cfg.grid_seed:
-            seed = seed_job() if seed_job is not None else self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
+            seed = self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
             if seed is not None:
                 pc = polyline_cost(seed, grid, rate, phi_f)
                 if escaped:
@@ -542,10 +519,6 @@ class CandidateGenerator:
                         msg="start and goal lie in different free regions", cold=cold, searches=searches)
         return done(PlanStatus.NO_CANDIDATES_IN_BUDGET, (), s_use, g_use, cold=cold, searches=searches,
                     msg=f"no collision-free candidate after {searches} searches in {budget:.3f} s")
-
-
-#: one worker thread per process for the optional threaded path (fork-safe)
-_seed_pool = SingleWorker("encomp-grid-seed").get
 
 
 _WARM = [False]

@@ -29,7 +29,7 @@ from encomp.grid import GridSpec
 
 from planners.types import GridPath, PlanStatus
 
-__all__ = ["grid_optimal", "grid_optimal_start", "PendingSearch", "free_mask_from", "nearest_free_cell"]
+__all__ = ["grid_optimal", "free_mask_from", "nearest_free_cell"]
 
 _SQRT2 = math.sqrt(2.0)
 
@@ -258,7 +258,8 @@ def grid_optimal(
         cell to snap to, or in different free components give a non-OK status.
 
     Raises:
-        InputError: negative costs, malformed start/goal, shapes that disagree.
+        InputError: negative costs, negative or non-finite weights, malformed start/goal.
+        GridError: ``cost``, ``grid`` and ``free_mask`` shapes that disagree.
 
     Example:
         >>> import numpy as np
@@ -266,54 +267,6 @@ def grid_optimal(
         >>> round(r.length, 6), r.status.value
         (3.414214, 'ok')
     """
-    steps = _grid_optimal_steps(cost, start, goal, grid=grid, free_mask=free_mask, shape=shape,
-                                length_weight=length_weight, cost_weight=cost_weight, snap=snap,
-                                max_snap_cells=max_snap_cells, heuristic=heuristic)
-    try:
-        args = next(steps)
-    except StopIteration as done:  # no search needed (a failed query)
-        return done.value
-    try:
-        steps.send(_astar(*args))
-    except StopIteration as done:
-        return done.value
-    raise AssertionError("unreachable")
-
-
-class PendingSearch:
-    """:func:`grid_optimal_start`'s handle: :meth:`result` is the :class:`GridPath`."""
-
-    def __init__(self, steps, value=None, future=None):
-        self._steps, self._value, self._future = steps, value, future
-
-    def result(self) -> GridPath:
-        if self._future is not None:
-            out = self._future.result()
-            self._future = None
-            try:
-                self._steps.send(out)
-            except StopIteration as done:
-                self._value = done.value
-        return self._value
-
-
-def grid_optimal_start(executor, cost, start, goal, **kwargs) -> PendingSearch:
-    """:func:`grid_optimal` with its search kernel submitted to ``executor`` (e.g. a
-    ``ThreadPoolExecutor``): the checks and set-up run here, the kernel (which releases the
-    GIL) on the executor, the rest in :meth:`PendingSearch.result`. Same result as
-    :func:`grid_optimal` with the same arguments."""
-    steps = _grid_optimal_steps(cost, start, goal, **kwargs)
-    try:
-        args = next(steps)
-    except StopIteration as done:
-        return PendingSearch(steps, value=done.value)
-    return PendingSearch(steps, future=executor.submit(_astar, *args))
-
-
-def _grid_optimal_steps(cost, start, goal, *, grid=None, free_mask=None, shape=None, length_weight=1.0,
-                        cost_weight=1.0, snap=True, max_snap_cells=None, heuristic=True):
-    """:func:`grid_optimal` as a generator: yields the search kernel's arguments, is sent its
-    result, returns the :class:`GridPath` (returns at once when no search is needed)."""
     if cost is None:
         if shape is None:
             shape = grid.shape if grid is not None else (np.asarray(free_mask).shape if free_mask is not None else None)
@@ -369,7 +322,7 @@ def _grid_optimal_steps(cost, start, goal, *, grid=None, free_mask=None, shape=N
     # the same minimum as cz[free].min() without the gather (a min does not depend on the order)
     cmin = float(np.min(cz, where=free, initial=np.inf)) if free.any() else 0.0
     hrate = float(length_weight + cost_weight * cmin)
-    g_goal, cells, expanded = yield (free, cz, int(s_cell[0]), int(s_cell[1]), int(g_cell[0]), int(g_cell[1]),
+    g_goal, cells, expanded = _astar(free, cz, int(s_cell[0]), int(s_cell[1]), int(g_cell[0]), int(g_cell[1]),
                                      float(length_weight), float(cost_weight), hrate, bool(heuristic))
     if not math.isfinite(g_goal):
         return fail(PlanStatus.GOAL_UNREACHABLE, s_cell, g_cell)

@@ -243,27 +243,6 @@ def test_roadmap_search_equals_the_previous_kernel():
                                               _ref_dijkstra(indptr, nbr, eid, w, src, dst, hv))
 
 
-def test_grid_seed_on_a_worker_thread_gives_the_same_candidates():
-    from planners.candidates import CandidateConfig, CandidateGenerator
-    from planners.costs import CostConfig, inflate_blocked
-    from planners.synthetic import synthetic_field
-
-    for seed in range(3):
-        f = synthetic_field(np.random.default_rng(seed), n=80)
-        blocked = inflate_blocked(f.obstacle, f.grid.resolution_m, CostConfig().robot_radius_m)
-        out = []
-        for threaded in (False, True):
-            gen = CandidateGenerator(CandidateConfig(k=6, roadmap_nodes=300, query_nodes=100, grid_seed_thread=threaded,
-                                                     time_budget_s=1e9),  # no wall-clock cut
-                                     np.random.default_rng(seed))
-            out.append([gen.generate(f.grid, f.phi, blocked, f.start_xy, f.goal_xy) for _ in range(2)])
-        for a, b in zip(*out):
-            assert a.status == b.status and len(a.candidates) == len(b.candidates) > 0
-            for ca, cb in zip(a.candidates, b.candidates):
-                np.testing.assert_array_equal(ca.points_m, cb.points_m)
-                assert ca.cost == cb.cost
-
-
 def _corridor_reference(gen, pts, grid, rate, phi, free, radius_m):
     """CandidateGenerator._corridor as first written: the search on the whole grid."""
     from planners.costs import polyline_cost
@@ -310,26 +289,3 @@ def test_corridor_search_on_its_bounding_box_equals_the_whole_grid_search():
                 np.testing.assert_array_equal(got, want)
                 n_improved += got is not pts
     assert n_improved > 10  # the corridor search did replace paths (the test is not vacuous)
-
-
-def test_grid_optimal_start_equals_grid_optimal():
-    from concurrent.futures import ThreadPoolExecutor
-
-    from encomp.errors import InputError
-    from planners.grid_optimal import grid_optimal, grid_optimal_start
-
-    rng = np.random.default_rng(11)
-    with ThreadPoolExecutor(1) as ex:
-        for _ in range(30):
-            nx, ny = (int(x) for x in rng.integers(2, 30, 2))
-            free, c = _field(rng, nx, ny)
-            c = np.where(free, c, np.inf)
-            s, g = (int(rng.integers(0, nx)), int(rng.integers(0, ny))), (int(rng.integers(0, nx)), int(rng.integers(0, ny)))
-            kw = dict(snap=bool(rng.random() < 0.5))
-            a = grid_optimal(c, s, g, **kw)
-            b = grid_optimal_start(ex, c, s, g, **kw).result()
-            assert a.status == b.status and a.expanded == b.expanded
-            assert a.cost == b.cost or (math.isinf(a.cost) and math.isinf(b.cost))
-            np.testing.assert_array_equal(a.cells, b.cells)
-        with pytest.raises(InputError):
-            grid_optimal_start(ex, -np.ones((3, 3)), (0, 0), (2, 2))
