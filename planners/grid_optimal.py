@@ -83,7 +83,7 @@ def _heap_pop(hk, hv, n):
     return key, val, n
 
 
-@nb.njit(cache=True, nogil=True)  # nogil: the candidate generator runs it beside the roadmap searches
+@nb.njit(cache=True)
 def _astar(free, cost, si, sj, gi, gj, lw, cw, hrate, use_h):
     """A* over 8-connected cells. Returns (g at the goal, cells (n, 2) start..goal, expanded).
 

@@ -15,24 +15,15 @@ seen lines and the deciding line is not a function of the geometry alone.
 
 Entries are valid against the map of the previous call only: each call compares
 its layers with the stored copies and keeps the entries it used.
-
-Prefetch (opt-in, ``SweepCache.prefetch_threads``): on a call where the map changed (a scan was fused), the previous call's
-vantage points usually come back, and their sweeps would all be recomputed one
-after the other in ATAVE's lazy loop. :meth:`SweepCache.prefetch` computes those
-(this call's arguments, so a later :meth:`sweep` with the same arguments takes the
-result) two at a time, on the calling thread and one worker thread (the sweep
-kernel releases the GIL). The verdicts are the kernel's, whatever thread ran it.
 """
 from __future__ import annotations
 
 import math
-import os
 import threading
 
 import numba as nb
 import numpy as np
 
-from encomp._pool import SingleWorker
 from encomp.atave.viewshed import _sweep_one
 
 __all__ = ["SweepCache", "sweep_cache"]
@@ -56,24 +47,17 @@ class SweepCache:
     """
 
     max_entries = 32
-    #: prefetch on a worker thread (see the module doc). Off by default: on the 2-vCPU
-    #: evaluation box two sweeps in parallel took as long as one after the other (8 sweeps:
-    #: 9.0 ms serial, 8.8 ms split, load 1.0); for machines with cores to spare
-    prefetch_threads = False
 
     def __init__(self):
         self._h = self._g = self._u = None
         self._entries: dict[tuple, tuple[np.ndarray, int]] = {}
         self._epoch = 0
         self._changed: np.ndarray | None = None
-        self._fresh: dict[tuple, np.ndarray] = {}
         self.stats = {"hit": 0, "full": 0}
-        self.n_prefetched = 0  # sweeps run by prefetch (counted in "full" when used)
 
     def clear(self) -> None:
         self._h = self._g = self._u = None
         self._entries.clear()
-        self._fresh.clear()
         self._changed = None
 
     @staticmethod
@@ -81,53 +65,9 @@ class SweepCache:
         return (int(i), int(j), float(z_eye), float(ground_o), float(tgt_h), float(range_c), bool(interp), int(rays),
                 bool(has_under), bool(under_is_h), tuple(shape))
 
-    def _reusable(self, key: tuple) -> bool:
-        """Whether the previous call's entry under ``key`` holds for this call's map."""
-        e = self._entries.get(key)
-        if e is None or e[1] != self._epoch - 1 or self._changed is None:
-            return False
-        i, j, rc = key[0], key[1], int(math.floor(key[5]))
-        nx, ny = key[10]
-        i0, i1, j0, j1 = max(0, i - rc), min(nx - 1, i + rc), max(0, j - rc), min(ny - 1, j + rc)
-        return not self._changed[max(0, i0 - 1): i1 + 2, max(0, j0 - 1): j1 + 2].any()
-
-    def previous_cells(self) -> list[tuple[int, int]]:
-        """Observer cells of the previous call's sweeps, in the order it used them."""
-        return [(k[0], k[1]) for k, (_, ep) in self._entries.items() if ep == self._epoch - 1]
-
-    def prefetch(self, h, gnd, under, has_under, jobs, tgt_h, range_c, interp, rays) -> None:
-        """Compute the sweeps ``jobs`` (``(i, j, z_eye, ground_o)`` each) that no stored entry
-        answers, split between this thread and a worker thread; :meth:`sweep` then takes them."""
-        if not self.prefetch_threads or (os.cpu_count() or 1) < 2:
-            return
-        todo = []
-        for i, j, z_eye, ground_o in jobs:
-            key = self._key(i, j, z_eye, ground_o, tgt_h, range_c, interp, rays, has_under, under is h, h.shape)
-            if key not in self._fresh and not self._reusable(key) and key not in [k for k, _ in todo]:
-                todo.append((key, (int(i), int(j), float(z_eye), float(ground_o))))
-        if len(todo) < 2:
-            return  # nothing to share: the loop computes it
-
-        def run(part):
-            vis = np.zeros(h.shape, dtype=np.uint8)
-            off = np.empty(h.shape, dtype=np.float32)
-            out = []
-            for key, (i, j, z_eye, ground_o) in part:
-                i0, i1, j0, j1 = _sweep_one(h, gnd, under, has_under, i, j, z_eye, ground_o, tgt_h, range_c, vis, off,
-                                            interp, rays)
-                out.append((key, vis[i0: i1 + 1, j0: j1 + 1].copy()))
-            return out
-
-        job = _worker().submit(run, todo[1::2])
-        mine = run(todo[0::2])
-        for key, v in mine + job.result():
-            self._fresh[key] = v
-            self.n_prefetched += 1
-
     def begin(self, h: np.ndarray, gnd: np.ndarray, under: np.ndarray | None) -> None:
         """Compare the call's layers with the previous call's and keep copies of them."""
         self._epoch += 1
-        self._fresh.clear()
         same_kind = (self._h is not None and self._h.shape == h.shape and (under is None) == (self._u is None))
         if same_kind:
             ch = np.zeros(h.shape, dtype=np.bool_)
@@ -144,7 +84,6 @@ class SweepCache:
 
     def end(self) -> None:
         """Drop the entries this call did not bring up to date (their base map is gone)."""
-        self._fresh.clear()
         for k in [k for k, (_, ep) in self._entries.items() if ep != self._epoch]:
             del self._entries[k]
         while len(self._entries) > self.max_entries:
@@ -158,13 +97,6 @@ class SweepCache:
         i0, i1, j0, j1 = max(0, i - rc), min(nx - 1, i + rc), max(0, j - rc), min(ny - 1, j + rc)
         box = (slice(i0, i1 + 1), slice(j0, j1 + 1))
         key = self._key(i, j, z_eye, ground_o, tgt_h, range_c, interp, rays, has_under, under is h, (nx, ny))
-        f = self._fresh.pop(key, None)
-        if f is not None:  # prefetched on this call's map
-            vis[box] = f
-            self._entries.pop(key, None)
-            self._entries[key] = (f, self._epoch)
-            self.stats["full"] += 1
-            return
         e = self._entries.get(key)
         if e is not None and e[1] == self._epoch - 1 and self._changed is not None:
             # linear sampling reads one cell beyond the box: look one cell wider
@@ -180,8 +112,6 @@ class SweepCache:
 
 
 _LOCAL = threading.local()
-#: one worker thread per process for the optional threaded path (fork-safe)
-_worker = SingleWorker("encomp-atave-sweep").get
 
 
 def sweep_cache() -> SweepCache:

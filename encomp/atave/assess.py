@@ -299,10 +299,6 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
 
     if cache is not None:
         cache.begin(h, gnd, under)
-        # the previous call's vantage points usually come back: sweep those the map change
-        # invalidated two at a time (same arguments as the loop's, so the loop takes them)
-        jobs = [(i, j, g + config.eye_height_m, g) for i, j in cache.previous_cells() for g in [observer_ground(i, j)]]
-        cache.prefetch(h, gnd, uarr, has_under, jobs, config.target_height_m, rc, interp, config.sweep_rays)
     while len(chosen) < config.max_vantage_points:
         c = int(np.argmax(queue))
         i, j = divmod(c, ny)

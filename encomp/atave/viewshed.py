@@ -265,7 +265,7 @@ def _rays_fast(h, oi, oj, z_eye, tgt_h, range_c, off, rays, i0, i1, j0, j1, r2):
                 max_t = max(max_t, t)
 
 
-@nb.njit(cache=True, nogil=True)  # nogil: the sweep cache prefetches on a worker thread
+@nb.njit(cache=True)
 def _sweep_one(h, gnd, under, has_under, oi, oj, z_eye, ground_o, tgt_h, range_c, vis, off, interp=False, rays=1):
     """R2-style sweep of one observer into ``vis`` (uint8) using ``off`` (float32) as scratch.
 

@@ -1,4 +1,4 @@
-"""threat_tau's lazy vantage loop (sweep reuse, prefetch, the memoized map median, the
+"""threat_tau's lazy vantage loop (sweep reuse, the memoized map median, the
 minimum tracked through its cell) gives what the plain loop gives, bit for bit."""
 import importlib
 import math
