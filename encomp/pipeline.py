@@ -46,9 +46,7 @@ class PlanConfig:
     map_resolution_m: float = 0.5
     threat_prior_sigma_m: float = 1.5
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
-    # a cost field for the planner (rho_reading="field"), and vantage points that gather a
-    # known threat's prior mass (vantage_radius_m ≈ the prior's 1.3 σ); see the issue note
-    atave: AtaveConfig = field(default_factory=lambda: AtaveConfig(rho_reading="field", vantage_radius_m=2.0))
+    atave: AtaveConfig = field(default_factory=AtaveConfig)
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
     supervisor: SupervisorConfig = field(default_factory=SupervisorConfig)
     planner_config: object = None  # a planners.registry.PlannerConfig, None = defaults

@@ -17,17 +17,14 @@
   ``1 - Π_j (1 - v w_j)`` (``combine="noisy_or"``: independent threats).
   ``v`` is the line of sight from the vantage point (eye ``eye_height_m``) to a
   target ``target_height_m`` above cell ``c`` (the robot's height).
-* ``ρ(c, T) = max_k γ^k τ_k(c) · [c met at step k]`` — the reading of
-  DESIGN.md (``rho_reading="swept"``, default): ``T`` is the robot's predicted
-  positions ``r_k``; a cell is *met* at step ``k`` when its centre is within
-  ``meet_radius_m`` of ``r_k``; ``τ_k`` is τ under the belief predicted for
-  step k (equal to τ for static threats); cells never met get ρ = 0, so
-  ``Σ_c φ(c, T)`` is the discounted exposure cost of ``T`` (the paper's threat
-  reward sums ``T`` over the cells the robot occupies, the same shape).
-  ``rho_reading="field"``: ``ρ(c, T) = max_k γ^k τ_k(c)`` over every cell (T only
-  sets the time steps; equals τ for static threats): a cost field for a
-  planner. Without a trajectory both readings give ``ρ = τ`` (the ``k = 0``
-  term everywhere).
+* ``ρ(c, T) = max_k γ^k τ_k(c)`` over every cell: the paper's
+  ``ρ(c, T) = max_k τ(c, r_k) · γ^k`` read as a cost field for the planner.
+  ``T`` is the robot's predicted positions ``r_k``, one per step; it sets the
+  time steps ``k``, and ``τ_k`` is τ under the belief predicted for step k
+  (equal to τ for static threats, so then ρ = τ). Why every cell and not only
+  the cells the prediction passes: the planner prices every cell a candidate
+  route may cross, and a ρ that is 0 off the current prediction would make
+  every other route look free. Without a trajectory ρ = τ (the ``k = 0`` term).
 * ``φ(c, T) = ρ · (1 - M_c(c)) · M_g(c)``: ``M_c`` is the ``cover`` layer (raw
   cover density, the paper; ``cover_layer="shelter"``: cover spread around
   objects); NaN cover counts as no cover. ``M_g`` (``goal_weighting``):
@@ -63,7 +60,6 @@ __all__ = [
 ]
 
 _CHOICES = {
-    "rho_reading": ("swept", "field"),
     "cover_layer": ("cover", "shelter"),
     "goal_weighting": ("distance", "proximity", "uniform"),
     "combine": ("max", "noisy_or"),
@@ -75,17 +71,17 @@ _CHOICES = {
 
 @dataclass(frozen=True)
 class AtaveConfig:
-    """ATAVE parameters (module doc for the readings). Units in the names."""
+    """ATAVE parameters (module doc for τ, ρ and φ). Units in the names."""
 
     eye_height_m: float = 1.7
     target_height_m: float = 0.5
     max_range_m: float = 50.0
     max_vantage_points: int = 8
-    vantage_radius_m: float = 1.0
+    #: 2 m: about 1.3 σ of a known threat's prior (σ 1.5 m in the Navigator's maps), so the
+    #: vantage point gathers most of the prior's mass instead of the peak cell's share of it
+    vantage_radius_m: float = 2.0
     min_vantage_probability: float = 0.02
     gamma: float = 0.98
-    meet_radius_m: float = 0.5
-    rho_reading: str = "swept"
     cover_layer: str = "cover"
     goal_weighting: str = "distance"
     goal_weight_floor: float = 0.5
@@ -105,7 +101,6 @@ class AtaveConfig:
             vantage_radius_m=non_negative,
             min_vantage_probability=(in_range, 0.0, 1.0),
             gamma=(in_range, 0.0, 1.0),
-            meet_radius_m=non_negative,
             goal_weight_floor=(in_range, 0.0, 1.0),
             sweep_rays=positive_int,
         )
@@ -339,32 +334,20 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     return ThreatAssessment(tau=tau, vantage=vp)
 
 
-@nb.njit(cache=True)
-def _rho_swept(tau_k, kidx, rij, rad_c, gamma, out):
-    nx, ny = out.shape
-    r = int(math.ceil(rad_c))
-    r2 = rad_c * rad_c
-    for k in range(rij.shape[0]):
-        g = gamma ** k
-        t = tau_k[kidx[k]]
-        ci = rij[k, 0]
-        cj = rij[k, 1]
-        for i in range(max(0, ci - r), min(nx, ci + r + 1)):
-            for j in range(max(0, cj - r), min(ny, cj + r + 1)):
-                if (i - ci) ** 2 + (j - cj) ** 2 <= r2:
-                    v = g * t[i, j]
-                    if v > out[i, j]:
-                        out[i, j] = v
-
-
 def rho(tau, grid: GridSpec, trajectory_xy=None, config: AtaveConfig = AtaveConfig(),
         tau_index=None) -> np.ndarray:
-    """ρ(c, T) ``(nx, ny)`` (module doc for the readings).
+    """ρ(c, T) = max_k γ^k τ_k(c) ``(nx, ny)`` over every cell (module doc).
 
     Args:
         tau: ``(nx, ny)`` τ, or ``(S, nx, ny)`` τ under predicted beliefs.
-        trajectory_xy: ``(K, 2)`` predicted robot positions ``r_k``, m, one per step; None: ρ = τ.
+        trajectory_xy: ``(K, 2)`` predicted robot positions ``r_k`` (world frame, m), one per
+            step: they set the steps ``k = 0 … K-1``; None: ρ = τ.
         tau_index: ``(K,)`` ints: which τ slice applies at step k (default: 0 for all).
+
+    Raises:
+        GridError: ``tau`` is not ``(nx, ny)`` or ``(S, nx, ny)`` on ``grid``.
+        InputError: ``trajectory_xy`` not finite ``(K, 2)`` with K >= 1; ``tau_index`` of the
+            wrong shape or out of ``[0, S)``.
     """
     t = np.asarray(tau, dtype=np.float64)
     if t.ndim == 2:
@@ -379,19 +362,14 @@ def rho(tau, grid: GridSpec, trajectory_xy=None, config: AtaveConfig = AtaveConf
     kidx = np.zeros(len(xy), dtype=np.int64) if tau_index is None else np.asarray(tau_index, dtype=np.int64)
     if kidx.shape != (len(xy),) or kidx.min() < 0 or kidx.max() >= len(t):
         raise InputError(f"tau_index must have shape ({len(xy)},) with values in [0, {len(t)}), got {tau_index!r}")
-    if config.rho_reading == "field":
-        out = np.zeros(grid.shape)
-        if len(t) == 1 and 0.0 < config.gamma <= 1.0 and not (np.any(t[0] < 0.0) or np.any(t[0] == np.inf)):
-            # one τ for every step (static threats) in [0, inf) or NaN: γ^k τ (k >= 1) never
-            # exceeds the k = 0 term, so the loop below is that term, bit for bit
-            np.maximum(out, t[0], out=out)
-            return out
-        for k in range(len(xy)):
-            np.maximum(out, (config.gamma ** k) * t[kidx[k]], out=out)
-        return out
     out = np.zeros(grid.shape)
-    _rho_swept(t, kidx, grid.world_to_cell(xy[:, :2]), config.meet_radius_m / grid.resolution_m,
-               config.gamma, out)
+    if len(t) == 1 and 0.0 < config.gamma <= 1.0 and not (np.any(t[0] < 0.0) or np.any(t[0] == np.inf)):
+        # one τ for every step (static threats) in [0, inf) or NaN: γ^k τ (k >= 1) never
+        # exceeds the k = 0 term, so the loop below is that term, bit for bit
+        np.maximum(out, t[0], out=out)
+        return out
+    for k in range(len(xy)):
+        np.maximum(out, (config.gamma ** k) * t[kidx[k]], out=out)
     return out
 
 

@@ -184,9 +184,8 @@ class MapConfig:
             10 Hz LiDAR, the compute a 2-core machine affords; 1 = every scan).
         perception: LiDAR → map layers.
         belief: the threat belief's motion and observation model.
-        atave: τ/ρ/φ. The default reads ρ as a cost field (``rho_reading="field"``) and gathers
-            a known threat's prior mass into its vantage point (``vantage_radius_m`` ≈ the
-            prior's 1.3 σ).
+        atave: τ/ρ/φ (:class:`~encomp.atave.AtaveConfig`; its ``vantage_radius_m`` ≈ 1.3 ×
+            ``threat_prior_sigma_m`` gathers a known threat's prior mass into its vantage point).
         threat_prior_sigma_m: position uncertainty of the known threats' prior, m.
         seen_range_m: how far the robot's own view clears the belief (cells in sight and
             within range hold no threat unless detected), m.
@@ -199,7 +198,7 @@ class MapConfig:
     perceive_every: int = 2
     perception: PerceptionConfig = field(default_factory=PerceptionConfig)
     belief: ThreatBeliefConfig = field(default_factory=ThreatBeliefConfig)
-    atave: AtaveConfig = field(default_factory=lambda: AtaveConfig(rho_reading="field", vantage_radius_m=2.0))
+    atave: AtaveConfig = field(default_factory=AtaveConfig)
     threat_prior_sigma_m: float = 1.5
     seen_range_m: float = 40.0
     geofence: bool = True

@@ -69,7 +69,7 @@ def test_lazy_vantage_points_only_as_many_as_needed():
     g = GridSpec(0.0, 0.0, 0.5, (80, 80))
     h = np.zeros(g.shape)
     b = ThreatBelief.from_prior(g, [KnownThreat((20.0, 20.0), 0.3, 1.0)])
-    cfg = AtaveConfig(max_vantage_points=8)
+    cfg = AtaveConfig(max_vantage_points=8, vantage_radius_m=1.0)
     t = threat_tau(h, g, b.p, cfg)
     assert len(t.vantage.weight) == 1  # one sharp threat: one line-of-sight pass
     assert t.vantage.weight[0] > 0.9
@@ -92,21 +92,19 @@ def test_late_check_skips_vantage_points_that_cannot_raise_tau():
     np.testing.assert_allclose(t.tau, 0.9)
 
 
-def test_rho_readings():
+def test_rho_is_the_discounted_field_over_every_cell():
     g = GridSpec(0.0, 0.0, 1.0, (20, 5))
     tau = np.full(g.shape, 0.5)
     traj = np.stack([np.arange(20) + 0.5, np.full(20, 2.5)], 1)
-    cfg = AtaveConfig(gamma=0.9, meet_radius_m=0.0)
-    r = rho(tau, g, traj, cfg)
-    np.testing.assert_allclose(r[:, 2], 0.5 * 0.9 ** np.arange(20))
-    assert (r[:, [0, 1, 3, 4]] == 0).all()
-    np.testing.assert_allclose(rho(tau, g, None, cfg), tau)
-    np.testing.assert_allclose(rho(tau, g, traj, AtaveConfig(rho_reading="field")), tau)
-    # predicted τ: steps 10.. use a doubled τ
-    taus = np.stack([tau, 2 * tau])
-    idx = (np.arange(20) >= 10).astype(int)
-    r2 = rho(taus, g, traj, cfg, tau_index=idx)
-    np.testing.assert_allclose(r2[12, 2], 1.0 * 0.9 ** 12)
+    cfg = AtaveConfig(gamma=0.8)
+    np.testing.assert_array_equal(rho(tau, g, None, cfg), tau)
+    np.testing.assert_array_equal(rho(tau, g, traj, cfg), tau)  # static threats: ρ = τ, on and off the path
+    # predicted τ: steps 3.. see 1.0 everywhere, so ρ = max(0.1, 0.8³ · 1.0) on every cell
+    taus = np.stack([np.full(g.shape, 0.1), np.ones(g.shape)])
+    idx = (np.arange(20) >= 3).astype(int)
+    np.testing.assert_allclose(rho(taus, g, traj, cfg, tau_index=idx), 0.8 ** 3)
+    idx = (np.arange(20) >= 19).astype(int)  # the last step only: 0.8^19 · 1.0 < 0.1
+    np.testing.assert_allclose(rho(taus, g, traj, cfg, tau_index=idx), 0.1)
 
 
 def test_assess_layers_and_cover_choice():
@@ -140,8 +138,8 @@ def test_bad_input():
         phi(np.zeros(S.shape), np.full(S.shape, -1.0), None, S)
     with pytest.raises(ConfigError, match="max_range_m must be > 0, got 0"):
         AtaveConfig(max_range_m=0)
-    with pytest.raises(ConfigError, match="rho_reading must be one of"):
-        AtaveConfig(rho_reading="sideways")
+    with pytest.raises(ConfigError, match="combine must be one of"):
+        AtaveConfig(combine="sideways")
     with pytest.raises(ConfigError, match="gamma must be in"):
         AtaveConfig(gamma=1.5)
     with pytest.raises(InputError, match="trajectory_xy"):
@@ -165,8 +163,9 @@ def test_moving_threat_spreads_exposure_along_the_trajectory():
                       max_vantage_points=800)
     static = assess(mm, b.p, traj, cfg)
     moving = assess_moving(mm, b, traj, times, cfg, prediction_step_s=2.0, max_predictions=4)
-    assert static.rho.max() == 0.0  # the wall hides the east side from the threat's start
-    assert moving.rho.max() > 0.0   # the predicted belief reaches the east side: exposure appears
+    east = slice(21, None)  # the cells east of the wall, where the trajectory runs
+    assert static.rho[east].max() == 0.0  # the wall hides the east side from the threat's start
+    assert moving.rho[east].max() > 0.0   # the predicted belief reaches the east side: exposure appears
     with pytest.raises(InputError, match="times_s"):
         assess_moving(mm, b, traj, times[::-1], cfg)
 

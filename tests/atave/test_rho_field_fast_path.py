@@ -1,4 +1,4 @@
-"""ρ's "field" reading with one τ (static threats) takes a shortcut: it must equal the
+"""ρ with one τ (static threats) takes a shortcut: it must equal the
 per-step loop bit for bit, on ATAVE-like fields and on odd inputs (NaN, zeros, huge, tiny γ)."""
 import importlib
 
@@ -34,6 +34,6 @@ def test_field_rho_equals_the_step_loop(seed):
         gamma = float(rng.choice([1.0, 0.98, 0.5, 1e-300, 5e-324, rng.random()]))
         xy = rng.uniform(0.0, 15.0, (int(rng.integers(1, 60)), 2))
         with np.errstate(invalid="ignore"):  # 0·inf on the loop path
-            got = A.rho(t, g, xy, AtaveConfig(rho_reading="field", gamma=gamma))
+            got = A.rho(t, g, xy, AtaveConfig(gamma=gamma))
         want = _loop(t, xy, gamma)
         assert np.array_equal(got.view(np.uint64), want.view(np.uint64))
