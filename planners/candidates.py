@@ -9,30 +9,36 @@ phi_weight·φ) ds`` (:mod:`planners.costs`) and differ from one another:
    was grown in this call);
 2. every edge is costed on the current φ / obstacle field in numba (blocked
    cells: obstacles inflated by the robot radius, infinite cost);
-3. ``query_nodes`` extra milestones are drawn in the cells the current φ leaves
+3. ``QUERY_NODES`` extra milestones are drawn in the cells the current φ leaves
    safe and joined to their nearest neighbours; start and goal are joined to
-   their ``connect_k`` nearest milestones;
+   their ``CONNECT_K`` nearest milestones;
 4. penalised Dijkstra (A* with a Euclidean heuristic): after each search the
-   edges within ``penalty_radius_m`` of the path found are made
-   ``penalty_factor`` times dearer (``penalty_factor**(1+n)`` after ``n``
+   edges within ``PENALTY_RADIUS_M`` of the path found are made
+   ``PENALTY_FACTOR`` times dearer (``PENALTY_FACTOR**(1+n)`` after ``n``
    duplicates in a row), so later searches leave the corridors already taken;
 5. each path is shortcut (greedy, on the true cost), checked on the inflated
    mask (exact cell traversal), and kept if its Hausdorff distance to every
-   kept candidate is at least ``min_separation_m``;
-6. the ``refine_top`` cheapest are refined: the ``corridor_top`` cheapest are
-   replaced by the grid-optimal path inside a ``corridor_radius_m`` corridor
+   kept candidate is at least ``MIN_SEPARATION_M``;
+6. the whole grid's 8-connected optimum (:func:`planners.grid_optimal`) is added
+   as a candidate (it replaces the candidate in its corridor when cheaper): the
+   sparse roadmap misses routes through clutter (measured on the forest
+   scenario: the roadmap's cheapest candidate cost 653 where the grid optimum
+   through the woods cost 318, and the robot turned back onto an exposed strip);
+7. the ``REFINE_TOP`` cheapest are refined: the ``CORRIDOR_TOP`` cheapest are
+   replaced by the grid-optimal path inside a ``CORRIDOR_RADIUS_M`` corridor
    around them (when cheaper), then vertices are moved locally while that lowers
    the cost (:func:`planners.roadmap.refine`).
 
-Searches stop at ``K`` candidates, ``max_searches`` searches, or the time
+Searches stop at ``k`` candidates, ``MAX_SEARCHES`` searches, or the time
 budget (checked between searches and refinements; the first search always
-runs). Candidates come back sorted by cost (cheapest first).
+runs). Candidates come back sorted by cost (cheapest first). The upper-case
+module constants are the generator's tuned settings, each with its reason.
 
 Why this route: measured on 200×200 synthetic fields and the shipped
 scenarios (see ``encomp bench --stages planners`` and ``encomp plan``), an OMPL
 PRM roadmap re-costed per query in numba beats repeated OMPL planning with
-Python objectives by an order of magnitude in time (STACK-NOTES: Python
-callbacks dominate, ``stateCost`` overrides are ignored, PRM* with a Python
+Python objectives by an order of magnitude in time (Python callbacks dominate,
+OMPL's Python bindings ignore ``stateCost`` overrides, PRM* with a Python
 objective hangs) and, with the per-query safe-cell milestones and the
 refinement, matches or beats the 8-connected grid optimum's cost.
 """
@@ -47,7 +53,7 @@ from scipy import ndimage
 from scipy.spatial import cKDTree
 
 from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
-from encomp._validate import check_fields, in_range, non_negative, positive, positive_int
+from encomp._validate import check_fields, positive, positive_int
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 
@@ -61,84 +67,70 @@ from planners.types import Candidate, PlanStatus
 __all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator"]
 
 
+#: PRM k-nearest connection of the backbone and of the per-call milestones
+ROADMAP_K = 10
+#: milestones the start and the goal are joined to: a few more than ROADMAP_K, so a start beside
+#: an obstacle, whose nearest milestones may lie behind it, still reaches the backbone
+CONNECT_K = 12
+#: cost multiplier of the edges near a path already found (> 1): each search pushes the next one
+#: out of the corridors already taken
+PENALTY_FACTOR = 1.5
+#: what "near" means for that penalty, m: about the width of a passage between cover objects
+PENALTY_RADIUS_M = 2.5
+#: minimum Hausdorff distance between kept candidates, m: closer paths are the same route
+MIN_SEPARATION_M = 1.0
+#: cap on the penalised searches per call: three per candidate at the default k, since many
+#: searches find a route already kept
+MAX_SEARCHES = 48
+#: vertices ahead the greedy shortcutting tries (longer windows cost more line integrals)
+SHORTCUT_WINDOW = 8
+#: local refinement (:func:`planners.roadmap.refine`) of the REFINE_TOP cheapest candidates (the
+#: ones a ranking picks from): vertices every REFINE_SPACING_M m, moved by each of REFINE_SCALES_M
+#: in turn (coarse to fine, m) while that lowers the cost, REFINE_PASSES times
+REFINE_SPACING_M = 1.5
+REFINE_SCALES_M = (1.0, 0.5, 0.25)
+REFINE_PASSES = 2
+REFINE_TOP = 4
+#: that share of the backbone's milestones is drawn from free cells within OBSTACLE_BAND_M (m) of
+#: an obstacle: covert routes hug cover, and uniform sampling starves the narrow gaps between objects
+OBSTACLE_BAND_M = 2.0
+OBSTACLE_BAND_SHARE = 0.4
+#: per call, this many extra milestones in free cells with φ <= SAFE_PHI (half of them next to
+#: exposed cells), joined to their ROADMAP_K nearest: φ changes every replan while the OMPL
+#: roadmap is reused, and the safe regions (shadows behind cover) are often too thin for the
+#: backbone's density
+QUERY_NODES = 300
+SAFE_PHI = 0.5
+#: the CORRIDOR_TOP cheapest candidates are first replaced by the grid-optimal path inside a
+#: corridor of CORRIDOR_RADIUS_M (m) around them, when cheaper: the roadmap chooses the route, the
+#: corridor search follows the thin safe strips along it
+CORRIDOR_TOP = 1
+CORRIDOR_RADIUS_M = 8.0
+
+
 @dataclass(frozen=True)
 class CandidateConfig:
     """Frozen configuration of the candidate generator (defaults: 200×200 cells of 0.5 m).
 
     Attributes:
-        k: number of candidates wanted.
+        k: number of candidates wanted, 1 … ``MAX_SEARCHES`` (the ranker chooses among them).
         time_budget_s: wall-time budget of one ``generate`` call, s (> 0).
-        roadmap_nodes: OMPL PRM milestones.
-        roadmap_k: PRM k-nearest connection.
-        connect_k: milestones the start and the goal are joined to.
-        penalty_factor: cost multiplier of edges near a path already found (> 1).
-        penalty_radius_m: what "near" means, m.
-        min_separation_m: minimum Hausdorff distance between kept candidates, m.
-        max_searches: cap on penalised Dijkstra searches per call.
-        shortcut_window: how many vertices ahead the shortcutting tries.
-        refine_spacing_m, refine_scales_m, refine_passes, refine_top: local refinement
-            of the ``refine_top`` cheapest candidates (:func:`planners.roadmap.refine`): vertices every ``refine_spacing_m``
-            moved by each scale in turn while that lowers the cost; ``()`` disables it.
-        query_nodes, safe_phi: per call, this many extra milestones are drawn in free
-            cells with φ <= ``safe_phi`` (half of them next to exposed cells) and joined to their ``roadmap_k`` nearest
-            (numpy/KD-tree, not OMPL): φ changes every replan while the OMPL roadmap is
-            reused, and the safe regions (shadows behind cover) are often too thin for
-            the backbone's density. 0 disables it.
-        corridor_top, corridor_radius_m: the ``corridor_top`` cheapest candidates are
-            first replaced by the grid-optimal path inside a corridor of
-            ``corridor_radius_m`` around them (when cheaper): the roadmap chooses the
-            route, the corridor search follows thin safe strips along it.
-        obstacle_band_m, obstacle_band_share: that share of the milestones is drawn
-            from free cells within ``obstacle_band_m`` of an obstacle (covert routes
-            hug cover; uniform sampling starves the narrow gaps between objects).
-        grid_seed: also search the whole grid for the 8-connected optimum (A*,
-            :func:`planners.grid_optimal`) and add it as a candidate (it replaces a
-            candidate in its corridor when cheaper). The sparse roadmap misses routes
-            through clutter: measured on the forest scenario, the roadmap's cheapest
-            candidate cost 653 where the grid optimum through the woods cost 318, and the
-            robot turned back onto an exposed strip. Costs one grid search per call.
+        roadmap_nodes: OMPL PRM milestones of the reused backbone (more for larger maps).
         cost: the objective and robot footprint (:class:`CostConfig`).
+
+    Raises:
+        ConfigError: a field out of range (names the field and the value).
     """
 
     k: int = 16
     time_budget_s: float = 0.1
     roadmap_nodes: int = 400
-    roadmap_k: int = 10
-    connect_k: int = 12
-    penalty_factor: float = 1.5
-    penalty_radius_m: float = 2.5
-    min_separation_m: float = 1.0
-    max_searches: int = 48
-    shortcut_window: int = 8
-    refine_spacing_m: float = 1.5
-    refine_scales_m: tuple[float, ...] = (1.0, 0.5, 0.25)
-    refine_passes: int = 2
-    refine_top: int = 4
-    obstacle_band_m: float = 2.0
-    query_nodes: int = 300
-    corridor_top: int = 1
-    corridor_radius_m: float = 8.0
-    safe_phi: float = 0.5
-    obstacle_band_share: float = 0.4
-    grid_seed: bool = True
     cost: CostConfig = field(default_factory=CostConfig)
 
     def __post_init__(self) -> None:
-        check_fields(self, k=positive_int, time_budget_s=positive, roadmap_nodes=positive_int,
-                     roadmap_k=positive_int, connect_k=positive_int, penalty_factor=positive,
-                     penalty_radius_m=positive, min_separation_m=positive, max_searches=positive_int,
-                     shortcut_window=positive_int, refine_spacing_m=positive, refine_passes=positive_int,
-                     refine_top=non_negative, query_nodes=non_negative, safe_phi=non_negative,
-                     corridor_top=non_negative, corridor_radius_m=positive,
-                     obstacle_band_m=positive, obstacle_band_share=(in_range, 0.0, 1.0))
-        sc = tuple(self.refine_scales_m)
-        if not all(isinstance(x, (int, float)) and math.isfinite(x) and x >= 0 for x in sc):
-            raise ConfigError(f"CandidateConfig.refine_scales_m must be non-negative numbers, got {self.refine_scales_m!r}")
-        object.__setattr__(self, "refine_scales_m", tuple(float(x) for x in sc))
-        if self.penalty_factor <= 1.0:
-            raise ConfigError(f"CandidateConfig.penalty_factor must be > 1, got {self.penalty_factor!r}")
-        if self.max_searches < self.k:
-            raise ConfigError(f"CandidateConfig.max_searches must be >= k ({self.k}), got {self.max_searches!r}")
+        check_fields(self, k=positive_int, time_budget_s=positive, roadmap_nodes=positive_int)
+        if self.k > MAX_SEARCHES:
+            raise ConfigError(f"CandidateConfig.k must be <= {MAX_SEARCHES} (the searches per call), got {self.k!r}")
         if not isinstance(self.cost, CostConfig):
             raise ConfigError(f"CandidateConfig.cost must be a CostConfig, got {type(self.cost).__name__}")
 
@@ -202,13 +194,12 @@ class CandidateGenerator:
 
     def _sample_weights(self, free: np.ndarray, grid: GridSpec) -> np.ndarray:
         """Per-cell milestone weights: uniform over free cells plus the obstacle band."""
-        cfg = self.config
         w = free.astype(np.float64)
-        if cfg.obstacle_band_share > 0 and not free.all():
-            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+        if not free.all():
+            r = max(1, int(round(OBSTACLE_BAND_M / grid.resolution_m)))
             band = free & (ndimage.maximum_filter((~free).view(np.uint8), size=2 * r + 1) > 0)
             if band.any():
-                share = cfg.obstacle_band_share
+                share = OBSTACLE_BAND_SHARE
                 w = (1.0 - share) * w / w.sum() + share * band / band.sum()
         return w
 
@@ -239,7 +230,7 @@ class CandidateGenerator:
         pm = grid.cell_to_world(r.cells + np.array([i0, j0]))
         q = np.vstack([pts[0], pm[1:-1], pts[-1]]) if len(pm) > 2 else pts
         q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
-                     self.config.shortcut_window)
+                     SHORTCUT_WINDOW)
         if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
             return q
         return pts
@@ -255,30 +246,27 @@ class CandidateGenerator:
             return None
         q = np.vstack([start, r.points_m[1:-1], goal]) if len(r.points_m) > 2 else np.vstack([start, goal])
         q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
-                     self.config.shortcut_window)
+                     SHORTCUT_WINDOW)
         if not polyline_cost(q, grid, rate, phi).collision_free:
             return None
         return q
 
     def _query_nodes(self, free: np.ndarray, phi: np.ndarray, grid: GridSpec) -> np.ndarray:
-        """``(query_nodes, 2)`` world points in free cells with φ <= ``safe_phi`` (any free
+        """``(QUERY_NODES, 2)`` world points in free cells with φ <= ``SAFE_PHI`` (any free
         cell when none is that safe)."""
-        cfg = self.config
-        if cfg.query_nodes == 0:
-            return np.zeros((0, 2))
-        safe = free & (phi <= cfg.safe_phi)
+        safe = free & (phi <= SAFE_PHI)
         if not safe.any():
             safe = free  # everything exposed: densify the free space instead
         if not safe.any():
             return np.zeros((0, 2))
         # half uniform over the safe cells, half on the safe side of the φ edge
-        # (within ``obstacle_band_m`` of an exposed free cell): thin shadows are all edge
-        m = cfg.query_nodes
+        # (within OBSTACLE_BAND_M of an exposed free cell): thin shadows are all edge
+        m = QUERY_NODES
         idx = np.flatnonzero(safe)
         exposed = free & ~safe
         n_edge = 0
         if exposed.any():
-            r = max(1, int(round(cfg.obstacle_band_m / grid.resolution_m)))
+            r = max(1, int(round(OBSTACLE_BAND_M / grid.resolution_m)))
             near = dilate_square(exposed, r)
             edge_idx = np.flatnonzero(safe & near)
             if len(edge_idx):
@@ -377,7 +365,7 @@ class CandidateGenerator:
         ta = time.perf_counter()
         if cold:
             # growth may use at most half the budget; searches need the rest
-            self.roadmap = grow_roadmap(grid, cfg.roadmap_nodes, cfg.roadmap_k, self.rng, free=free,
+            self.roadmap = grow_roadmap(grid, cfg.roadmap_nodes, ROADMAP_K, self.rng, free=free,
                                         deadline_s=t0 + 0.5 * budget, weights=self._sample_weights(free, grid))
             self._tree = cKDTree(self.roadmap.nodes) if self.roadmap.n_nodes else None
         rm = self.roadmap
@@ -401,7 +389,7 @@ class CandidateGenerator:
         extra_u: list[np.ndarray] = []
         extra_v: list[np.ndarray] = []
         if len(aug) and n > 1:
-            kk = min(cfg.roadmap_k + 1, n)
+            kk = min(ROADMAP_K + 1, n)
             _, nn = tree.query(aug, k=kk)
             nn = np.atleast_2d(nn)
             src = np.repeat(np.arange(n0, n), nn.shape[1])
@@ -409,7 +397,7 @@ class CandidateGenerator:
             keep = src != dst
             extra_u.append(src[keep])
             extra_v.append(dst[keep])
-        kq = min(cfg.connect_k, n)
+        kq = min(CONNECT_K, n)
         for idx, p in ((si, s_use), (gi, g_use)):
             if kq > 0 and tree is not None:
                 _, nn = tree.query(p, k=kq)
@@ -436,11 +424,11 @@ class CandidateGenerator:
         dense: list[np.ndarray] = []
         searches = 0
         dup = 0
-        scales = np.asarray(cfg.refine_scales_m, dtype=np.float64)
+        scales = np.asarray(REFINE_SCALES_M, dtype=np.float64)
         escaped = not np.allclose(s_use, start)
         first_failed = False
         hvec = heuristic_to(nodes2, gi, cfg.cost.length_weight)
-        while len(kept) < cfg.k and searches < cfg.max_searches:
+        while len(kept) < cfg.k and searches < MAX_SEARCHES:
             if searches > 0 and time.perf_counter() > deadline:
                 break
             path = dijkstra_path_h(indptr, nbr, eid, pen, si, gi, hvec)
@@ -449,11 +437,11 @@ class CandidateGenerator:
                 first_failed = searches == 1
                 break
             raw = nodes2[path]
-            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, cfg.shortcut_window)
+            pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, SHORTCUT_WINDOW)
             # a path found again gets a stronger push out of its corridor
-            penalise_near(nodes2, edges2, pen, raw, cfg.penalty_radius_m, cfg.penalty_factor ** (1 + dup), si, gi)
+            penalise_near(nodes2, edges2, pen, raw, PENALTY_RADIUS_M, PENALTY_FACTOR ** (1 + dup), si, gi)
             d = _densify(pts, 1.0)
-            if dense and any_hausdorff_below(d, dense_cat, dense_off, cfg.min_separation_m):
+            if dense and any_hausdorff_below(d, dense_cat, dense_off, MIN_SEPARATION_M):
                 dup += 1
                 continue
             dup = 0
@@ -469,47 +457,45 @@ class CandidateGenerator:
             dense_cat = np.concatenate(dense)
             dense_off = np.cumsum([0] + [len(x) for x in dense]).astype(np.int64)
             kept.append(Candidate(pts, pc.cost, pc.phi_cost, length, True))
-        if cfg.grid_seed:
-            seed = self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
-            if seed is not None:
-                pc = polyline_cost(seed, grid, rate, phi_f)
-                if escaped:
-                    seed = np.vstack([start[None], seed])
-                cand = Candidate(seed, pc.cost, pc.phi_cost, pc.length_m + float(np.hypot(*(s_use - start))), True)
-                d = _densify(seed[1:] if escaped else seed, 1.0)
-                near = [n_ for n_, o in enumerate(dense) if hausdorff_below(d, o, cfg.min_separation_m)]
-                if near:  # the roadmap found this corridor: keep the cheaper of the two
-                    if cand.cost < kept[near[0]].cost:
-                        kept[near[0]], dense[near[0]] = cand, d
-                else:
-                    kept.append(cand)
-                    dense.append(d)
-                    if len(kept) > cfg.k:  # drop the dearest roadmap candidate
-                        worst = max(range(len(kept) - 1), key=lambda n_: kept[n_].cost)
-                        del kept[worst], dense[worst]
+        # 6. the whole grid's optimum as one more candidate
+        seed = self._grid_seed(grid, rate, phi_f, free, s_use, g_use)
+        if seed is not None:
+            pc = polyline_cost(seed, grid, rate, phi_f)
+            if escaped:
+                seed = np.vstack([start[None], seed])
+            cand = Candidate(seed, pc.cost, pc.phi_cost, pc.length_m + float(np.hypot(*(s_use - start))), True)
+            d = _densify(seed[1:] if escaped else seed, 1.0)
+            near = [n_ for n_, o in enumerate(dense) if hausdorff_below(d, o, MIN_SEPARATION_M)]
+            if near:  # the roadmap found this corridor: keep the cheaper of the two
+                if cand.cost < kept[near[0]].cost:
+                    kept[near[0]], dense[near[0]] = cand, d
+            else:
+                kept.append(cand)
+                dense.append(d)
+                if len(kept) > cfg.k:  # drop the dearest roadmap candidate
+                    worst = max(range(len(kept) - 1), key=lambda n_: kept[n_].cost)
+                    del kept[worst], dense[worst]
         timings["search"] = (time.perf_counter() - tc) * 1e3
-        # 6. local refinement of the cheapest few (the ones a cost ranking picks)
+        # 7. local refinement of the cheapest few (the ones a cost ranking picks)
         td = time.perf_counter()
         kept.sort(key=lambda c: c.cost)
-        if scales.size and cfg.refine_top > 0:
-            for n_ref in range(min(cfg.refine_top, len(kept))):
-                if n_ref > 0 and time.perf_counter() > deadline:
-                    break
-                c = kept[n_ref]
-                body = np.ascontiguousarray(c.points_m[1:] if escaped else c.points_m)
-                if n_ref < cfg.corridor_top:
-                    body = self._corridor(body, grid, rate, phi_f, free, cfg.corridor_radius_m)
-                pts = refine(body, rate, phi_f, x0, y0, res, cfg.refine_spacing_m,
-                             scales, cfg.refine_passes)
-                pts = shortcut(pts, rate, phi_f, x0, y0, res, cfg.shortcut_window)
-                pc = polyline_cost(pts, grid, rate, phi_f)
-                if pc.collision_free and pc.cost <= c.cost:
-                    length = pc.length_m
-                    if escaped:
-                        pts = np.vstack([start[None], pts])
-                        length += float(np.hypot(*(s_use - start)))
-                    kept[n_ref] = Candidate(pts, pc.cost, pc.phi_cost, length, True)
-            kept.sort(key=lambda c: c.cost)
+        for n_ref in range(min(REFINE_TOP, len(kept))):
+            if n_ref > 0 and time.perf_counter() > deadline:
+                break
+            c = kept[n_ref]
+            body = np.ascontiguousarray(c.points_m[1:] if escaped else c.points_m)
+            if n_ref < CORRIDOR_TOP:
+                body = self._corridor(body, grid, rate, phi_f, free, CORRIDOR_RADIUS_M)
+            pts = refine(body, rate, phi_f, x0, y0, res, REFINE_SPACING_M, scales, REFINE_PASSES)
+            pts = shortcut(pts, rate, phi_f, x0, y0, res, SHORTCUT_WINDOW)
+            pc = polyline_cost(pts, grid, rate, phi_f)
+            if pc.collision_free and pc.cost <= c.cost:
+                length = pc.length_m
+                if escaped:
+                    pts = np.vstack([start[None], pts])
+                    length += float(np.hypot(*(s_use - start)))
+                kept[n_ref] = Candidate(pts, pc.cost, pc.phi_cost, length, True)
+        kept.sort(key=lambda c: c.cost)
         timings["refine"] = (time.perf_counter() - td) * 1e3
         if kept:
             return done(PlanStatus.OK_SNAPPED if snapped else PlanStatus.OK, kept, s_use, g_use, cold=cold,

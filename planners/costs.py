@@ -46,14 +46,15 @@ class CostConfig:
         robot_radius_m: obstacles are inflated by this radius (m, >= 0).
         unknown_phi: φ used where the φ layer is NaN (unobserved), >= 0.
             Pessimistic default: an unobserved cell is assumed fully exposed.
-        unknown_traversable_free: whether cells with NaN ``traversable`` count as free.
+
+    Raises:
+        ConfigError: a negative field, or both weights 0.
     """
 
     length_weight: float = 1.0
     phi_weight: float = 10.0
     robot_radius_m: float = 0.33
     unknown_phi: float = 1.0
-    unknown_traversable_free: bool = True
 
     def __post_init__(self) -> None:
         check_fields(self, length_weight=non_negative, phi_weight=non_negative,

@@ -9,8 +9,8 @@ Registered here:
     grid-optimal path length only (obstacles inflated by the robot radius).
 ``cover-only``
     the paper's "EnCoMP w/o ATAVE": cover and height maps only, no threat
-    model. Grid-optimal on ``length_weight + cover_weight·(1 − S) +
-    height_weight·ĥ`` where ``S`` is the ``shelter`` layer (``cover`` when the
+    model. Grid-optimal on ``length_weight + COVER_ONLY_COVER_WEIGHT·(1 − S) +
+    COVER_ONLY_HEIGHT_WEIGHT·ĥ`` where ``S`` is the ``shelter`` layer (``cover`` when the
     map has no shelter layer) and ``ĥ`` the height normalised to [0, 1] over the
     map (the paper: "highest cover density and lowest elevation").
 ``phi-grid``
@@ -21,7 +21,7 @@ Registered here:
     when one is given, else by the objective (cheapest first).
 
 Map layers used: ``traversable`` (required: 1 free, 0 obstacle, NaN unknown
--> ``CostConfig.unknown_traversable_free``), ``phi`` (required by ``phi-grid``
+-> free, ``UNKNOWN_TRAVERSABLE_FREE``), ``phi`` (required by ``phi-grid``
 and ``encomp``), ``shelter``/``cover`` and ``height`` (``cover-only``).
 Candidate ``cost``/``phi_cost`` are always evaluated on the map's φ layer
 (zero where the map has none) with the planner's :class:`CostConfig`, so
@@ -41,7 +41,6 @@ from typing import Callable, Protocol, Sequence, runtime_checkable
 import numpy as np
 
 from encomp._fastnp import nan_to_num  # np.nan_to_num, one pass
-from encomp._validate import check_fields, non_negative
 from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
 from encomp.maps import MultiMap
@@ -57,6 +56,16 @@ __all__ = [
 ]
 
 
+#: ``cover-only`` cell cost per unit of missing shelter and per unit of normalised height: the
+#: paper names the baseline's two criteria ("highest cover density and lowest elevation") but not
+#: their weights; cover counts five times as much as height, so the baseline is about cover
+COVER_ONLY_COVER_WEIGHT = 5.0
+COVER_ONLY_HEIGHT_WEIGHT = 1.0
+#: cells whose ``traversable`` is NaN (not observed yet) count as free: the robot must plan beyond
+#: what it has seen; their φ is priced by ``CostConfig.unknown_phi``
+UNKNOWN_TRAVERSABLE_FREE = True
+
+
 @dataclass(frozen=True)
 class PlannerConfig:
     """Frozen configuration shared by the registered planners.
@@ -64,20 +73,19 @@ class PlannerConfig:
     Attributes:
         candidates: candidate generator settings; ``candidates.cost`` is the
             objective and robot footprint every planner uses.
-        cover_weight, height_weight: ``cover-only`` cell cost weights (>= 0).
         seed: seed of the roadmap's milestones (planner construction is an entry point).
+
+    Raises:
+        ConfigError: ``candidates`` not a :class:`CandidateConfig`, ``seed`` not an int.
     """
 
     candidates: CandidateConfig = field(default_factory=CandidateConfig)
-    cover_weight: float = 5.0
-    height_weight: float = 1.0
     seed: int = 0
 
     def __post_init__(self) -> None:
         if not isinstance(self.candidates, CandidateConfig):
             raise ConfigError(f"PlannerConfig.candidates must be a CandidateConfig, got "
                               f"{type(self.candidates).__name__}")
-        check_fields(self, cover_weight=non_negative, height_weight=non_negative)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ConfigError(f"PlannerConfig.seed must be an int, got {self.seed!r}")
 
@@ -209,7 +217,7 @@ def _prepare(maps: MultiMap, start, goal_xy, cost: CostConfig, need_phi: bool) -
     pose = _as_pose(start)
     goal = _goal(goal_xy)
     trav = np.asarray(maps["traversable"], dtype=np.float64)
-    obstacle = np.where(np.isnan(trav), not cost.unknown_traversable_free, trav < 0.5)
+    obstacle = np.where(np.isnan(trav), not UNKNOWN_TRAVERSABLE_FREE, trav < 0.5)
     blocked = inflate_blocked(obstacle, maps.grid.resolution_m, cost.robot_radius_m)
     phi_raw = maps.get("phi")
     rate = rate_field(phi_raw, blocked, cost)
@@ -328,13 +336,13 @@ class CoverOnlyPlanner(_GridPlanner):
         else:
             raise InputError(f"cover-only needs a 'shelter' or 'cover' layer (has: {sorted(m.layers)})")
         s = np.clip(np.nan_to_num(s, nan=0.0), 0.0, 1.0)
-        c = self.config.cover_weight * (1.0 - s)
-        if "height" in m and self.config.height_weight > 0:
+        c = COVER_ONLY_COVER_WEIGHT * (1.0 - s)
+        if "height" in m:
             h = np.asarray(m["height"], dtype=np.float64)
             if np.isfinite(h).any():
                 lo, hi = np.nanmin(h), np.nanmax(h)
                 hn = np.nan_to_num((h - lo) / (hi - lo), nan=0.0) if hi > lo else np.zeros_like(h)
-                c = c + self.config.height_weight * hn
+                c = c + COVER_ONLY_HEIGHT_WEIGHT * hn
         return c, self.config.cost.length_weight if self.config.cost.length_weight > 0 else 1.0
 
 

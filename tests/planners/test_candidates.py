@@ -9,7 +9,7 @@ import pytest
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 from planners import PlanStatus, grid_optimal
-from planners.candidates import CandidateConfig, CandidateGenerator
+from planners.candidates import MAX_SEARCHES, CandidateConfig, CandidateGenerator
 from planners.costs import CostConfig, inflate_blocked, polyline_cost, rate_field
 from planners.roadmap import polyline_hausdorff
 
@@ -144,11 +144,9 @@ def test_nan_phi_uses_unknown_phi_and_negative_phi_raises():
 
 
 def test_config_validation():
-    with pytest.raises(ConfigError, match="penalty_factor"):
-        CandidateConfig(penalty_factor=1.0)
-    with pytest.raises(ConfigError, match="k"):
+    with pytest.raises(ConfigError, match="CandidateConfig.k must be a positive int, got 0"):
         CandidateConfig(k=0)
     with pytest.raises(ConfigError, match="robot_radius_m"):
         CostConfig(robot_radius_m=-0.1)
-    with pytest.raises(ConfigError, match="max_searches"):
-        CandidateConfig(k=16, max_searches=8)
+    with pytest.raises(ConfigError, match=f"CandidateConfig.k must be <= {MAX_SEARCHES}"):
+        CandidateConfig(k=MAX_SEARCHES + 1)

@@ -245,6 +245,7 @@ def test_roadmap_search_equals_the_previous_kernel():
 
 def _corridor_reference(gen, pts, grid, rate, phi, free, radius_m):
     """CandidateGenerator._corridor as first written: the search on the whole grid."""
+    from planners.candidates import SHORTCUT_WINDOW
     from planners.costs import polyline_cost
     from planners.grid_optimal import grid_optimal
     from planners.roadmap import corridor_mask, shortcut
@@ -257,7 +258,7 @@ def _corridor_reference(gen, pts, grid, rate, phi, free, radius_m):
         return pts
     q = np.vstack([pts[0], r.points_m[1:-1], pts[-1]]) if len(r.points_m) > 2 else pts
     q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
-                 gen.config.shortcut_window)
+                 SHORTCUT_WINDOW)
     if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
         return q
     return pts

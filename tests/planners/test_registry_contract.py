@@ -158,8 +158,8 @@ def test_registry_errors():
         registry.register("shortest", registry.ShortestPlanner)
     with pytest.raises(ConfigError):
         registry.get("shortest", config="fast")
-    with pytest.raises(ConfigError, match="cover_weight"):
-        PlannerConfig(cover_weight=-1.0)
+    with pytest.raises(ConfigError, match="PlannerConfig.seed must be an int, got 1.5"):
+        PlannerConfig(seed=1.5)
 
 
 class _CriticLike:
