@@ -16,8 +16,10 @@
 * ``τ(c) = max_j v(c, v_j) · w_j`` (``combine="max"``, the paper) or
   ``1 - Π_j (1 - v w_j)`` (``combine="noisy_or"``: independent threats).
   ``v`` is the line of sight from the vantage point (eye ``eye_height_m``) to a
-  target ``target_height_m`` above cell ``c`` (the robot's height).
-* ``ρ(c, T) = max_k γ^k τ_k(c)`` over every cell: the paper's
+  target ``target_height_m`` above cell ``c`` (the robot's height), by the sweep
+  of :func:`~encomp.atave.viewshed.viewshed_many` (``SWEEP_RAYS`` sight lines per
+  cell, nearest-cell sampling).
+* ``ρ(c, T) = max_k γ^k τ_k(c)`` over every cell (γ = ``GAMMA``): the paper's
   ``ρ(c, T) = max_k τ(c, r_k) · γ^k`` read as a cost field for the planner.
   ``T`` is the robot's predicted positions ``r_k``, one per step; it sets the
   time steps ``k``, and ``τ_k`` is τ under the belief predicted for step k
@@ -32,7 +34,7 @@
   more far from the goal, so cost falls towards the goal (the paper: the goal
   map "guides the robot's navigation"); ``"proximity"``
   ``floor + (1 - floor)(1 - goal_dist)``; ``"uniform"`` 1. The floor
-  (``goal_weight_floor``, 0.5) keeps ``M_g > 0``, as Proposition V.1 assumes.
+  (``GOAL_WEIGHT_FLOOR``) keeps ``M_g > 0``, as Proposition V.1 assumes.
 * ``belief_form``: ``"multi"`` (default) uses ``p_t`` as the per-cell threat
   probability of :mod:`encomp.atave.belief`; ``"single"`` first normalizes the
   belief to sum 1 (the paper's single-threat distribution).
@@ -52,7 +54,7 @@ from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.atave._sweepcache import sweep_cache
-from encomp.atave.viewshed import _check_height, _check_underside, _exact_one, _sweep_one, observer_ground_m
+from encomp.atave.viewshed import _check_height, _check_underside, _sweep_one, observer_ground_m
 
 __all__ = [
     "AtaveConfig", "VantagePoints", "ThreatAssessment", "AtaveResult",
@@ -64,14 +66,37 @@ _CHOICES = {
     "goal_weighting": ("distance", "proximity", "uniform"),
     "combine": ("max", "noisy_or"),
     "belief_form": ("multi", "single"),
-    "method": ("sweep", "exact"),
-    "sampling": ("nearest", "linear"),
 }
+
+#: discount per trajectory step of the exposure predicted at later steps (the paper's γ): a
+#: threat predicted 35 steps ahead still weighs half (0.98^35 ≈ 0.5); static threats ignore it
+GAMMA = 0.98
+#: ``M_g`` never falls below this: exposure near the goal still costs half of what it costs far
+#: from it, and ``M_g > 0`` as Proposition V.1 assumes
+GOAL_WEIGHT_FLOOR = 0.5
+#: sight lines per border cell of the τ sweep: one agrees with the exact per-cell check on
+#: 0.98–0.99 of the cells on rough terrain with posts, two on 0.99 at twice the cost
+#: (:mod:`encomp.atave.viewshed`)
+SWEEP_RAYS = 1
 
 
 @dataclass(frozen=True)
 class AtaveConfig:
-    """ATAVE parameters (module doc for τ, ρ and φ). Units in the names."""
+    """ATAVE parameters (module doc for τ, ρ and φ). Units in the names.
+
+    Attributes:
+        eye_height_m: threats' eye height above the ground they stand on, m.
+        target_height_m: height above the ground a threat must see to see the robot, m.
+        max_range_m: threats' sensing range, m (> 0).
+        max_vantage_points, min_vantage_probability: the vantage loop's bounds (module doc).
+        vantage_radius_m: a vantage point's weight is the belief within this half-side, m
+            (0: the cell's own ``p_t``, the paper literally).
+        cover_layer, goal_weighting, combine, belief_form: the readings of ``M_c``, ``M_g``,
+            τ's combination and the belief (module doc).
+
+    Raises:
+        ConfigError: a field out of range or not one of its choices (names the field and value).
+    """
 
     eye_height_m: float = 1.7
     target_height_m: float = 0.5
@@ -81,15 +106,10 @@ class AtaveConfig:
     #: vantage point gathers most of the prior's mass instead of the peak cell's share of it
     vantage_radius_m: float = 2.0
     min_vantage_probability: float = 0.02
-    gamma: float = 0.98
     cover_layer: str = "cover"
     goal_weighting: str = "distance"
-    goal_weight_floor: float = 0.5
     combine: str = "max"
     belief_form: str = "multi"
-    method: str = "sweep"
-    sampling: str = "nearest"
-    sweep_rays: int = 1
 
     def __post_init__(self) -> None:
         check_fields(
@@ -100,9 +120,6 @@ class AtaveConfig:
             max_vantage_points=positive_int,
             vantage_radius_m=non_negative,
             min_vantage_probability=(in_range, 0.0, 1.0),
-            gamma=(in_range, 0.0, 1.0),
-            goal_weight_floor=(in_range, 0.0, 1.0),
-            sweep_rays=positive_int,
         )
         for name, allowed in _CHOICES.items():
             v = getattr(self, name)
@@ -276,12 +293,10 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     noisy = config.combine == "noisy_or"
     vis = np.zeros(grid.shape, dtype=np.uint8)
     off = np.empty(grid.shape, dtype=np.float32)
-    exact = config.method == "exact"
-    interp = config.sampling == "linear"
     global_min = 0.0
     min_cell = -1
     med_all = None
-    cache = sweep_cache() if reuse_sweeps and not exact else None
+    cache = sweep_cache() if reuse_sweeps else None
 
     def observer_ground(i: int, j: int) -> float:
         nonlocal med_all
@@ -308,15 +323,12 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
             continue
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
         g = observer_ground(i, j)
-        if exact:
-            _exact_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis,
-                       interp)
-        elif cache is not None:
+        if cache is not None:
             cache.sweep(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off,
-                        interp, config.sweep_rays)
+                        False, SWEEP_RAYS)
         else:
             _sweep_one(h, gnd, uarr, has_under, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off,
-                       interp, config.sweep_rays)
+                       False, SWEEP_RAYS)
         _fold(tau, vis, wc, i0, i1, j0, j1, noisy)
         chosen.append((i, j, wc))
         if not noisy:
@@ -334,8 +346,7 @@ def threat_tau(height_m, grid: GridSpec, p, config: AtaveConfig = AtaveConfig(),
     return ThreatAssessment(tau=tau, vantage=vp)
 
 
-def rho(tau, grid: GridSpec, trajectory_xy=None, config: AtaveConfig = AtaveConfig(),
-        tau_index=None) -> np.ndarray:
+def rho(tau, grid: GridSpec, trajectory_xy=None, tau_index=None) -> np.ndarray:
     """ρ(c, T) = max_k γ^k τ_k(c) ``(nx, ny)`` over every cell (module doc).
 
     Args:
@@ -363,13 +374,13 @@ def rho(tau, grid: GridSpec, trajectory_xy=None, config: AtaveConfig = AtaveConf
     if kidx.shape != (len(xy),) or kidx.min() < 0 or kidx.max() >= len(t):
         raise InputError(f"tau_index must have shape ({len(xy)},) with values in [0, {len(t)}), got {tau_index!r}")
     out = np.zeros(grid.shape)
-    if len(t) == 1 and 0.0 < config.gamma <= 1.0 and not (np.any(t[0] < 0.0) or np.any(t[0] == np.inf)):
-        # one τ for every step (static threats) in [0, inf) or NaN: γ^k τ (k >= 1) never
-        # exceeds the k = 0 term, so the loop below is that term, bit for bit
+    if len(t) == 1 and not (np.any(t[0] < 0.0) or np.any(t[0] == np.inf)):
+        # one τ for every step (static threats) in [0, inf) or NaN: with 0 < γ <= 1, γ^k τ
+        # (k >= 1) never exceeds the k = 0 term, so the loop below is that term, bit for bit
         np.maximum(out, t[0], out=out)
         return out
     for k in range(len(xy)):
-        np.maximum(out, (config.gamma ** k) * t[kidx[k]], out=out)
+        np.maximum(out, (GAMMA ** k) * t[kidx[k]], out=out)
     return out
 
 
@@ -378,7 +389,7 @@ def goal_weight(goal_dist, grid: GridSpec, config: AtaveConfig = AtaveConfig()) 
     if config.goal_weighting == "uniform" or goal_dist is None:
         return np.ones(grid.shape)
     gd = _check_prob_layer("goal_dist", goal_dist, grid, allow_nan=True)
-    f = config.goal_weight_floor
+    f = GOAL_WEIGHT_FLOOR
     x = gd if config.goal_weighting == "distance" else 1.0 - gd
     return np.where(np.isnan(gd), 1.0, f + (1.0 - f) * x)
 
@@ -451,7 +462,7 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     p = np.asarray(belief_p, dtype=np.float64)  # threat_tau checks it (named "p")
     ta = threat_tau(maps["height"], grid, p, config, ground_m=maps.get("ground"), underside_m=maps.get("underside"))
     taus = ta.tau if tau_steps is None else np.concatenate([ta.tau[None], np.asarray(tau_steps)], axis=0)
-    r = rho(taus, grid, trajectory_xy, config, tau_index)
+    r = rho(taus, grid, trajectory_xy, tau_index)
     layer = config.cover_layer
     if layer == "shelter" and "shelter" not in maps:
         raise InputError(f"AtaveConfig.cover_layer='shelter' but maps has no 'shelter' layer (has: {sorted(maps.layers)})")
@@ -463,7 +474,7 @@ def assess(maps: MultiMap, belief_p, trajectory_xy=None, config: AtaveConfig = A
     mg = np.empty(grid.shape)
     ph = np.empty(grid.shape)
     bad, which = _phi_fused(r, c_arr, cover is not None, g_arr, use_goal,
-                            0 if config.goal_weighting == "distance" else 1, config.goal_weight_floor, mg, ph)
+                            0 if config.goal_weighting == "distance" else 1, GOAL_WEIGHT_FLOOR, mg, ph)
     if bad >= 0:
         i, j = divmod(int(bad), grid.ny)
         name, arr = (layer, c_arr) if which == 0 else ("goal_dist", g_arr)

@@ -7,6 +7,7 @@ from hypothesis.extra.numpy import arrays
 from encomp.atave import (
     AtaveConfig, KnownThreat, ThreatBelief, assess, goal_weight, phi, rho, threat_tau, viewshed_many,
 )
+from encomp.atave.assess import GAMMA
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
@@ -43,11 +44,10 @@ def test_tau_non_decreasing_in_belief(h, p, dp):
 
 
 @settings(max_examples=50, deadline=None)
-@given(r=probs, c=probs, gd=probs, floor=st.just(0.0) | st.floats(1e-6, 1.0),
-       mode=st.sampled_from(["distance", "proximity", "uniform"]))
-def test_proposition_v1(r, c, gd, floor, mode):
+@given(r=probs, c=probs, gd=probs, mode=st.sampled_from(["distance", "proximity", "uniform"]))
+def test_proposition_v1(r, c, gd, mode):
     """High-threat, low-cover cells cost more than covered ones; φ = 0 under full cover."""
-    cfg = AtaveConfig(goal_weighting=mode, goal_weight_floor=floor)
+    cfg = AtaveConfig(goal_weighting=mode)
     mg = goal_weight(gd, S, cfg)
     f = phi(r, c, mg, S)
     assert (f >= 0).all() and (f <= 1).all()
@@ -96,15 +96,15 @@ def test_rho_is_the_discounted_field_over_every_cell():
     g = GridSpec(0.0, 0.0, 1.0, (20, 5))
     tau = np.full(g.shape, 0.5)
     traj = np.stack([np.arange(20) + 0.5, np.full(20, 2.5)], 1)
-    cfg = AtaveConfig(gamma=0.8)
-    np.testing.assert_array_equal(rho(tau, g, None, cfg), tau)
-    np.testing.assert_array_equal(rho(tau, g, traj, cfg), tau)  # static threats: ρ = τ, on and off the path
-    # predicted τ: steps 3.. see 1.0 everywhere, so ρ = max(0.1, 0.8³ · 1.0) on every cell
+    np.testing.assert_array_equal(rho(tau, g, None), tau)
+    np.testing.assert_array_equal(rho(tau, g, traj), tau)  # static threats: ρ = τ, on and off the path
+    # predicted τ: steps 3.. see 1.0 everywhere, so ρ = max(0.1, γ³ · 1.0) on every cell
     taus = np.stack([np.full(g.shape, 0.1), np.ones(g.shape)])
     idx = (np.arange(20) >= 3).astype(int)
-    np.testing.assert_allclose(rho(taus, g, traj, cfg, tau_index=idx), 0.8 ** 3)
-    idx = (np.arange(20) >= 19).astype(int)  # the last step only: 0.8^19 · 1.0 < 0.1
-    np.testing.assert_allclose(rho(taus, g, traj, cfg, tau_index=idx), 0.1)
+    np.testing.assert_allclose(rho(taus, g, traj, tau_index=idx), GAMMA ** 3)
+    taus = np.stack([np.full(g.shape, 0.9), np.ones(g.shape)])
+    idx = (np.arange(20) >= 19).astype(int)  # the last step only: γ^19 · 1.0 < 0.9
+    np.testing.assert_allclose(rho(taus, g, traj, tau_index=idx), 0.9)
 
 
 def test_assess_layers_and_cover_choice():
@@ -140,8 +140,6 @@ def test_bad_input():
         AtaveConfig(max_range_m=0)
     with pytest.raises(ConfigError, match="combine must be one of"):
         AtaveConfig(combine="sideways")
-    with pytest.raises(ConfigError, match="gamma must be in"):
-        AtaveConfig(gamma=1.5)
     with pytest.raises(InputError, match="trajectory_xy"):
         rho(np.zeros(S.shape), S, np.zeros((0, 2)))
     with pytest.raises(InputError, match="'height' layer"):
@@ -159,7 +157,7 @@ def test_moving_threat_spreads_exposure_along_the_trajectory():
     mm = MultiMap(g, {"height": h})
     traj = np.stack([np.linspace(25.5, 38.5, 14), np.full(14, 10.5)], 1)  # east of the wall
     times = np.linspace(0.0, 13.0, 14)
-    cfg = AtaveConfig(max_range_m=40.0, gamma=1.0, vantage_radius_m=0.0, min_vantage_probability=1e-4,
+    cfg = AtaveConfig(max_range_m=40.0, vantage_radius_m=0.0, min_vantage_probability=1e-4,
                       max_vantage_points=800)
     static = assess(mm, b.p, traj, cfg)
     moving = assess_moving(mm, b, traj, times, cfg, prediction_step_s=2.0, max_predictions=4)
@@ -190,7 +188,7 @@ def test_assess_phi_matches_the_public_functions_and_rejects_bad_layers():
     mm = MultiMap(g, {"height": rng.random(g.shape), "cover": cover, "goal_dist": gd})
     p = ThreatBelief.from_prior(g, [KnownThreat((4.0, 4.0), 1.0, 1.0)]).p
     for mode in ("distance", "proximity", "uniform"):
-        cfg = AtaveConfig(goal_weighting=mode, goal_weight_floor=0.3)
+        cfg = AtaveConfig(goal_weighting=mode)
         r = assess(mm, p, config=cfg)
         mg = goal_weight(gd, g, cfg)
         np.testing.assert_allclose(r.goal_weight, mg)

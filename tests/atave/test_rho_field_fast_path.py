@@ -1,14 +1,11 @@
 """ρ with one τ (static threats) takes a shortcut: it must equal the
-per-step loop bit for bit, on ATAVE-like fields and on odd inputs (NaN, zeros, huge, tiny γ)."""
-import importlib
-
+per-step loop bit for bit, on ATAVE-like fields and on odd inputs (NaN, zeros, huge, tiny)."""
 import numpy as np
 import pytest
 
-from encomp.atave import AtaveConfig
+from encomp.atave import rho
+from encomp.atave.assess import GAMMA
 from encomp.grid import GridSpec
-
-A = importlib.import_module("encomp.atave.assess")
 
 
 def _loop(t, xy, gamma):
@@ -31,9 +28,8 @@ def test_field_rho_equals_the_step_loop(seed):
         t[(m > 0.1) & (m < 0.12)] = -0.0
         if rng.random() < 0.3:  # inputs off the fast path: the loop runs
             t[(m > 0.12) & (m < 0.14)] = rng.choice([np.inf, -np.inf, -1.0])
-        gamma = float(rng.choice([1.0, 0.98, 0.5, 1e-300, 5e-324, rng.random()]))
         xy = rng.uniform(0.0, 15.0, (int(rng.integers(1, 60)), 2))
         with np.errstate(invalid="ignore"):  # 0·inf on the loop path
-            got = A.rho(t, g, xy, AtaveConfig(gamma=gamma))
-        want = _loop(t, xy, gamma)
+            got = rho(t, g, xy)
+        want = _loop(t, xy, GAMMA)
         assert np.array_equal(got.view(np.uint64), want.view(np.uint64))

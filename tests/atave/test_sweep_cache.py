@@ -45,9 +45,8 @@ def _edit(rng, h, gnd, under, n_cells):
 
 
 @settings(max_examples=12, deadline=None)
-@given(seed=st.integers(0, 2**31 - 1), sampling=st.sampled_from(["nearest", "linear"]),
-       rays=st.sampled_from([1, 2]), overhangs=st.booleans())
-def test_reuse_equals_fresh_over_edits(seed, sampling, rays, overhangs):
+@given(seed=st.integers(0, 2**31 - 1), overhangs=st.booleans())
+def test_reuse_equals_fresh_over_edits(seed, overhangs):
     rng = np.random.default_rng(seed)
     n = 48
     grid = GridSpec(0.0, 0.0, 0.5, (n, n))
@@ -56,8 +55,7 @@ def test_reuse_equals_fresh_over_edits(seed, sampling, rays, overhangs):
     for _ in range(5):
         i, j = rng.integers(0, n, 2)
         p[i, j] = rng.uniform(0.1, 0.9)
-    cfg = AtaveConfig(max_range_m=float(rng.uniform(3.0, 15.0)), vantage_radius_m=0.5, sampling=sampling,
-                      sweep_rays=rays)
+    cfg = AtaveConfig(max_range_m=float(rng.uniform(3.0, 15.0)), vantage_radius_m=0.5)
     for step in range(6):
         if step % 2:
             h, gnd, under = _edit(rng, h, gnd, under, int(rng.integers(1, 12)))

@@ -1,58 +1,53 @@
-"""threat_tau's lazy vantage loop (sweep reuse, the memoized map median, the
-minimum tracked through its cell) gives what the plain loop gives, bit for bit."""
-import importlib
+"""threat_tau's lazy vantage loop (sweep reuse, the memoized map median, the minimum tracked
+through its cell, the numba folds) gives what the plain loop gives, bit for bit."""
 import math
 
 import numpy as np
 import pytest
 
-from encomp.atave import AtaveConfig
-from encomp.atave.viewshed import _sweep_one, observer_ground_m
+from encomp.atave import AtaveConfig, threat_tau, vantage_weights, viewshed_many
 from encomp.grid import GridSpec
-
-A = importlib.import_module("encomp.atave.assess")
 
 
 def _reference_tau(h, gnd, under, grid, p, config):
-    """The loop as first written: τ.min() and np.nanmedian recomputed, every sweep run."""
-    w = A.vantage_weights(p, grid, config)
+    """The loop as first written, in numpy: τ.min() recomputed, every viewshed computed afresh
+    (:func:`viewshed_many`), the late check and the fold over the range box as array operations."""
+    noisy = config.combine == "noisy_or"
+    w = vantage_weights(p, grid, config)
     nx, ny = grid.shape
     tau = np.zeros(grid.shape)
-    rc = config.max_range_m / grid.resolution_m
-    rb = int(math.floor(rc))
+    rb = int(math.floor(config.max_range_m / grid.resolution_m))
     sup = int(math.ceil(2.0 * config.vantage_radius_m / grid.resolution_m))
     queue = w.copy()
     chosen = []
-    vis = np.zeros(grid.shape, dtype=np.uint8)
-    off = np.empty(grid.shape, dtype=np.float32)
     global_min = 0.0
     n_considered = n_skipped = 0
     while len(chosen) < config.max_vantage_points:
         c = int(np.argmax(queue))
         i, j = divmod(c, ny)
         wc = float(queue[i, j])
-        if wc < config.min_vantage_probability or wc <= 0.0 or wc <= global_min:
+        if wc < config.min_vantage_probability or wc <= 0.0 or (not noisy and wc <= global_min):
             break
         n_considered += 1
-        i0, i1, j0, j1 = max(0, i - rb), min(nx - 1, i + rb), max(0, j - rb), min(ny - 1, j + rb)
-        if not A._any_below(tau, i0, i1, j0, j1, wc):
+        box = (slice(max(0, i - rb), min(nx - 1, i + rb) + 1), slice(max(0, j - rb), min(ny - 1, j + rb) + 1))
+        if not noisy and not (tau[box] < wc).any():
             n_skipped += 1
             queue[i, j] = -1.0
             continue
         queue[max(0, i - sup): i + sup + 1, max(0, j - sup): j + sup + 1] = -1.0
-        g = float(gnd[i, j])
-        if g != g:
-            g = float(observer_ground_m(gnd, np.array([[i, j]]), median_m=float(np.nanmedian(gnd)))[0])
-        _sweep_one(h, gnd, under, True, i, j, g + config.eye_height_m, g, config.target_height_m, rc, vis, off,
-                   False, config.sweep_rays)
-        A._fold(tau, vis, wc, i0, i1, j0, j1, False)
+        vis = viewshed_many(h, grid, grid.cell_to_world(np.array([[i, j]])), config.eye_height_m,
+                            config.target_height_m, config.max_range_m, ground_m=gnd, underside_m=under)[0]
+        t = tau[box]
+        tau[box] = np.where(vis[box], 1.0 - (1.0 - t) * (1.0 - wc), t) if noisy else \
+            np.where(vis[box] & (wc > t), wc, t)
         chosen.append((i, j))
-        global_min = float(tau.min())
+        if not noisy:
+            global_min = float(tau.min())
     return tau, np.array(chosen, dtype=np.int64).reshape(-1, 2), (n_considered, n_skipped)
 
 
 def _check(h, gnd, under, grid, p, cfg):
-    got = A.threat_tau(h, grid, p, cfg, ground_m=gnd, underside_m=under)
+    got = threat_tau(h, grid, p, cfg, ground_m=gnd, underside_m=under)
     tau, ij, counts = _reference_tau(h, gnd, under, grid, p, cfg)
     np.testing.assert_array_equal(got.tau.view(np.uint64), tau.view(np.uint64))
     np.testing.assert_array_equal(got.vantage.ij, ij)
@@ -60,8 +55,9 @@ def _check(h, gnd, under, grid, p, cfg):
     return got
 
 
+@pytest.mark.parametrize("combine", ["max", "noisy_or"])
 @pytest.mark.parametrize("seed", range(3))
-def test_threat_tau_equals_the_plain_loop_over_map_changes(seed):
+def test_threat_tau_equals_the_plain_loop_over_map_changes(seed, combine):
     rng = np.random.default_rng(seed)
     n = 56
     grid = GridSpec(0.0, 0.0, 0.5, (n, n))
@@ -75,7 +71,8 @@ def test_threat_tau_equals_the_plain_loop_over_map_changes(seed):
     for i, j in rng.integers(0, n, (10, 2)):
         p[i, j] = rng.uniform(0.05, 0.9)
     # few vantage points and a short range: τ's minimum rises above 0, so the loop stops on it
-    cfg = AtaveConfig(max_range_m=float(rng.uniform(8.0, 20.0)), vantage_radius_m=0.5, max_vantage_points=10)
+    cfg = AtaveConfig(max_range_m=float(rng.uniform(8.0, 20.0)), vantage_radius_m=0.5, max_vantage_points=10,
+                      combine=combine)
     for step in range(5):
         if step % 2:
             for _ in range(30):
@@ -111,11 +108,11 @@ def test_one_pass_layer_checks_name_the_bad_cell():
     bad = h.copy()
     bad[4, 7] = -np.inf
     with pytest.raises(InputError, match=r"height_m must be finite or NaN.*\(4, 7\)"):
-        A.threat_tau(bad, grid, p)
+        threat_tau(bad, grid, p)
     under = np.full((n, n), np.nan)
     under[2, 9] = np.inf
     with pytest.raises(InputError, match=r"underside_m must be finite or NaN.*\(2, 9\)"):
-        A.threat_tau(h, grid, p, ground_m=h, underside_m=under)
+        threat_tau(h, grid, p, ground_m=h, underside_m=under)
     g = np.full((n, n), np.nan)
     with pytest.raises(InputError, match="ground_m is NaN .*everywhere"):
-        A.threat_tau(h, grid, p, ground_m=g)
+        threat_tau(h, grid, p, ground_m=g)
