@@ -12,9 +12,11 @@ form that is monotone non-increasing in both arguments::
     f_ω(t, d) = max(ω_floor, ω_robot_max * s_tω(t) * s_dω(d))
 
 ``r_t`` is the fraction of the robot's speed left at threat level 1,
-``r_d`` the fraction left once the obstacle density reaches ``d_sat``.
-With the defaults, threat 1 in the open gives 0.7 m/s (35 % of 2.0 m/s) and
-0.75 rad/s; a dense area (≥ 30 % occupied) halves the speed again.
+``r_d`` the fraction left once the obstacle density reaches ``d_sat``; the
+shape's constants are this module's upper-case names (``t0 = MINIMAL_THREAT``,
+``r_t = V_RATIO_THREAT``, ...), the robot's top speed and yaw rate are the
+:class:`VelocityLimitConfig`. Threat 1 in the open gives 0.7 m/s (35 % of
+2.0 m/s) and 0.75 rad/s; a dense area (≥ 30 % occupied) halves the speed again.
 
 Also here: the two inputs, computed from arrays on a :class:`~encomp.grid.GridSpec`:
 :func:`threat_level` (max of a φ or τ layer at and ahead of the robot) and
@@ -35,46 +37,45 @@ __all__ = ["VelocityLimitConfig", "VelocityLimits", "f_v", "f_omega", "velocity_
            "threat_level", "obstacle_density", "obstacle_points"]
 
 
+#: ``t0``: at or below this threat level the full range is allowed ("minimal threat")
+MINIMAL_THREAT = 0.1
+#: share of the top speed / yaw rate left at threat 1: slow enough that a seen robot is not a
+#: fast-moving target, fast enough to leave the exposed stretch (0.7 m/s, 0.75 rad/s on a Jackal)
+V_RATIO_THREAT = 0.35
+OMEGA_RATIO_THREAT = 0.5
+#: share left once the obstacle density reaches DENSITY_SATURATION (a third of the cells around
+#: the robot occupied): the MPC and the DWA need the time to steer between objects
+V_RATIO_DENSITY = 0.5
+OMEGA_RATIO_DENSITY = 0.7
+DENSITY_SATURATION = 0.3
+#: never limit below these, so the robot still makes progress under threat in clutter
+V_FLOOR_MPS = 0.2
+OMEGA_FLOOR_RADPS = 0.3
+
+
 @dataclass(frozen=True)
 class VelocityLimitConfig:
-    """Parameters of ``f_v`` and ``f_ω`` (see the module docstring).
+    """The robot's box that ``f_v`` and ``f_ω`` scale down (see the module docstring).
 
     Attributes:
-        v_robot_max_mps: robot top speed (Jackal 2.0 m/s).
-        omega_robot_max_radps: robot top yaw rate (Jackal 1.5 rad/s).
-        minimal_threat: ``t0``; at or below it the full range is allowed.
-        v_ratio_threat, omega_ratio_threat: share of the top speed / yaw rate left at threat 1.
-        v_ratio_density, omega_ratio_density: share left at density ``density_saturation``.
-        density_saturation: obstacle density at which the density reduction is complete.
-        v_floor_mps, omega_floor_radps: never limit below these (the robot must still progress).
+        v_robot_max_mps: robot top speed, m/s (Jackal 2.0 m/s), >= ``V_FLOOR_MPS``.
+        omega_robot_max_radps: robot top yaw rate, rad/s (Jackal 1.5 rad/s), >= ``OMEGA_FLOOR_RADPS``.
+
+    Raises:
+        ConfigError: a top speed or yaw rate below its floor (names the field and the value).
     """
 
     v_robot_max_mps: float = 2.0
     omega_robot_max_radps: float = 1.5
-    minimal_threat: float = 0.1
-    v_ratio_threat: float = 0.35
-    omega_ratio_threat: float = 0.5
-    v_ratio_density: float = 0.5
-    omega_ratio_density: float = 0.7
-    density_saturation: float = 0.3
-    v_floor_mps: float = 0.2
-    omega_floor_radps: float = 0.3
 
     def __post_init__(self) -> None:
-        V.check_fields(
-            self,
-            v_robot_max_mps=V.positive, omega_robot_max_radps=V.positive,
-            minimal_threat=(V.in_range, 0.0, 0.999),
-            v_ratio_threat=(V.in_range, 0.0, 1.0), omega_ratio_threat=(V.in_range, 0.0, 1.0),
-            v_ratio_density=(V.in_range, 0.0, 1.0), omega_ratio_density=(V.in_range, 0.0, 1.0),
-            density_saturation=(V.in_range, 1e-6, 1.0),
-            v_floor_mps=V.non_negative, omega_floor_radps=V.non_negative,
-        )
-        if self.v_floor_mps > self.v_robot_max_mps:
-            raise ConfigError(f"VelocityLimitConfig.v_floor_mps must be <= v_robot_max_mps, got {self.v_floor_mps!r}")
-        if self.omega_floor_radps > self.omega_robot_max_radps:
-            raise ConfigError(
-                f"VelocityLimitConfig.omega_floor_radps must be <= omega_robot_max_radps, got {self.omega_floor_radps!r}")
+        V.check_fields(self, v_robot_max_mps=V.positive, omega_robot_max_radps=V.positive)
+        if self.v_robot_max_mps < V_FLOOR_MPS:
+            raise ConfigError(f"VelocityLimitConfig.v_robot_max_mps must be >= the floor {V_FLOOR_MPS} m/s, "
+                              f"got {self.v_robot_max_mps!r}")
+        if self.omega_robot_max_radps < OMEGA_FLOOR_RADPS:
+            raise ConfigError(f"VelocityLimitConfig.omega_robot_max_radps must be >= the floor {OMEGA_FLOOR_RADPS} "
+                              f"rad/s, got {self.omega_robot_max_radps!r}")
 
 
 @dataclass(frozen=True)
@@ -115,20 +116,18 @@ def f_v(threat: float | np.ndarray, density: float | np.ndarray,
     Raises :class:`InputError` for NaN or values outside [0, 1].
     """
     t, d = _unit("threat", threat), _unit("density", density)
-    c = config
-    v = c.v_robot_max_mps * _scale_threat(t, c.minimal_threat, c.v_ratio_threat) * _scale_density(
-        d, c.density_saturation, c.v_ratio_density)
-    return _out(np.maximum(c.v_floor_mps, v))
+    v = config.v_robot_max_mps * _scale_threat(t, MINIMAL_THREAT, V_RATIO_THREAT) * _scale_density(
+        d, DENSITY_SATURATION, V_RATIO_DENSITY)
+    return _out(np.maximum(V_FLOOR_MPS, v))
 
 
 def f_omega(threat: float | np.ndarray, density: float | np.ndarray,
             config: VelocityLimitConfig = VelocityLimitConfig()):
     """Yaw-rate limit, rad/s (symmetric, ``|ω| <= f_ω``), same arguments as :func:`f_v`."""
     t, d = _unit("threat", threat), _unit("density", density)
-    c = config
-    w = c.omega_robot_max_radps * _scale_threat(t, c.minimal_threat, c.omega_ratio_threat) * _scale_density(
-        d, c.density_saturation, c.omega_ratio_density)
-    return _out(np.maximum(c.omega_floor_radps, w))
+    w = config.omega_robot_max_radps * _scale_threat(t, MINIMAL_THREAT, OMEGA_RATIO_THREAT) * _scale_density(
+        d, DENSITY_SATURATION, OMEGA_RATIO_DENSITY)
+    return _out(np.maximum(OMEGA_FLOOR_RADPS, w))
 
 
 def velocity_limits(threat: float, density: float,

@@ -6,11 +6,12 @@ interval of ``dt_s`` (multiple shooting), ``N = horizon_steps`` intervals
 ``[x_0, u_0, x_1, u_1, …, x_N]`` so that structure-exploiting solvers see the
 OCP structure.
 
-Cost (sum over k): ``q_pos ‖p_k − r_k‖² + q_yaw (θ_k − θr_k)² + r_v (v_k − v_ref,k)²
-+ r_omega ω_k² + r_dv Δv_k² + r_domega Δω_k²`` plus ``q_terminal`` times the
+Cost (sum over k): ``Q_POS ‖p_k − r_k‖² + Q_YAW (θ_k − θr_k)² + R_V (v_k − v_ref,k)²
++ R_OMEGA ω_k² + R_DV Δv_k² + R_DOMEGA Δω_k²`` plus ``Q_TERMINAL`` times the
 terminal position error, plus the clearance penalty
-``w_clear Σ_k Σ_m max(0, d_safe − ‖p_k − o_m‖)²`` over ``max_obstacles``
+``W_CLEAR Σ_k Σ_m max(0, SAFE_DISTANCE_M − ‖p_k − o_m‖)²`` over ``MAX_OBSTACLES``
 obstacle points ``o_m`` (solver parameters; unused slots are parked far away).
+The upper-case names are this module's tuned constants.
 
 Limits: the robot's physical box (``v ∈ [0, 2]``, ``|ω| <= 1.5``) are the
 variable bounds; the cycle's limits ``v_max = f_v(·)``, ``ω_max = f_ω(·)`` are
@@ -36,7 +37,7 @@ from __future__ import annotations
 import enum
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,6 +50,29 @@ __all__ = ["MpcConfig", "MpcStatus", "MpcResult", "MpcController"]
 
 _FAR_M = 1.0e4
 
+#: tracking weights: the position error dominates, the heading term keeps the robot aligned
+#: through corners, the terminal term pulls the end of the horizon onto the path
+Q_POS = 10.0
+Q_YAW = 1.0
+Q_TERMINAL = 20.0
+#: control weights: speed towards the reference, little yaw rate, smooth changes (Δv, Δω)
+R_V = 1.0
+R_OMEGA = 0.05
+R_DV = 0.5
+R_DOMEGA = 0.2
+#: obstacle points the clearance penalty sees, the nearest ones (they are solver parameters, so
+#: their number is fixed when the solver is built)
+MAX_OBSTACLES = 8
+#: the clearance penalty acts within this distance of an obstacle point, m: twice the safety
+#: supervisor's robot radius (0.4 m), so the prediction keeps clear of the collision check
+SAFE_DISTANCE_M = 0.8
+#: weight of the clearance penalty: large against the tracking terms, so the robot leaves the
+#: path to pass a post beside it
+W_CLEAR = 200.0
+#: SQP iterations per cycle: bounds the cycle's time; an unconverged but feasible iterate is
+#: ``ACCEPTABLE``, anything worse goes to the ipopt fallback
+MAX_ITER = 20
+
 
 class MpcStatus(str, enum.Enum):
     OK = "ok"                  #: solver converged
@@ -60,11 +84,18 @@ class MpcStatus(str, enum.Enum):
 
 @dataclass(frozen=True)
 class MpcConfig:
-    """MPC settings (see module docstring for the cost and constraints).
+    """MPC settings (see module docstring for the cost, constraints and solvers).
 
-    ``solver`` is ``"sqpmethod"`` (default; QP solver ``qp_solver``: ``"osqp"`` default,
-    or ``"qrqp"``) or ``"ipopt"``;
-    ``fallback`` is ``"ipopt"`` or ``"none"``.
+    Attributes:
+        horizon_steps, dt_s: ``N`` intervals of ``dt_s`` s (the prediction horizon).
+        v_robot_max_mps, omega_robot_max_radps: the robot's speed and yaw-rate box.
+        accel_max_mps2, alpha_max_radps2: the robot's acceleration limits.
+        v_nominal_mps: reference speed along the path (capped by the cycle's ``f_v``).
+        qp_solver: the SQP's QP solver, ``"osqp"`` (default) or ``"qrqp"`` (timed against it by
+            ``encomp bench``; it stalls in corners, module doc).
+
+    Raises:
+        ConfigError: a field out of range or an unknown ``qp_solver``.
     """
 
     horizon_steps: int = 20
@@ -74,36 +105,16 @@ class MpcConfig:
     accel_max_mps2: float = 1.0
     alpha_max_radps2: float = 3.0
     v_nominal_mps: float = 1.0
-    q_pos: float = 10.0
-    q_yaw: float = 1.0
-    q_terminal: float = 20.0
-    r_v: float = 1.0
-    r_omega: float = 0.05
-    r_dv: float = 0.5
-    r_domega: float = 0.2
-    max_obstacles: int = 8
-    safe_distance_m: float = 0.8
-    w_clear: float = 200.0
-    solver: str = "sqpmethod"
     qp_solver: str = "osqp"
-    fallback: str = "ipopt"
-    max_iter: int = 20
 
     def __post_init__(self) -> None:
         V.check_fields(
             self, horizon_steps=V.positive_int, dt_s=V.positive, v_robot_max_mps=V.positive,
             omega_robot_max_radps=V.positive, accel_max_mps2=V.positive, alpha_max_radps2=V.positive,
-            v_nominal_mps=V.positive, q_pos=V.non_negative, q_yaw=V.non_negative, q_terminal=V.non_negative,
-            r_v=V.non_negative, r_omega=V.non_negative, r_dv=V.non_negative, r_domega=V.non_negative,
-            max_obstacles=V.positive_int, safe_distance_m=V.non_negative, w_clear=V.non_negative,
-            max_iter=V.positive_int,
+            v_nominal_mps=V.positive,
         )
-        if self.solver not in ("sqpmethod", "ipopt"):
-            raise ConfigError(f"MpcConfig.solver must be 'sqpmethod' or 'ipopt', got {self.solver!r}")
         if self.qp_solver not in ("osqp", "qrqp"):
             raise ConfigError(f"MpcConfig.qp_solver must be 'osqp' or 'qrqp', got {self.qp_solver!r}")
-        if self.fallback not in ("ipopt", "none"):
-            raise ConfigError(f"MpcConfig.fallback must be 'ipopt' or 'none', got {self.fallback!r}")
 
     @property
     def horizon_s(self) -> float:
@@ -155,7 +166,7 @@ class _Warm:
 def _build(cfg: MpcConfig, solver: str):
     import casadi as ca
 
-    N, dt, M = cfg.horizon_steps, cfg.dt_s, cfg.max_obstacles
+    N, dt, M = cfg.horizon_steps, cfg.dt_s, MAX_OBSTACLES
     xs = ca.SX.sym("x", 3)
     us = ca.SX.sym("u", 2)
 
@@ -209,16 +220,15 @@ def _build(cfg: MpcConfig, solver: str):
         lbg += [-cfg.accel_max_mps2 * dt, -cfg.alpha_max_radps2 * dt]
         ubg += [cfg.accel_max_mps2 * dt, cfg.alpha_max_radps2 * dt]
         du = U[k] - u_last
-        J += cfg.r_v * (U[k][0] - vref[k]) ** 2 + cfg.r_omega * U[k][1] ** 2
-        J += cfg.r_dv * du[0] ** 2 + cfg.r_domega * du[1] ** 2
+        J += R_V * (U[k][0] - vref[k]) ** 2 + R_OMEGA * U[k][1] ** 2
+        J += R_DV * du[0] ** 2 + R_DOMEGA * du[1] ** 2
         xn = X[k + 1]
         e = xn[0:2] - ref[0:2, k + 1]
-        qp = cfg.q_terminal if k == N - 1 else cfg.q_pos
-        J += qp * ca.dot(e, e) + cfg.q_yaw * (xn[2] - ref[2, k + 1]) ** 2
-        if cfg.w_clear > 0 and cfg.safe_distance_m > 0:
-            d = ca.sqrt((obs[0, :] - xn[0]) ** 2 + (obs[1, :] - xn[1]) ** 2 + 1e-6)
-            pen = ca.fmax(0, cfg.safe_distance_m - d)
-            J += cfg.w_clear * ca.sumsqr(pen)
+        qp = Q_TERMINAL if k == N - 1 else Q_POS
+        J += qp * ca.dot(e, e) + Q_YAW * (xn[2] - ref[2, k + 1]) ** 2
+        d = ca.sqrt((obs[0, :] - xn[0]) ** 2 + (obs[1, :] - xn[1]) ** 2 + 1e-6)
+        pen = ca.fmax(0, SAFE_DISTANCE_M - d)
+        J += W_CLEAR * ca.sumsqr(pen)
     nlp = {"x": ca.vertcat(*w), "p": P, "f": J, "g": ca.vertcat(*g)}
     if solver == "sqpmethod":
         if cfg.qp_solver == "osqp":
@@ -228,7 +238,7 @@ def _build(cfg: MpcConfig, solver: str):
             qp_opts = {"print_iter": False, "print_header": False, "error_on_fail": False}
         opts = {"qpsol": cfg.qp_solver, "qpsol_options": qp_opts,
                 "print_header": False, "print_iteration": False, "print_time": False, "print_status": False,
-                "max_iter": cfg.max_iter, "expand": True, "error_on_fail": False,
+                "max_iter": MAX_ITER, "expand": True, "error_on_fail": False,
                 "tol_pr": 1e-6, "tol_du": 1e-4,
                 # the exact Hessian is indefinite near obstacles (clearance penalty): without
                 # regularization OSQP rejects the KKT matrix ("not quasidefinite") and casadi
@@ -256,10 +266,8 @@ class MpcController:
         if not isinstance(config, MpcConfig):
             raise ConfigError(f"config must be an MpcConfig, got {type(config).__name__}")
         self.config = config
-        self._solver, self._lbw, self._ubw, self._lbg, self._ubg, self._np = _build(config, config.solver)
-        self._fallback = None
-        if config.fallback == "ipopt" and config.solver != "ipopt":
-            self._fallback = _build(config, "ipopt")[0]
+        self._solver, self._lbw, self._ubw, self._lbg, self._ubg, self._np = _build(config, "sqpmethod")
+        self._fallback = _build(config, "ipopt")[0]
         self._warm: _Warm | None = None
         self._s_progress = 0.0
         self._path_xy: np.ndarray | None = None  # waypoints the progress refers to
@@ -318,10 +326,10 @@ class MpcController:
             v_max_mps, omega_max_radps: this cycle's limits, usually ``f_v``/``f_ω``;
                 clipped into the robot's box.
             current_command: the (v, ω) being applied now (for the rate limits).
-            obstacles_xy_m: ``(K, 2)`` obstacle points; the ``max_obstacles`` nearest are used.
+            obstacles_xy_m: ``(K, 2)`` obstacle points; the ``MAX_OBSTACLES`` nearest are used.
         """
         cfg = self.config
-        N, M = cfg.horizon_steps, cfg.max_obstacles
+        N, M = cfg.horizon_steps, MAX_OBSTACLES
         x0 = np.asarray(pose.as_array() if hasattr(pose, "as_array") else pose, dtype=np.float64).ravel()
         if x0.shape != (3,) or not np.all(np.isfinite(x0)):
             raise InputError(f"pose must be 3 finite numbers (x, y, yaw), got {pose!r}")
@@ -351,8 +359,8 @@ class MpcController:
         p = np.concatenate([x0, u_prev, ref.ravel(), vref, obs.ravel(), [vmax, wmax]])
         x_init, lam_x, lam_g = self._initial_guess(x0, ref, vref)
         t0 = time.perf_counter()
-        sol, status, iters, name, msg = self._call(self._solver, cfg.solver, x_init, lam_x, lam_g, p)
-        if status not in (MpcStatus.OK, MpcStatus.ACCEPTABLE) and self._fallback is not None:
+        sol, status, iters, name, msg = self._call(self._solver, "sqpmethod", x_init, lam_x, lam_g, p)
+        if status not in (MpcStatus.OK, MpcStatus.ACCEPTABLE):
             self.n_fallbacks += 1
             sol2, st2, it2, _, msg2 = self._call(self._fallback, "ipopt", x_init, None, None, p)
             iters += it2

@@ -7,7 +7,9 @@ over to the DWA when
 * the MPC raised (``reason="mpc_error"``),
 * its status is ``infeasible`` or ``failed`` (``"mpc_infeasible"``, ``"mpc_failed"``),
 * its predicted trajectory comes within ``robot_radius_m`` of an obstacle
-  point within ``collision_check_s`` (``"mpc_collision"``).
+  point within ``COLLISION_CHECK_S`` (``"mpc_collision"``).
+
+The DWA steers towards the point ``LOOKAHEAD_M`` ahead on the path.
 
 Malformed inputs (NaN pose, a path with one waypoint, ...) give a braking
 command with ``source="stop"`` and the error message in ``reason``; the loop
@@ -30,28 +32,35 @@ from encomp.control.path import ReferencePath
 __all__ = ["SupervisorConfig", "ControlDecision", "SafetySupervisor", "prediction_collides"]
 
 
+#: how far into the MPC's prediction the collision check looks, s: the whole default horizon
+#: (20 × 0.1 s)
+COLLISION_CHECK_S = 2.0
+#: the DWA's local goal lies this far ahead along the path, m: what its 1.5 s arcs reach at the
+#: robot's top speed (2 m/s), so the goal is never inside the arcs
+LOOKAHEAD_M = 3.0
+
+
 @dataclass(frozen=True)
 class SupervisorConfig:
     """Supervisor settings.
 
     Attributes:
-        robot_radius_m: collision radius used to check the MPC prediction.
-        collision_check_s: how far into the prediction the check looks.
-        lookahead_m: DWA local goal distance along the path ahead of the robot.
-        brake_mps2: deceleration of the stop command on bad input.
+        robot_radius_m: collision radius used to check the MPC prediction, m.
+        brake_mps2: deceleration of the stop command on bad input, m/s².
+        mpc, dwa, limits: the MPC, the DWA and the robot box of ``f_v``/``f_ω``.
+
+    Raises:
+        ConfigError: a field out of range or of the wrong type.
     """
 
     robot_radius_m: float = 0.4
-    collision_check_s: float = 2.0
-    lookahead_m: float = 3.0
     brake_mps2: float = 1.0
     mpc: MpcConfig = field(default_factory=MpcConfig)
     dwa: DwaConfig = field(default_factory=DwaConfig)
     limits: VelocityLimitConfig = field(default_factory=VelocityLimitConfig)
 
     def __post_init__(self) -> None:
-        V.check_fields(self, robot_radius_m=V.non_negative, collision_check_s=V.positive,
-                       lookahead_m=V.positive, brake_mps2=V.positive)
+        V.check_fields(self, robot_radius_m=V.non_negative, brake_mps2=V.positive)
         for name, typ in (("mpc", MpcConfig), ("dwa", DwaConfig), ("limits", VelocityLimitConfig)):
             if not isinstance(getattr(self, name), typ):
                 raise ConfigError(f"SupervisorConfig.{name} must be a {typ.__name__}, got {getattr(self, name)!r}")
@@ -151,7 +160,7 @@ class SafetySupervisor:
             elif mpc_res.status == MpcStatus.FAILED:
                 reason = "mpc_failed"
             else:
-                n_check = int(round(cfg.collision_check_s / cfg.mpc.dt_s)) + 1
+                n_check = int(round(COLLISION_CHECK_S / cfg.mpc.dt_s)) + 1
                 if prediction_collides(mpc_res.predicted[:n_check], obs, cfg.robot_radius_m):
                     reason = "mpc_collision"
         if not reason:
@@ -160,7 +169,7 @@ class SafetySupervisor:
         self.n_takeovers[key] = self.n_takeovers.get(key, 0) + 1
         try:
             s = ref.project(x0[:2])
-            goal = ref.point(min(ref.length_m, s + cfg.lookahead_m))
+            goal = ref.point(min(ref.length_m, s + LOOKAHEAD_M))
             dres = dwa_command(x0, u0, goal, obs, v_max_mps=vmax, omega_max_radps=wmax, config=cfg.dwa)
         except Exception as exc:
             return self._stop(u0, f"{reason}; dwa_error: {exc}", vmax, wmax)

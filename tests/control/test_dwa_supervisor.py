@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from encomp.control import (DwaConfig, DwaStatus, MpcResult, MpcStatus, ReferencePath, SafetySupervisor, dwa_command,
+from encomp.control import (DwaStatus, MpcResult, MpcStatus, ReferencePath, SafetySupervisor, dwa_command,
                             prediction_collides)
 from encomp.errors import InputError
 
@@ -24,11 +24,9 @@ def test_dwa_slows_when_no_arc_is_clear():
 
 
 def test_dwa_avoids_obstacle_ahead():
-    obs = np.array([[2.0, y] for y in np.linspace(-0.3, 0.3, 7)])
-    r = dwa_command((0, 0, 0), (0.5, 0.0), (6.0, 0.0), obs, v_max_mps=2.0, omega_max_radps=1.5,
-                    config=DwaConfig(sim_time_s=3.0))
-    straight_clear = dwa_command((0, 0, 0), (0.5, 0.0), (6.0, 0.0), obs, v_max_mps=2.0, omega_max_radps=1.5)
-    assert straight_clear.command[1] == 0.0  # 1.5 s horizon: going straight is still clear
+    # a wall 1 m ahead: at 0.5 m/s the 1.5 s straight arc runs 0.75 m, within the 0.4 m radius of it
+    obs = np.array([[1.0, y] for y in np.linspace(-0.3, 0.3, 7)])
+    r = dwa_command((0, 0, 0), (0.5, 0.0), (6.0, 0.0), obs, v_max_mps=2.0, omega_max_radps=1.5)
     assert r.status == DwaStatus.OK
     assert r.min_clearance_m > 0.4  # the chosen arc stays clear over the horizon
     # keeping the current speed straight ahead would hit it: DWA steers or slows

@@ -3,6 +3,7 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from encomp.control import VelocityLimitConfig, f_omega, f_v, obstacle_density, obstacle_points, threat_level
+from encomp.control.limits import OMEGA_FLOOR_RADPS, V_FLOOR_MPS
 from encomp.errors import ConfigError, GridError, InputError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
@@ -25,8 +26,8 @@ def test_f_v_f_omega_monotone_non_increasing(t1, t2, d1, d2):
 @given(unit, unit)
 def test_limits_within_robot_box(t, d):
     c = VelocityLimitConfig()
-    assert c.v_floor_mps <= f_v(t, d) <= c.v_robot_max_mps
-    assert c.omega_floor_radps <= f_omega(t, d) <= c.omega_robot_max_radps
+    assert V_FLOOR_MPS <= f_v(t, d) <= c.v_robot_max_mps
+    assert OMEGA_FLOOR_RADPS <= f_omega(t, d) <= c.omega_robot_max_radps
 
 
 def test_documented_values():
@@ -48,8 +49,10 @@ def test_f_v_bad_input(t, d):
 def test_config_rejects_bad_values():
     with pytest.raises(ConfigError, match="v_robot_max_mps"):
         VelocityLimitConfig(v_robot_max_mps=-1.0)
-    with pytest.raises(ConfigError, match="v_floor_mps"):
-        VelocityLimitConfig(v_floor_mps=3.0)
+    with pytest.raises(ConfigError, match="v_robot_max_mps must be >= the floor 0.2 m/s, got 0.1"):
+        VelocityLimitConfig(v_robot_max_mps=0.1)
+    with pytest.raises(ConfigError, match="omega_robot_max_radps must be >= the floor"):
+        VelocityLimitConfig(omega_robot_max_radps=0.1)
 
 
 def _grid():

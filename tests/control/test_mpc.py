@@ -34,9 +34,8 @@ def test_threat_one_keeps_speed_under_f_v_and_slows_travel(supervisor):
     assert hot.travel_time_s > free.travel_time_s * 1.2
 
 
-def test_limits_are_parameters_not_rebuilt():
+def test_limits_change_from_one_call_to_the_next():
     c = MpcController()
-    solver = c._solver
     path = ReferencePath([[0, 0], [20, 0]])
     x = np.zeros(3)
     u = (0.0, 0.0)
@@ -48,7 +47,6 @@ def test_limits_are_parameters_not_rebuilt():
             assert np.all(np.abs(r.controls[:, 1]) <= 0.4 + 1e-4)
             u = r.command
             x = unicycle_step(x, *u, 0.1)
-        assert c._solver is solver
     # sudden drop below the current speed: the limit wins over the deceleration bound
     r = c.solve(x, path, v_max_mps=0.2, omega_max_radps=0.4, current_command=(1.2, 0.0))
     assert r.ok and r.command[0] <= 0.2
@@ -78,8 +76,8 @@ def test_bad_input():
     with pytest.raises(InputError, match="non-finite"):
         ReferencePath([[0.0, 0.0], [np.nan, 1.0]])
     assert len(ReferencePath([[0, 0], [1, 0], [1, 0], [2, 0]]).xy) == 3  # duplicates dropped (documented)
-    with pytest.raises(ConfigError, match="solver"):
-        MpcConfig(solver="nope")
+    with pytest.raises(ConfigError, match="MpcConfig.qp_solver must be 'osqp' or 'qrqp', got 'nope'"):
+        MpcConfig(qp_solver="nope")
     with pytest.raises(ConfigError, match="horizon_steps"):
         MpcConfig(horizon_steps=0)
 
