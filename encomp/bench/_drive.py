@@ -20,6 +20,7 @@ import numpy as np
 from encomp.control import (MpcConfig, MpcController, ReferencePath, SafetySupervisor, SupervisorConfig,
                             unicycle_step)
 from encomp.localization import Localizer, LocalizerConfig, ate_rmse
+from encomp.localization import batch_smooth as _smooth
 from encomp.localization import PoseTrackerConfig
 
 
@@ -297,65 +298,11 @@ def batch_smooth(drive: Drive, config: LocalizerConfig | None = None, initial: n
                  relative: np.ndarray | None = None,
                  relative_sigmas: tuple[float, float, float] = SCAN_MATCH_SIGMAS,
                  init_sigmas: tuple[float, float, float] = (0.5, 0.5, 0.05)) -> np.ndarray:
-    """Full-batch (offline) smoothing of a whole drive: ``(N+1, 3)`` poses.
-
-    The same factors and noise models as :class:`~encomp.localization.Localizer`
-    with ``config`` (prior on the first pose with ``init_sigmas`` as
-    :func:`run_gps_drive` uses, calibrated odometry with one calibration variable
-    per ``calibration_segment_s`` joined by the random walk, GPS
-    ``PoseTranslationPrior2D`` with the configured robust kernel at width
-    ``gps_kernel_k``, the optional relative-pose rows) in one graph, solved by
-    Levenberg-Marquardt from ``initial`` (e.g. the online estimates; default: dead
-    reckoning). The "final estimate" of the drive that no online or fixed-lag
-    estimate can beat on average: what evo would score for an offline SLAM run.
-    No gate: meant for drives without gross GPS outliers.
-    """
-    import gtsam
-
-    from encomp.localization.isam import _calibrated_odometry_error, _robust
-
-    cfg = config or LocalizerConfig()
-    n = len(drive.odom)
-    X = lambda k: gtsam.symbol("x", k)  # noqa: E731
-    Q = lambda j: gtsam.symbol("q", j)  # noqa: E731
-    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
-    if initial is None:
-        initial = np.empty((n + 1, 3))
-        initial[0] = drive.truth[0]
-        for k in range(n):
-            p = gtsam.Pose2(*initial[k]).compose(gtsam.Pose2(*drive.odom[k]))
-            initial[k + 1] = (p.x(), p.y(), p.theta())
-    for k in range(n + 1):
-        values.insert(X(k), gtsam.Pose2(*np.asarray(initial[k], dtype=float)))
-    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(*drive.truth[0]), gtsam.noiseModel.Diagonal.Sigmas(
-        np.array(init_sigmas, dtype=float))))
-    odom_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.odom_sigmas, dtype=float))
-    t = drive.t_s
-    seg = np.floor((t - t[0]) / cfg.calibration_segment_s).astype(int)
-    if cfg.estimate_odom_calibration:
-        walk = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.calibration_walk_sigmas, dtype=float)
-                                                * math.sqrt(cfg.calibration_segment_s))
-        graph.add(gtsam.PriorFactorVector(Q(0), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
-            np.array(cfg.calibration_prior_sigmas, dtype=float))))
-        values.insert(Q(0), np.zeros(3))
-        for j in range(1, int(seg[-1]) + 1):
-            graph.add(gtsam.BetweenFactorVector(Q(j - 1), Q(j), np.zeros(3), walk))
-            values.insert(Q(j), np.zeros(3))
-    for k in range(n):
-        if cfg.estimate_odom_calibration:
-            graph.add(gtsam.CustomFactor(odom_noise, [X(k), X(k + 1), Q(int(seg[k + 1]))],
-                                         _calibrated_odometry_error(drive.odom[k], float(t[k + 1] - t[k]))))
-        else:
-            graph.add(gtsam.BetweenFactorPose2(X(k), X(k + 1), gtsam.Pose2(*drive.odom[k]), odom_noise))
-    gps_noise = _robust(cfg.gps_kernel, cfg.gps_kernel_k, gtsam.noiseModel.Isotropic.Sigma(2, cfg.gps_sigma_m))
-    for k, xy in zip(drive.gps_k.tolist(), drive.gps_xy):
-        graph.add(gtsam.PoseTranslationPrior2D(X(int(k)), gtsam.Point2(float(xy[0]), float(xy[1])), gps_noise))
-    rel_noise = _robust(cfg.relative_kernel, cfg.relative_kernel_k,
-                        gtsam.noiseModel.Diagonal.Sigmas(np.array(relative_sigmas, dtype=float)))
-    for r in ([] if relative is None else np.asarray(relative, dtype=float).reshape(-1, 5)):
-        graph.add(gtsam.BetweenFactorPose2(X(int(r[0])), X(int(r[1])), gtsam.Pose2(*r[2:5]), rel_noise))
-    res = gtsam.LevenbergMarquardtOptimizer(graph, values, gtsam.LevenbergMarquardtParams()).optimize()
-    return np.array([[p.x(), p.y(), p.theta()] for p in (res.atPose2(X(k)) for k in range(n + 1))])
+    """Full-batch (offline) smoothing of a whole drive: ``(N+1, 3)`` poses
+    (:func:`encomp.localization.batch_smooth` on the drive, the prior on its true start
+    with ``init_sigmas`` as :func:`run_gps_drive` uses)."""
+    return _smooth(drive.t_s, drive.odom, drive.gps_k, drive.gps_xy, drive.truth[0], config, initial=initial,
+                   relative=relative, relative_sigmas=relative_sigmas, prior_sigmas=init_sigmas)
 
 
 def run_gps_drive(drive: Drive, config: LocalizerConfig | None = None,

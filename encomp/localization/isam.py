@@ -101,7 +101,7 @@ from encomp import _validate as V
 from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
 
-__all__ = ["LocalizerConfig", "LocalizationEstimate", "Localizer", "OdomCalibration"]
+__all__ = ["LocalizerConfig", "LocalizationEstimate", "Localizer", "OdomCalibration", "batch_smooth"]
 
 
 def _robust(kind: str, k: float, base):
@@ -716,3 +716,114 @@ class Localizer:
         for k in range(n, self._k + 1):
             poses[k] = self._pose_now(k)
         return np.array(self._times), poses
+
+
+def _rows(name: str, value, cols: int, n: int | None = None) -> np.ndarray:
+    """``value`` as a finite float ``(n, cols)`` array (any row count when ``n`` is None)."""
+    a = np.asarray(value, dtype=np.float64)
+    if a.ndim == 1 and cols == 1:
+        a = a[:, None]
+    if a.ndim != 2 or a.shape[1] != cols or (n is not None and a.shape[0] != n):
+        want = f"({'N' if n is None else n}, {cols})"
+        raise InputError(f"{name} must have shape {want}, got {a.shape}")
+    if not np.all(np.isfinite(a)):
+        raise InputError(f"{name} must be finite")
+    return a
+
+
+def batch_smooth(t_s, odometry, gps_index, gps_xy, start_pose, config: LocalizerConfig | None = None, *,
+                 initial=None, relative=None, relative_sigmas=None, prior_sigmas=None) -> np.ndarray:
+    """Full-batch (offline) smoothing of a whole drive: ``(N+1, 3)`` poses (x m, y m, yaw rad, world frame).
+
+    The factors and noise models of :class:`Localizer` with ``config``, in one graph: a prior
+    on pose 0, the odometry (calibrated, with one calibration variable per calibration segment
+    joined by the random walk, when ``config.estimate_odom_calibration``), each GPS fix as a
+    ``PoseTranslationPrior2D`` with the configured robust kernel, and the optional relative-pose
+    factors, solved by Levenberg-Marquardt from ``initial``. The final estimate no online or
+    fixed-lag estimate beats on average (what evo scores for an offline SLAM run). No gate:
+    meant for drives without gross GPS outliers.
+
+    Args:
+        t_s: ``(N+1,)`` pose times, s, increasing.
+        odometry: ``(N, 3)`` raw body-frame increments ``(dx m, dy m, dyaw rad)`` from pose k to k+1.
+        gps_index: ``(G,)`` indices of the poses with a fix; gps_xy: ``(G, 2)`` the fixes, world frame, m.
+        start_pose: ``(3,)`` mean of the prior on pose 0 (x, y, yaw).
+        config: noise models (default :class:`LocalizerConfig`).
+        initial: ``(N+1, 3)`` initial estimate; default: dead reckoning from ``start_pose``.
+        relative: ``(M, 5)`` rows ``(i, j, dx, dy, dyaw)``: relative poses of pose j in pose i's
+            frame (e.g. ICP scan matching), with sigmas ``relative_sigmas`` ``(3,)`` (x m, y m, yaw rad).
+        prior_sigmas: ``(3,)`` sigmas of the prior on pose 0 (default ``config.prior_sigmas``).
+
+    Raises:
+        InputError: an array of the wrong shape or not finite, times not increasing, an index
+            outside ``[0, N]``, non-positive sigmas, ``relative`` without ``relative_sigmas``.
+        ConfigError: ``config`` not a :class:`LocalizerConfig`.
+    """
+    import gtsam
+
+    cfg = config or LocalizerConfig()
+    if not isinstance(cfg, LocalizerConfig):
+        raise ConfigError(f"config must be a LocalizerConfig, got {type(cfg).__name__}")
+    t = _rows("t_s", t_s, 1)[:, 0]
+    n = len(t) - 1
+    if n < 0 or np.any(np.diff(t) <= 0):
+        raise InputError(f"t_s must be at least one increasing time, got {len(t)} values")
+    odom = _rows("odometry", odometry, 3, n)
+    gk = np.asarray(gps_index)
+    if gk.ndim != 1 or not np.issubdtype(gk.dtype, np.integer) or (len(gk) and (gk.min() < 0 or gk.max() > n)):
+        raise InputError(f"gps_index must be (G,) ints in [0, {n}], got {gps_index!r}")
+    gxy = _rows("gps_xy", gps_xy, 2, len(gk))
+    start = _finite_array("start_pose", start_pose, 3)
+    prior = _finite_array("prior_sigmas", cfg.prior_sigmas if prior_sigmas is None else prior_sigmas, 3)
+    if np.any(prior <= 0):
+        raise InputError(f"prior_sigmas must be > 0, got {prior.tolist()}")
+    rel = np.zeros((0, 5)) if relative is None or np.size(relative) == 0 else _rows("relative", relative, 5)
+    if len(rel):
+        if relative_sigmas is None:
+            raise InputError("relative needs relative_sigmas (x m, y m, yaw rad)")
+        ij = rel[:, :2]
+        if np.any(ij != np.round(ij)) or ij.min() < 0 or ij.max() > n:
+            raise InputError(f"relative's first two columns must be pose indices in [0, {n}]")
+        rel_sig = _finite_array("relative_sigmas", relative_sigmas, 3)
+        if np.any(rel_sig <= 0):
+            raise InputError(f"relative_sigmas must be > 0, got {rel_sig.tolist()}")
+    X = lambda k: gtsam.symbol("x", k)  # noqa: E731
+    Q = lambda j: gtsam.symbol("q", j)  # noqa: E731
+    graph, values = gtsam.NonlinearFactorGraph(), gtsam.Values()
+    if initial is None:
+        init = np.empty((n + 1, 3))
+        init[0] = start
+        for k in range(n):
+            p = gtsam.Pose2(*init[k]).compose(gtsam.Pose2(*odom[k]))
+            init[k + 1] = (p.x(), p.y(), p.theta())
+    else:
+        init = _rows("initial", initial, 3, n + 1)
+    for k in range(n + 1):
+        values.insert(X(k), gtsam.Pose2(*init[k]))
+    graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(*start), gtsam.noiseModel.Diagonal.Sigmas(prior)))
+    odom_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.odom_sigmas, dtype=float))
+    seg = np.floor((t - t[0]) / cfg.calibration_segment_s).astype(int)
+    if cfg.estimate_odom_calibration:
+        walk = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.calibration_walk_sigmas, dtype=float)
+                                                * math.sqrt(cfg.calibration_segment_s))
+        graph.add(gtsam.PriorFactorVector(Q(0), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
+            np.array(cfg.calibration_prior_sigmas, dtype=float))))
+        values.insert(Q(0), np.zeros(3))
+        for j in range(1, int(seg[-1]) + 1):
+            graph.add(gtsam.BetweenFactorVector(Q(j - 1), Q(j), np.zeros(3), walk))
+            values.insert(Q(j), np.zeros(3))
+    for k in range(n):
+        if cfg.estimate_odom_calibration:
+            graph.add(gtsam.CustomFactor(odom_noise, [X(k), X(k + 1), Q(int(seg[k + 1]))],
+                                         _calibrated_odometry_error(odom[k], float(t[k + 1] - t[k]))))
+        else:
+            graph.add(gtsam.BetweenFactorPose2(X(k), X(k + 1), gtsam.Pose2(*odom[k]), odom_noise))
+    gps_noise = _robust(cfg.gps_kernel, cfg.gps_kernel_k, gtsam.noiseModel.Isotropic.Sigma(2, cfg.gps_sigma_m))
+    for k, xy in zip(gk.tolist(), gxy):
+        graph.add(gtsam.PoseTranslationPrior2D(X(int(k)), gtsam.Point2(float(xy[0]), float(xy[1])), gps_noise))
+    if len(rel):
+        rel_noise = _robust(cfg.relative_kernel, cfg.relative_kernel_k, gtsam.noiseModel.Diagonal.Sigmas(rel_sig))
+        for r in rel:
+            graph.add(gtsam.BetweenFactorPose2(X(int(r[0])), X(int(r[1])), gtsam.Pose2(*r[2:5]), rel_noise))
+    res = gtsam.LevenbergMarquardtOptimizer(graph, values, gtsam.LevenbergMarquardtParams()).optimize()
+    return np.array([[p.x(), p.y(), p.theta()] for p in (res.atPose2(X(k)) for k in range(n + 1))])

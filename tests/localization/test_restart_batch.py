@@ -2,40 +2,20 @@
 import math
 
 import numpy as np
+import pytest
 
-from encomp.bench._drive import Drive, batch_smooth, run_gps_drive
+from encomp.bench._drive import Drive, run_gps_drive
 from encomp.bench._loc_eval import sim_matched_config
-from encomp.localization import Localizer, LocalizerConfig, ate_rmse
+from encomp.errors import ConfigError, InputError
+from encomp.localization import Localizer, LocalizerConfig, ate_rmse, batch_smooth
 
 
-class _FlakySmoother:
-    """Wraps a real smoother; ``update`` raises (as GTSAM's indeterminate-system error does) once
-    each time the owner is armed, so the restarted smoother's retry goes through."""
-
-    def __init__(self, inner, owner):
-        self._inner, self._owner = inner, owner
-
-    def update(self, *args):
-        if self._owner.armed:
-            self._owner.armed = False
-            raise RuntimeError("Indeterminate linear system detected (test)")
-        return self._inner.update(*args)
-
-    def __getattr__(self, name):
-        return getattr(self._inner, name)
-
-
-def test_restart_after_restart_does_not_compound_the_inflation(monkeypatch):
+def test_restart_after_restart_does_not_compound_the_inflation():
     # each restart inflates the last regular covariance (2 sigma); 40 restarts in a row used
-    # to double it 40 times (0.5 m * 2**40); now it stays 2 x the last good sigma plus odometry growth
-    real_new = Localizer._new_smoother
-
-    def flaky_new(self):
-        return _FlakySmoother(real_new(self), self)
-
-    monkeypatch.setattr(Localizer, "_new_smoother", flaky_new)
+    # to double it 40 times (0.5 m * 2**40); now it stays 2 x the last good sigma plus odometry growth.
+    # A relative-pose factor as stiff as 0.1 mm / 0.01 mrad makes GTSAM's fixed-lag update fail
+    # (indeterminate system) every time: each update restarts the smoother
     loc = Localizer(LocalizerConfig())
-    loc.armed = False
     loc.initialize(0.0, (0.0, 0.0, 0.0), sigmas=(0.5, 0.5, 0.05))
     for k in range(10):
         loc.add_odometry(0.1 * (k + 1), (0.1, 0.0, 0.0))
@@ -44,8 +24,8 @@ def test_restart_after_restart_does_not_compound_the_inflation(monkeypatch):
     sigma_good = good.sigma_xy_m
     assert 0.5 <= sigma_good < 0.6
     for k in range(10, 50):
-        loc.add_odometry(0.1 * (k + 1), (0.1, 0.0, 0.0))
-        loc.armed = True
+        i = loc.add_odometry(0.1 * (k + 1), (0.1, 0.0, 0.0))
+        loc.add_relative_pose(i - 1, i, (0.1, 0.0, 0.0), (1e-4, 1e-4, 1e-5))
         est = loc.update()
     assert est.n_resets == 40
     assert math.isfinite(est.sigma_xy_m)
@@ -62,16 +42,37 @@ def _straight_drive(n=300, dt=0.1, v=1.0, scale=1.0, gps_noise=0.0, rng=None):
     return Drive(t, truth, odom, ks, xy)
 
 
+def _smooth(d, config=None, **kw):
+    return batch_smooth(d.t_s, d.odom, d.gps_k, d.gps_xy, d.truth[0], config, prior_sigmas=(0.5, 0.5, 0.05), **kw)
+
+
 def test_batch_smooth_of_exact_data_is_the_truth():
     d = _straight_drive()
-    est = batch_smooth(d)
+    est = _smooth(d)
     np.testing.assert_allclose(est, d.truth, atol=1e-6)
+    # relative-pose factors equal to the true motion leave it there
+    rel = np.array([[k, k + 10, 1.0, 0.0, 0.0] for k in range(0, 290, 10)], float)
+    np.testing.assert_allclose(_smooth(d, relative=rel, relative_sigmas=(0.02, 0.02, 0.001)), d.truth, atol=1e-6)
+
+
+def test_batch_smooth_rejects_bad_input():
+    d = _straight_drive(n=20)
+    with pytest.raises(InputError, match=r"odometry must have shape \(20, 3\)"):
+        batch_smooth(d.t_s, d.odom[:-1], d.gps_k, d.gps_xy, d.truth[0])
+    with pytest.raises(InputError, match="t_s must be"):
+        batch_smooth(d.t_s[::-1], d.odom, d.gps_k, d.gps_xy, d.truth[0])
+    with pytest.raises(InputError, match=r"gps_index must be \(G,\) ints in \[0, 20\]"):
+        batch_smooth(d.t_s, d.odom, d.gps_k + 20, d.gps_xy, d.truth[0])
+    with pytest.raises(InputError, match="relative needs relative_sigmas"):
+        batch_smooth(d.t_s, d.odom, d.gps_k, d.gps_xy, d.truth[0], relative=[[0, 10, 1.0, 0.0, 0.0]])
+    with pytest.raises(ConfigError, match="config must be a LocalizerConfig"):
+        batch_smooth(d.t_s, d.odom, d.gps_k, d.gps_xy, d.truth[0], "fast")
 
 
 def test_batch_smooth_learns_a_distance_scale_from_exact_gps():
     # odometry reads 5 % long; exact fixes every metre: the batch estimate follows the truth
     d = _straight_drive(scale=1.05)
-    est = batch_smooth(d, LocalizerConfig(calibration_prior_sigmas=(0.1, 0.03, 0.01)))
+    est = _smooth(d, LocalizerConfig(calibration_prior_sigmas=(0.1, 0.03, 0.01)))
     # the scale prior (sigma 0.1) shrinks the estimate a little: the GPS information on the scale is about
     # sum(s_i^2) / sigma_gps^2 = 2400 against 1 / 0.1^2 = 100, so about 4 % of the 5 % error remains
     # (0.07 m at 31.5 m of odometry)
@@ -83,7 +84,7 @@ def test_batch_smooth_learns_a_distance_scale_from_exact_gps():
 def test_batch_beats_online_on_noisy_gps():
     d = _straight_drive(gps_noise=2.0, rng=np.random.default_rng(3))
     r = run_gps_drive(d)
-    est = batch_smooth(d, initial=r.online)
+    est = _smooth(d, initial=r.online)
     assert ate_rmse(est, d.truth).rmse_m < r.ate_online_m
 
 
