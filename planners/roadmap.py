@@ -1,6 +1,6 @@
 """An OMPL-grown roadmap over the map, and numba searches on it (layer 3).
 
-Why this route (measured, see STACK-NOTES and the planners issue report):
+Why this route (measured when the planners were built):
 OMPL's Python bindings ignore a ``stateCost`` override, PRM* with a Python
 objective hangs, and Python callbacks dominate sampling planners. So OMPL's
 PRM grows the roadmap in C++ (``growRoadmapPtc`` with the C++ all-valid

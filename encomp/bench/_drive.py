@@ -78,7 +78,7 @@ class DriveResult:
 
 def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
                   outages_s: tuple[tuple[float, float], ...] = ()) -> Drive:
-    """The same weaving 200 m drive through the lead's simulator (``encomp.sim``) on an open, flat world.
+    """The same weaving 200 m drive through the simulator (``encomp.sim``) on an open, flat world.
 
     Odometry and GPS come from ``encomp.sim.Simulator`` with its default sensor
     models (per-run odometry scale error σ 2 %, gyro bias σ 0.005 rad/s, white
@@ -213,7 +213,7 @@ def sim_scan_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0
     delivered, so the rest of the run is the same).
     """
     from encomp.geometry import Pose2
-    from encomp.localization.scan_match import ScanMatchConfig, keyframe_points, match_keyframes
+    from encomp.localization.scan_match import MIN_POINTS, ScanMatchConfig, keyframe_points, match_keyframes
     from encomp.sim.scenario import parse_scenario
     from encomp.sim.simulator import SimConfig, Simulator
 
@@ -244,7 +244,7 @@ def sim_scan_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0
             continue
         pts = keyframe_points(sim.scan().points_sensor, match_cfg)
         opose = sim.odom_pose
-        if key is not None and len(pts) >= match_cfg.min_points and len(key[1]) >= match_cfg.min_points:
+        if key is not None and len(pts) >= MIN_POINTS and len(key[1]) >= MIN_POINTS:
             attempts += 1
             r = match_keyframes(pts, key[1], key[2].inverse().compose(opose), match_cfg)
             if r.accepted:
@@ -433,7 +433,7 @@ def closed_loop(path_xy: np.ndarray, *, threat: float = 0.0, density: float = 0.
 
 
 def report(seeds: int = 5) -> None:
-    """Print the issue-7 figures (``python -m encomp.bench._drive [--seeds N]``; ``--seeds 0``: tracking only).
+    """Print the control and localization figures (``python -m encomp.bench._drive [--seeds N]``; ``--seeds 0``: tracking only).
 
     Tracking: cross-track RMS / max of the supervisor (MPC + DWA) against a perfect
     unicycle on :func:`reference_paths` at the controller's default 1.0 m/s, with
@@ -477,6 +477,6 @@ def report(seeds: int = 5) -> None:
 if __name__ == "__main__":
     import argparse
 
-    ap = argparse.ArgumentParser(description="issue-7 control/localization figures (tracking; GPS drives)")
+    ap = argparse.ArgumentParser(description="control and localization figures (tracking; GPS drives)")
     ap.add_argument("--seeds", type=int, default=5, help="GPS-drive seeds (0: the tracking figures only)")
     report(ap.parse_args().seeds)

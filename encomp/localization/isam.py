@@ -7,12 +7,12 @@ One pose variable ``x_k`` per odometry step. Factors:
   per-step sigmas either way,
 * GPS: ``PoseTranslationPrior2D(x_k, xy)`` on the latest pose with a robust
   noise model (Huber by default; Cauchy, Tukey available) so an outlier fix barely
-  moves the estimate. The kernel width is ``gps_kernel_k · sqrt(σ² + σ_pos²)`` (m),
+  moves the estimate. The kernel width is ``GPS_KERNEL_K · sqrt(σ² + σ_pos²)`` (m),
   ``σ_pos²`` the predicted position variance (last marginal plus odometry growth):
   wide while the pose is uncertain, so after a dropout the first fixes, far from
   the drifted estimate but not outliers, get their full Kalman weight and
   recovery takes a few fixes instead of tens of seconds. Fixes farther than a
-  gate from the predicted position (``max(gps_gate_m, gps_gate_sigmas ·
+  gate from the predicted position (``max(GPS_GATE_M, GPS_GATE_SIGMAS ·
   sqrt(σ² + σ_pos²))``) are not added at all and counted in ``gps_rejected``
   (a fix 100 m off is rejected, not raised),
 * ranges to known beacons: ``RangeFactor2D(x_k, b_id, r)`` with the beacon as
@@ -32,7 +32,7 @@ scale error, a yaw-rate scale error and a yaw-rate bias. With
 ``c = (a, g, b)`` and the odometry factor compares the pose change with the
 corrected increment ``(dx·(1+a), dy·(1+a), dθ·(1+g) − b·dt)`` (a small Python
 ``CustomFactor``; analytic Jacobians). ``c`` is a slow random walk: a new
-variable every ``calibration_segment_s`` joined to the previous one by a
+variable every ``CALIBRATION_SEGMENT_S`` joined to the previous one by a
 between factor (``calibration_walk_sigmas`` per √s), prior
 ``0 ± calibration_prior_sigmas``. Later odometry is pre-corrected with the latest
 estimate for the initial guess, so dead reckoning through a GPS dropout uses the
@@ -77,9 +77,9 @@ on every seed). Courtyard drive with LiDAR scan matching every 1 s (relative-pos
 factors): online ATE 0.33 m [0.32] (0.57 [0.54] on the same data without them),
 yaw median 0.66° [0.74], p95 1.9° [2.3], dropout peak 0.50 m [0.38], recovery 0 s
 on every seed. ``update``: 0.17 ms median after step 1000 without, 1.2 ms with the
-scan factors (``relinearize_skip=10``: 0.35 ms, same accuracy); Plaza1 full log
-online ATE 0.58 m. As the Navigator runs it (its own ``_localize``, default
-configuration; ``loc-eval --scenarios all``, session 5, seeds 0–9) on a 230 m
+scan factors (relinearizing every 10th update: 0.35 ms, same accuracy); Plaza1 full log
+online ATE 0.58 m. As the Navigator runs it (:class:`~encomp.localization.PoseTracker`,
+default configuration; ``loc-eval --scenarios all``, seeds 0–9) on a 230 m
 out-and-back drive of each scenario's reference route: online ATE 0.51 / 0.58 / 0.52 m
 (urban / forest / mixed; max 0.71 / 0.78 / 0.84), dropout recovery median 0 s (max
 10.9 / 9 / 25 s); GPS + odometry only 0.72 / 0.70 / 0.63 m, Bayesian bound 0.72 m
@@ -116,6 +116,25 @@ def _robust(kind: str, k: float, base):
 
 _KERNELS = ("none", "cauchy", "huber", "tukey")
 
+#: width of the GPS kernel in sigmas of ``sqrt(σ² + σ_pos²)``: fixes within about two sigmas of
+#: the prediction weigh as Gaussian ones, farther ones pull less
+GPS_KERNEL_K = 2.0
+#: GPS fixes farther than ``max(GPS_GATE_M, GPS_GATE_SIGMAS · sqrt(σ² + σ_pos²))`` from the
+#: prediction are not added (a fix 100 m off is rejected): five sigmas is no longer noise, and
+#: fixes within 25 m are kept whatever the covariance says (the kernel weighs them)
+GPS_GATE_M = 25.0
+GPS_GATE_SIGMAS = 5.0
+#: iSAM2's relinearization threshold
+RELINEARIZE_THRESHOLD = 0.01
+#: iSAM2 relinearizes every this many updates. 10 measured the same accuracy as 1 on the
+#: loc-eval drives (Plaza1 0.51 vs 0.58 m) and cuts the update with scan-matching factors from
+#: 1.07 to 0.33 ms, but it changes the Navigator's closed loop (a little worse in the first
+#: seconds of the golden urban run), so it stays 1
+RELINEARIZE_SKIP = 1
+#: one odometry calibration variable per this many seconds: the calibration drifts slowly (a
+#: random walk of ``calibration_walk_sigmas`` per √s), and each variable costs a state
+CALIBRATION_SEGMENT_S = 10.0
+
 
 @dataclass(frozen=True)
 class LocalizerConfig:
@@ -125,8 +144,7 @@ class LocalizerConfig:
         prior_sigmas: x (m), y (m), yaw (rad) sigmas of the initial pose prior.
         odom_sigmas: default per-step odometry sigmas (dx, dy in m, dyaw in rad), body frame.
         gps_sigma_m: GPS position sigma per axis.
-        gps_kernel, gps_kernel_k: robust kernel for GPS ("cauchy", "huber", "tukey", "none") and its width (in sigmas).
-        gps_gate_m, gps_gate_sigmas: outlier gate (see module docstring).
+        gps_kernel: robust kernel for GPS ("cauchy", "huber", "tukey", "none"; width ``GPS_KERNEL_K``).
         range_sigma_m, range_kernel, range_kernel_k: beacon range noise.
         beacon_sigma_m: prior sigma pinning known beacon positions.
         estimate_range_bias: estimate one constant range offset ``c`` shared by all
@@ -138,34 +156,27 @@ class LocalizerConfig:
         range_calibration_count: with ``estimate_range_scale``, after this many ranges the
             scale and offset estimates are frozen and later ranges enter as plain
             ``RangeFactor2D`` on the corrected range ``(r − c) / a`` (keeps updates O(1)).
-        relinearize_threshold: iSAM2 relinearization threshold.
         compute_covariance: compute the marginal covariance of the latest pose each update.
-        relinearize_skip: iSAM2 relinearizes every this many updates. 10 measured the same
-            accuracy as 1 on the loc-eval drives (Plaza1 0.51 vs 0.58 m) and cuts the update
-            with scan-matching factors from 1.07 to 0.33 ms, but it changes the Navigator's
-            closed loop (a little worse in the first seconds of the golden urban run), so 1
-            stays the default; opt in per use.
         smoother_lag_s: fixed-lag window, s (``math.inf``: keep every pose).
         estimate_odom_calibration: estimate the odometry calibration ``(a, g, b)``
             (distance scale, yaw-rate scale, yaw-rate bias in rad/s) as states (see module docstring).
         calibration_prior_sigmas: prior sigmas of ``(a, g, b)`` around 0 (a few percent
             scale, about 0.5 °/s bias: a wheeled robot with a MEMS gyro).
         calibration_walk_sigmas: random-walk sigmas of ``(a, g, b)`` per √s.
-        calibration_segment_s: one calibration variable per this many seconds.
         relative_kernel, relative_kernel_k: robust kernel of the relative-pose (scan-matching)
-            factors ("none" default: a plain Gaussian, today's behaviour; "huber", "cauchy",
-            "tukey") and its width in sigmas of the whitened error. Opt-in: with tight sigmas
-            from the measured ICP accuracy (``encomp loc-eval --scenarios``) it keeps a wrong
-            ICP match from pulling the trajectory.
+            factors ("none" default: a plain Gaussian; "huber", "cauchy", "tukey") and its width
+            in sigmas of the whitened error. With tight sigmas from the measured ICP accuracy
+            (``encomp loc-eval --scenarios``) a kernel keeps a wrong ICP match from pulling the
+            trajectory.
+
+    Raises:
+        ConfigError: a field out of range or an unknown kernel (names the field and the value).
     """
 
     prior_sigmas: tuple[float, float, float] = (0.5, 0.5, 0.1)
     odom_sigmas: tuple[float, float, float] = (0.004, 0.002, 0.0015)
     gps_sigma_m: float = 2.0
     gps_kernel: str = "huber"
-    gps_kernel_k: float = 2.0
-    gps_gate_m: float = 25.0
-    gps_gate_sigmas: float = 5.0
     range_sigma_m: float = 0.5
     range_kernel: str = "huber"
     range_kernel_k: float = 1.345
@@ -175,14 +186,11 @@ class LocalizerConfig:
     range_scale_prior_sigma: float = 0.2
     range_calibration_count: int = 400
     range_bias_prior_sigma_m: float = 5.0
-    relinearize_threshold: float = 0.01
-    relinearize_skip: int = 1
     compute_covariance: bool = True
     smoother_lag_s: float = 3.0
     estimate_odom_calibration: bool = True
     calibration_prior_sigmas: tuple[float, float, float] = (0.03, 0.03, 0.01)
     calibration_walk_sigmas: tuple[float, float, float] = (1e-4, 1e-4, 1e-5)
-    calibration_segment_s: float = 10.0
     relative_kernel: str = "none"
     relative_kernel_k: float = 1.345
 
@@ -193,12 +201,10 @@ class LocalizerConfig:
                 raise ConfigError(f"LocalizerConfig.{name} must have 3 entries, got {val!r}")
             for v in val:
                 V.positive("LocalizerConfig", name, v)
-        V.check_fields(self, gps_sigma_m=V.positive, gps_kernel_k=V.positive, gps_gate_m=V.positive,
-                       gps_gate_sigmas=V.positive, range_sigma_m=V.positive, range_kernel_k=V.positive,
-                       beacon_sigma_m=V.positive, relinearize_threshold=V.positive,
-                       range_bias_prior_sigma_m=V.positive, range_scale_prior_sigma=V.positive,
-                       range_calibration_count=V.positive_int, relinearize_skip=V.positive_int,
-                       calibration_segment_s=V.positive, relative_kernel_k=V.positive)
+        V.check_fields(self, gps_sigma_m=V.positive, range_sigma_m=V.positive, range_kernel_k=V.positive,
+                       beacon_sigma_m=V.positive, range_bias_prior_sigma_m=V.positive,
+                       range_scale_prior_sigma=V.positive, range_calibration_count=V.positive_int,
+                       relative_kernel_k=V.positive)
         lag = self.smoother_lag_s
         if not isinstance(lag, (int, float)) or math.isnan(lag) or lag <= 0:
             raise ConfigError(f"LocalizerConfig.smoother_lag_s must be > 0 (math.inf allowed), got {lag!r}")
@@ -372,13 +378,13 @@ class Localizer:
                                     gtsam.noiseModel.Isotropic.Sigma(1, c.range_sigma_m))
         self._beacon_noise = gtsam.noiseModel.Isotropic.Sigma(2, c.beacon_sigma_m)
         self._walk_noise = gtsam.noiseModel.Diagonal.Sigmas(
-            np.array(c.calibration_walk_sigmas, dtype=float) * math.sqrt(c.calibration_segment_s))
+            np.array(c.calibration_walk_sigmas, dtype=float) * math.sqrt(CALIBRATION_SEGMENT_S))
 
     def _new_smoother(self):
         g = self._g
         p = g.ISAM2Params()
-        p.setRelinearizeThreshold(self.config.relinearize_threshold)
-        p.relinearizeSkip = self.config.relinearize_skip
+        p.setRelinearizeThreshold(RELINEARIZE_THRESHOLD)
+        p.relinearizeSkip = RELINEARIZE_SKIP
         lag = self.config.smoother_lag_s
         return g.IncrementalFixedLagSmoother(1e12 if math.isinf(lag) else float(lag), p)
 
@@ -443,7 +449,7 @@ class Localizer:
             self._persistent = {q}
 
     def _segment(self, t: float) -> int:
-        return int(math.floor((t - self._times[0]) / self.config.calibration_segment_s))
+        return int(math.floor((t - self._times[0]) / CALIBRATION_SEGMENT_S))
 
     def _require_init(self) -> None:
         if self._k < 0:
@@ -506,13 +512,13 @@ class Localizer:
         pred = np.array([self._pred.x(), self._pred.y()])
         innov = float(np.hypot(*(z - pred)))
         sig = self.config.gps_sigma_m if sigma_m is None else V.positive("add_gps", "sigma_m", sigma_m)
-        gate = max(self.config.gps_gate_m, self.config.gps_gate_sigmas * math.sqrt(sig ** 2 + self._pose_var_xy()))
+        gate = max(GPS_GATE_M, GPS_GATE_SIGMAS * math.sqrt(sig ** 2 + self._pose_var_xy()))
         if innov > gate:
             self.gps_rejected += 1
             return False
         # kernel width grows with the pose uncertainty (Mahalanobis-style): after a
         # dropout the first fixes are far from the drifted estimate but not outliers
-        k_eff = self.config.gps_kernel_k * math.sqrt(1.0 + self._pose_var_xy() / sig ** 2)
+        k_eff = GPS_KERNEL_K * math.sqrt(1.0 + self._pose_var_xy() / sig ** 2)
         noise = _robust(self.config.gps_kernel, k_eff, g.noiseModel.Isotropic.Sigma(2, sig))
         self._graph.add(g.PoseTranslationPrior2D(self._x(self._k), g.Point2(z[0], z[1]), noise))
         self.gps_used += 1
@@ -647,7 +653,7 @@ class Localizer:
         """Smoother update with the factors added since the last call; the latest pose and covariance.
 
         iSAM2 does one Gauss-Newton step per update (relinearizing every
-        ``relinearize_skip`` updates); ``iterations > 1`` adds steps without new
+        ``RELINEARIZE_SKIP`` updates); ``iterations > 1`` adds steps without new
         factors, each relinearizing every variable (useful after a large correction).
         """
         self._require_init()
@@ -802,10 +808,10 @@ def batch_smooth(t_s, odometry, gps_index, gps_xy, start_pose, config: Localizer
         values.insert(X(k), gtsam.Pose2(*init[k]))
     graph.add(gtsam.PriorFactorPose2(X(0), gtsam.Pose2(*start), gtsam.noiseModel.Diagonal.Sigmas(prior)))
     odom_noise = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.odom_sigmas, dtype=float))
-    seg = np.floor((t - t[0]) / cfg.calibration_segment_s).astype(int)
+    seg = np.floor((t - t[0]) / CALIBRATION_SEGMENT_S).astype(int)
     if cfg.estimate_odom_calibration:
         walk = gtsam.noiseModel.Diagonal.Sigmas(np.array(cfg.calibration_walk_sigmas, dtype=float)
-                                                * math.sqrt(cfg.calibration_segment_s))
+                                                * math.sqrt(CALIBRATION_SEGMENT_S))
         graph.add(gtsam.PriorFactorVector(Q(0), np.zeros(3), gtsam.noiseModel.Diagonal.Sigmas(
             np.array(cfg.calibration_prior_sigmas, dtype=float))))
         values.insert(Q(0), np.zeros(3))
@@ -818,7 +824,7 @@ def batch_smooth(t_s, odometry, gps_index, gps_xy, start_pose, config: Localizer
                                          _calibrated_odometry_error(odom[k], float(t[k + 1] - t[k]))))
         else:
             graph.add(gtsam.BetweenFactorPose2(X(k), X(k + 1), gtsam.Pose2(*odom[k]), odom_noise))
-    gps_noise = _robust(cfg.gps_kernel, cfg.gps_kernel_k, gtsam.noiseModel.Isotropic.Sigma(2, cfg.gps_sigma_m))
+    gps_noise = _robust(cfg.gps_kernel, GPS_KERNEL_K, gtsam.noiseModel.Isotropic.Sigma(2, cfg.gps_sigma_m))
     for k, xy in zip(gk.tolist(), gxy):
         graph.add(gtsam.PoseTranslationPrior2D(X(int(k)), gtsam.Point2(float(xy[0]), float(xy[1])), gps_noise))
     if len(rel):

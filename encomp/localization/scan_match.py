@@ -9,10 +9,12 @@ Two things decide how good a keyframe-to-keyframe match is on outdoor scans
   lets the ground in wherever it rises ahead (hills): on ``mixed`` the matched
   translation read 7.8 % short. :func:`above_local_ground` drops points within
   ``clearance_m`` of the lowest return of their ``cell_m`` column, wherever the
-  terrain is: the bias falls to −0.2 %.
+  terrain is (``GROUND_CLEARANCE_M`` of ``GROUND_CELL_M`` columns for the
+  keyframes): the bias falls to −0.2 %.
 * **Point-to-point ICP is noisy on sparse rings.** Generalized ICP (plane-to-plane,
   Segal et al. 2009) cut the translation error from 3–6 cm to 0.6–2.7 cm RMS per
-  1 m keyframe step and the yaw error from 0.08–0.13° to 0.02–0.06°.
+  1 m keyframe step and the yaw error from 0.08–0.13° to 0.02–0.06°, so the
+  keyframes are matched with it (``ICP_METHOD``).
 
 Open3D's point-to-plane and generalized ICP are not bit-reproducible: the same call
 on the same clouds returns transforms that differ in the last bits (up to 7.5e-15 m,
@@ -28,7 +30,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp import _validate as V
-from encomp.errors import ConfigError, InputError
+from encomp.errors import InputError
 from encomp.geometry import Pose2, wrap_angle
 
 __all__ = ["IcpResult", "ICP_METHODS", "ScanMatchConfig", "above_local_ground", "icp_pose2", "keyframe_points",
@@ -38,6 +40,28 @@ __all__ = ["IcpResult", "ICP_METHODS", "ScanMatchConfig", "above_local_ground", 
 ICP_METHODS = ("point_to_point", "point_to_plane", "generalized")
 #: m and rad: the grid the point-to-plane and generalized results are rounded to (reproducibility)
 _QUANTUM = 1e-8
+
+#: the keyframe matching's ICP: generalized ICP (module doc: the least error on the route drives)
+ICP_METHOD = "generalized"
+#: :func:`above_local_ground`'s cut for keyframes, m: columns of 2 m hold ground returns on every
+#: slope the scenarios have, and 0.3 m above their lowest return drops the ground rings (module doc)
+GROUND_CELL_M = 2.0
+GROUND_CLEARANCE_M = 0.3
+#: voxel size of the downsampling before ICP, m: bounds ICP's cost per keyframe pair
+VOXEL_M = 0.4
+#: ICP correspondence distance, m: the odometry guess over one keyframe step is off by centimetres,
+#: so points farther apart are not the same surface
+MAX_CORRESPONDENCE_M = 0.5
+#: ICP iterations
+MAX_ITER = 30
+#: a match with a lower Open3D fitness (share of points paired) has not converged
+MIN_FITNESS = 0.6
+#: fewer kept points in either keyframe (open ground, nothing above it): no match
+MIN_POINTS = 50
+#: a match farther than this from the odometry guess is rejected, m and rad: over one keyframe step
+#: odometry is not that wrong, so it is a wrong basin, not a correction
+MAX_JUMP_M = 2.0
+MAX_JUMP_YAW_RAD = 0.2
 
 
 @dataclass(frozen=True)
@@ -62,40 +86,20 @@ class IcpResult:
 
 @dataclass(frozen=True)
 class ScanMatchConfig:
-    """Keyframe-to-keyframe LiDAR matching (:func:`keyframe_points`, :func:`match_keyframes`).
+    """Keyframe-to-keyframe LiDAR matching (:func:`keyframe_points`, :func:`match_keyframes`;
+    the matching's tuned settings are this module's upper-case constants).
 
     Attributes:
-        method: one of :data:`ICP_METHODS`.
-        range_m: points within this horizontal range of the sensor, m.
-        clearance_m, ground_cell_m: :func:`above_local_ground`'s cut, m.
-        voxel_m: voxel size of the downsampling before ICP, m (0: none).
-        max_correspondence_m: ICP correspondence distance, m.
-        max_iter: ICP iterations.
-        min_fitness: a match with a lower Open3D fitness has not converged.
-        min_points: fewer kept points in either keyframe: no match.
-        max_jump_m, max_jump_yaw_rad: a match farther than this from the odometry guess is
-            rejected (a wrong basin, not a correction).
+        range_m: points within this horizontal range of the sensor take part, m (> 0).
+
+    Raises:
+        ConfigError: ``range_m`` not > 0.
     """
 
-    method: str = "generalized"
     range_m: float = 30.0
-    clearance_m: float = 0.3
-    ground_cell_m: float = 2.0
-    voxel_m: float = 0.4
-    max_correspondence_m: float = 0.5
-    max_iter: int = 30
-    min_fitness: float = 0.6
-    min_points: int = 50
-    max_jump_m: float = 2.0
-    max_jump_yaw_rad: float = 0.2
 
     def __post_init__(self) -> None:
-        if self.method not in ICP_METHODS:
-            raise ConfigError(f"ScanMatchConfig.method must be one of {ICP_METHODS}, got {self.method!r}")
-        V.check_fields(self, range_m=V.positive, clearance_m=V.non_negative, ground_cell_m=V.positive,
-                       voxel_m=V.non_negative, max_correspondence_m=V.positive, max_iter=V.positive_int,
-                       min_fitness=(V.in_range, 0.0, 1.0), min_points=V.positive_int, max_jump_m=V.positive,
-                       max_jump_yaw_rad=V.positive)
+        V.check_fields(self, range_m=V.positive)
 
 
 def _check_cloud(name: str, a: np.ndarray, min_points: int) -> None:
@@ -191,7 +195,7 @@ def keyframe_points(points_sensor: np.ndarray, config: ScanMatchConfig = ScanMat
     ps = np.asarray(points_sensor, dtype=np.float64)
     _check_cloud("points_sensor", ps, 0)
     ps = ps[np.hypot(ps[:, 0], ps[:, 1]) <= config.range_m]
-    return ps[_above_local_ground(ps, config.ground_cell_m, config.clearance_m)]  # config is validated
+    return ps[_above_local_ground(ps, GROUND_CELL_M, GROUND_CLEARANCE_M)]
 
 
 def match_keyframes(points: np.ndarray, points_prev: np.ndarray, init: Pose2,
@@ -200,16 +204,14 @@ def match_keyframes(points: np.ndarray, points_prev: np.ndarray, init: Pose2,
 
     ``init``: the guess of the current pose in the previous keyframe's frame
     (``T_prev_now``, odometry). The result's ``delta`` is ``T_prev_now``; it is
-    ``accepted`` when ICP converged (``min_fitness``) within ``max_jump_m`` and
-    ``max_jump_yaw_rad`` of the guess. Too few points (``min_points``): not accepted,
+    ``accepted`` when ICP converged (``MIN_FITNESS``) within ``MAX_JUMP_M`` and
+    ``MAX_JUMP_YAW_RAD`` of the guess. Too few points (``MIN_POINTS``): not accepted,
     ``delta = init``, fitness 0. Raises InputError on malformed clouds.
     """
-    if len(points) < config.min_points or len(points_prev) < config.min_points:
+    if len(points) < MIN_POINTS or len(points_prev) < MIN_POINTS:
         return IcpResult(init, 0.0, math.nan, False, False)
-    r = icp_pose2(points, points_prev, init, max_correspondence_m=config.max_correspondence_m,
-                  voxel_m=config.voxel_m, max_iter=config.max_iter, min_fitness=config.min_fitness,
-                  method=config.method)
+    r = icp_pose2(points, points_prev, init, max_correspondence_m=MAX_CORRESPONDENCE_M, voxel_m=VOXEL_M,
+                  max_iter=MAX_ITER, min_fitness=MIN_FITNESS, method=ICP_METHOD)
     jump = float(np.hypot(r.delta.x_m - init.x_m, r.delta.y_m - init.y_m))
-    ok = r.converged and jump < config.max_jump_m and \
-        abs(float(wrap_angle(r.delta.yaw_rad - init.yaw_rad))) < config.max_jump_yaw_rad
+    ok = r.converged and jump < MAX_JUMP_M and abs(float(wrap_angle(r.delta.yaw_rad - init.yaw_rad))) < MAX_JUMP_YAW_RAD
     return IcpResult(r.delta, r.fitness, r.rmse_m, r.converged, bool(ok))

@@ -161,8 +161,6 @@ def test_failed_smoother_update_restarts_instead_of_raising(calibrate):
     (dict(smoother_lag_s=float("nan")), "smoother_lag_s"),
     (dict(calibration_prior_sigmas=(0.03, -0.01, 0.01)), "calibration_prior_sigmas"),
     (dict(calibration_walk_sigmas=(0.0, 0.0)), "calibration_walk_sigmas"),
-    (dict(calibration_segment_s=0.0), "calibration_segment_s"),
-    (dict(relinearize_skip=0), "relinearize_skip"),
 ])
 def test_new_config_fields_validated(kw, match):
     with pytest.raises(ConfigError, match=match):

@@ -44,10 +44,11 @@ def test_gps_pulls_estimate_and_outlier_is_rejected():
 
 
 def test_robust_kernel_limits_outlier_pull():
-    """An outlier inside the gate: the Cauchy kernel moves the estimate far less than a Gaussian would."""
+    """An outlier inside the gate (20 m off, the gate 25 m): the Cauchy kernel moves the estimate far
+    less than a Gaussian would."""
     shifts = {}
     for kernel in ("cauchy", "none"):
-        loc = Localizer(LocalizerConfig(gps_sigma_m=1.0, gps_kernel=kernel, gps_gate_m=50.0))
+        loc = Localizer(LocalizerConfig(gps_sigma_m=1.0, gps_kernel=kernel))
         loc.initialize(0.0, (0.0, 0.0, 0.0), sigmas=(1.0, 1.0, 0.01))
         for k in range(20):
             loc.add_odometry(0.1 * (k + 1), (0.0, 0.0, 0.0), sigmas=(1e-3, 1e-3, 1e-3))

@@ -63,17 +63,16 @@ def test_relative_rows_older_than_the_window_are_skipped():
     assert np.isfinite(r.online).all()
 
 
-@pytest.mark.parametrize("skip", [1, 10])
-def test_extra_iterations_relinearize_whatever_the_skip(skip):
-    """update(iterations=5) converges from 2.2 m off on range factors (nonlinear) with relinearize_skip 1 or 10."""
+def test_extra_iterations_relinearize():
+    """update(iterations=5) converges from 2.2 m off on range factors (nonlinear)."""
     beacons = {0: (10.0, 0.0), 1: (0.0, 10.0), 2: (-10.0, -5.0)}
-    loc = Localizer(LocalizerConfig(range_sigma_m=0.1, relinearize_skip=skip), beacons=beacons)
+    loc = Localizer(LocalizerConfig(range_sigma_m=0.1), beacons=beacons)
     loc.initialize(0.0, (2.0, -1.0, 0.0), sigmas=(5.0, 5.0, 0.1))
     loc.add_odometry(0.1, (0.0, 0.0, 0.0), sigmas=(1e-3, 1e-3, 1e-3))
     for b, xy in beacons.items():
         loc.add_range(b, float(np.hypot(*xy)))
     one = loc.update()
-    loc2 = Localizer(LocalizerConfig(range_sigma_m=0.1, relinearize_skip=skip), beacons=beacons)
+    loc2 = Localizer(LocalizerConfig(range_sigma_m=0.1), beacons=beacons)
     loc2.initialize(0.0, (2.0, -1.0, 0.0), sigmas=(5.0, 5.0, 0.1))
     loc2.add_odometry(0.1, (0.0, 0.0, 0.0), sigmas=(1e-3, 1e-3, 1e-3))
     for b, xy in beacons.items():

@@ -5,6 +5,7 @@ from encomp.errors import ConfigError, InputError
 from encomp.geometry import Pose2
 from encomp.localization import (Localizer, ScanMatchConfig, above_local_ground, icp_pose2, keyframe_points,
                                   match_keyframes)
+from encomp.localization.scan_match import MAX_JUMP_YAW_RAD, MIN_POINTS
 
 
 def _scene(rng):
@@ -83,23 +84,19 @@ def test_match_keyframes_gates_on_the_guess_and_on_too_few_points():
     target = _scene(rng)
     true = Pose2(0.6, -0.3, 0.08)
     source = true.inverse().transform_points(target)
-    cfg = ScanMatchConfig(voxel_m=0.1, max_correspondence_m=1.0)
-    assert match_keyframes(source, target, Pose2(0.5, -0.2, 0.05), cfg).accepted
-    # a guess 0.3 m off converges to the truth, 0.3 m from the guess: rejected with a 0.1 m gate
-    r = match_keyframes(source, target, Pose2(0.3, -0.3, 0.08),
-                        ScanMatchConfig(voxel_m=0.1, max_correspondence_m=1.0, max_jump_m=0.1))
-    assert r.converged and not r.accepted
-    few = match_keyframes(source[:10], target, Pose2(0.5, -0.2, 0.05), cfg)
+    ok = match_keyframes(source, target, Pose2(0.5, -0.2, 0.05))
+    assert ok.accepted and ok.delta.yaw_rad == pytest.approx(0.08, abs=0.005)
+    # a guess 0.25 rad off converges to the truth, 0.25 rad from the guess: beyond the yaw gate
+    r = match_keyframes(source, target, Pose2(0.6, -0.3, 0.08 - 0.25))
+    assert 0.25 > MAX_JUMP_YAW_RAD
+    assert r.converged and r.delta.yaw_rad == pytest.approx(0.08, abs=0.005) and not r.accepted
+    few = match_keyframes(source[:MIN_POINTS - 1], target, Pose2(0.5, -0.2, 0.05))
     assert not few.accepted and few.fitness == 0.0 and few.delta == Pose2(0.5, -0.2, 0.05)
 
 
 def test_scan_match_config_rejects_bad_values_by_name():
-    with pytest.raises(ConfigError, match="method"):
-        ScanMatchConfig(method="ndt")
-    with pytest.raises(ConfigError, match="max_correspondence_m"):
-        ScanMatchConfig(max_correspondence_m=0.0)
-    with pytest.raises(ConfigError, match="min_fitness"):
-        ScanMatchConfig(min_fitness=1.5)
+    with pytest.raises(ConfigError, match="ScanMatchConfig.range_m must be > 0, got 0.0"):
+        ScanMatchConfig(range_m=0.0)
 
 
 def test_keyframe_points_drop_the_ground_rings_that_bias_icp_on_hills():

@@ -42,7 +42,7 @@ def name(request):
     return request.param
 
 
-def test_registry_has_the_issue_planners():
+def test_registry_has_the_four_planners():
     assert {"shortest", "cover-only", "phi-grid", "encomp"} <= set(registry.names())
     assert registry.list() == registry.names()
 
