@@ -59,12 +59,12 @@ from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, edge_costs_reusing, polyline_cost, rate_field
 from planners.grid_optimal import grid_optimal, nearest_free_cell
-from planners.roadmap import (Roadmap, _csr, _densify, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
+from planners.roadmap import (Roadmap, _densify, csr_adjacency, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
                               any_hausdorff_below, dilate_square, heuristic_to,
                               corridor_mask, penalise_near, refine, shortcut)
 from planners.types import Candidate, PlanStatus
 
-__all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator"]
+__all__ = ["CandidateConfig", "CandidateSet", "CandidateGenerator", "corridor_path"]
 
 
 #: PRM k-nearest connection of the backbone and of the per-call milestones
@@ -166,6 +166,58 @@ def _point(name: str, value) -> np.ndarray:
     return a[:2].copy()
 
 
+def corridor_path(pts: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
+                  radius_m: float, length_weight: float = 1.0) -> np.ndarray:
+    """The grid-optimal path inside a corridor of ``radius_m`` around the polyline ``pts``,
+    shortcut on the true cost, or ``pts`` itself (the same object) when that is not cheaper.
+
+    The roadmap picks the route; this snaps it onto the thin safe strips the milestones
+    missed. The search runs on the corridor's bounding box only, with start and goal as cells:
+    the same free cells, costs, heuristic minimum and neighbour order as the search on the whole
+    grid (:func:`planners.grid_optimal` with ``free_mask`` = corridor & free), so the same path,
+    cell for cell.
+
+    Args:
+        pts: ``(N >= 2, 2)`` world polyline, m; its ends are the path's ends.
+        grid: the grid of ``rate``, ``phi`` and ``free``.
+        rate: ``(nx, ny)`` per-cell integrand ``length_weight + phi_weight·φ``
+            (:func:`planners.costs.rate_field`; ``inf`` blocked); phi: ``(nx, ny)`` φ >= 0.
+        free: ``(nx, ny)`` bool, ``isfinite(rate)``.
+        radius_m: corridor half-width, m.
+        length_weight: the objective's cost per metre (``CostConfig.length_weight``).
+
+    Raises:
+        InputError: ``pts`` not a finite ``(N >= 2, 2)`` array.
+        GridError: ``rate``, ``phi`` or ``free`` not on ``grid``.
+    """
+    p = np.asarray(pts)
+    if p.ndim != 2 or p.shape[1] != 2 or len(p) < 2 or not np.all(np.isfinite(p)):
+        raise InputError(f"pts must be a finite (N >= 2, 2) polyline, got shape {p.shape}")
+    for name, arr in (("rate", rate), ("phi", phi), ("free", free)):
+        if np.shape(arr) != grid.shape:
+            raise GridError(f"{name} has shape {np.shape(arr)}, grid needs {grid.shape}")
+    mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
+    rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
+    sc, gc = grid.world_to_cell(pts[0]), grid.world_to_cell(pts[-1])
+    if not len(rows):
+        return pts
+    i0, i1, j0, j1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
+    if not (i0 <= sc[0] < i1 and j0 <= sc[1] < j1 and i0 <= gc[0] < i1 and j0 <= gc[1] < j1):
+        return pts  # start or goal off the corridor: not free (the whole-grid search fails too)
+    sub = (slice(i0, i1), slice(j0, j1))
+    fr = free[sub]
+    r = grid_optimal(np.where(fr, (rate[sub] - length_weight), np.inf), (sc[0] - i0, sc[1] - j0),
+                     (gc[0] - i0, gc[1] - j0), free_mask=mask[sub] & fr, length_weight=length_weight, snap=False)
+    if not r.ok:
+        return pts
+    pm = grid.cell_to_world(r.cells + np.array([i0, j0]))
+    q = np.vstack([pts[0], pm[1:-1], pts[-1]]) if len(pm) > 2 else pts
+    q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m, SHORTCUT_WINDOW)
+    if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
+        return q
+    return pts
+
+
 class CandidateGenerator:
     """Stateful generator: keeps the OMPL roadmap between calls (warm replans).
 
@@ -202,38 +254,6 @@ class CandidateGenerator:
                 share = OBSTACLE_BAND_SHARE
                 w = (1.0 - share) * w / w.sum() + share * band / band.sum()
         return w
-
-    def _corridor(self, pts: np.ndarray, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
-                  radius_m: float) -> np.ndarray:
-        """The grid-optimal path inside a corridor of ``radius_m`` around ``pts`` (shortcut),
-        or ``pts`` when that is not cheaper. The roadmap picks the route; this snaps it
-        onto the thin safe strips the milestones missed."""
-        cfg = self.config.cost
-        mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
-        # the search on the corridor's bounding box only, start and goal as cells: the same free
-        # cells, costs, heuristic minimum and neighbour order as on the whole grid (so the same
-        # path, cell for cell), without whole-grid passes
-        rows, cols = np.flatnonzero(mask.any(axis=1)), np.flatnonzero(mask.any(axis=0))
-        sc, gc = grid.world_to_cell(pts[0]), grid.world_to_cell(pts[-1])
-        if not len(rows):
-            return pts
-        i0, i1, j0, j1 = int(rows[0]), int(rows[-1]) + 1, int(cols[0]), int(cols[-1]) + 1
-        if not (i0 <= sc[0] < i1 and j0 <= sc[1] < j1 and i0 <= gc[0] < i1 and j0 <= gc[1] < j1):
-            return pts  # start or goal off the corridor: not free (the whole-grid search fails too)
-        sub = (slice(i0, i1), slice(j0, j1))
-        fr = free[sub]
-        r = grid_optimal(np.where(fr, (rate[sub] - cfg.length_weight), np.inf), (sc[0] - i0, sc[1] - j0),
-                         (gc[0] - i0, gc[1] - j0), free_mask=mask[sub] & fr, length_weight=cfg.length_weight,
-                         snap=False)
-        if not r.ok:
-            return pts
-        pm = grid.cell_to_world(r.cells + np.array([i0, j0]))
-        q = np.vstack([pts[0], pm[1:-1], pts[-1]]) if len(pm) > 2 else pts
-        q = shortcut(np.ascontiguousarray(q), rate, phi, grid.x_min_m, grid.y_min_m, grid.resolution_m,
-                     SHORTCUT_WINDOW)
-        if polyline_cost(q, grid, rate, phi).cost < polyline_cost(pts, grid, rate, phi).cost:
-            return q
-        return pts
 
     def _grid_seed(self, grid: GridSpec, rate: np.ndarray, phi: np.ndarray, free: np.ndarray,
                    start: np.ndarray, goal: np.ndarray) -> np.ndarray | None:
@@ -414,7 +434,7 @@ class CandidateGenerator:
         w_extra = edge_costs(nodes2, extra, rate, phi_f, x0, y0, res)
         edges2 = np.vstack([rm.edges, extra])
         w2 = np.concatenate([w, w_extra])
-        indptr, nbr, eid = _csr(n + 2, edges2)
+        indptr, nbr, eid = csr_adjacency(n + 2, edges2)
         timings["edges"] = (time.perf_counter() - tb) * 1e3
 
         # 4-5. penalised Dijkstra, shortcut, validate, dedupe
@@ -485,7 +505,7 @@ class CandidateGenerator:
             c = kept[n_ref]
             body = np.ascontiguousarray(c.points_m[1:] if escaped else c.points_m)
             if n_ref < CORRIDOR_TOP:
-                body = self._corridor(body, grid, rate, phi_f, free, CORRIDOR_RADIUS_M)
+                body = corridor_path(body, grid, rate, phi_f, free, CORRIDOR_RADIUS_M, cfg.cost.length_weight)
             pts = refine(body, rate, phi_f, x0, y0, res, REFINE_SPACING_M, scales, REFINE_PASSES)
             pts = shortcut(pts, rate, phi_f, x0, y0, res, SHORTCUT_WINDOW)
             pc = polyline_cost(pts, grid, rate, phi_f)
@@ -522,7 +542,7 @@ def _warm_kernels() -> None:
     edges = np.array([[0, 1], [1, 2], [0, 2]], dtype=np.int64)
     w = edge_costs(nodes, edges, rate, phi, 0.0, 0.0, 1.0)
     edge_costs_reusing(nodes, edges, rate, phi, 0.0, 0.0, 1.0, rate, phi, w)
-    indptr, nbr, eid = _csr(3, edges)
+    indptr, nbr, eid = csr_adjacency(3, edges)
     path = dijkstra_path(indptr, nbr, eid, w.copy(), 0, 2, nodes, 1.0)
     dijkstra_path_h(indptr, nbr, eid, w.copy(), 0, 2, heuristic_to(nodes, 2, 1.0))
     pts = np.ascontiguousarray(nodes[path])

@@ -21,12 +21,13 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from encomp.errors import InputError
 from encomp.grid import GridSpec
 
 from planners.costs import _seg_integral
 from planners.grid_optimal import _heap_pop, _heap_push
 
-__all__ = ["Roadmap", "grow_roadmap"]
+__all__ = ["Roadmap", "grow_roadmap", "csr_adjacency"]
 
 
 @dataclass(frozen=True)
@@ -54,16 +55,28 @@ class Roadmap:
         return int(self.nodes.shape[0])
 
 
-def _csr(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def csr_adjacency(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """CSR adjacency of an undirected graph, the input of :func:`dijkstra_path` and
+    :func:`dijkstra_path_h`: ``(indptr (n+1,), nbr (2E,), eid (2E,))`` int64, node ``u``'s
+    neighbours ``nbr[indptr[u]:indptr[u+1]]`` with their edge ids. Each edge appears from both
+    ends; within a node its entries keep the order of ``concatenate([edges[:, 0], edges[:, 1]])``
+    (a stable sort by source, by a counting sort).
+
+    Args:
+        n: number of nodes; edges: ``(E, 2)`` node index pairs in ``[0, n)``.
+
+    Raises:
+        InputError: ``edges`` not ``(E, 2)`` or an index outside ``[0, n)``.
+    """
     e = np.ascontiguousarray(edges, dtype=np.int64)
-    if e.ndim == 2 and e.shape[1] == 2 and (e.size == 0 or (e.min() >= 0 and e.max() < n)):
-        return _csr_counting(int(n), e)
-    return _csr_argsort(n, edges)
+    if e.ndim != 2 or e.shape[1] != 2 or (e.size and (e.min() < 0 or e.max() >= n)):
+        raise InputError(f"edges must be (E, 2) node indices in [0, {n}), got shape {e.shape}")
+    return _csr_counting(int(n), e)
 
 
 @nb.njit(cache=True)
 def _csr_counting(n, edges):
-    """:func:`_csr_argsort` by a counting sort: the same (stable) order, without the sort."""
+    """:func:`csr_adjacency`'s kernel: a counting sort by source (stable)."""
     E = edges.shape[0]
     indptr = np.zeros(n + 1, dtype=np.int64)
     for k in range(E):
@@ -114,18 +127,6 @@ def dilate_square(mask, r):
         for j in range(ny):
             out[i, j] = cnt[j] > 0
     return out
-
-
-def _csr_argsort(n: int, edges: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    E = edges.shape[0]
-    src = np.concatenate([edges[:, 0], edges[:, 1]])
-    dst = np.concatenate([edges[:, 1], edges[:, 0]])
-    ids = np.concatenate([np.arange(E), np.arange(E)])
-    order = np.argsort(src, kind="stable")
-    counts = np.bincount(src, minlength=n)
-    indptr = np.zeros(n + 1, dtype=np.int64)
-    np.cumsum(counts, out=indptr[1:])
-    return indptr, dst[order].astype(np.int64), ids[order].astype(np.int64)
 
 
 def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.Generator,
@@ -238,7 +239,7 @@ def grow_roadmap(grid: GridSpec, n_nodes: int, k_neighbors: int, rng: np.random.
                 vs.append(v)
     edges = np.stack([np.asarray(us, dtype=np.int64), np.asarray(vs, dtype=np.int64)], axis=1) if us \
         else np.zeros((0, 2), dtype=np.int64)
-    indptr, nbr, eid = _csr(n, edges)
+    indptr, nbr, eid = csr_adjacency(n, edges)
     return Roadmap(grid, nodes, edges, indptr, nbr, eid, (time.perf_counter() - t0) * 1e3)
 
 

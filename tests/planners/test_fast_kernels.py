@@ -3,7 +3,9 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from planners.roadmap import (_csr, _csr_argsort, any_hausdorff_below, dijkstra_path, dijkstra_path_h, dilate_square,
+from encomp.errors import InputError
+
+from planners.roadmap import (any_hausdorff_below, csr_adjacency, dijkstra_path, dijkstra_path_h, dilate_square,
                               hausdorff_below, heuristic_to)
 
 
@@ -17,15 +19,29 @@ def test_dilate_square_equals_maximum_filter(seed):
         np.testing.assert_array_equal(dilate_square(m, r), ndimage.maximum_filter(m.view(np.uint8), size=2 * r + 1) > 0)
 
 
+def _csr_argsort(n, edges):
+    """The CSR adjacency as first written: a stable argsort of the sources."""
+    E = edges.shape[0]
+    src = np.concatenate([edges[:, 0], edges[:, 1]])
+    dst = np.concatenate([edges[:, 1], edges[:, 0]])
+    ids = np.concatenate([np.arange(E), np.arange(E)])
+    order = np.argsort(src, kind="stable")
+    indptr = np.zeros(n + 1, dtype=np.int64)
+    np.cumsum(np.bincount(src, minlength=n), out=indptr[1:])
+    return indptr, dst[order].astype(np.int64), ids[order].astype(np.int64)
+
+
 @pytest.mark.parametrize("seed", range(4))
 def test_counting_csr_equals_stable_argsort(seed):
     rng = np.random.default_rng(seed)
     for _ in range(50):
         n = int(rng.integers(1, 50))
         e = rng.integers(0, n, (int(rng.integers(0, 200)), 2))
-        for a, b in zip(_csr(n, e), _csr_argsort(n, e)):
+        for a, b in zip(csr_adjacency(n, e), _csr_argsort(n, e)):
             assert a.dtype == b.dtype
             np.testing.assert_array_equal(a, b)
+    with pytest.raises(InputError, match=r"edges must be \(E, 2\) node indices in \[0, 3\)"):
+        csr_adjacency(3, np.array([[0, 3]]))
 
 
 def test_shared_heuristic_search_and_batched_separation_equal_the_originals():
@@ -34,7 +50,7 @@ def test_shared_heuristic_search_and_batched_separation_equal_the_originals():
     e = np.unique(np.sort(rng.integers(0, 300, (1500, 2)), axis=1), axis=0)
     e = e[e[:, 0] != e[:, 1]]
     w = np.hypot(*(nodes[e[:, 0]] - nodes[e[:, 1]]).T) * rng.uniform(1.0, 5.0, len(e))
-    indptr, nbr, eid = _csr(300, e)
+    indptr, nbr, eid = csr_adjacency(300, e)
     for src, dst in rng.integers(0, 300, (20, 2)):
         hv = heuristic_to(nodes, dst, 1.0)
         np.testing.assert_array_equal(dijkstra_path_h(indptr, nbr, eid, w, src, dst, hv),
@@ -73,7 +89,7 @@ def test_edge_costs_reusing_equals_edge_costs_after_edits():
 
 @pytest.mark.parametrize("seed", range(3))
 def test_inflation_by_offsets_equals_the_thresholded_edt(seed):
-    from planners.costs import _inflate_uncached
+    from planners.costs import inflate_blocked
 
     rng = np.random.default_rng(seed)
     for _ in range(100):
@@ -83,4 +99,4 @@ def test_inflation_by_offsets_equals_the_thresholded_edt(seed):
         res = float(rng.choice([0.1, 0.25, 0.3, 0.5, 1.0]))
         rad = float(rng.choice([0.1, 0.33, 0.5, 0.75, 1.0, rng.uniform(0.0, 2.0)]))
         want = ndimage.distance_transform_edt(~m) * res < rad + 0.5 * res
-        np.testing.assert_array_equal(_inflate_uncached(m, res, rad), want)
+        np.testing.assert_array_equal(inflate_blocked(m, res, rad), want)

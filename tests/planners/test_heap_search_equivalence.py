@@ -1,14 +1,17 @@
 """The grid A* and the roadmap search on the branch-free heap give exactly what the
 previous (swap heap, 2-D indexed) code gave: same g, same cells, same expansions,
-ties included (the closed loop is bitwise reproducible)."""
+ties included (the closed loop is bitwise reproducible). Both are checked through their
+public entry points (:func:`planners.grid_optimal`, :func:`planners.roadmap.dijkstra_path_h`)
+on fields with many ties, which pins the heap's tie order too."""
 import math
 
 import numba as nb
 import numpy as np
 import pytest
 
-from planners.grid_optimal import _astar, _heap_pop, _heap_push
-from planners.roadmap import _csr, dijkstra_path_h, heuristic_to
+from planners import PlanStatus
+from planners.grid_optimal import grid_optimal
+from planners.roadmap import csr_adjacency, dijkstra_path_h, heuristic_to
 
 
 # ---------------------------------------------------------------- the previous code, verbatim
@@ -161,36 +164,6 @@ def _ref_dijkstra(indptr, nbr, eid, w, src, dst, hvec):
 
 
 # ---------------------------------------------------------------- the tests
-@nb.njit  # not cached: numba does not see edits of the inlined library heap
-def _drain(keys, use_ref):
-    """Push keys (values = their index) with pops interleaved; the popped sequence."""
-    m = keys.shape[0]
-    hk = np.empty(m + 8)
-    hv = np.empty(m + 8, dtype=np.int64)
-    out = np.empty(m, dtype=np.int64)
-    n = 0
-    o = 0
-    for k in range(m):
-        n = _ref_push(hk, hv, n, keys[k], k) if use_ref else _heap_push(hk, hv, n, keys[k], k)
-        if k % 3 == 2:
-            _, v, n = _ref_pop(hk, hv, n) if use_ref else _heap_pop(hk, hv, n)
-            out[o] = v
-            o += 1
-    while n > 0:
-        _, v, n = _ref_pop(hk, hv, n) if use_ref else _heap_pop(hk, hv, n)
-        out[o] = v
-        o += 1
-    return out
-
-
-@pytest.mark.parametrize("seed", range(4))
-def test_heap_pops_in_the_same_order_ties_included(seed):
-    rng = np.random.default_rng(seed)
-    for _ in range(30):
-        keys = rng.integers(0, int(rng.integers(1, 20)), int(rng.integers(1, 400))).astype(np.float64)
-        np.testing.assert_array_equal(_drain(keys, False), _drain(keys, True))
-
-
 def _field(rng, nx, ny):
     kind = rng.integers(0, 3)
     if kind == 0:  # zero cost: many equal-cost paths (ties)
@@ -215,16 +188,18 @@ def test_grid_astar_equals_the_previous_kernel(seed):
         lw = float(rng.choice([1.0, 0.5, 0.0])) if c.any() else 1.0
         cmin = float(c[free].min())
         for use_h in (True, False):
-            args = (free, c, int(si), int(sj), int(gi), int(gj), lw, 1.0, lw + cmin, use_h)
-            g_ref, par, exp_ref = _ref_astar(*args)
-            g_goal, cells, exp = _astar(*args)
+            g_ref, par, exp_ref = _ref_astar(free, c, int(si), int(sj), int(gi), int(gj), lw, 1.0, lw + cmin, use_h)
+            r = grid_optimal(c, (int(si), int(sj)), (int(gi), int(gj)), free_mask=free, length_weight=lw,
+                             snap=False, heuristic=use_h)
             goal = int(gi) * ny + int(gj)
-            assert exp == exp_ref
-            assert (g_goal == g_ref[goal]) or (math.isinf(g_goal) and math.isinf(g_ref[goal]))
-            if math.isfinite(g_goal):
-                np.testing.assert_array_equal(cells, _ref_cells(par, goal, ny))
-            else:
-                assert cells.shape == (0, 2)
+            if not free[gi, gj]:  # a blocked goal is a status, no search
+                assert r.status is PlanStatus.GOAL_BLOCKED and math.isinf(g_ref[goal])
+                continue
+            if math.isinf(g_ref[goal]):  # unreachable: a status (no path, no expansion count)
+                assert r.status is PlanStatus.GOAL_UNREACHABLE and math.isinf(r.cost) and r.cells.shape == (0, 2)
+                continue
+            assert r.expanded == exp_ref and r.cost == g_ref[goal]
+            np.testing.assert_array_equal(r.cells, _ref_cells(par, goal, ny))
 
 
 def test_roadmap_search_equals_the_previous_kernel():
@@ -235,7 +210,7 @@ def test_roadmap_search_equals_the_previous_kernel():
         e = e[e[:, 0] != e[:, 1]]
         w = np.round(np.hypot(*(nodes[e[:, 0]] - nodes[e[:, 1]]).T) * rng.uniform(1.0, 3.0, len(e)))  # ties
         w[rng.random(len(w)) < 0.05] = np.inf
-        indptr, nbr, eid = _csr(300, e)
+        indptr, nbr, eid = csr_adjacency(300, e)
         for src, dst in rng.integers(0, 300, (10, 2)):
             for rate in (1.0, 0.0):
                 hv = heuristic_to(nodes, dst, rate)
@@ -243,17 +218,16 @@ def test_roadmap_search_equals_the_previous_kernel():
                                               _ref_dijkstra(indptr, nbr, eid, w, src, dst, hv))
 
 
-def _corridor_reference(gen, pts, grid, rate, phi, free, radius_m):
-    """CandidateGenerator._corridor as first written: the search on the whole grid."""
+def _corridor_reference(pts, grid, rate, phi, free, radius_m, length_weight):
+    """corridor_path as first written: the search on the whole grid."""
     from planners.candidates import SHORTCUT_WINDOW
     from planners.costs import polyline_cost
     from planners.grid_optimal import grid_optimal
     from planners.roadmap import corridor_mask, shortcut
 
-    cfg = gen.config.cost
     mask = corridor_mask(pts, grid.nx, grid.ny, grid.x_min_m, grid.y_min_m, grid.resolution_m, radius_m)
-    r = grid_optimal(np.where(free, (rate - cfg.length_weight), np.inf), pts[0], pts[-1], grid=grid,
-                     free_mask=mask & free, length_weight=cfg.length_weight, snap=False)
+    r = grid_optimal(np.where(free, (rate - length_weight), np.inf), pts[0], pts[-1], grid=grid,
+                     free_mask=mask & free, length_weight=length_weight, snap=False)
     if not r.ok:
         return pts
     q = np.vstack([pts[0], r.points_m[1:-1], pts[-1]]) if len(r.points_m) > 2 else pts
@@ -265,7 +239,7 @@ def _corridor_reference(gen, pts, grid, rate, phi, free, radius_m):
 
 
 def test_corridor_search_on_its_bounding_box_equals_the_whole_grid_search():
-    from planners.candidates import CandidateConfig, CandidateGenerator
+    from planners.candidates import corridor_path
     from planners.costs import CostConfig, inflate_blocked, rate_field
     from planners.synthetic import synthetic_field
 
@@ -277,7 +251,6 @@ def test_corridor_search_on_its_bounding_box_equals_the_whole_grid_search():
         blocked = inflate_blocked(f.obstacle, f.grid.resolution_m, cc.robot_radius_m)
         rate = rate_field(f.phi, blocked, cc)
         free = np.isfinite(rate)
-        gen = CandidateGenerator(CandidateConfig(k=4, roadmap_nodes=200))
         for _ in range(6):
             m = int(rng.integers(2, 6))
             pts = np.vstack([f.start_xy, rng.uniform(2.0, 43.0, (m - 2, 2)), f.goal_xy]) if m > 2 else \
@@ -285,8 +258,8 @@ def test_corridor_search_on_its_bounding_box_equals_the_whole_grid_search():
             if rng.random() < 0.3:  # a corridor that leaves the start outside, or a start in an obstacle
                 pts[0] = rng.uniform(0.0, 45.0, 2)
             for radius in (1.0, 4.0, 8.0):
-                got = gen._corridor(pts, f.grid, rate, f.phi, free, radius)
-                want = _corridor_reference(gen, pts, f.grid, rate, f.phi, free, radius)
+                got = corridor_path(pts, f.grid, rate, f.phi, free, radius, cc.length_weight)
+                want = _corridor_reference(pts, f.grid, rate, f.phi, free, radius, cc.length_weight)
                 np.testing.assert_array_equal(got, want)
                 n_improved += got is not pts
     assert n_improved > 10  # the corridor search did replace paths (the test is not vacuous)
