@@ -7,7 +7,7 @@ undersides, ``cover`` = the true footprint fraction of cover objects (trunks,
 not canopies), ``goal_dist`` = distance to the goal normalized over the map; the
 belief prior is the scenario's threats at t = 0 with ``--sigma`` position
 uncertainty. It draws belief, τ and φ with the scenario's direct and covert
-routes, and prints the swept exposure cost Σφ(c, T) of each route.
+routes, and prints the exposure cost ∫φ ds of each route (φ integrated along it, m).
 """
 from __future__ import annotations
 
@@ -37,6 +37,7 @@ def register(sub) -> None:
 def _show(args) -> int:
     from encomp.atave import AtaveConfig, assess
     from encomp.evaluation.atave import scenario_inputs
+    from encomp.geometry import densify_polyline
     from encomp.errors import InputError
     from encomp.plots.atave import save_atave_figure
 
@@ -47,16 +48,18 @@ def _show(args) -> int:
                       eye_height_m=float(np.mean([t.eye_height_m for t in sim.scenario.threats])),
                       target_height_m=sim.config.robot.height_m)
     field = assess(maps, belief.p, None, cfg)
+    phi = maps.with_layers(phi=field.phi)
     costs = []
     for label, xy, _ in routes:
-        r = assess(maps, belief.p, xy, cfg)
-        costs.append(f"{label} Σφ={r.phi.sum():.1f}")
+        d = densify_polyline(xy, 0.25)
+        mid, ds = 0.5 * (d[1:] + d[:-1]), np.hypot(*np.diff(d, axis=0).T)
+        costs.append(f"{label} ∫φ ds={float(np.nansum(phi.sample('phi', mid) * ds)):.1f} m")
     out = args.out or f"atave-{sim.scenario.name}.png"
     txy, _, _ = sim.threat_states(0.0)
     path = save_atave_figure(out, g, field.belief, field.tau, field.phi, vantage_xy=field.vantage.xy_m,
                              threats_xy=txy, routes=[(lb, xy, c) for lb, xy, c in routes], height=None,
                              title=f"ATAVE on {sim.scenario.name} (true height map; {len(field.vantage.weight)} "
-                                   f"vantage points; swept exposure: {', '.join(costs)})")
+                                   f"vantage points; exposure along the routes: {', '.join(costs)})")
     print(path)
     for c in costs:
         print(c)
