@@ -18,7 +18,7 @@ import numpy as np
 
 from encomp import _validate as V
 from encomp.atave import AtaveResult, KnownThreat
-from encomp.control import SafetySupervisor, SupervisorConfig, f_omega, f_v
+from encomp.control import SafetySupervisor, f_omega, f_v
 from encomp.errors import ConfigError, GoalError, InputError
 from encomp.geometry import Pose2
 from encomp.maps import MultiMap
@@ -78,23 +78,6 @@ class Plan:
     def phi(self) -> np.ndarray:
         """ATAVE's φ (``encomp`` plans on φ plus a cover-attraction term, kept in ``maps['phi']``)."""
         return self.maps["phi_atave"] if "phi_atave" in self.maps else self.maps["phi"]
-
-
-_SUPERVISOR_CACHE: dict = {}
-
-
-def _supervisor(config: SupervisorConfig) -> SafetySupervisor:
-    """One supervisor (and so one built CasADi solver) per config: ``plan()`` is called once
-    per decision and must not rebuild the MPC each time. Its warm start is cleared, so a
-    decision does not depend on the call before it (the Navigator starts a mission cold)."""
-    try:
-        if config not in _SUPERVISOR_CACHE:
-            _SUPERVISOR_CACHE[config] = SafetySupervisor(config)
-        sup = _SUPERVISOR_CACHE[config]
-    except TypeError:  # an unhashable custom config: build it for this call
-        sup = SafetySupervisor(config)
-    sup.mpc.reset()
-    return sup
 
 
 def _xy(value) -> str:
@@ -290,7 +273,9 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
     t0 = time.perf_counter()
     path = np.asarray(pr.path_m, dtype=np.float64).reshape(-1, 2)
     if len(path) >= 2:
-        dec, tl, dens = supervised_command(_supervisor(cfg.supervisor), pmaps, pose, path, current_command)
+        # a fresh supervisor, as the Navigator starts a mission with: a reused CasADi solver keeps
+        # its QP solver's warm start, and the command would depend on the call before (~70 ms)
+        dec, tl, dens = supervised_command(SafetySupervisor(cfg.supervisor), pmaps, pose, path, current_command)
         cmd, src, vmax, wmax = dec.command, dec.source, dec.v_max_mps, dec.omega_max_radps
         if dec.reason:
             msg.append(f"control: {dec.reason}")

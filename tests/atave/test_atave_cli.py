@@ -24,7 +24,9 @@ def test_cli_show_scenario(tmp_path, capsys):
     assert main(["atave", "show", "urban", "--out", str(out), "--resolution", "2.0"]) == 0
     assert out.exists() and out.stat().st_size > 10_000
     text = capsys.readouterr().out
-    assert "direct" in text and "Σφ=" in text
+    # the hidden reference route is less exposed than the straight line
+    cost = {ln.split(" ∫φ ds=")[0]: float(ln.split("=")[1].split()[0]) for ln in text.splitlines() if "∫φ ds=" in ln}
+    assert set(cost) == {"direct", "covert route"} and cost["covert route"] < cost["direct"]
 
 
 def test_cli_bad_input(capsys):

@@ -156,7 +156,7 @@ def test_config_with_lives_in_the_perception_config():
     from encomp.evaluation import perception as evaluation_perception
     from encomp.perception import PerceptionConfig, config_with
 
-    assert evaluation_perception.config_with is config_with  # one parser for eval and maps
+    assert not hasattr(evaluation_perception, "config_with")  # one parser, for eval and maps
     c = config_with(PerceptionConfig(), ["ground.windows_cells=[3, 5]", "ground.cell_m=2"])
     assert c.ground.windows_cells == (3, 5) and c.ground.cell_m == 2
     with pytest.raises(InputError, match=r"'ground\.cell_m'.*SUB\.FIELD=VALUE"):
