@@ -172,26 +172,6 @@ def dense_voxel_labels(vi, vj, vk, nx, ny, nz):
 
 
 @nb.njit(cache=True)
-def cell_index(x, y, x0, y0, c):
-    """Cell indices ``floor((x − x0)/c)`` of points and the grid size they need."""
-    n = x.shape[0]
-    ci = np.empty(n, dtype=np.int64)
-    cj = np.empty(n, dtype=np.int64)
-    mi = 0
-    mj = 0
-    for k in range(n):
-        i = int((x[k] - x0) / c)
-        j = int((y[k] - y0) / c)
-        ci[k] = i
-        cj[k] = j
-        if i > mi:
-            mi = i
-        if j > mj:
-            mj = j
-    return ci, cj, mi + 1, mj + 1
-
-
-@nb.njit(cache=True)
 def base_layers(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
                 n_band_ground, ground_weight, cover_block, block_cover):
     """Height, cover, ground and traversability layers from cell statistics.
@@ -842,84 +822,6 @@ def stamp_discs(cx, cy, r, weight, x0, y0, d, nx, ny, snap, min_fraction, n_band
 
 
 @nb.njit(cache=True)
-def ray_ceiling(x, y, z, ox, oy, oz, x0, y0, c, nx, ny, stride, stop_m):
-    """Lowest height at which a LiDAR ray crossed each ``c`` cell (``inf`` none).
-
-    Every ``stride``-th return is walked from the sensor ``(ox, oy, oz)`` in half-cell
-    steps up to ``stop_m`` before its end point: the space a ray crossed is free, so
-    the ground of a cell lies below its ceiling.
-    """
-    ceil = np.full((nx, ny), np.inf)
-    h = 0.5 * c
-    for k in range(0, x.shape[0], stride):
-        dx = x[k] - ox
-        dy = y[k] - oy
-        dz = z[k] - oz
-        r = np.sqrt(dx * dx + dy * dy)
-        if r <= stop_m + h:
-            continue
-        steps = int((r - stop_m) / h)
-        for s in range(1, steps + 1):
-            t = s * h / r
-            i = int(np.floor((ox + t * dx - x0) / c))
-            j = int(np.floor((oy + t * dy - y0) / c))
-            if i < 0 or i >= nx or j < 0 or j >= ny:
-                continue
-            pz = oz + t * dz
-            if pz < ceil[i, j]:
-                ceil[i, j] = pz
-    return ceil
-
-
-@nb.njit(cache=True)
-def attach_feet(x, y, hag, labels, cell_m, lo_h, hi_h, link_m):
-    """Give unclustered low points the label of the cluster standing over them (in place).
-
-    A point with ``labels == -1`` and ``lo_h < hag < hi_h`` (below the clustering's
-    height window) joins the cluster whose lowest point in the same ``cell_m`` xy
-    cell is at most ``link_m`` above it. Returns the number of points attached.
-    """
-    n = x.shape[0]
-    if n == 0:
-        return 0
-    top = hi_h + link_m  # clustered points higher than this cannot take a foot
-    x0 = np.inf
-    y0 = np.inf
-    x1 = -np.inf
-    y1 = -np.inf
-    for k in range(n):
-        if hag[k] < top:
-            x0 = min(x0, x[k])
-            y0 = min(y0, y[k])
-            x1 = max(x1, x[k])
-            y1 = max(y1, y[k])
-    if not np.isfinite(x0):
-        return 0
-    nx = int((x1 - x0) / cell_m) + 1
-    ny = int((y1 - y0) / cell_m) + 1
-    low = np.full((nx, ny), np.inf)
-    lab = np.full((nx, ny), -1, dtype=np.int64)
-    for k in range(n):
-        if labels[k] < 0 or hag[k] >= top:
-            continue
-        i = int((x[k] - x0) / cell_m)
-        j = int((y[k] - y0) / cell_m)
-        if hag[k] < low[i, j]:
-            low[i, j] = hag[k]
-            lab[i, j] = labels[k]
-    m = 0
-    for k in range(n):
-        if labels[k] >= 0 or not (hag[k] > lo_h and hag[k] < hi_h):
-            continue
-        i = int((x[k] - x0) / cell_m)
-        j = int((y[k] - y0) / cell_m)
-        if lab[i, j] >= 0 and low[i, j] - hag[k] <= link_m:
-            labels[k] = lab[i, j]
-            m += 1
-    return m
-
-
-@nb.njit(cache=True)
 def ground_under_cover(points, is_ground, is_cover, band_h, band_m, ox, oy, oz, az_step, reach, min_gap, max_range):
     """Ground returns seen *under* a cover object: mask ``(N,)``.
 
@@ -1052,9 +954,10 @@ _ATAN_SLACK = 1e-4
 
 @nb.njit(cache=True, inline="always")
 def _column_d(dx, dy, az_step, nb_):
-    """:func:`_column` of the offset ``(dx, dy) = (x − ox, y − oy)``, the same bin: the polynomial
-    atan2 decides where the bin is the same over ±``_ATAN_SLACK`` around it, else (near a bin
-    edge, or at the sensor) the float32 atan2 of :func:`_column`."""
+    """Firing column ``floor((atan2(dy, dx) + π)/az_step + ½) mod nb_`` of the offset ``(dx, dy) =
+    (x − ox, y − oy)`` with atan2 taken in float32 (error ~1e-7 rad against 3.5e-3 rad bins): the
+    polynomial atan2 decides where the bin is the same over ±``_ATAN_SLACK`` around it, else (near
+    a bin edge, or at the sensor) the float32 atan2 does."""
     if dx * dx + dy * dy > 1e-12:
         a = _fast_atan2(dy, dx)
         lo = int(np.floor((a - _ATAN_SLACK + np.pi) / az_step + 0.5))
@@ -1063,116 +966,6 @@ def _column_d(dx, dy, az_step, nb_):
             return lo % nb_
     a = np.float64(np.arctan2(np.float32(dy), np.float32(dx)))
     return int(np.floor((a + np.pi) / az_step + 0.5)) % nb_
-
-
-@nb.njit(cache=True)
-def _bucket_by_column(points, col, cnt, nb_, m, ox, oy):
-    """Counting sort of the ``m`` points with ``col >= 0`` by firing column: ``cnt[b + 1]``
-    holds column ``b``'s count on entry and becomes the column starts (prefix sums);
-    returns the point indices in column order and their horizontal ranges from ``(ox, oy)``."""
-    n = col.shape[0]
-    for b in range(nb_):
-        cnt[b + 1] += cnt[b]
-    idx = np.empty(m, dtype=np.int64)
-    cr = np.empty(m)
-    fill = cnt[:nb_].copy()
-    for k in range(n):
-        if col[k] >= 0:
-            idx[fill[col[k]]] = k
-            cr[fill[col[k]]] = np.hypot(points[k, 0] - ox, points[k, 1] - oy)
-            fill[col[k]] += 1
-    return idx, cr
-
-
-@nb.njit(cache=True)
-def _column(x, y, ox, oy, az_step, nb_):
-    # float32 atan2 (error ~1e-7 rad against 3.5e-3 rad bins) is about twice as fast
-    a = np.float64(np.arctan2(np.float32(y - oy), np.float32(x - ox)))
-    return int(np.floor((a + np.pi) / az_step + 0.5)) % nb_
-
-
-@nb.njit(cache=True)
-def overhang_returns(points, cand, ox, oy, oz, az_step, reach, min_gap, min_rise):
-    """Returns on a surface seen from below, among the candidate indices ``cand``: mask ``(N,)``.
-
-    Returns are binned by azimuth about the sensor ``(ox, oy, oz)`` (one firing column
-    of a spinning LiDAR per ``az_step`` rad bin). A candidate more than ``min_rise``
-    above the sensor (a rising ray) is flagged when a return of the same column at a
-    higher elevation lies nearer by ``min_gap`` to ``reach`` m: the surface comes
-    toward the sensor as it rises, i.e. it faces down (a canopy's underside, an
-    eave). Terrain seen uphill recedes as the beams rise and is not flagged. Only
-    returns above the sensor are binned (a higher-elevation return of a rising
-    ray's column is above it too).
-    """
-    n = points.shape[0]
-    out = np.zeros(n, dtype=np.bool_)
-    if cand.shape[0] == 0:
-        return out
-    nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    # only returns within the reach (plus one 1 m cell) of a candidate in xy can matter
-    xlo = np.inf
-    ylo = np.inf
-    xhi = -np.inf
-    yhi = -np.inf
-    for q in range(cand.shape[0]):
-        a = cand[q]
-        xlo = min(xlo, points[a, 0])
-        xhi = max(xhi, points[a, 0])
-        ylo = min(ylo, points[a, 1])
-        yhi = max(yhi, points[a, 1])
-    pad = int(np.ceil(reach)) + 1
-    gx0 = np.floor(xlo) - pad
-    gy0 = np.floor(ylo) - pad
-    gnx = int(xhi - gx0) + pad + 1
-    gny = int(yhi - gy0) + pad + 1
-    occ = np.zeros((gnx, gny), dtype=np.bool_)
-    for q in range(cand.shape[0]):
-        i = int(points[cand[q], 0] - gx0)
-        j = int(points[cand[q], 1] - gy0)
-        for a in range(i - pad + 1, i + pad):
-            for b in range(j - pad + 1, j + pad):
-                occ[a, b] = True
-    col = np.full(n, -1, dtype=np.int64)
-    cnt = np.zeros(nb_ + 1, dtype=np.int64)
-    m = 0
-    for k in range(n):
-        if points[k, 2] > oz:
-            i = int(np.floor(points[k, 0] - gx0))
-            j = int(np.floor(points[k, 1] - gy0))
-            if i < 0 or i >= gnx or j < 0 or j >= gny or not occ[i, j]:
-                continue
-            col[k] = _column(points[k, 0], points[k, 1], ox, oy, az_step, nb_)
-            cnt[col[k] + 1] += 1
-            m += 1
-    idx, cr = _bucket_by_column(points, col, cnt, nb_, m, ox, oy)
-    for q in range(cand.shape[0]):
-        a = cand[q]
-        dza = points[a, 2] - oz
-        if dza <= min_rise or col[a] < 0:
-            continue
-        b = col[a]
-        ra = np.hypot(points[a, 0] - ox, points[a, 1] - oy)
-        ta = dza / max(ra, 1e-9)
-        for e in range(cnt[b], cnt[b + 1]):
-            c = idx[e]
-            rc = cr[e]
-            gap = ra - rc
-            if gap >= min_gap and gap <= reach and (points[c, 2] - oz) / max(rc, 1e-9) > ta:
-                out[a] = True
-                break
-    return out
-
-
-@nb.njit(cache=True)
-def bin_argmin(ci, cj, z, nx, ny):
-    """Index of the lowest point of each cell (``-1`` where empty)."""
-    lo = np.full((nx, ny), np.inf)
-    arg = np.full((nx, ny), -1, dtype=np.int64)
-    for k in range(z.shape[0]):
-        if z[k] < lo[ci[k], cj[k]]:
-            lo[ci[k], cj[k]] = z[k]
-            arg[ci[k], cj[k]] = k
-    return arg
 
 
 @nb.njit(cache=True)
@@ -1637,8 +1430,7 @@ def finite_crop_bbox(a, crop, x0, y0, x1, y1, zabs):
 @nb.njit(cache=True)
 def ground_bins(points, c):
     """The ground grid of ``(N ≥ 1, 3)`` points: origin ``x0 = floor(min x / c)·c`` (same
-    for y), the grid size the cell indices ``floor((x − x0)/c)`` (truncated, as
-    :func:`cell_index`) need and the per-cell minimum and maximum z (``inf`` / ``-inf``
+    for y), the grid size the cell indices ``int((x − x0)/c)`` need and the per-cell minimum and maximum z (``inf`` / ``-inf``
     where empty), in one pass after the bounds."""
     n = points.shape[0]
     xmin = points[0, 0]
@@ -1677,8 +1469,8 @@ def _bilinear1(surface, nx, ny, x0, y0, c, ic, x, y):
 @nb.njit(cache=True)
 def candidate_mean(surface, rise, x0, y0, c, points, keep, tol):
     """Per-cell mean z of the ground candidates, the points within ``tol + rise`` of the
-    bilinear ``surface`` in kept cells (NaN where none); the points' cells as
-    :func:`cell_index` (``surface`` is on that grid)."""
+    bilinear ``surface`` in kept cells (NaN where none); the points' cells ``int((x − x0)/c)``
+    (``surface`` is on that grid)."""
     nx, ny = surface.shape
     s = np.zeros((nx, ny))
     cnt = np.zeros((nx, ny))

@@ -20,10 +20,8 @@ class GroundConfig:
 
     The cloud is binned on a ``cell_m`` grid of per-cell minima. A cell may
     define the surface when (1) its points span at most ``max_cell_spread_m``
-    in z, (2) it passes a slope-cone test (no observed cell lower by more than
-    ``dh0_m + tan(cone_slope)·distance``, Vosselman 2000), and (3) it survives
-    a progressive morphological opening (Zhang et al. 2003) with
-    ``windows_cells`` (threshold ``dh0_m + tan(max_slope)·half_window``). The
+    in z and (2) it passes a slope-cone test (no observed cell lower by more than
+    ``dh0_m + tan(cone_slope)·distance``, Vosselman 2000). The
     other cells are filled from the nearest surviving cell, the surface is
     re-estimated as the mean of the points near it, and a point is ground when
     ``−max_below_m ≤ z − surface ≤ tolerance_m`` (bilinear surface).
@@ -34,13 +32,9 @@ class GroundConfig:
 
     Attributes:
         cell_m: ground-surface cell size, m.
-        windows_cells: opening window sizes (odd cells), increasing; empty (default)
-            skips the opening: on the simulated scenes it changed the cover IoU by
-            under 0.01 once the cone test was in, at about 1.4 ms per scan.
-        dh0_m: height an object cell must exceed the opened surface by, m.
-        max_slope_deg: terrain slope the filter assumes between a cell and the
-            ground around it, deg (a plane of any slope is kept exactly: the
-            opening of a linear surface is itself; this bounds curvature).
+        dh0_m: height an object cell must exceed the slope cone by, m.
+        max_slope_deg: terrain slope assumed between a cell and the ground around it when
+            the lowest-point surface is refined (the rise accepted across a cell), deg.
         cone_slope_deg: slope-cone test: a cell lying above some observed cell by
             more than ``dh0_m + tan(cone_slope)·distance`` is not ground; must
             exceed the steepest terrain slope (steeper terrain is cut), deg. 90 disables.
@@ -59,36 +53,8 @@ class GroundConfig:
             lowest-point surface enter the per-cell mean that refines it, m. Smaller than
             ``tolerance_m`` so the foot of a bush or a trunk does not lift the surface
             (measured, forest cover IoU 0.630 / 0.639 at 0.2 / 0.1 m).
-        carve_stride: free-space carving when the sensor position is known: every
-            ``carve_stride``-th return's ray is walked, and a cell whose lowest point
-            is more than ``dh0_m`` above the lowest ray that crossed it is not ground
-            (a canopy underside or an eave over shadowed ground). 0 (default) disables
-            it: measured on the forest route, stride 2 raised the cover IoU 0.635 → 0.647
-            and cut falsely blocked cells 2.90 → 2.79 %, but cost ~30 ms per 57,600-point
-            scan (bench, under load), three times the perception budget; stride 4
-            gave 0.638, stride 16 nothing.
         sensor_height_m: LiDAR height above the ground under the robot, m; gives the
-            sensor's z for the carving when only the robot's pose is known.
-        overhang_reach_m: when the sensor position is known, a return more than
-            ``overhang_min_rise_m`` above the sensor whose firing column (an
-            ``overhang_az_deg`` azimuth bin) holds a higher-elevation return nearer by
-            0.1 m to this reach lies on a surface that faces down (a canopy's
-            underside: the surface comes toward the sensor as it rises; uphill
-            terrain recedes). A cell whose lowest return is such a point never
-            defines the ground (it is filled like a tall cell). 0 (default) disables
-            it. Measured (seed 0, with ``ClusterConfig.foot_link_m`` 0.3 and the other
-            defaults; forest cover IoU / false cover / falsely blocked free cells / of
-            them under canopies): 0 → 0.707 /
-            1.73 % / 4.36 % / 373, 2.0 m → 0.722 / 1.41 % / 3.63 % / 306 (far canopies
-            over ground the berm shadows had been taken for ground); mixed and urban
-            unchanged. Off by default for its cost in ``encomp bench``: about 0.5 ms
-            per simulated forest scan, but about 3 ms (under load) on the bench's
-            surface-sampled cloud, which has no firing columns (it flags 846 of its
-            1,698 candidate cells), taking ``perception_ms`` past 10 ms. Turn it on
-            for real scans (2.0). (A first version that dropped the flagged returns
-            from the cell minimum let the canopy's top returns define the ground:
-            mixed falsely blocked cells 0.61 → 1.25 %.)
-        overhang_az_deg, overhang_min_rise_m: see ``overhang_reach_m``.
+            sensor's z when only the robot's pose is known.
         fused_spread_m: the fused map's ground (``build_layers``): a cell whose ground
             points, over all fused scans, span more than this takes the lowest of them
             instead of their mean. Ground labels err upwards only (a canopy's underside
@@ -96,8 +62,8 @@ class GroundConfig:
             lowest is the one seen right. ``inf`` disables. Measured on forest seed 0
             at 40 s (Navigator): 524 of the 539 cells it changes had a mean more than
             0.3 m above the true ground.
-        fused_cone: the slope-cone test (``cone_slope_deg``, ``dh0_m``) run again on the
-            fused ground: a cell lying above some fused ground cell by more than
+        The slope-cone test (``cone_slope_deg``, ``dh0_m``) also runs on the fused ground
+            (``cone_slope_deg`` 90 disables both): a cell lying above some fused ground cell by more than
             ``dh0_m + tan(cone_slope)·distance`` has a wrong ground (unknown in the
             fused map: its traversability comes from the cells around it). Measured
             on the same map: it flags 994 cells, every one more than 0.3 m above the
@@ -106,7 +72,6 @@ class GroundConfig:
     """
 
     cell_m: float = 1.0
-    windows_cells: tuple[int, ...] = ()
     dh0_m: float = 0.3
     max_slope_deg: float = 35.0
     cone_slope_deg: float = 20.0
@@ -116,13 +81,8 @@ class GroundConfig:
     max_extent_m: float = 2000.0
     margin_m: float = 5.0
     refine_tolerance_m: float = 0.1
-    carve_stride: int = 0
     sensor_height_m: float = 0.6
-    overhang_reach_m: float = 0.0
-    overhang_az_deg: float = 0.2
-    overhang_min_rise_m: float = 1.0
     fused_spread_m: float = 0.3
-    fused_cone: bool = True
 
     def __post_init__(self) -> None:
         v = self.fused_spread_m
@@ -132,18 +92,7 @@ class GroundConfig:
                      max_below_m=non_negative, max_extent_m=positive, refine_tolerance_m=positive,
                      sensor_height_m=positive,
                      margin_m=non_negative,
-                     max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0),
-                     overhang_reach_m=non_negative, overhang_az_deg=(in_range, 1e-3, 10.0),
-                     overhang_min_rise_m=non_negative)
-        if isinstance(self.carve_stride, bool) or not isinstance(self.carve_stride, int) or self.carve_stride < 0:
-            raise ConfigError(f"GroundConfig.carve_stride must be an int >= 0, got {self.carve_stride!r}")
-        w = self.windows_cells
-        if (not isinstance(w, tuple)
-                or any(isinstance(k, bool) or not isinstance(k, int) or k < 1 or k % 2 == 0 for k in w)
-                or list(w) != sorted(w)):
-            raise ConfigError(f"GroundConfig.windows_cells must be a tuple of increasing odd positive ints (may be empty), got {w!r}")
-
-
+                     max_slope_deg=(in_range, 0.0, 80.0), cone_slope_deg=(in_range, 1.0, 90.0))
 @dataclass(frozen=True)
 class ClusterConfig:
     """Euclidean cluster extraction of the non-ground points.
@@ -172,20 +121,6 @@ class ClusterConfig:
             large that its density fails ``d_min`` (measured: the forest's bushes
             were lost that way). They still count for the height map. ``inf``
             clusters everything (the paper).
-        foot_link_m: after clustering, a non-ground point below ``min_height_m``
-            joins the cluster whose lowest point in the same ``voxel_xy_m`` xy
-            column is at most this far above it, for that cluster's ``h_j``, ``v_j``,
-            ``d_j`` and base only: the object's foot, which the height window cut off.
-            Without it a bush seen from 10–20 m whose rings above 0.3 m span 0.45 m
-            failed ``h_min`` although it stands 0.8 m tall. Low points with no
-            cluster over them (grass, curbs) stay unclustered, and the feet do not
-            enter the cover counts (as cover they turned the sliver cells along a
-            wall's foot into cover: urban IoU 0.853 → 0.835). 0 (default) disables
-            it. Measured alone (cover IoU urban / forest / mixed): 0.853 / 0.648 /
-            0.692 → 0.855 / 0.663 / 0.692 at 0.3 m. Off by default: with it the
-            urban closed loop (``tests/test_navigator.py``, 8 s from the start) took
-            a different route and turned back (2 m of progress instead of 7 m);
-            not understood yet.
     """
 
     method: str = "voxel"
@@ -195,13 +130,12 @@ class ClusterConfig:
     min_points: int = 3
     min_height_m: float = 0.3
     max_height_m: float = 3.0
-    foot_link_m: float = 0.0
 
     def __post_init__(self) -> None:
         if self.method not in ("voxel", "dbscan"):
             raise ConfigError(f"ClusterConfig.method must be 'voxel' or 'dbscan', got {self.method!r}")
         check_fields(self, voxel_xy_m=positive, voxel_z_m=positive, eps_m=positive, min_points=positive_int,
-                     min_height_m=non_negative, foot_link_m=non_negative)
+                     min_height_m=non_negative)
         try:
             hi = float(self.max_height_m)
         except (TypeError, ValueError):
@@ -265,27 +199,16 @@ class CoverConfig:
             session-2 defaults 0.648.)
         column_link_m, column_rms_m, column_rms_rel, column_min_points,
         column_min_fraction: see ``column_max_radius_m``.
-        ground_dilutes: ``True`` gives ``c_ij = |P^c_ij| / |P_ij|`` over the band
-            points (the paper's ratio); ``False`` leaves the ground points out of
-            the denominator: a cell is cover by the share of its *above-ground*
-            band points that belong to cover, 0 where the band holds only ground.
-            A low LiDAR sees the ground under a bush's or a car's overhang; those
-            ground points say nothing against the object above them. Default False:
-            measured cover IoU urban / forest / mixed 0.850 / 0.622 / 0.670 (True) →
-            0.835 / 0.639 / 0.712 (False), false cover on open ground in the forest
-            1.61 → 2.59 % (brought back to 1.60 % by ``ClusterConfig.min_height_m``).
-            Since session 3 ``False`` means "ground points weigh ``ground_weight``".
-        ground_weight: with ``ground_dilutes`` False, each ground point of the band
-            counts this much in the denominator: ``c_ij = |P^c| / (|P_band| − (1 −
+        ground_weight: each ground point of the band counts this much in the denominator: ``c_ij = |P^c| / (|P_band| − (1 −
             w)·|P_ground|)``. 0 is the session-2 rule; ground seen under an
             overhang now counts as cover (``overhang_reach_m``), so the ground
             that remains is mostly open ground beside an object, and a cell holding
             40 ground returns and 3 returns of a wall face crossing its corner is
             not cover. Measured with the other settings of the time, feet on
-            (``ClusterConfig.foot_link_m`` 0.3) (IoU / false cover, forest; mixed IoU;
+            (IoU / false cover, forest; mixed IoU;
             urban IoU): 0 → 0.706 / 2.24 %, 0.733, 0.851; 0.1 → 0.707 /
             1.99 %, 0.735, 0.849; 0.3 → 0.707 / 1.73 %, 0.731, 0.851; 0.5 → 0.700 /
-            1.61 %, 0.734; 1 (``ground_dilutes``) → 0.675 / 1.44 %, 0.726, 0.859.
+            1.61 %, 0.734; 1 (the paper's ratio) → 0.675 / 1.44 %, 0.726, 0.859.
         overhang_reach_m: when the sensor position is known (fusion), a ground
             return whose ray passed *under* a cover point of the same firing column
             (an ``overhang_az_deg`` azimuth bin; the cover point nearer by
@@ -378,7 +301,7 @@ class CoverConfig:
             0.826 / 1.07 % at 0.4 m (0.829 / 1.08 % at 0.6 m), mixed 0.824 → 0.828, urban unchanged.
         cell_base_max_m: extension for fused maps (default 2.5 m since session 6; ``inf`` = off), when the layers are
             built: a cell whose lowest cover return (``CellStats.zcov_min``) lies more than this
-            above the lowest fused ground (``GroundConfig.fused_spread_m`` / ``fused_cone``) within
+            above the lowest fused ground (``GroundConfig.fused_spread_m``, ``cone_slope_deg``) within
             ``cell_base_radius_m`` of it is not cover (its cover count is taken as 0). Why: a
             canopy seen from 30–90 m over a wrongly high ground estimate of that scan (the ground
             under it was hidden) passes ``max_base_height_m`` against that scan's ground. Measured
@@ -417,7 +340,6 @@ class CoverConfig:
     column_rms_rel: float = 0.1
     column_min_points: int = 8
     column_min_fraction: float = 0.25
-    ground_dilutes: bool = False
     ground_weight: float = 0.3
     overhang_reach_m: float = 0.8
     overhang_az_deg: float = 0.2
@@ -501,13 +423,13 @@ class TraversabilityConfig:
             on the forest route (lowered berm): traversable cells inside a solid 3.7 → 2.4 %,
             falsely blocked free cells 3.39 → 4.48 % (false cover cells, inflated). Only in
             :func:`~encomp.perception.layers.build_layers` (the cover map is needed).
-        obstacle_fused_ground: in the fused map, a cell's body-height obstacle counts only
+        (In the fused map, a cell's body-height obstacle counts only
             when its lowest obstacle return (``CellStats.zobs_min``) lies at most
             ``robot_height_m + clearance_m`` above the fused ground
-            (``GroundConfig.fused_spread_m``/``fused_cone``). An obstacle's height is
+            (``GroundConfig.fused_spread_m``, ``cone_slope_deg``). An obstacle's height is
             measured per scan against that scan's ground; where a scan took a canopy's
             underside for ground, the canopy a metre above read as a body-height
-            obstacle. Measured on forest seed 0 at 40 s: phantom blocked cells 846 → 737.
+            obstacle. Measured on forest seed 0 at 40 s: phantom blocked cells 846 → 737.)
         completion_blocks: with ``cover_blocks``, whether the cover points added by round-object
             completion (``CoverConfig.round_max_radius_m``: the disc stamped over the unseen far
             half of a bush) count in the blocking test. ``False`` (default since session 6): a cell is blocked by
@@ -528,7 +450,6 @@ class TraversabilityConfig:
     step_max_m: float = 0.2
     max_slope_deg: float = 25.0
     cover_blocks: bool = True
-    obstacle_fused_ground: bool = True
     completion_blocks: bool = False
 
     def __post_init__(self) -> None:

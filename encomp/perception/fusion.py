@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -99,8 +98,7 @@ class FusedMap:
         ``origin_m``: the sensor's world position ``(x, y, z)`` when known; otherwise
         it is taken above ``pose`` at ``config.ground.sensor_height_m`` over the ground
         there (the fused ground, else the scan's lowest returns near the robot). It
-        drives the free-space carving of the ground segmentation, the ground seen
-        under cover objects and the ``top_unseen`` layer.
+        drives the ground seen under cover objects and the ``top_unseen`` layer.
         """
         if not isinstance(pose, Pose2):
             raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")

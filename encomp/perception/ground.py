@@ -1,8 +1,8 @@
 """Ground segmentation on uneven terrain (stage layer).
 
-Not a global plane: a local lowest-point surface filtered like a progressive
-morphological filter (Zhang et al. 2003), refined with the mean of the ground
-points per cell. See :class:`~encomp.perception.config.GroundConfig`.
+Not a global plane: a local lowest-point surface, cut by a slope-cone test (Vosselman 2000)
+and refined with the mean of the ground points per cell. See
+:class:`~encomp.perception.config.GroundConfig`.
 """
 from __future__ import annotations
 
@@ -12,15 +12,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (bilinear, bin_argmin, candidate_mean, cell_index, chamfer_fill,
-                                         classify_points, classify_split, fill_where, first_surface, flat_cells,
-                                         ground_bins, ground_bins_in, overhang_returns, ray_ceiling, sample_prior,
-                                         slope_rise)
+from encomp.perception._kernels import (bilinear, candidate_mean, chamfer_fill, classify_points, classify_split,
+                                         fill_where, first_surface, flat_cells, ground_bins, ground_bins_in,
+                                         sample_prior, slope_rise)
 from encomp.perception.config import GroundConfig
 
 __all__ = ["GroundResult", "segment_ground"]
-
-_BIG = 1e9
 
 
 @dataclass(frozen=True)
@@ -58,8 +55,7 @@ def _fill_nearest(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
     return chamfer_fill(a, valid)
 
 
-def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), prior=None,
-                   origin_m=None) -> GroundResult:
+def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), prior=None) -> GroundResult:
     """Split ``points`` ``(N, 3)`` (finite, m) into ground and non-ground.
 
     Args:
@@ -68,28 +64,22 @@ def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), pr
             join the cone test as observed ground and fill cells this scan
             could not tell, so a canopy seen over shadowed ground is not taken
             for ground where the ground was seen before.
-        origin_m: optional sensor position ``(x, y, z)``, m: a cell whose lowest point
-            lies more than ``dh0_m`` above the lowest LiDAR ray that crossed it is not
-            ground (free-space carving: a canopy's underside seen over shadowed
-            ground, with returns beyond it that passed below it). See
-            ``GroundConfig.carve_stride``), and surfaces seen from below
-            (``GroundConfig.overhang_reach_m``).
     An empty cloud gives empty arrays and an empty surface.
     """
-    return _segment(points, config, prior, origin_m, None, None)[0]
+    return _segment(points, config, prior, None, None)[0]
 
 
-def segment_and_split(points: np.ndarray, config: GroundConfig, prior, origin_m, bounds_xy, window: bool,
+def segment_and_split(points: np.ndarray, config: GroundConfig, prior, bounds_xy, window: bool,
                       min_h: float, max_h: float):
     """:func:`segment_ground` of ``points`` whose x, y bounds are ``bounds_xy = (xmin, xmax, ymin,
     ymax)`` (as computed, not padded), and the split of its non-ground points: returns
     ``(GroundResult, p_ng (M, 3), hag_ng (M,), inb (K,), p_in (K, 3))`` with ``inb`` the
     indices among the non-ground points with ``min_h ≤ hag ≤ max_h`` (with ``window``,
     else empty) and ``p_in`` those points."""
-    return _segment(points, config, prior, origin_m, bounds_xy, (bool(window), float(min_h), float(max_h)))
+    return _segment(points, config, prior, bounds_xy, (bool(window), float(min_h), float(max_h)))
 
 
-def _segment(points, config, prior, origin_m, bounds_xy, split):
+def _segment(points, config, prior, bounds_xy, split):
     n = len(points)
     c = config.cell_m
     if n == 0:
@@ -105,40 +95,12 @@ def _segment(points, config, prior, origin_m, bounds_xy, split):
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
     observed, flat = flat_cells(zmin, zmax, float(config.max_cell_spread_m))
-    if origin_m is not None and config.overhang_reach_m > 0:
-        o = np.asarray(origin_m, dtype=np.float64).ravel()
-        # only a cell's lowest return can make it define the ground: test those
-        ci, cj, _, _ = cell_index(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]), x0, y0, c)
-        arg = bin_argmin(ci, cj, np.ascontiguousarray(points[:, 2]), nx, ny)
-        cand = arg[flat & (zmin > o[2] + config.overhang_min_rise_m)]
-        if len(cand):
-            ov = overhang_returns(points, cand, float(o[0]), float(o[1]), float(o[2]),
-                                  math.radians(config.overhang_az_deg), float(config.overhang_reach_m), 0.1,
-                                  float(config.overhang_min_rise_m))
-            # a cell whose lowest return lies on a surface seen from below never
-            # defines the ground (see GroundConfig.overhang_reach_m)
-            flat[ci[cand[ov[cand]]], cj[cand[ov[cand]]]] = False
-    if origin_m is not None and config.carve_stride > 0:
-        o = np.asarray(origin_m, dtype=np.float64).ravel()
-        ceil = ray_ceiling(np.ascontiguousarray(points[:, 0]), np.ascontiguousarray(points[:, 1]),
-                           np.ascontiguousarray(points[:, 2]), float(o[0]), float(o[1]), float(o[2]), x0, y0, c, nx, ny,
-                           int(config.carve_stride), float(c))
-        flat &= ~(zmin > ceil + config.dh0_m)
     keep = flat if flat.any() else observed.copy()
     tan_s = math.tan(math.radians(config.max_slope_deg))
-    for w in config.windows_cells:
-        if w == 1:
-            continue
-        from scipy import ndimage
-        surf = np.where(keep, zmin, _BIG)
-        eroded = ndimage.minimum_filter(surf, size=w, mode="nearest")
-        eroded[eroded >= _BIG] = -_BIG
-        opened = ndimage.maximum_filter(eroded, size=w, mode="nearest")
-        keep &= ~(zmin - opened > config.dh0_m + tan_s * (w // 2) * c)
     # Slope-cone test (Vosselman 2000): a cell is not ground when some observed
-    # cell is lower by more than dh0 + tan(cone_slope)·distance. Unlike the opening
-    # it needs no ground all around, so a canopy or facade amid shadowed cells
-    # is caught as long as some ground was seen within reach of the cone.
+    # cell is lower by more than dh0 + tan(cone_slope)·distance. It needs no ground
+    # all around, so a canopy or facade amid shadowed cells is caught as long as
+    # some ground was seen within reach of the cone.
     prior_z = None
     if prior is not None:
         pgrid, g_sum, g_n = prior

@@ -193,13 +193,13 @@ def fused_ground(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     """Ground height of the fused map, ``grid.shape``, m; NaN unknown.
 
     The mean of the ground points per cell, except that a cell whose ground points
-    span more than ``config.ground.fused_spread_m`` takes their lowest, and (with
-    ``config.ground.fused_cone``) a cell above the slope cone of the fused ground
+    span more than ``config.ground.fused_spread_m`` takes their lowest, and (unless
+    ``config.ground.cone_slope_deg`` is 90) a cell above the slope cone of the fused ground
     around it is unknown. See :class:`~encomp.perception.config.GroundConfig`.
     """
     gc = config.ground
     return fused_ground_z(stats.g_sum, stats.g_n, stats.g_min, float(gc.fused_spread_m),
-                          bool(gc.fused_cone and gc.cone_slope_deg < 90.0),
+                          bool(gc.cone_slope_deg < 90.0),
                           math.tan(math.radians(min(gc.cone_slope_deg, 89.9))) * stats.grid.resolution_m,
                           float(gc.dh0_m))
 
@@ -228,7 +228,7 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     gz = fused_ground(stats, config)
     # an obstacle measured against a scan's wrong (canopy) ground: its lowest return
     # lies above the body over the fused ground
-    top = t.robot_height_m + t.clearance_m if t.obstacle_fused_ground else np.inf
+    top = t.robot_height_m + t.clearance_m
     n_cover = stats.n_cover
     cb = config.cover.cell_base_max_m
     if math.isfinite(cb):
@@ -237,7 +237,7 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
                                 float(cb))
         if high.any():
             n_cover = np.where(high, 0, n_cover)
-    gw = 1.0 if config.cover.ground_dilutes else float(config.cover.ground_weight)
+    gw = float(config.cover.ground_weight)
     block_cover = np.zeros((0, 0))
     if t.cover_blocks and not t.completion_blocks and stats.fill_w.any():
         # cells block by the cover of their returns only, completed disc weights left out

@@ -11,7 +11,7 @@ from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, band_cover_xy, circle_fits,
+from encomp.perception._kernels import (accumulate_scan, add_cell_weights, band_cover_xy, circle_fits,
                                         disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
                                         ground_under_cover, labelled_mask, point_cover_band, round_discs, seen_beneath,
                                         stamp_discs)
@@ -118,9 +118,8 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             dropped and counted in ``n_cropped`` before anything else.
         ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
             :func:`~encomp.perception.ground.segment_ground`).
-        origin_m: optional sensor position ``(x, y, z)`` (m) for free-space carving in
-            the ground segmentation (see ``GroundConfig.carve_stride``) and for the
-            ground seen under cover objects (``CoverConfig.overhang_reach_m``).
+        origin_m: optional sensor position ``(x, y, z)`` (m) for the ground seen under
+            cover objects (``CoverConfig.overhang_reach_m``).
     Raises:
         InputError: ``points`` has the wrong shape or is not numeric, or (without
             bounds) spans more than ``config.ground.max_extent_m``.
@@ -146,24 +145,16 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     window = ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m)
     # the ground, and the non-ground points split off in the same pass (the cloud's bounds from above)
     ground, p_ng, hag_ng, inb, p_in = segment_and_split(
-        p, config.ground, ground_prior, origin_m, (lo[0], hi[0], lo[1], hi[1]) if len(p) else None, window,
+        p, config.ground, ground_prior, (lo[0], hi[0], lo[1], hi[1]) if len(p) else None, window,
         ccfg.min_height_m, ccfg.max_height_m)
-    stat_labels = None
     if window:
         sub = cluster_points(p_in, ccfg)
         labels = np.full(len(p_ng), -1, np.int64)
         labels[inb] = sub.labels
         clusters = Clusters(labels, sub.n_clusters)
-        if ccfg.foot_link_m > 0 and ccfg.min_height_m > 0 and sub.n_clusters:
-            # the object's foot joins it for h_j, v_j, d_j and the base only (see ClusterConfig.foot_link_m)
-            stat_labels = labels.copy()
-            attach_feet(np.ascontiguousarray(p_ng[:, 0]), np.ascontiguousarray(p_ng[:, 1]),
-                        np.ascontiguousarray(hag_ng), stat_labels, float(ccfg.voxel_xy_m), 0.0,
-                        float(ccfg.min_height_m), float(ccfg.foot_link_m))
     else:
         clusters = cluster_points(p_ng, ccfg)
-    cstats = cluster_stats(p_ng, hag_ng, clusters if stat_labels is None else Clusters(stat_labels, clusters.n_clusters),
-                           config.cover)
+    cstats = cluster_stats(p_ng, hag_ng, clusters, config.cover)
     cv = config.cover
     if cv.facade_link_m > 0 and cstats.n_points.size:
         cstats = _link_facades(cstats, cv)

@@ -109,14 +109,13 @@ def _stats_one_cell(n_band, n_cover, n_band_ground):
     return s
 
 
-@pytest.mark.parametrize("dilutes, weight, expect", [(False, 0.0, [1.0, 0.0]), (True, 0.0, [0.25, 0.0]),
-                                                     (False, 0.3, [1 / 1.9, 0.0]), (True, 0.3, [0.25, 0.0])])
-def test_cover_density_with_and_without_ground_in_the_denominator(dilutes, weight, expect):
+@pytest.mark.parametrize("weight, expect", [(0.0, [1.0, 0.0]), (0.3, [1 / 1.9, 0.0]), (1.0, [0.25, 0.0])])
+def test_cover_density_with_and_without_ground_in_the_denominator(weight, expect):
     # cell 0: one cover point over three ground points (a bush over the ground it
     # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN).
-    # ground_weight w: c = 1 / (4 - (1 - w)·3); ground_dilutes is w = 1
+    # ground_weight w: c = 1 / (4 - (1 - w)·3); w = 1 is the paper's ratio
     s = _stats_one_cell([4, 3], [1, 0], [3, 3])
-    cfg = PerceptionConfig(cover=CoverConfig(ground_dilutes=dilutes, ground_weight=weight))
+    cfg = PerceptionConfig(cover=CoverConfig(ground_weight=weight))
     c = build_layers(s, cfg)["cover"][0]
     np.testing.assert_allclose(c[:2], expect)
     assert np.isnan(c[2])
@@ -182,38 +181,14 @@ def test_underside_fuses_as_the_minimum():
     pts = canopy_plate_scene()
     low = pts.copy()
     low[:, 2] = np.where(pts[:, 2] > 2.5, pts[:, 2] - 0.5, pts[:, 2])
-    fm = FusedMap(size_m=6.0, resolution_m=0.5, ground_prior=False, config=PerceptionConfig(
-        ground=PerceptionConfig().ground.__class__(carve_stride=0)))
+    fm = FusedMap(size_m=6.0, resolution_m=0.5, ground_prior=False)
     fm.update(pts, Pose2(0.0, 0.0, 0.0))
     fm.update(low, Pose2(0.0, 0.0, 0.0))
     u = fm.to_multimap()["underside"]
     assert np.nanmin(u) == pytest.approx(2.5) and np.nanmax(u) == pytest.approx(2.5)
 
 
-def test_free_space_carving_rejects_a_canopy_underside_taken_for_ground():
-    # ground seen only near the sensor; far cells see only a plate 2.5 m up (its ground
-    # shadowed), but rays that passed under the plate ended on a wall beyond it
-    from encomp.perception import GroundConfig, segment_ground
-
-    near = lattice_ground(-2, 2, -2, 2, 0.1)
-    xs = np.arange(6.05, 12.0, 0.1)
-    X, Y = np.meshgrid(xs, np.arange(-2.95, 3.0, 0.1))
-    plate = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, 2.5)])
-    wall = np.column_stack([np.full(200, 15.0), np.linspace(-2.9, 2.9, 200), np.tile([0.6, 0.8], 100)])
-    pts = np.concatenate([near, plate, wall])
-    # (the surface-seen-from-below test, GroundConfig.overhang_reach_m, is off to isolate the carving)
-    cfg_off = GroundConfig(carve_stride=0, cone_slope_deg=90.0, overhang_reach_m=0.0)
-    cfg_on = GroundConfig(carve_stride=1, cone_slope_deg=90.0, overhang_reach_m=0.0)
-    is_plate = np.zeros(len(pts), bool)
-    is_plate[len(near):len(near) + len(plate)] = True
-    off = segment_ground(pts, cfg_off, origin_m=(0.0, 0.0, 0.6))
-    on = segment_ground(pts, cfg_on, origin_m=(0.0, 0.0, 0.6))
-    assert off.is_ground[is_plate].mean() > 0.9  # without carving the plate reads as ground
-    assert not on.is_ground[is_plate].any()
-    assert on.is_ground[:len(near)].all()
-
-
-def test_bad_origin_and_carve_config():
+def test_bad_origin_and_sensor_height():
     from encomp.errors import InputError
     from encomp.perception import GroundConfig
 
@@ -221,9 +196,6 @@ def test_bad_origin_and_carve_config():
         process_scan(lattice_ground(-1, 1, -1, 1, 0.1), origin_m=(0.0, float("nan"), 0.6))
     with pytest.raises(InputError, match="origin_m"):
         process_scan(lattice_ground(-1, 1, -1, 1, 0.1), origin_m=(0.0, 0.6))
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ConfigError, match="carve_stride"):
-            GroundConfig(carve_stride=bad)
     with pytest.raises(ConfigError, match="sensor_height_m"):
         GroundConfig(sensor_height_m=0.0)
 

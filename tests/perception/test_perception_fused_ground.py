@@ -3,8 +3,8 @@
 A ground robot's scan often sees a canopy's underside over ground it cannot see; a
 scan that labels those returns ground corrupts the fused ground (and, measured
 against it, the canopy reads as a body-height obstacle). Hand-made statistics on a
-1 m grid; see ``GroundConfig.fused_spread_m``/``fused_cone`` and
-``TraversabilityConfig.obstacle_fused_ground``.
+1 m grid; see ``GroundConfig.fused_spread_m``/``cone_slope_deg`` and
+:class:`~encomp.perception.TraversabilityConfig` (obstacles against the fused ground).
 """
 import math
 
@@ -30,9 +30,10 @@ def flat_stats(z_m=0.0, n=3) -> CellStats:
     return s
 
 
-def cfg(spread=0.3, cone=True, obst=True) -> PerceptionConfig:
-    return PerceptionConfig(ground=GroundConfig(fused_spread_m=spread, fused_cone=cone),
-                            traversability=TraversabilityConfig(obstacle_fused_ground=obst, cover_blocks=False))
+def cfg(spread=0.3, cone=True) -> PerceptionConfig:
+    # cone_slope_deg 90 turns the slope-cone test off (here only the fused map's: no scan)
+    return PerceptionConfig(ground=GroundConfig(fused_spread_m=spread, cone_slope_deg=20.0 if cone else 90.0),
+                            traversability=TraversabilityConfig(cover_blocks=False))
 
 
 def test_cell_whose_ground_points_disagree_takes_the_lowest():
@@ -72,13 +73,14 @@ def test_cone_keeps_a_ramp_within_the_cone_slope():
     np.testing.assert_allclose(fused_ground(s, cfg()), z)
 
 
-@pytest.mark.parametrize("obst", [True, False])
-def test_canopy_measured_against_a_wrong_scan_ground_is_no_obstacle(obst):
+@pytest.mark.parametrize("zobs_min, blocked", [(3.1, False), (0.9, False), (0.7, True)])
+def test_canopy_measured_against_a_wrong_scan_ground_is_no_obstacle(zobs_min, blocked):
     s = flat_stats()
-    # a scan took 2.5 m for the ground there: its canopy returns at 3.1 m read 0.6 m high
-    s.obst_max[3, 3], s.zobs_min[3, 3] = 0.6, 3.1
-    trav = build_layers(s, cfg(obst=obst))["traversable"]
-    assert (trav[3, 3] == 1.0) if obst else (trav[3, 3] == 0.0)
+    # a scan took 2.5 m for the ground there: its canopy returns at 3.1 m read 0.6 m high; an
+    # obstacle counts only when its lowest return lies within the body (0.5 + 0.3 m) of the fused ground
+    s.obst_max[3, 3], s.zobs_min[3, 3] = 0.6, zobs_min
+    trav = build_layers(s, cfg())["traversable"]
+    assert trav[3, 3] == (0.0 if blocked else 1.0)
 
 
 def test_real_obstacle_still_blocks():

@@ -26,6 +26,26 @@ def cloud(rng, n, span=40.0):
 
 # the plain kernels the package used before session 6 (references only)
 @nb.njit
+def cell_index(x, y, x0, y0, c):
+    """Cell indices ``floor((x − x0)/c)`` of points and the grid size they need."""
+    n = x.shape[0]
+    ci = np.empty(n, dtype=np.int64)
+    cj = np.empty(n, dtype=np.int64)
+    mi = 0
+    mj = 0
+    for k in range(n):
+        i = int((x[k] - x0) / c)
+        j = int((y[k] - y0) / c)
+        ci[k] = i
+        cj[k] = j
+        if i > mi:
+            mi = i
+        if j > mj:
+            mj = j
+    return ci, cj, mi + 1, mj + 1
+
+
+@nb.njit
 def bin_min_max(ci, cj, z, nx, ny):
     """Per-cell minimum and maximum of ``z`` (``inf`` / ``-inf`` where empty)."""
     lo = np.full((nx, ny), np.inf)
@@ -134,7 +154,7 @@ def test_ground_bins_equal_cell_index_and_bin_min_max(rng, c):
     x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
     rx0 = math.floor(x.min() / c) * c
     ry0 = math.floor(y.min() / c) * c
-    ci, cj, rnx, rny = K.cell_index(x, y, rx0, ry0, c)
+    ci, cj, rnx, rny = cell_index(x, y, rx0, ry0, c)
     rlo, rhi = bin_min_max(ci, cj, z, rnx, rny)
     assert (x0, y0, nx, ny) == (rx0, ry0, rnx, rny)
     assert same(lo, rlo) and same(hi, rhi)
@@ -150,7 +170,7 @@ def test_candidate_mean_and_classify_split_equal_the_plain_kernels(rng, c):
     rise = rng.uniform(0.0, 0.3, lo.shape)
     keep = rng.random(lo.shape) < 0.8
     x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
-    ci, cj, _, _ = K.cell_index(x, y, x0, y0, c)
+    ci, cj, _, _ = cell_index(x, y, x0, y0, c)
     cand = ground_candidates(surf, rise, x0, y0, c, x, y, z, ci, cj, keep, 0.1)
     assert same(K.candidate_mean(surf, rise, x0, y0, c, p, keep, 0.1), bin_mean(ci, cj, z, cand, nx, ny))
     hag, isg = classify(surf, x0, y0, c, x, y, z, 0.2, 1.0)
@@ -219,10 +239,17 @@ def test_first_surface_equals_numpy_formulation(rng, with_prior):
 
 
 @nb.njit
+def _column(x, y, ox, oy, az_step, nb_):
+    # the firing column with the float32 atan2 everywhere
+    a = np.float64(np.arctan2(np.float32(y - oy), np.float32(x - ox)))
+    return int(np.floor((a + np.pi) / az_step + 0.5)) % nb_
+
+
+@nb.njit
 def _columns_match(x, y, ox, oy, az, nb_):
     bad = 0
     for k in range(x.shape[0]):
-        if K._column(x[k], y[k], ox, oy, az, nb_) != K._column_d(x[k] - ox, y[k] - oy, az, nb_):
+        if _column(x[k], y[k], ox, oy, az, nb_) != K._column_d(x[k] - ox, y[k] - oy, az, nb_):
             bad += 1
     return bad
 
@@ -245,7 +272,7 @@ def _ground_under_cover_ref(points, is_ground, is_cover, band_h, band_m, ox, oy,
                             max_range):
     # the documented rule, written plainly (per ground point, over all cover band points of its column)
     nb_ = max(1, int(np.round(2.0 * np.pi / az_step)))
-    col = lambda x, y: K._column(x, y, ox, oy, az_step, nb_)  # noqa: E731
+    col = lambda x, y: _column(x, y, ox, oy, az_step, nb_)  # noqa: E731
     cov = np.flatnonzero(is_cover & (band_h <= band_m))
     out = np.zeros(len(points), bool)
     if not len(cov):

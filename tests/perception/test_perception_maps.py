@@ -43,18 +43,18 @@ def test_box_blocks_its_cells_and_the_robot_radius_around_them():
     assert np.all(trav[~expect] == 1.0)
 
 
-@pytest.mark.parametrize("min_height_m, foot_link_m, z_min", [(0.0, 0.3, 0.25), (0.3, 0.0, 0.35), (0.3, 0.3, 0.25)])
-def test_box_is_one_cover_cluster_with_paper_quantities(min_height_m, foot_link_m, z_min):
+@pytest.mark.parametrize("min_height_m, z_min", [(0.0, 0.25), (0.3, 0.35)])
+def test_box_is_one_cover_cluster_with_paper_quantities(min_height_m, z_min):
     from encomp.perception import ClusterConfig, PerceptionConfig
 
-    cfg = PerceptionConfig(cluster=ClusterConfig(min_height_m=min_height_m, foot_link_m=foot_link_m))
+    cfg = PerceptionConfig(cluster=ClusterConfig(min_height_m=min_height_m))
     res = process_scan(box_scene(), cfg)
     st = res.cluster_stats
     assert res.n_cover_objects == 1
     k = int(np.flatnonzero(st.is_cover)[0])
     # the lowest rows (within the 0.2 m ground tolerance) are ground and rows below
-    # ClusterConfig.min_height_m are not clustered: min z 0.35 without the foot, max 1.0;
-    # with ClusterConfig.foot_link_m the 0.25 m row under the box joins it (min z 0.25)
+    # ClusterConfig.min_height_m are not clustered: min z 0.35, max 1.0; with no height
+    # window the 0.25 m row joins the cluster (min z 0.25)
     h = 1.0 - z_min
     assert st.height_m[k] == pytest.approx(h)
     assert st.volume_m3[k] == pytest.approx(0.96 * 0.96 * h)

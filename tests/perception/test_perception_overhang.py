@@ -1,20 +1,19 @@
-"""Session 3 of issue 3: ground seen under a cover object's overhang, the object's foot in
-its cluster, the ground weight of the cover density and surfaces seen from below.
+"""Ground seen under a cover object's overhang (``CoverConfig.overhang_reach_m``), ground and
+cover around bushes and under canopies, and the ``top_unseen`` layer.
 
 The clouds come from a small analytic ray caster (VLP-32C elevations, 0.2° azimuth
 steps, first returns) so that occlusion is physical: a bush's bulge hides what is
 behind it and shows the ground under its rim.
 """
 import math
-from dataclasses import replace
 
 import numpy as np
 import pytest
 
 from encomp.errors import ConfigError
 from encomp.geometry import Pose2
-from encomp.perception import ClusterConfig, CoverConfig, FusedMap, GroundConfig, PerceptionConfig, process_scan
-from encomp.perception._kernels import attach_feet, ground_under_cover, overhang_returns
+from encomp.perception import CoverConfig, FusedMap, PerceptionConfig
+from encomp.perception._kernels import ground_under_cover
 
 ELEV_DEG = (-25.0, -15.639, -11.31, -8.843, -7.254, -6.148, -5.333, -4.667, -4.0, -3.667, -3.333, -3.0,
             -2.667, -2.333, -2.0, -1.667, -1.333, -1.0, -0.667, -0.333, 0.0, 0.333, 0.667, 1.0,
@@ -143,10 +142,6 @@ def _guc(pts, is_ground, is_cover, band, oz):
     return ground_under_cover(pts, is_ground, is_cover, band, 2.0, 0.0, 0.0, oz, math.radians(0.2), 0.8, 0.1, 30.0)
 
 
-def _ovh(pts):
-    return overhang_returns(pts, np.arange(len(pts)), 0.0, 0.0, 0.6, math.radians(0.2), 2.0, 0.1, 1.0)
-
-
 def test_ground_under_cover_kernel_by_hand():
     # one firing column along +x from a sensor at (0, 0, 0.6); cover points at r = 5 m
     # from z = 0.5 to 1.5; ray heights at r = 5 toward ground at r = 5.5 / 7: 0.055 / 0.17
@@ -174,80 +169,10 @@ def test_ground_under_cover_kernel_by_hand():
     assert not out4[4]
 
 
-def test_overhang_returns_kernel_by_hand():
-    # sensor at z 0.6: a surface that comes nearer as it rises (a canopy's underside) is
-    # flagged; terrain that recedes as the beams rise (uphill) is not; nothing below 1 m
-    # above the sensor is tested
-    under = np.array([[30.0, 0.0, 2.0], [29.5, 0.0, 2.3], [29.0, 0.0, 2.6]])
-    hill = np.array([[30.0, 1e-9, 2.0], [31.0, 1e-9, 2.2], [32.0, 1e-9, 2.4]])
-    low = np.array([[10.0, 0.0, 1.2], [9.5, 0.0, 1.4]])
-    assert _ovh(under).tolist() == [True, True, False]  # the top one has nothing above it
-    assert not _ovh(hill).any()
-    assert not _ovh(low).any()
-
-
-def test_canopy_seen_from_below_over_shadowed_ground_is_not_ground_with_the_option():
-    # a canopy slab 3 m up at 20-24 m whose ground is hidden (no ground returns there),
-    # ground returns only up to 15 m: with the option the slab never defines the ground
-    rng = np.random.default_rng(0)
-    near = np.column_stack([rng.uniform(2, 15, 4000), rng.uniform(-3, 3, 4000), np.zeros(4000)])
-    # the underside seen from below: each column's returns come nearer as they rise
-    az = np.radians(np.arange(-5.0, 5.0, 0.2))
-    rows = []
-    for k, zz in enumerate(np.arange(3.0, 4.0, 0.1)):
-        r = 24.0 - 4.0 * k / 10
-        rows.append(np.column_stack([r * np.cos(az), r * np.sin(az), np.full(len(az), zz)]))
-    slab = np.vstack(rows)
-    pts = np.vstack([near, slab])
-    off = process_scan(pts, PerceptionConfig(), origin_m=(0.0, 0.0, SENSOR_Z))
-    on = process_scan(pts, PerceptionConfig(ground=GroundConfig(overhang_reach_m=2.0)), origin_m=(0.0, 0.0, SENSOR_Z))
-    far = np.hypot(pts[:, 0], pts[:, 1]) > 19.0
-    assert off.ground.is_ground[far].any(), "without the test part of the slab reads as ground"
-    assert not on.ground.is_ground[far].any()
-    assert np.all(on.ground.height_above_ground_m[far] > 2.5)
-
-
-def test_attach_feet_by_hand():
-    # a cluster (label 0) standing in the 0.5 m column at x in [0, 0.5), lowest at 0.35 m;
-    # below it two unclustered points at 0.25 / 0.1 m; a low point in an empty column
-    x = np.array([0.1, 0.2, 0.15, 0.3, 1.3])
-    y = np.zeros(5)
-    hag = np.array([0.35, 0.9, 0.25, 0.01, 0.25])
-    lab = np.array([0, 0, -1, -1, -1])
-    n = attach_feet(x, y, hag, lab, 0.5, 0.0, 0.3, 0.3)
-    # 0.25 joins (0.1 m under the cluster); 0.01 is 0.34 m under: beyond the link;
-    # the point in the empty column stays unclustered (grass)
-    assert n == 1 and lab.tolist() == [0, 0, 0, -1, -1]
-
-
-def test_foot_counts_in_the_cluster_height():
-    # a bush-like column whose points above the 0.3 m height window span only 0.45 m
-    # (h_j < h_min) stands 0.8 m tall with its foot: cover with the foot, not without
-    rng = np.random.default_rng(1)
-    ground = np.column_stack([rng.uniform(-3, 3, 3000), rng.uniform(-3, 3, 3000), np.zeros(3000)])
-    ground = ground[np.hypot(ground[:, 0], ground[:, 1]) > 0.5]
-    zs = np.arange(0.22, 0.80, 0.04)
-    col = np.array([[0.2 * math.cos(a), 0.2 * math.sin(a), z] for z in zs for a in np.linspace(0, math.pi, 8)])
-    pts = np.vstack([ground, col])
-    from tests.perception._configs import EXTENSIONS_OFF
-
-    # the top-above-ground height test (h_top_base_max_m, on by default) would pass it either way
-    with_foot = process_scan(pts, replace(EXTENSIONS_OFF, cluster=ClusterConfig(foot_link_m=0.3)))
-    without = process_scan(pts, EXTENSIONS_OFF)
-    assert with_foot.n_cover_objects == 1 and without.n_cover_objects == 0
-    k = int(np.argmax(with_foot.cluster_stats.n_points))
-    assert with_foot.cluster_stats.height_m[k] == pytest.approx(zs[-1] - zs[0], abs=1e-9)
-    # the feet do not enter the cover counts: only the points of the height window are cover
-    assert np.all(with_foot.ground.height_above_ground_m[with_foot.is_cover] >= 0.3)
-
-
 @pytest.mark.parametrize("make", [
     lambda: CoverConfig(ground_weight=1.5), lambda: CoverConfig(ground_weight=-0.1),
     lambda: CoverConfig(overhang_reach_m=-1.0), lambda: CoverConfig(overhang_az_deg=0.0),
-    lambda: CoverConfig(overhang_min_gap_m=float("nan")), lambda: CoverConfig(overhang_max_range_m=0.0),
-    lambda: ClusterConfig(foot_link_m=-0.1),
-    lambda: GroundConfig(overhang_reach_m=-1.0), lambda: GroundConfig(overhang_az_deg=20.0),
-    lambda: GroundConfig(overhang_min_rise_m=-1.0)])
+    lambda: CoverConfig(overhang_min_gap_m=float("nan")), lambda: CoverConfig(overhang_max_range_m=0.0)])
 def test_bad_new_settings_are_config_errors(make):
     with pytest.raises(ConfigError):
         make()
