@@ -7,11 +7,16 @@ import numpy as np
 
 from encomp.perception._kernels import cluster_reduce, dense_voxel_labels, voxel_components, voxelize
 
-#: Largest dense voxel index (cells) before falling back to the sorted sparse index.
-_DENSE_MAX_VOXELS = 8_000_000
 from encomp.perception.config import ClusterConfig, CoverConfig
 
 __all__ = ["Clusters", "cluster_points", "cluster_stats", "ClusterStats", "cover_mask"]
+
+#: Largest dense voxel index (cells) before falling back to the sorted sparse index.
+_DENSE_MAX_VOXELS = 8_000_000
+#: ``method="dbscan"``: Open3D's neighbourhood radius (m) and core size, on a downsample of half
+#: a ``voxel_xy_m`` voxel
+_DBSCAN_EPS_M = 0.6
+_DBSCAN_MIN_POINTS = 3
 
 
 @dataclass(frozen=True)
@@ -78,7 +83,7 @@ def _dbscan_clusters(points: np.ndarray, config: ClusterConfig) -> Clusters:
     vs = config.voxel_xy_m * 0.5
     lo = points.min(axis=0) - 1e-6
     ds, _, trace = pcd.voxel_down_sample_and_trace(vs, lo, points.max(axis=0) + 1e-6)
-    lab_ds = np.asarray(ds.cluster_dbscan(eps=config.eps_m, min_points=config.min_points), dtype=np.int64)
+    lab_ds = np.asarray(ds.cluster_dbscan(eps=_DBSCAN_EPS_M, min_points=_DBSCAN_MIN_POINTS), dtype=np.int64)
     labels = np.full(len(points), -1, dtype=np.int64)
     for k, idx in enumerate(trace):
         labels[np.asarray(idx)] = lab_ds[k]

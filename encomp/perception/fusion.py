@@ -10,6 +10,7 @@ from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception.config import PerceptionConfig
+from encomp.perception.ground import GROUND_MARGIN_M
 from encomp.perception.layers import CellStats, build_layers
 from encomp.perception.pipeline import ScanResult, process_scan, scan_stats
 
@@ -92,7 +93,7 @@ class FusedMap:
         taken with the sensor above ``pose`` (its position orients ``CoverConfig.push_m``).
 
         The window is recentred on ``pose`` first; points beyond the window (plus
-        ``config.ground.margin_m``) are dropped before processing. An empty or all-invalid scan
+        :data:`~encomp.perception.ground.GROUND_MARGIN_M`) are dropped before processing. An empty or all-invalid scan
         leaves the map unchanged (and is still counted in ``n_scans``).
 
         ``origin_m``: the sensor's world position ``(x, y, z)`` when known; otherwise
@@ -106,7 +107,7 @@ class FusedMap:
         if isinstance(scan, ScanResult):
             res = scan
         else:
-            g, m = self.grid, self.config.ground.margin_m
+            g, m = self.grid, GROUND_MARGIN_M
             prior = None
             if self.ground_prior and self.n_scans > 0:
                 prior = (g, self.stats.g_sum, self.stats.g_n)

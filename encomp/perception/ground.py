@@ -17,7 +17,28 @@ from encomp.perception._kernels import (bilinear, candidate_mean, chamfer_fill, 
                                          sample_prior, slope_rise)
 from encomp.perception.config import GroundConfig
 
-__all__ = ["GroundResult", "segment_ground"]
+__all__ = ["GroundResult", "segment_ground", "GROUND_MARGIN_M", "GROUND_TOLERANCE_M", "DH0_M"]
+
+#: an object cell rises more than this above the ground around it (the slope-cone test), m:
+#: above the robot's 0.2 m step, below the lowest cover (0.5 m)
+DH0_M = 0.3
+#: terrain slope assumed between a cell and the ground around it when the cell-minimum surface
+#: is refined (the rise accepted across a cell), deg
+_MAX_SLOPE_DEG = 35.0
+#: a cell whose points span more than this in z (a facade whose base is shadowed, a trunk,
+#: foliage) never defines the surface; its ground is filled from the nearest flat cell, m
+_MAX_CELL_SPREAD_M = 1.0
+#: a point at most this above the surface is ground, m
+GROUND_TOLERANCE_M = 0.2
+#: a point up to this far below the surface is ground (pits, noise); farther below, the surface
+#: estimate is wrong there (a facade seen over an obstacle) and the point is not ground, m
+_MAX_BELOW_M = 1.0
+#: points within this (plus the slope rise across a cell) of the lowest-point surface enter the
+#: per-cell mean that refines it, m: smaller than the ground tolerance so the foot of a bush or a
+#: trunk does not lift the surface (forest cover IoU 0.630 / 0.639 at 0.2 / 0.1 m)
+_REFINE_TOLERANCE_M = 0.1
+#: how far beyond a map's bounds points are kept for the ground estimate, m
+GROUND_MARGIN_M = 5.0
 
 
 @dataclass(frozen=True)
@@ -56,7 +77,14 @@ def _fill_nearest(a: np.ndarray, valid: np.ndarray) -> np.ndarray:
 
 
 def segment_ground(points: np.ndarray, config: GroundConfig = GroundConfig(), prior=None) -> GroundResult:
-    """Split ``points`` ``(N, 3)`` (finite, m) into ground and non-ground.
+    """Split ``points`` ``(N, 3)`` (finite, world frame, m) into ground and non-ground.
+
+    The cloud is binned on a ``config.cell_m`` grid of per-cell minima. A cell may define the
+    surface when its points span at most 1 m in z and it passes the slope-cone test
+    (:class:`Cone`, ``config.cone_slope_deg``); the other cells are filled from the nearest
+    such cell, the surface is re-estimated as the mean of the points near it, and a point is
+    ground when it lies from 1 m below to :data:`GROUND_TOLERANCE_M` above the (bilinear)
+    surface.
 
     Args:
         prior: optional ``(GridSpec, g_sum, g_n)``: sums and counts of ground-point
@@ -94,9 +122,9 @@ def _segment(points, config, prior, bounds_xy, split):
         x0, y0 = int(x0), int(y0)  # floor(min / c)·c of an int cell size is an int (the origin's type)
     # Cells with a tall column of points (a facade seen over an obstacle, a
     # trunk, foliage) do not define the surface; their ground comes from the fill.
-    observed, flat = flat_cells(zmin, zmax, float(config.max_cell_spread_m))
+    observed, flat = flat_cells(zmin, zmax, float(_MAX_CELL_SPREAD_M))
     keep = flat if flat.any() else observed.copy()
-    tan_s = math.tan(math.radians(config.max_slope_deg))
+    tan_s = math.tan(math.radians(_MAX_SLOPE_DEG))
     # Slope-cone test (Vosselman 2000): a cell is not ground when some observed
     # cell is lower by more than dh0 + tan(cone_slope)·distance. It needs no ground
     # all around, so a canopy or facade amid shadowed cells is caught as long as
@@ -112,13 +140,13 @@ def _segment(points, config, prior, bounds_xy, split):
     base, seed = first_surface(zmin, observed, keep, prior_z if prior_z is not None else np.zeros((0, 0)),
                                prior_z is not None, cone,
                                math.tan(math.radians(config.cone_slope_deg)) * c if cone else 0.0,
-                               float(config.dh0_m))
+                               float(DH0_M))
     surface1 = _fill_nearest(base, seed)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope
     # rise across a cell, then re-estimate the surface as their per-cell mean.
     rise = slope_rise(surface1, float(c), float(tan_s))
-    mean = candidate_mean(surface1, rise, x0, y0, c, points, keep, config.refine_tolerance_m)
+    mean = candidate_mean(surface1, rise, x0, y0, c, points, keep, _REFINE_TOLERANCE_M)
     valid = np.isfinite(mean)
     if valid.any():
         surface = fill_where(mean, valid)
@@ -127,8 +155,8 @@ def _segment(points, config, prior, bounds_xy, split):
     # Points a little below the surface (pits, noise) are ground; far below, the
     # surface there is wrong (a facade whose base was shadowed): not ground.
     if split is None:
-        hag, is_ground = classify_points(surface, x0, y0, c, points, config.tolerance_m, config.max_below_m)
+        hag, is_ground = classify_points(surface, x0, y0, c, points, GROUND_TOLERANCE_M, _MAX_BELOW_M)
         return (GroundResult(is_ground, hag, surface, (x0, y0), c),)
-    hag, is_ground, p_ng, hag_ng, inb, p_in = classify_split(surface, x0, y0, c, points, config.tolerance_m,
-                                                             config.max_below_m, *split)
+    hag, is_ground, p_ng, hag_ng, inb, p_in = classify_split(surface, x0, y0, c, points, GROUND_TOLERANCE_M,
+                                                             _MAX_BELOW_M, *split)
     return GroundResult(is_ground, hag, surface, (x0, y0), c), p_ng, hag_ng, inb, p_in

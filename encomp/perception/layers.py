@@ -18,8 +18,21 @@ from encomp.maps import MultiMap
 from encomp.perception._kernels import (base_layers, completion_free_cover, fused_ground_z, high_cover_cells,
                                         map_layers, stamp_shelter)
 from encomp.perception.config import PerceptionConfig, TraversabilityConfig
+from encomp.perception.ground import DH0_M
 
-__all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk"]
+__all__ = ["CellStats", "build_layers", "fused_ground", "goal_layers", "traversability", "shelter", "disk",
+           "GROUND_WEIGHT"]
+
+#: each ground point of the cover band counts this much in the cover density's denominator,
+#: ``c = |P^c| / (|P_band| − (1 − w)·|P_ground|)``: ground seen under an overhang already counts
+#: as cover, so the ground that remains is mostly open ground beside an object, and a cell of 40
+#: ground returns and 3 returns of a wall face crossing its corner is not cover. Measured (IoU /
+#: false cover, forest; mixed IoU; urban IoU): 0 → 0.706 / 2.24 %, 0.733, 0.851; 0.3 → 0.707 /
+#: 1.73 %, 0.731, 0.851; 1 (the paper's ratio) → 0.675 / 1.44 %, 0.726, 0.859
+GROUND_WEIGHT = 0.3
+#: ``CoverConfig.cell_base_max_m`` compares a cell's lowest cover return with the lowest fused
+#: ground within this radius of it, m
+_CELL_BASE_RADIUS_M = 1.5
 
 
 @dataclass
@@ -201,7 +214,7 @@ def fused_ground(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     return fused_ground_z(stats.g_sum, stats.g_n, stats.g_min, float(gc.fused_spread_m),
                           bool(gc.cone_slope_deg < 90.0),
                           math.tan(math.radians(min(gc.cone_slope_deg, 89.9))) * stats.grid.resolution_m,
-                          float(gc.dh0_m))
+                          float(DH0_M))
 
 
 def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig(),
@@ -233,11 +246,10 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     cb = config.cover.cell_base_max_m
     if math.isfinite(cb):
         # cover returns high above the fused ground near them: an overhang seen over a wrong scan ground
-        high = high_cover_cells(stats.zcov_min, gz, int(math.ceil(config.cover.cell_base_radius_m / d - 1e-9)),
-                                float(cb))
+        high = high_cover_cells(stats.zcov_min, gz, int(math.ceil(_CELL_BASE_RADIUS_M / d - 1e-9)), float(cb))
         if high.any():
             n_cover = np.where(high, 0, n_cover)
-    gw = float(config.cover.ground_weight)
+    gw = float(GROUND_WEIGHT)
     block_cover = np.zeros((0, 0))
     if t.cover_blocks and not t.completion_blocks and stats.fill_w.any():
         # cells block by the cover of their returns only, completed disc weights left out

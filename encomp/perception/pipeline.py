@@ -18,10 +18,69 @@ from encomp.perception._kernels import (accumulate_scan, add_cell_weights, band_
 from encomp.perception.cloud import as_cloud_array
 from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
 from encomp.perception.config import PerceptionConfig
-from encomp.perception.ground import GroundResult, segment_and_split
+from encomp.perception.ground import GROUND_MARGIN_M, GroundResult, segment_and_split
 from encomp.perception.layers import CellStats, build_layers
 
-__all__ = ["ScanResult", "Columns", "find_columns", "RoundObjects", "find_round_objects", "process_scan", "scan_stats", "maps_from_points"]
+__all__ = ["ScanResult", "Columns", "find_columns", "RoundObjects", "find_round_objects", "process_scan", "scan_stats",
+           "maps_from_points", "COVER_PUSH_M", "MIN_CELL_FRACTION"]
+
+#: with the sensor position known, a cover point counts in the cover map this much further along
+#: its ray (m): a LiDAR sees an object's near face, whose returns lie on the cell edge toward the
+#: sensor
+COVER_PUSH_M = 0.15
+#: fewest linked facade columns that make cover, and the largest RMS distance (m) of their xy
+#: centres from their best line (see ``CoverConfig.facade_link_m``)
+_FACADE_MIN_COLUMNS = 3
+_FACADE_LINE_RMS_M = 0.1
+#: ground under cover: azimuth bin of one firing column, deg: the VLP-32C (the simulated sensor) fires every 0.2°
+_UNDER_AZ_STEP_DEG = 0.2
+#: a cover point nearer to the sensor than the ground return by less than this (a wall's foot) does
+#: not put it under cover, m
+_UNDER_MIN_GAP_M = 0.1
+#: ground returns farther from the sensor are not tested, m: 90 % of the flagged returns inside a
+#: footprint lie within 9.4 m while those outside reach 22 m; the cap keeps the test under 1 ms
+_UNDER_MAX_RANGE_M = 30.0
+#: a fitted disc counts in the cells it covers at least this share of (4×4 sub-samples per cell;
+#: the most covered cell when none reaches it): a 5 % sliver of a cell is not the object's
+MIN_CELL_FRACTION = 0.25
+#: cover points of the band join one column candidate when their xy cells (this size, m) touch
+_COLUMN_LINK_M = 0.25
+#: a column's circle fit: RMS radial residual at most ``_COLUMN_RMS_M + _COLUMN_RMS_REL·R`` (m), at least
+#: ``_COLUMN_MIN_POINTS`` points
+_COLUMN_RMS_M = 0.03
+_COLUMN_RMS_REL = 0.1
+_COLUMN_MIN_POINTS = 8
+#: round objects: azimuth bin of the silhouette, deg: two firings of the VLP-32C (0.2°), so each bin holds a return
+#: (0.2° bins, one firing per bin, gave forest / mixed IoU 0.723 / 0.776 against 0.774 / 0.780)
+_ROUND_AZ_DEG = 0.4
+#: the run of bins is split at more than this many empty bins
+_ROUND_GAP_BINS = 2
+#: ... and at a range jump above this (a depth edge), m; a bin is *cut* when the cluster goes on
+#: above the band no farther than this beyond the outline while the band's returns reach its top
+_ROUND_JUMP_M = 0.3
+#: hysteresis of the split at an interior range maximum (two objects side by side), m
+_ROUND_KINK_M = 0.05
+#: fewest bins of a fitted piece
+_ROUND_MIN_POINTS = 13
+#: radius range of a fitted disc, m (the largest is ``CoverConfig.round_max_radius_m``)
+_ROUND_MIN_RADIUS_M = 0.3
+#: RMS radial residual at most ``_ROUND_RMS_M + _ROUND_RMS_REL·R`` (m): a box corner seen diagonally fits a
+#: circle with an RMS of ~0.1·R and is rejected
+_ROUND_RMS_M = 0.03
+_ROUND_RMS_REL = 0.02
+#: the arc spans at least this about the centre, deg
+_ROUND_MIN_ARC_DEG = 60.0
+#: the arc bows out of its chord by at least this many RMS residuals (a wall face never does)
+_ROUND_MIN_SAG_RMS = 3.0
+#: a completed disc weighs this × (the piece's band points / disc cells) cover points per cell
+_ROUND_WEIGHT = 1.0
+#: at most this share of a piece's bins may be cut (the outline may be the band's cut through a canopy)
+_ROUND_CUT_FRAC = 0.25
+#: fewer than ``_ROUND_BENEATH_MAX`` returns lie within ``_ROUND_INNER_FRAC·R`` of the centre more than
+#: ``_ROUND_BENEATH_M`` below the object's lowest return (ground seen beneath the middle: an overhang)
+_ROUND_INNER_FRAC = 0.5
+_ROUND_BENEATH_M = 0.6
+_ROUND_BENEATH_MAX = 3
 
 
 @dataclass(frozen=True)
@@ -163,8 +222,8 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
                                         ground.height_above_ground_m, p)
     if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
         under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
-                                   float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
-                                   float(cv.overhang_min_gap_m), float(cv.overhang_max_range_m))
+                                   float(o[2]), math.radians(_UNDER_AZ_STEP_DEG), float(cv.overhang_reach_m),
+                                   float(_UNDER_MIN_GAP_M), float(_UNDER_MAX_RANGE_M))
     else:
         under = np.zeros(len(p), bool)
     return ScanResult(p, int(n_dropped), int(n_cropped), ground, clusters, cstats, is_cover, band_h, under, cover_label)
@@ -186,7 +245,7 @@ def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
     ok_but_v = cover_mask(cstats.n_points, cstats.height_m, np.full(cstats.n_points.shape, np.inf),
                           cstats.density_per_m3, cstats.base_height_m, _plain_height_rule(cv))
     cand = np.flatnonzero(ok_but_v & ~cstats.is_cover)
-    if len(cand) < cv.facade_min_columns:
+    if len(cand) < _FACADE_MIN_COLUMNS:
         return cstats
     c = 0.5 * (cstats.bbox_min[cand, :2] + cstats.bbox_max[cand, :2])
     near = ((c[:, None, :] - c[None, :, :]) ** 2).sum(-1) <= cv.facade_link_m ** 2
@@ -194,12 +253,12 @@ def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
     cover = cstats.is_cover.copy()
     for r in np.unique(roots):
         g = np.flatnonzero(roots == r)
-        if len(g) < cv.facade_min_columns:
+        if len(g) < _FACADE_MIN_COLUMNS:
             continue
         q = c[g] - c[g].mean(axis=0)
         # smallest principal axis: RMS distance of the column centres from their best line
         ev = np.linalg.eigvalsh(q.T @ q / len(g))
-        if math.sqrt(max(float(ev[0]), 0.0)) <= cv.facade_line_rms_m:
+        if math.sqrt(max(float(ev[0]), 0.0)) <= _FACADE_LINE_RMS_M:
             cover[cand[g]] = True
     return replace(cstats, is_cover=cover)
 
@@ -212,12 +271,12 @@ def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = Per
     if cc.column_max_radius_m <= 0 or n == 0:
         return Columns.none(n)
     cand, x, y = band_cover_xy(result.is_cover, result.band_height_m, float(cc.band_m), result.points)
-    if len(cand) < cc.column_min_points:
+    if len(cand) < _COLUMN_MIN_POINTS:
         return Columns.none(n)
-    lab, m = grid2_labels(x, y, float(cc.column_link_m))
+    lab, m = grid2_labels(x, y, float(_COLUMN_LINK_M))
     cx, cy, r, cnt, ok = circle_fits(x, y, lab, m, float(origin_xy_m[0]), float(origin_xy_m[1]),
-                                     float(cc.column_max_radius_m), float(cc.column_rms_m),
-                                     float(cc.column_rms_rel), int(cc.column_min_points))
+                                     float(cc.column_max_radius_m), float(_COLUMN_RMS_M),
+                                     float(_COLUMN_RMS_REL), int(_COLUMN_MIN_POINTS))
     mask = labelled_mask(n, cand, ok, lab)
     return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
 
@@ -245,15 +304,15 @@ def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig
     cx, cy, r, cnt, cl = round_discs(
         p, np.flatnonzero(result.is_cover), lab, result.band_height_m, float(cc.band_m), np.zeros(0, bool) if exclude is None else exclude, eligible,
         int(st.n_points[eligible].sum()), float(origin_xy_m[0]),
-        float(origin_xy_m[1]), math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m),
-        float(cc.round_kink_m), int(cc.round_min_points), float(cc.round_min_radius_m), float(cc.round_max_radius_m),
-        float(cc.round_rms_m), float(cc.round_rms_rel), math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms),
-        float(cc.round_cut_frac))
-    if len(r) and cc.round_inner_frac > 0:
+        float(origin_xy_m[1]), math.radians(_ROUND_AZ_DEG), int(_ROUND_GAP_BINS), float(_ROUND_JUMP_M),
+        float(_ROUND_KINK_M), int(_ROUND_MIN_POINTS), float(_ROUND_MIN_RADIUS_M), float(cc.round_max_radius_m),
+        float(_ROUND_RMS_M), float(_ROUND_RMS_REL), math.radians(_ROUND_MIN_ARC_DEG), float(_ROUND_MIN_SAG_RMS),
+        float(_ROUND_CUT_FRAC))
+    if len(r):
         # ground seen beneath the disc's middle: an overhang (a canopy seen over a wrong ground), not a solid
-        under = seen_beneath(p, cx, cy, r, np.ascontiguousarray(st.bbox_min[cl, 2]), float(cc.round_inner_frac),
-                             float(cc.round_beneath_m))
-        ok = under < cc.round_beneath_max
+        under = seen_beneath(p, cx, cy, r, np.ascontiguousarray(st.bbox_min[cl, 2]), float(_ROUND_INNER_FRAC),
+                             float(_ROUND_BENEATH_M))
+        ok = under < _ROUND_BENEATH_MAX
         cx, cy, r, cnt = cx[ok], cy[ok], r[ok], cnt[ok]
     return RoundObjects(np.column_stack([cx, cy]), r, cnt)
 
@@ -265,7 +324,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     Args:
         into: add to this accumulator (same grid) and return it.
         origin_xy_m: sensor position; when given, cover points count in the cover
-            map ``config.cover.push_m`` further along their ray, and thin round
+            map :data:`COVER_PUSH_M` further along their ray, and thin round
             objects enter as fitted discs (see :class:`CoverConfig`).
         origin_z_m: the sensor's height (world z, m) when known: returns above it
             were seen from below (``CellStats.zmax_up``, the ``top_unseen`` layer).
@@ -274,7 +333,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     p = result.points
     if len(p) == 0:
         return stats
-    push = float(config.cover.push_m) if origin_xy_m is not None else 0.0
+    push = float(COVER_PUSH_M) if origin_xy_m is not None else 0.0
     ox, oy = (float(origin_xy_m[0]), float(origin_xy_m[1])) if origin_xy_m is not None else (0.0, 0.0)
     cols = find_columns(result, (ox, oy), config) if origin_xy_m is not None else Columns.none(len(p))
     t = config.traversability
@@ -287,12 +346,12 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
             d = grid.resolution_m
             # the completed disc weighs like the object's points spread over it
             cells = np.maximum(1.0, np.pi * rounds.radius_m ** 2 / (d * d))
-            w = np.maximum(1, np.round(config.cover.round_weight * rounds.n_points / cells)).astype(np.int64)
+            w = np.maximum(1, np.round(_ROUND_WEIGHT * rounds.n_points / cells)).astype(np.int64)
             wcell = np.zeros(grid.shape, np.int64)
             disc_cell_weights(np.ascontiguousarray(rounds.center_xy_m[:, 0]),
                               np.ascontiguousarray(rounds.center_xy_m[:, 1]), rounds.radius_m, w,
                               grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
-                              float(config.cover.column_min_fraction), wcell)
+                              float(MIN_CELL_FRACTION), wcell)
             # ground returns inside the footprint lie under the object's overhang: cover points there
             gcell = np.zeros(grid.shape, np.int64)
             ground_in_cells(p, result.ground.is_ground, result.under_cover, result.band_height_m,
@@ -313,7 +372,7 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
         w = np.maximum(1, np.round(cols.n_points / cells)).astype(np.int64)
         stamp_discs(np.ascontiguousarray(cols.center_xy_m[:, 0]), np.ascontiguousarray(cols.center_xy_m[:, 1]),
                     cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
-                    float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
+                    float(MIN_CELL_FRACTION), stats.n_band, stats.n_cover)
     if wcell is not None:
         add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground, stats.fill_w, stats.fill_g)
     return stats
@@ -322,6 +381,6 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
 def maps_from_points(points, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
                      goal_xy_m=None) -> MultiMap:
     """One cloud to a :class:`MultiMap` on ``grid`` (see :func:`build_layers` for the layers)."""
-    m = config.ground.margin_m
+    m = GROUND_MARGIN_M
     res = process_scan(points, config, (grid.x_min_m - m, grid.y_min_m - m, grid.x_max_m + m, grid.y_max_m + m))
     return build_layers(scan_stats(res, grid, config), config, goal_xy_m)

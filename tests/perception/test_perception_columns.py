@@ -9,7 +9,7 @@ from encomp.errors import ConfigError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.perception import (ClusterConfig, CoverConfig, FusedMap, PerceptionConfig, build_layers, process_scan)
-from encomp.perception.layers import CellStats
+from encomp.perception.layers import GROUND_WEIGHT, CellStats
 from encomp.perception.pipeline import find_columns
 from encomp.perception.synthetic import lattice_ground
 
@@ -109,15 +109,14 @@ def _stats_one_cell(n_band, n_cover, n_band_ground):
     return s
 
 
-@pytest.mark.parametrize("weight, expect", [(0.0, [1.0, 0.0]), (0.3, [1 / 1.9, 0.0]), (1.0, [0.25, 0.0])])
-def test_cover_density_with_and_without_ground_in_the_denominator(weight, expect):
+def test_cover_density_weighs_the_ground_points_of_the_band():
     # cell 0: one cover point over three ground points (a bush over the ground it
     # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN).
-    # ground_weight w: c = 1 / (4 - (1 - w)·3); w = 1 is the paper's ratio
+    # ground weight w = 0.3: c = 1 / (4 - (1 - w)·3) = 1 / 1.9
+    assert GROUND_WEIGHT == 0.3
     s = _stats_one_cell([4, 3], [1, 0], [3, 3])
-    cfg = PerceptionConfig(cover=CoverConfig(ground_weight=weight))
-    c = build_layers(s, cfg)["cover"][0]
-    np.testing.assert_allclose(c[:2], expect)
+    c = build_layers(s)["cover"][0]
+    np.testing.assert_allclose(c[:2], [1 / 1.9, 0.0])
     assert np.isnan(c[2])
 
 
@@ -139,9 +138,7 @@ def test_cluster_height_window_leaves_canopy_and_low_clutter_unclustered():
         ~lit.ground.is_ground] > 3.0] >= 0)
 
 
-@pytest.mark.parametrize("kw", [dict(column_min_fraction=0.0), dict(column_min_fraction=1.5),
-                                dict(column_max_radius_m=-1.0), dict(column_link_m=0.0),
-                                dict(column_min_points=0), dict(column_rms_m=float("nan"))])
+@pytest.mark.parametrize("kw", [dict(column_max_radius_m=-1.0), dict(column_max_radius_m=float("nan"))])
 def test_bad_column_config(kw):
     with pytest.raises(ConfigError, match=next(iter(kw))):
         CoverConfig(**kw)
@@ -215,10 +212,9 @@ def test_cover_cells_block_traversability(cover_blocks):
     s.n_band_ground[:] = 3
     s.n_band[2, 2] = 4
     s.n_cover[2, 2] = 1
-    cfg = PerceptionConfig(cover=CoverConfig(ground_weight=0.0),
-                           traversability=TraversabilityConfig(cover_blocks=cover_blocks))
+    cfg = PerceptionConfig(traversability=TraversabilityConfig(cover_blocks=cover_blocks))
     mm = build_layers(s, cfg)
-    assert mm["cover"][2, 2] == 1.0
+    assert mm["cover"][2, 2] == pytest.approx(1 / 1.9)  # 1 / (4 - 0.7·3): a cover cell (>= 0.5)
     trav = mm["traversable"]
     if cover_blocks:
         expect = np.ones((5, 5))

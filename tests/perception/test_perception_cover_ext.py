@@ -1,9 +1,9 @@
-"""Session-5 opt-in cover extensions, hand-checkable cases: grazing facade columns linked
+"""Cover extensions, hand-checkable cases: grazing facade columns linked
 (``CoverConfig.facade_link_m``), overhang cells high above the fused ground
 (``cell_base_max_m``), the height test on the top above ground
 (``h_top_base_max_m``), completed discs that do not block (``TraversabilityConfig.
-completion_blocks``), and bad config. All five are on by default since session 6; each test
-switches one on from ``EXTENSIONS_OFF`` (the defaults before) so it is checked on its own."""
+completion_blocks``), and bad config. All five are on by default; each test switches one on
+from ``EXTENSIONS_OFF`` (all five off) so it is checked on its own."""
 import math
 from dataclasses import replace
 
@@ -45,12 +45,11 @@ def test_facade_columns_on_a_line_are_linked_into_cover():
 
 
 def test_facade_needs_enough_columns_on_a_line_within_the_link():
-    assert n_cover_columns(columns_scene([0.0, 1.2]), FACADE) == (0, 0)  # 2 < facade_min_columns
+    assert n_cover_columns(columns_scene([0.0, 1.2]), FACADE) == (0, 0)  # 2 columns: fewer than 3
     assert n_cover_columns(columns_scene([0.0, 2.5, 5.0]), FACADE) == (0, 0)  # 2.5 m apart > 2 m link
     zigzag = columns_scene([0.0, 1.0, 2.0, 3.0], xs=[10.0, 10.8, 10.0, 10.8])  # 0.4 m off any line
     assert n_cover_columns(zigzag, FACADE) == (0, 0)
-    loose = with_cover(facade_link_m=2.0, facade_line_rms_m=0.5)
-    assert n_cover_columns(zigzag, loose) == (4, 28)
+    assert n_cover_columns(columns_scene([0.0, 1.0, 2.0, 3.0]), FACADE) == (4, 28)  # the same on a line
 
 
 def stats_with_cover_cell(zcov_min):
@@ -128,10 +127,9 @@ def test_defaults_turn_the_five_extensions_on():
     assert EXTENSIONS_OFF.traversability.completion_blocks is True
 
 
-@pytest.mark.parametrize("field,value", [("facade_link_m", -1.0), ("facade_min_columns", 0),
-                                         ("facade_line_rms_m", float("nan")), ("cell_base_max_m", 0.0),
-                                         ("cell_base_max_m", float("nan")), ("cell_base_max_m", -2.0),
-                                         ("cell_base_radius_m", -0.5), ("cell_base_radius_m", float("inf")),
+@pytest.mark.parametrize("field,value", [("facade_link_m", -1.0), ("facade_link_m", float("nan")),
+                                         ("cell_base_max_m", 0.0), ("cell_base_max_m", float("nan")),
+                                         ("cell_base_max_m", -2.0), ("cell_base_max_m", "high"),
                                          ("h_top_base_max_m", -0.1)])
 def test_bad_extension_config_names_the_field(field, value):
     with pytest.raises(ConfigError, match=field):

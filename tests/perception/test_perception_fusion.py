@@ -28,7 +28,7 @@ def _eq_nan(a, b):
 
 def test_fusion_of_two_scans_equals_one_scan_of_the_union():
     left, right = _two_scans()
-    # the sensor position orients CoverConfig.push_m, so both scans are taken from
+    # the sensor position orients the cover push (COVER_PUSH_M), so both scans are taken from
     # the same spot (headings differ); the window does not move (recenter_m)
     # and the ground prior (which makes the order of scans matter) is off
     fused = FusedMap(size_m=20.0, resolution_m=0.5, ground_prior=False)

@@ -169,13 +169,10 @@ def test_ground_under_cover_kernel_by_hand():
     assert not out4[4]
 
 
-@pytest.mark.parametrize("make", [
-    lambda: CoverConfig(ground_weight=1.5), lambda: CoverConfig(ground_weight=-0.1),
-    lambda: CoverConfig(overhang_reach_m=-1.0), lambda: CoverConfig(overhang_az_deg=0.0),
-    lambda: CoverConfig(overhang_min_gap_m=float("nan")), lambda: CoverConfig(overhang_max_range_m=0.0)])
-def test_bad_new_settings_are_config_errors(make):
-    with pytest.raises(ConfigError):
-        make()
+@pytest.mark.parametrize("value", [-1.0, float("nan"), "far"])
+def test_bad_overhang_reach_is_a_config_error(value):
+    with pytest.raises(ConfigError, match="overhang_reach_m"):
+        CoverConfig(overhang_reach_m=value)
 
 
 def test_top_unseen_marks_heights_that_are_lower_bounds():

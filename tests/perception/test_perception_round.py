@@ -144,12 +144,8 @@ def test_seen_beneath_counts_returns_under_the_disc_middle():
     assert len(seen_beneath(pts, cx[:0], cy[:0], r[:0], zmin[:0], 0.5, 0.6)) == 0
 
 
-@pytest.mark.parametrize("field,value", [
-    ("round_max_radius_m", -1.0), ("round_az_deg", 0.0), ("round_gap_bins", -1), ("round_gap_bins", 1.5),
-    ("round_jump_m", 0.0), ("round_kink_m", 0.0), ("round_min_points", 2), ("round_rms_m", float("nan")),
-    ("round_min_arc_deg", 400.0), ("round_weight", 0.0), ("round_inner_frac", 1.5), ("round_beneath_max", 0),
-    ("round_cut_frac", -0.1),
-])
+@pytest.mark.parametrize("field,value", [("round_max_radius_m", -1.0), ("round_max_radius_m", float("nan")),
+                                         ("round_max_radius_m", "big")])
 def test_bad_round_config_names_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
         CoverConfig(**{field: value})
