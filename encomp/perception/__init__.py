@@ -2,6 +2,12 @@
 traversability maps, fused over time (paper: "Finding Cover", "Generating Cover /
 Height / Goal Maps"). Imports only the core; never the simulator.
 
+Each step's numba kernels live in the module of its algorithm: ``ground`` (ground surface),
+``clusters`` (clusters, cover decision), ``overhang`` (ground seen under cover), ``columns``
+(trunks as fitted discs), ``round_objects`` (bushes completed from their arc), ``layers``
+(per-cell statistics and map layers); ``pipeline`` runs one scan through them and ``fusion``
+fuses scans.
+
 Typical use::
 
     from encomp.perception import FusedMap, critic_stack
@@ -17,7 +23,8 @@ from encomp.perception.config import (ClusterConfig, CoverConfig, GroundConfig, 
 from encomp.perception.fusion import CRITIC_LAYERS, FusedMap, critic_stack, crop_layer, robot_crop
 from encomp.perception.ground import GroundResult, segment_ground
 from encomp.perception.layers import CellStats, build_layers, goal_layers, shelter, traversability
-from encomp.perception.pipeline import ScanResult, maps_from_points, process_scan, scan_stats
+from encomp.perception.pipeline import maps_from_points, process_scan, scan_stats
+from encomp.perception.scan import ScanResult
 
 __all__ = [
     "CleanCloud", "clean_points", "read_point_cloud",

@@ -10,12 +10,13 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 
+import numba as nb
 import numpy as np
 
 from encomp.errors import InputError
-from encomp.perception._kernels import finite_rows
 
-__all__ = ["CleanCloud", "clean_points", "read_point_cloud", "SUPPORTED_SUFFIXES"]
+__all__ = ["CleanCloud", "clean_points", "read_point_cloud", "SUPPORTED_SUFFIXES", "as_cloud_array", "bbox3",
+           "finite_crop_bbox", "finite_rows"]
 
 SUPPORTED_SUFFIXES = (".las", ".laz", ".pcd", ".ply")
 
@@ -171,3 +172,69 @@ def read_point_cloud(path) -> np.ndarray:
     if suffix in (".las", ".laz"):
         return _read_las(p)
     return _read_o3d(p)
+
+
+@nb.njit(cache=True)
+def finite_rows(a):
+    """Boolean mask ``(N,)`` of the rows of ``(N, 3)`` ``a`` whose three entries are finite."""
+    n = a.shape[0]
+    out = np.empty(n, dtype=np.bool_)
+    for k in range(n):
+        out[k] = np.isfinite(a[k, 0]) and np.isfinite(a[k, 1]) and np.isfinite(a[k, 2])
+    return out
+
+
+@nb.njit(cache=True)
+def bbox3(points):
+    """``(lo (3,), hi (3,))`` of ``(N ≥ 1, 3)`` points (numpy's axis-0 reductions are slow here)."""
+    lo = points[0].copy()
+    hi = points[0].copy()
+    for k in range(1, points.shape[0]):
+        for d in range(3):
+            v = points[k, d]
+            if v < lo[d]:
+                lo[d] = v
+            if v > hi[d]:
+                hi[d] = v
+    return lo, hi
+
+
+@nb.njit(cache=True)
+def finite_crop_bbox(a, crop, box):
+    """One pass over ``(N, 3)`` ``a``: the rows to keep (finite, and with ``crop`` inside
+    ``[x0, x1] × [y0, y1]`` with ``|z| ≤ zabs``, ``box = (x0, y0, x1, y1, zabs)``, m), the
+    number of non-finite rows, the number of finite rows cropped, and ``(lo (3,), hi (3,))``
+    of the kept rows (``inf`` / ``-inf`` when none)."""
+    x0, y0, x1, y1, zabs = box
+    n = a.shape[0]
+    keep = np.empty(n, dtype=np.bool_)
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    n_bad = 0
+    n_crop = 0
+    for k in range(n):
+        x = a[k, 0]
+        y = a[k, 1]
+        z = a[k, 2]
+        if not (np.isfinite(x) and np.isfinite(y) and np.isfinite(z)):
+            keep[k] = False
+            n_bad += 1
+            continue
+        if crop and not (x >= x0 and x <= x1 and y >= y0 and y <= y1 and abs(z) <= zabs):
+            keep[k] = False
+            n_crop += 1
+            continue
+        keep[k] = True
+        if x < lo[0]:
+            lo[0] = x
+        if x > hi[0]:
+            hi[0] = x
+        if y < lo[1]:
+            lo[1] = y
+        if y > hi[1]:
+            hi[1] = y
+        if z < lo[2]:
+            lo[2] = z
+        if z > hi[2]:
+            hi[2] = z
+    return keep, n_bad, n_crop, lo, hi

@@ -12,7 +12,8 @@ from encomp.maps import MultiMap
 from encomp.perception.config import PerceptionConfig
 from encomp.perception.ground import GROUND_MARGIN_M
 from encomp.perception.layers import CellStats, build_layers
-from encomp.perception.pipeline import ScanResult, process_scan, scan_stats
+from encomp.perception.pipeline import process_scan, scan_stats
+from encomp.perception.scan import ScanResult
 
 __all__ = ["FusedMap", "crop_layer", "robot_crop", "critic_stack", "CRITIC_LAYERS"]
 
@@ -89,17 +90,22 @@ class FusedMap:
         self.stats = fresh
 
     def update(self, scan, pose: Pose2, origin_m=None) -> ScanResult:
-        """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud or a :class:`ScanResult`
-        taken with the sensor above ``pose`` (its position orients ``CoverConfig.push_m``).
+        """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud (m) or a :class:`ScanResult`
+        taken with the sensor above ``pose`` (its position orients the cover push,
+        :data:`~encomp.perception.pipeline.COVER_PUSH_M`, and the fitted discs).
 
         The window is recentred on ``pose`` first; points beyond the window (plus
-        :data:`~encomp.perception.ground.GROUND_MARGIN_M`) are dropped before processing. An empty or all-invalid scan
-        leaves the map unchanged (and is still counted in ``n_scans``).
+        :data:`~encomp.perception.ground.GROUND_MARGIN_M`) are dropped before processing. An
+        empty or all-invalid scan leaves the map unchanged (and is still counted in ``n_scans``).
 
         ``origin_m``: the sensor's world position ``(x, y, z)`` when known; otherwise
         it is taken above ``pose`` at ``config.ground.sensor_height_m`` over the ground
         there (the fused ground, else the scan's lowest returns near the robot). It
         drives the ground seen under cover objects and the ``top_unseen`` layer.
+
+        Raises:
+            InputError: ``pose`` is not a :class:`~encomp.geometry.Pose2`, or the cloud is not
+                ``(N, 3)`` numeric, or ``origin_m`` is not three finite numbers.
         """
         if not isinstance(pose, Pose2):
             raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")

@@ -9,8 +9,8 @@ from encomp.errors import ConfigError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.perception import (ClusterConfig, CoverConfig, FusedMap, PerceptionConfig, build_layers, process_scan)
+from encomp.perception.columns import find_columns
 from encomp.perception.layers import GROUND_WEIGHT, CellStats
-from encomp.perception.pipeline import find_columns
 from encomp.perception.synthetic import lattice_ground
 
 GRID_D = 0.5

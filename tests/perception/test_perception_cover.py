@@ -1,5 +1,5 @@
 """The paper's cover criteria one by one at their thresholds, and the default config's
-verdict on the object classes the issue names."""
+verdict on typical objects (walls, boxes, trunks, canopies, lone stray points)."""
 import numpy as np
 import pytest
 

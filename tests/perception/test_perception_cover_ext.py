@@ -13,8 +13,7 @@ import pytest
 from encomp.errors import ConfigError
 from encomp.grid import GridSpec
 from encomp.perception import CoverConfig, PerceptionConfig, TraversabilityConfig, cover_mask, process_scan
-from encomp.perception._kernels import high_cover_cells
-from encomp.perception.layers import CellStats, build_layers
+from encomp.perception.layers import CellStats, build_layers, high_cover_cells
 from encomp.perception.synthetic import lattice_ground
 
 from tests.perception._configs import EXTENSIONS_OFF, with_cover

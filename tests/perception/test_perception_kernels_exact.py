@@ -1,14 +1,22 @@
 """The fused / reordered perception kernels equal the plain compositions they replace, bit for
-bit (session 6 of issue 3: ``perception_ms``). Each reference below is the straightforward
-formulation (the pre-session-6 kernel or the numpy expression); inputs are random clouds and
-grids with NaN/inf where the kernels see them, cell sizes that are and are not powers of two."""
+bit. Each reference below is the straightforward formulation (a plain per-point kernel, a
+branching version or the numpy expression); inputs are random clouds and grids with NaN/inf
+where the kernels see them, cell sizes that are and are not powers of two."""
 import math
 
 import numba as nb
 import numpy as np
 import pytest
 
-from encomp.perception import _kernels as K
+from encomp.perception.numeric import CellGrid, ScanPoints, exact_recip, fast_atan2
+from encomp.perception.cloud import bbox3, finite_crop_bbox, finite_rows
+from encomp.perception.clusters import ClusterCover, point_cover_band
+from encomp.perception.ground import (Cone, HeightWindow, Surface, bilinear, candidate_mean, chamfer_fill,
+                                      classify_points, classify_split, cone_envelope, fill_where, first_surface,
+                                      ground_bins, ground_bins_in, sample_prior, slope_rise)
+from encomp.perception.layers import (CellArrays, LayerRule, ScanRule, accumulate_scan, completion_free_cover,
+                                      map_layers, stamp_shelter)
+from encomp.perception.overhang import UnderCoverRule, firing_column, ground_under_cover
 
 
 def same(a, b):
@@ -24,7 +32,7 @@ def cloud(rng, n, span=40.0):
     return p
 
 
-# the plain kernels the package used before session 6 (references only)
+# plain per-point kernels (references only)
 @nb.njit
 def cell_index(x, y, x0, y0, c):
     """Cell indices ``floor((x − x0)/c)`` of points and the grid size they need."""
@@ -80,7 +88,7 @@ def bin_mean(ci, cj, z, mask, nx, ny):
 @nb.njit
 def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
     """Points within ``tol + rise`` of the first surface, in kept cells."""
-    g = K.bilinear(surface, x0, y0, c, x, y)
+    g = bilinear(Surface(surface, x0, y0, c), x, y)
     out = np.empty(x.shape[0], dtype=np.bool_)
     for k in range(x.shape[0]):
         out[k] = keep[ci[k], cj[k]] and (z[k] - g[k]) <= tol + rise[ci[k], cj[k]]
@@ -90,7 +98,7 @@ def ground_candidates(surface, rise, x0, y0, c, x, y, z, ci, cj, keep, tol):
 @nb.njit
 def classify(surface, x0, y0, c, x, y, z, tol, below):
     """Height above the surface and the ground flag (``-below ≤ hag ≤ tol``)."""
-    g = K.bilinear(surface, x0, y0, c, x, y)
+    g = bilinear(Surface(surface, x0, y0, c), x, y)
     n = x.shape[0]
     hag = np.empty(n)
     isg = np.empty(n, dtype=np.bool_)
@@ -105,7 +113,7 @@ def classify(surface, x0, y0, c, x, y, z, tol, below):
 def fused_obstacles(gz, zobs_min, obst_max, top_m):
     """``obst_max`` with cells whose lowest obstacle return lies more than ``top_m`` above
     the fused ground ``gz`` (finite) dropped (``-inf``); also ``gz`` with NaN as 0 and the
-    known-ground indicator, the inputs :func:`base_layers` takes."""
+    known-ground indicator, the inputs :func:`_base_layers_ref` takes."""
     nx, ny = gz.shape
     obst = obst_max.copy()
     g0 = np.zeros((nx, ny))
@@ -139,18 +147,18 @@ def rng():
 
 @pytest.mark.parametrize("c", [1.0, 0.5, 0.3, 0.7])
 def test_exact_recip_division(c):
-    ic = K.exact_recip(c)
+    ic = exact_recip(c)
     assert (ic != 0.0) == (c in (1.0, 0.5))
     v = np.random.default_rng(1).normal(0.0, 50.0, 20000)
     if ic:
         assert np.array_equal(v * ic, v / c)
-    assert K.exact_recip(3.0) == 0.0 and K.exact_recip(0.25) == 4.0 and K.exact_recip(2.0 ** -600) == 0.0
+    assert exact_recip(3.0) == 0.0 and exact_recip(0.25) == 4.0 and exact_recip(2.0 ** -600) == 0.0
 
 
 @pytest.mark.parametrize("c", [1.0, 0.5, 0.3])
 def test_ground_bins_equal_cell_index_and_bin_min_max(rng, c):
     p = cloud(rng, 5000)
-    x0, y0, nx, ny, lo, hi = K.ground_bins(p, c)
+    x0, y0, nx, ny, lo, hi = ground_bins(p, c)
     x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
     rx0 = math.floor(x.min() / c) * c
     ry0 = math.floor(y.min() / c) * c
@@ -158,31 +166,32 @@ def test_ground_bins_equal_cell_index_and_bin_min_max(rng, c):
     rlo, rhi = bin_min_max(ci, cj, z, rnx, rny)
     assert (x0, y0, nx, ny) == (rx0, ry0, rnx, rny)
     assert same(lo, rlo) and same(hi, rhi)
-    b = K.ground_bins_in(p, c, x.min(), x.max(), y.min(), y.max())
+    b = ground_bins_in(p, c, (x.min(), x.max(), y.min(), y.max()))
     assert b[:4] == (x0, y0, nx, ny) and same(b[4], lo) and same(b[5], hi)
 
 
 @pytest.mark.parametrize("c", [1.0, 0.3])
 def test_candidate_mean_and_classify_split_equal_the_plain_kernels(rng, c):
     p = cloud(rng, 6000)
-    x0, y0, nx, ny, lo, hi = K.ground_bins(p, c)
+    x0, y0, nx, ny, lo, hi = ground_bins(p, c)
     surf = np.where(np.isfinite(lo), lo, 0.0) + rng.normal(0.0, 0.05, lo.shape)
     rise = rng.uniform(0.0, 0.3, lo.shape)
     keep = rng.random(lo.shape) < 0.8
     x, y, z = (np.ascontiguousarray(p[:, k]) for k in range(3))
     ci, cj, _, _ = cell_index(x, y, x0, y0, c)
     cand = ground_candidates(surf, rise, x0, y0, c, x, y, z, ci, cj, keep, 0.1)
-    assert same(K.candidate_mean(surf, rise, x0, y0, c, p, keep, 0.1), bin_mean(ci, cj, z, cand, nx, ny))
+    s = Surface(surf, x0, y0, c)
+    assert same(candidate_mean(s, rise, p, keep, 0.1), bin_mean(ci, cj, z, cand, nx, ny))
     hag, isg = classify(surf, x0, y0, c, x, y, z, 0.2, 1.0)
-    h2, g2, p_ng, h_ng, inb, p_in = K.classify_split(surf, x0, y0, c, p, 0.2, 1.0, True, 0.3, 3.0)
+    h2, g2, p_ng, h_ng, inb, p_in = classify_split(s, p, 0.2, 1.0, HeightWindow(True, 0.3, 3.0))
     assert same(h2, hag) and same(g2, isg)
     ng = np.flatnonzero(~isg)
     assert same(p_ng, p[ng]) and same(h_ng, hag[ng])
     win = np.flatnonzero((hag[ng] >= 0.3) & (hag[ng] <= 3.0))
     assert same(inb, win) and same(p_in, p[ng][win])
-    h3, g3 = K.classify_points(surf, x0, y0, c, p, 0.2, 1.0)
+    h3, g3 = classify_points(s, p, 0.2, 1.0)
     assert same(h3, hag) and same(g3, isg)
-    _, _, _, _, inb0, p_in0 = K.classify_split(surf, x0, y0, c, p, 0.2, 1.0, False, 0.3, 3.0)
+    _, _, _, _, inb0, p_in0 = classify_split(s, p, 0.2, 1.0, HeightWindow(False, 0.3, 3.0))
     assert inb0.shape == (0,) and p_in0.shape == (0, 3)
 
 
@@ -191,15 +200,15 @@ def test_finite_crop_bbox_equals_clean_crop_bbox(rng):
     p[::97, 1] = np.nan
     p[::1001, 2] = np.inf
     p[::13, 0] += 60.0
-    keep, n_bad, n_crop, lo, hi = K.finite_crop_bbox(p, True, -45.0, -45.0, 45.0, 45.0, 3.0)
-    fin = K.finite_rows(p)
+    keep, n_bad, n_crop, lo, hi = finite_crop_bbox(p, True, (-45.0, -45.0, 45.0, 45.0, 3.0))
+    fin = finite_rows(p)
     q = p[fin]
     inside = crop_xy(q, -45.0, -45.0, 45.0, 45.0, 3.0)
     assert n_bad == np.count_nonzero(~fin) and n_crop == np.count_nonzero(~inside)
     assert same(p[keep], q[inside])
-    rlo, rhi = K.bbox3(q[inside])
+    rlo, rhi = bbox3(q[inside])
     assert same(lo, rlo) and same(hi, rhi)
-    keep2, n_bad2, n_crop2, _, _ = K.finite_crop_bbox(p, False, 0.0, 0.0, 0.0, 0.0, 0.0)
+    keep2, n_bad2, n_crop2, _, _ = finite_crop_bbox(p, False, (0.0, 0.0, 0.0, 0.0, 0.0))
     assert same(keep2, fin) and n_crop2 == 0 and n_bad2 == n_bad
 
 
@@ -210,7 +219,7 @@ def test_slope_rise_equals_numpy_gradient(rng):
         c = float(rng.choice([1.0, 0.5, 0.3]))
         gx = np.gradient(s, c, axis=0) if nx > 1 else np.zeros_like(s)
         gy = np.gradient(s, c, axis=1) if ny > 1 else np.zeros_like(s)
-        assert same(K.slope_rise(s, c, 0.7), np.minimum(np.hypot(gx, gy), 0.7) * c)
+        assert same(slope_rise(s, c, 0.7), np.minimum(np.hypot(gx, gy), 0.7) * c)
 
 
 @pytest.mark.parametrize("with_prior", [False, True])
@@ -220,13 +229,13 @@ def test_first_surface_equals_numpy_formulation(rng, with_prior):
     keep0 = observed & (rng.random(zmin.shape) < 0.9)
     prior = np.where(rng.random(zmin.shape) < 0.5, rng.normal(0.0, 1.0, zmin.shape), np.nan)
     keep = keep0.copy()
-    base, valid = K.first_surface(zmin, observed, keep, prior if with_prior else np.zeros((0, 0)), with_prior,
-                                  True, 0.36, 0.3)
+    base, valid = first_surface(zmin, observed, keep, prior if with_prior else np.zeros((0, 0)),
+                                Cone(True, 0.36, 0.3))
     rk = keep0.copy()
     zc = np.where(observed, zmin, np.inf)
     if with_prior:
         zc = np.fmin(zc, np.where(np.isfinite(prior), prior, np.inf))
-    rk &= ~(zmin - K.cone_envelope(zc, 0.36) > 0.3)
+    rk &= ~(zmin - cone_envelope(zc, 0.36) > 0.3)
     if with_prior:
         use = ~rk & np.isfinite(prior)
         rbase, rvalid = np.where(rk, zmin, np.where(use, prior, 0.0)), rk | use
@@ -235,7 +244,7 @@ def test_first_surface_equals_numpy_formulation(rng, with_prior):
     assert same(keep, rk) and same(base, rbase) and same(valid, rvalid)
     mean = np.where(rng.random(zmin.shape) < 0.6, rng.normal(0.0, 1.0, zmin.shape), np.nan)
     v = np.isfinite(mean)
-    assert same(K.fill_where(mean, v), K.chamfer_fill(np.where(v, mean, 0.0), v))
+    assert same(fill_where(mean, v), chamfer_fill(np.where(v, mean, 0.0), v))
 
 
 @nb.njit
@@ -249,13 +258,13 @@ def _column(x, y, ox, oy, az_step, nb_):
 def _columns_match(x, y, ox, oy, az, nb_):
     bad = 0
     for k in range(x.shape[0]):
-        if _column(x[k], y[k], ox, oy, az, nb_) != K._column_d(x[k] - ox, y[k] - oy, az, nb_):
+        if _column(x[k], y[k], ox, oy, az, nb_) != firing_column(x[k] - ox, y[k] - oy, az, nb_):
             bad += 1
     return bad
 
 
 @pytest.mark.parametrize("az_deg", [0.2, 0.05, 7.3])
-def test_column_d_is_the_float32_column_also_at_bin_edges(rng, az_deg):
+def test_firing_column_is_the_float32_column_also_at_bin_edges(rng, az_deg):
     az = math.radians(az_deg)
     nb_ = max(1, int(round(2 * math.pi / az)))
     m = rng.integers(0, nb_ + 1, 200_000)
@@ -324,7 +333,8 @@ def test_ground_under_cover_equals_the_plain_rule(rng):
     cover = bush
     band_h = np.where(bush, p[:, 2], p[:, 2])
     args = (p, ground, cover, band_h, 2.0, 0.4, -0.3, 0.8, math.radians(0.8), 0.8, 0.1, 30.0)
-    got = K.ground_under_cover(*args)
+    got = ground_under_cover(ScanPoints(p, band_h, band_h, ground, cover), (0.4, -0.3, 0.8),
+                             UnderCoverRule(2.0, math.radians(0.8), 0.8, 0.1, 30.0))
     ref = _ground_under_cover_ref(*args)
     assert got.any() and same(got, ref)
 
@@ -339,7 +349,7 @@ def test_point_cover_band_equals_numpy_formulation(rng):
     base = rng.normal(0.0, 0.3, m)
     hag = rng.normal(0.5, 1.0, n)
     p = cloud(rng, n)
-    is_cover, band_h, lab = K.point_cover_band(isg, labels, ccov, zmin, base, hag, p)
+    is_cover, band_h, lab = point_cover_band(isg, labels, ClusterCover(ccov, zmin, base), hag, p)
     ng = np.flatnonzero(~isg)
     rc = np.zeros(n, bool)
     rl = np.full(n, -1, np.int32)
@@ -349,14 +359,14 @@ def test_point_cover_band_equals_numpy_formulation(rng):
     rl[ng[ok]] = labels[ok]
     rb[ng[ok]] = (p[ng[ok], 2] - zmin[labels[ok]]) + np.maximum(base[labels[ok]], 0.0)
     assert same(is_cover, rc) and same(lab, rl) and same(band_h, rb)
-    e = K.point_cover_band(isg, np.zeros(0, np.int64), ccov, zmin, base, hag, p)
+    e = point_cover_band(isg, np.zeros(0, np.int64), ClusterCover(ccov, zmin, base), hag, p)
     assert not e[0].any() and same(e[1], hag)
 
 
 @nb.njit
 def _base_layers_ref(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, step_max, tan_slope, inflate,
                      n_band_ground, ground_weight, cover_block, block_cover):
-    # base_layers before session 6 (branches, divisions)
+    # the height, cover, ground and traversability layers written plainly (branches, divisions)
     nx, ny = n_all.shape
     height = np.full((nx, ny), np.nan)
     cover = np.full((nx, ny), np.nan)
@@ -422,29 +432,11 @@ def _base_layers_ref(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, d, k, s
     return height, cover, ground, trav
 
 
-@pytest.mark.parametrize("d,k,own", [(0.5, 1, False), (0.3, 2, True), (0.5, 1, True)])
-def test_base_layers_equal_the_branching_version(rng, d, k, own):
-    s = (50, 40)
-    n_all = rng.integers(0, 4, s)
-    n_band = rng.integers(0, 6, s)
-    n_cover = np.minimum(n_band, rng.integers(0, 4, s))
-    n_bg = np.minimum(n_band - n_cover, rng.integers(0, 3, s))
-    known = (rng.random(s) < 0.7).astype(np.int64)
-    g = np.where(known > 0, np.cumsum(rng.normal(0.0, 0.2, s), axis=0), 0.0)
-    obst = np.where(rng.random(s) < 0.1, rng.uniform(0.0, 0.6, s), -np.inf)
-    zmax = rng.normal(0.0, 2.0, s)
-    bc = np.where(rng.random(s) < 0.5, rng.random(s), np.nan) if own else np.zeros((0, 0))
-    infl = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool)
-    args = (n_all, n_band, n_cover, zmax, g, known, obst, d, k, 0.2, 0.45, infl, n_bg, 0.3, 0.5, bc)
-    for a, b in zip(K.base_layers(*args), _base_layers_ref(*args)):
-        assert same(a, b)
-
-
 def test_stamp_shelter_and_completion_free_cover(rng):
     s = (60, 50)
     cover = np.where(rng.random(s) < 0.5, rng.random(s), np.nan)
     n_all = rng.integers(0, 3, s)
-    out = K.stamp_shelter(cover, n_all, 0.5, 4.0)
+    out = stamp_shelter(cover, n_all, 0.5, 4.0)
     ref = np.zeros(s)
     for i, j in zip(*np.nonzero(cover >= 0.5)):
         for a in range(-4, 5):
@@ -464,12 +456,14 @@ def test_stamp_shelter_and_completion_free_cover(rng):
     den = nb_ - (1.0 - 0.3) * (n_bg + fill_g)
     with np.errstate(divide="ignore", invalid="ignore"):
         ref = np.where(nb_ > 0, np.where(den > 0, nc_ / np.where(den > 0, den, 1.0), 0.0), np.nan)
-    assert same(K.completion_free_cover(n_band, fill_w, n_cover, fill_g, n_bg, 0.3), ref)
+    z = np.zeros(s, np.int64)
+    cells = CellArrays(z, n_band, n_cover, z, z, z, z, n_bg, z, z, z, z, z, z, fill_w, fill_g)
+    assert same(completion_free_cover(cells, 0.3), ref)
 
 
 @nb.njit
 def _fast_atan2_branching(y, x):
-    # _fast_atan2 before session 6 (branches)
+    # fast_atan2 with branches instead of selects
     ax = abs(x)
     ay = abs(y)
     if ax == 0.0 and ay == 0.0:
@@ -491,7 +485,7 @@ def _atan2_pair(x, y):
     a = np.empty(x.shape[0])
     b = np.empty(x.shape[0])
     for k in range(x.shape[0]):
-        a[k] = K._fast_atan2(y[k], x[k])
+        a[k] = fast_atan2(y[k], x[k])
         b[k] = _fast_atan2_branching(y[k], x[k])
     return a, b
 
@@ -512,7 +506,7 @@ def test_fast_atan2_selects_equal_the_branches(rng):
 def _accumulate_ref(points, hag, band_h, is_ground, is_cover, x0, y0, d, nx, ny, snap, ox, oy, push, band_m,
                     obst_hi_m, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip_band, n_band_ground,
                     zmin_ng, oz, zmax_up, n_orig, g_min, step_m, zobs_min, zcov_min):
-    # accumulate_scan before session 6: every statistic updated per point
+    # every statistic updated per point
     n_out = 0
     has_oz = np.isfinite(oz)
     for k in range(points.shape[0]):
@@ -591,19 +585,26 @@ def test_accumulate_scan_equals_the_plain_pass(rng, d, oz, push):
     def run(f):
         a = stats()
         n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, n_bg, zmin_ng, zmax_up, n_orig, g_min, zobs, zcov = a
-        out = f(p, hag, band_h, isg, cover, *g, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip, n_bg,
-                zmin_ng, oz, zmax_up, n_orig, g_min, 0.2, zobs, zcov)
+        if f is accumulate_scan:
+            cells = CellArrays(n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, n_bg, zmin_ng, zmax_up, n_orig,
+                               g_min, zobs, zcov, np.zeros((40, 40), np.int64), np.zeros((40, 40), np.int64))
+            out = f(ScanPoints(p, hag, band_h, isg, cover), skip, CellGrid(*g[:6]), ScanRule(*g[6:8], oz, *g[8:], 0.2),
+                    cells)
+        else:
+            out = f(p, hag, band_h, isg, cover, *g, n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, skip, n_bg,
+                    zmin_ng, oz, zmax_up, n_orig, g_min, 0.2, zobs, zcov)
         return out, a
 
-    o1, a1 = run(K.accumulate_scan)
+    o1, a1 = run(accumulate_scan)
     o2, a2 = run(_accumulate_ref)
     assert o1 == o2 and o1 > 0
     for x, y in zip(a1, a2):
         assert same(x, y)
 
 
-@pytest.mark.parametrize("own,top", [(False, 0.8), (True, 0.8), (False, np.inf)])
-def test_map_layers_equal_fused_obstacles_base_layers_and_the_numpy_layers(rng, own, top):
+@pytest.mark.parametrize("own,top,d,k", [(False, 0.8, 0.5, 1), (True, 0.8, 0.5, 1), (False, np.inf, 0.5, 1),
+                                         (True, 0.8, 0.3, 2)])
+def test_map_layers_equal_fused_obstacles_plain_layers_and_the_numpy_layers(rng, own, top, d, k):
     s = (45, 35)
     gz = np.where(rng.random(s) < 0.7, np.cumsum(rng.normal(0.0, 0.2, s), axis=1), np.nan)
     zobs = np.where(rng.random(s) < 0.2, gz + rng.uniform(0.0, 2.0, s), np.inf)
@@ -619,11 +620,13 @@ def test_map_layers_equal_fused_obstacles_base_layers_and_the_numpy_layers(rng, 
     zmax_up = np.where(rng.random(s) < 0.5, rng.normal(0.0, 1.0, s), -np.inf)
     bc = np.where(rng.random(s) < 0.5, rng.random(s), np.nan) if own else np.zeros((0, 0))
     infl = np.ones((3, 3), bool)
-    got = K.map_layers(gz, zobs, obst_max, top, n_all, n_band, n_cover, zmax, n_bg, 0.3, 0.5, 1, 0.2, 0.45, infl,
-                       0.5, bc, zmin_ng, n_orig, zmax_up)
+    infl = np.array([[0, 1, 0], [1, 1, 1], [0, 1, 0]], bool) if k == 2 else infl
+    z = np.zeros(s, np.int64)
+    cells = CellArrays(n_all, n_band, n_cover, zmax, z, z, obst_max, n_bg, zmin_ng, zmax_up, n_orig, z, zobs, z, z, z)
+    got = map_layers(cells, gz, bc, LayerRule(top, 0.3, d, k, 0.2, 0.45, infl, 0.5))
     obst, g0, known = fused_obstacles(gz, zobs, obst_max, top)
-    ref = K.base_layers(n_all, n_band, n_cover, zmax, g0, known, obst, 0.5, 1, 0.2, 0.45, infl, n_bg, 0.3, 0.5, bc)
-    # build_layers' numpy expressions before session 6
+    ref = _base_layers_ref(n_all, n_band, n_cover, zmax, g0, known, obst, d, k, 0.2, 0.45, infl, n_bg, 0.3, 0.5, bc)
+    # the other layers as numpy expressions
     ref = ref + (np.where(np.isfinite(obst), obst, np.where(n_all > 0, 0.0, np.nan)), n_all.astype(np.float64),
                  np.where(np.isfinite(zmin_ng), zmin_ng, np.nan),
                  np.where(n_orig > 0, (zmax_up >= zmax).astype(np.float64), np.nan))
@@ -637,7 +640,7 @@ def test_sample_prior_equals_the_per_cell_lookup(rng):
     g_sum = rng.normal(0.0, 1.0, g_n.shape) * g_n
     for c, pd in ((1.0, 0.5), (0.7, 0.3)):
         x0, y0 = -3.3, 1.9
-        out = K.sample_prior(x0, y0, c, 14, 11, -4.0, 0.5, pd, 30, 25, 1e-9, g_sum, g_n)
+        out = sample_prior(CellGrid(x0, y0, c, 14, 11, 0.0), CellGrid(-4.0, 0.5, pd, 30, 25, 1e-9), g_sum, g_n)
         ref = np.full((14, 11), np.nan)
         for i in range(14):
             for j in range(11):

@@ -147,3 +147,26 @@ def test_shelter_spreads_cover_over_radius():
     # cell (13, 10) is two cells (1 m) from the nearest box cell (11, 10): c·(1 − 1/2)
     assert s[13, 10] == pytest.approx(mm["cover"][11, 10] * 0.5)
     assert s[0, 0] == 0.0  # observed, no cover within 2 m
+
+
+def test_traversability_of_a_ground_and_obstacle_grid():
+    from encomp.perception import traversability
+
+    g = GridSpec(0.0, 0.0, 0.5, (8, 8))
+    ground = np.zeros(g.shape)
+    ground[0, 0] = np.nan  # unobserved, no obstacle: unknown
+    ground[:, 6:] = 0.5  # a 0.5 m step between columns 5 and 6
+    obst = np.full(g.shape, -np.inf)
+    obst[3, 2] = 0.4  # a body-height obstacle
+    obst[5, 2] = 0.1  # below the 0.2 m step: drivable
+    trav = traversability(g, ground, obst)
+    assert np.isnan(trav[0, 0])
+    # r = 0.3 m at 0.5 m cells: the obstacle's cell and its four edge neighbours (centres 0.5 m away)
+    expect = np.ones(g.shape)
+    expect[0, 0] = np.nan
+    expect[3, 1:4] = 0.0
+    expect[2:5, 2] = 0.0
+    # the step is a slope of 0.5 m over a 1 m baseline (one cell each side): the cells either side
+    # block, inflated into the next columns (4 and 7)
+    expect[:, 4:8] = 0.0
+    np.testing.assert_array_equal(trav, expect)

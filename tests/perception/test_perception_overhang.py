@@ -13,7 +13,8 @@ import pytest
 from encomp.errors import ConfigError
 from encomp.geometry import Pose2
 from encomp.perception import CoverConfig, FusedMap, PerceptionConfig
-from encomp.perception._kernels import ground_under_cover
+from encomp.perception.numeric import ScanPoints
+from encomp.perception.overhang import UnderCoverRule, ground_under_cover
 
 ELEV_DEG = (-25.0, -15.639, -11.31, -8.843, -7.254, -6.148, -5.333, -4.667, -4.0, -3.667, -3.333, -3.0,
             -2.667, -2.333, -2.0, -1.667, -1.333, -1.0, -0.667, -0.333, 0.0, 0.333, 0.667, 1.0,
@@ -133,13 +134,14 @@ def test_trunk_and_canopy_over_sloped_ground_only_trunk_cells_are_cover(slope_de
     assert np.count_nonzero(under) > 10
     assert np.all(np.abs(mm["ground"][under] - s * X[under]) < 0.15)
     # drivable except next to the trunk: on the slope the trunk's 1 m ground cell is
-    # filled from a neighbour, which leaves a 0.22 m step on its downhill side (known,
-    # unchanged since session 2)
+    # filled from a neighbour, which leaves a 0.22 m step on its downhill side (a known
+    # limitation of the 1 m ground cells)
     assert np.all(mm["traversable"][under & (np.hypot(X - tx, Y - ty) > 1.5)] == 1.0)
 
 
 def _guc(pts, is_ground, is_cover, band, oz):
-    return ground_under_cover(pts, is_ground, is_cover, band, 2.0, 0.0, 0.0, oz, math.radians(0.2), 0.8, 0.1, 30.0)
+    return ground_under_cover(ScanPoints(pts, band, band, is_ground, is_cover), (0.0, 0.0, oz),
+                              UnderCoverRule(2.0, math.radians(0.2), 0.8, 0.1, 30.0))
 
 
 def test_ground_under_cover_kernel_by_hand():

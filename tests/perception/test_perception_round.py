@@ -9,8 +9,8 @@ import pytest
 from encomp.errors import ConfigError
 from encomp.geometry import Pose2
 from encomp.perception import CoverConfig, FusedMap, process_scan
-from encomp.perception._kernels import seen_beneath
-from encomp.perception.pipeline import find_columns, find_round_objects
+from encomp.perception.columns import find_columns
+from encomp.perception.round_objects import find_round_objects, seen_beneath
 from encomp.perception.synthetic import lattice_ground
 
 from tests.perception.test_perception_columns import trunk_face
@@ -140,8 +140,8 @@ def test_seen_beneath_counts_returns_under_the_disc_middle():
                     [0.8, 0.0, 0.0],    # under the rim, outside the inner half: not counted
                     [0.2, 0.2, 1.5],    # only 0.5 m below: not counted (margin 0.6 m)
                     [5.0, 5.0, 0.0]])   # far away
-    np.testing.assert_array_equal(seen_beneath(pts, cx, cy, r, zmin, 0.5, 0.6), [2])
-    assert len(seen_beneath(pts, cx[:0], cy[:0], r[:0], zmin[:0], 0.5, 0.6)) == 0
+    np.testing.assert_array_equal(seen_beneath(pts, (cx, cy, r), zmin, 0.5, 0.6), [2])
+    assert len(seen_beneath(pts, (cx[:0], cy[:0], r[:0]), zmin[:0], 0.5, 0.6)) == 0
 
 
 @pytest.mark.parametrize("field,value", [("round_max_radius_m", -1.0), ("round_max_radius_m", float("nan")),

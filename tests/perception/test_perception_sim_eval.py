@@ -16,7 +16,7 @@ def test_urban_two_scans_cover_and_height_against_truth():
     assert s.height_median_abs_err_m < 0.1
     c = mm["cover"]
     assert np.all((c[np.isfinite(c)] >= 0) & (c[np.isfinite(c)] <= 1))
-    # session-2 figures: partial cells left out, observable tops, traversability vs solids
+    # the figures with partial cells left out, on observable tops, and traversability vs solids
     assert 0.7 < s.cover_iou_core <= 1.0 and 0.0 <= s.false_cover_rate_core <= s.false_cover_rate + 1e-12
     assert 0 < s.n_top_seen_cells <= int(np.isfinite(mm["height"]).sum())
     assert s.height_median_abs_err_top_seen_m < 0.1
