@@ -87,8 +87,8 @@ def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = Per
         return Columns.none(n)
     lab, m = grid2_labels(x, y, float(_LINK_M))
     cx, cy, r, cnt, ok = circle_fits(x, y, lab, m, (float(origin_xy_m[0]), float(origin_xy_m[1])),
-                                     ColumnFit(float(cc.column_max_radius_m), float(_RMS_M), float(_RMS_REL),
-                                               int(_MIN_POINTS)))
+                                     tuple(ColumnFit(float(cc.column_max_radius_m), float(_RMS_M), float(_RMS_REL),
+                                                     int(_MIN_POINTS))))
     mask = labelled_mask(n, cand, ok, lab)
     return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
 

@@ -95,7 +95,7 @@ class GroundResult:
         xy = np.ascontiguousarray(np.asarray(xy_m, dtype=np.float64).reshape(-1, 2))
         if self.surface.size == 0:
             return np.full(len(xy), np.nan)
-        return bilinear(Surface(self.surface, self.origin_xy_m[0], self.origin_xy_m[1], self.cell_m),
+        return bilinear(tuple(Surface(self.surface, self.origin_xy_m[0], self.origin_xy_m[1], self.cell_m)),
                         np.ascontiguousarray(xy[:, 0]), np.ascontiguousarray(xy[:, 1]))
 
 
@@ -155,21 +155,21 @@ def _segment(points, config, prior, bounds_xy, split):
     prior_z = None
     if prior is not None:
         pgrid, g_sum, g_n = prior
-        prior_z = sample_prior(CellGrid(x0, y0, c, nx, ny, 0.0),
-                               CellGrid(pgrid.x_min_m, pgrid.y_min_m, pgrid.resolution_m, pgrid.nx, pgrid.ny,
-                                        SNAP_CELLS), g_sum, g_n)
+        prior_z = sample_prior(tuple(CellGrid(x0, y0, c, nx, ny, 0.0)),
+                               tuple(CellGrid(pgrid.x_min_m, pgrid.y_min_m, pgrid.resolution_m, pgrid.nx, pgrid.ny,
+                                              SNAP_CELLS)), g_sum, g_n)
         if not np.isfinite(prior_z).any():
             prior_z = None
     cone = config.cone_slope_deg < 90.0
     base, seed = first_surface(zmin, observed, keep, prior_z if prior_z is not None else np.zeros((0, 0)),
-                               Cone(cone, math.tan(math.radians(config.cone_slope_deg)) * c if cone else 0.0,
-                                    float(DH0_M)))
+                               tuple(Cone(cone, math.tan(math.radians(config.cone_slope_deg)) * c if cone else 0.0,
+                                          float(DH0_M))))
     surface1 = _fill_nearest(base, seed)
 
     # The cell minimum sits at the downhill edge: accept points up to the slope
     # rise across a cell, then re-estimate the surface as their per-cell mean.
     rise = slope_rise(surface1, float(c), float(tan_s))
-    mean = candidate_mean(Surface(surface1, x0, y0, c), rise, points, keep, _REFINE_TOLERANCE_M)
+    mean = candidate_mean(tuple(Surface(surface1, x0, y0, c)), rise, points, keep, _REFINE_TOLERANCE_M)
     valid = np.isfinite(mean)
     if valid.any():
         surface = fill_where(mean, valid)
@@ -177,11 +177,12 @@ def _segment(points, config, prior, bounds_xy, split):
         surface = surface1
     # Points a little below the surface (pits, noise) are ground; far below, the
     # surface there is wrong (a facade whose base was shadowed): not ground.
-    surf = Surface(surface, x0, y0, c)
+    surf = tuple(Surface(surface, x0, y0, c))
     if split is None:
         hag, is_ground = classify_points(surf, points, GROUND_TOLERANCE_M, _MAX_BELOW_M)
         return (GroundResult(is_ground, hag, surface, (x0, y0), c),)
-    hag, is_ground, p_ng, hag_ng, inb, p_in = classify_split(surf, points, GROUND_TOLERANCE_M, _MAX_BELOW_M, split)
+    hag, is_ground, p_ng, hag_ng, inb, p_in = classify_split(surf, points, GROUND_TOLERANCE_M, _MAX_BELOW_M,
+                                                             tuple(split))
     return GroundResult(is_ground, hag, surface, (x0, y0), c), p_ng, hag_ng, inb, p_in
 
 
@@ -297,7 +298,8 @@ def first_surface(zmin, observed, keep, prior_z, cone):
     (else the prior where finite), 0 elsewhere, and where they are defined."""
     nx, ny = zmin.shape
     has_prior = prior_z.shape[0] == nx and prior_z.shape[1] == ny
-    if cone.on:
+    on, rise_per_cell, dh0 = cone
+    if on:
         zc = np.empty((nx, ny))
         for i in range(nx):
             for j in range(ny):
@@ -307,8 +309,7 @@ def first_surface(zmin, observed, keep, prior_z, cone):
                     p = p if np.isfinite(p) else np.inf
                     v = np.fmin(v, p)
                 zc[i, j] = v
-        ref = cone_envelope(zc, cone.rise_per_cell)
-        dh0 = cone.dh0
+        ref = cone_envelope(zc, rise_per_cell)
         for i in range(nx):
             for j in range(ny):
                 if zmin[i, j] - ref[i, j] > dh0:
@@ -544,7 +545,7 @@ def classify_points(surf, points, tol, below):
     n = points.shape[0]
     hag = np.empty(n)
     isg = np.empty(n, dtype=np.bool_)
-    ic = exact_recip(surf.c)
+    ic = exact_recip(surf[3])
     for k in range(n):
         h = points[k, 2] - _bilinear1(surf, ic, points[k, 0], points[k, 1])
         hag[k] = h
@@ -562,7 +563,7 @@ def classify_split(surf, points, tol, below, window):
     n = points.shape[0]
     hag = np.empty(n)
     isg = np.empty(n, dtype=np.bool_)
-    ic = exact_recip(surf.c)
+    ic = exact_recip(surf[3])
     m = 0
     for k in range(n):
         h = points[k, 2] - _bilinear1(surf, ic, points[k, 0], points[k, 1])

@@ -196,7 +196,7 @@ def traversability(grid: GridSpec, ground_m: np.ndarray, obst_max_m: np.ndarray,
                        np.asarray(obst_max_m, dtype=np.float64), z, inf, -inf, z, inf, inf, inf, z, z)
     rule = LayerRule(math.inf, 1.0, d, max(1, int(round(config.robot_radius_m / d))), config.step_max_m,
                      math.tan(math.radians(config.max_slope_deg)), _inflation(config.robot_radius_m, d), 2.0)
-    return map_layers(cells, np.where(ok, g, np.nan), np.zeros((0, 0)), rule)[3]
+    return map_layers(tuple(cells), np.where(ok, g, np.nan), np.zeros((0, 0)), tuple(rule))[3]
 
 
 def shelter(grid: GridSpec, cover: np.ndarray, observed: np.ndarray, radius_m: float,
@@ -245,9 +245,9 @@ def fused_ground(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     """
     gc = config.ground
     return fused_ground_z(stats.g_sum, stats.g_n, stats.g_min, float(gc.fused_spread_m),
-                          Cone(bool(gc.cone_slope_deg < 90.0),
-                               math.tan(math.radians(min(gc.cone_slope_deg, 89.9))) * stats.grid.resolution_m,
-                               float(DH0_M)))
+                          tuple(Cone(bool(gc.cone_slope_deg < 90.0),
+                                     math.tan(math.radians(min(gc.cone_slope_deg, 89.9))) * stats.grid.resolution_m,
+                                     float(DH0_M))))
 
 
 def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig(),
@@ -283,14 +283,15 @@ def build_layers(stats: CellStats, config: PerceptionConfig = PerceptionConfig()
     block_cover = np.zeros((0, 0))
     if t.cover_blocks and not t.completion_blocks and stats.fill_w.any():
         # cells block by the cover of their returns only, completed disc weights left out
-        block_cover = completion_free_cover(cells, gw)
+        block_cover = completion_free_cover(tuple(cells), gw)
     # the fused obstacles (an obstacle measured against a scan's wrong, canopy ground: its lowest
     # return lies above the body over the fused ground), the base layers and the other per-cell
     # layers in one pass
     rule = LayerRule(float(t.robot_height_m + t.clearance_m), gw, d, max(1, int(round(t.robot_radius_m / d))),
                      t.step_max_m, math.tan(math.radians(t.max_slope_deg)), _inflation(t.robot_radius_m, d),
                      float(config.shelter_cover_min) if t.cover_blocks else 2.0)
-    height, cover, ground, trav, obstacle, count, underside, top_unseen = map_layers(cells, gz, block_cover, rule)
+    height, cover, ground, trav, obstacle, count, underside, top_unseen = map_layers(tuple(cells), gz, block_cover,
+                                                                                     tuple(rule))
     shel = stamp_shelter(cover, stats.n_all, float(config.shelter_cover_min), config.shelter_radius_m / d)
     layers = {"height": height, "cover": cover, "shelter": shel, "traversable": trav, "ground": ground,
               "obstacle": obstacle, "count": count, "underside": underside, "top_unseen": top_unseen}
@@ -356,20 +357,8 @@ def accumulate_scan(scan, skip_band, grid, rule, cells):
     points, hag, band_h, is_ground, is_cover = scan
     x0, y0, d, nx, ny, snap = grid
     ox, oy, oz, push, band_m, obst_hi_m, step_m = rule
-    n_all = cells.n_all
-    n_band = cells.n_band
-    n_cover = cells.n_cover
-    zmax = cells.zmax
-    g_sum = cells.g_sum
-    g_n = cells.g_n
-    obst_max = cells.obst_max
-    n_band_ground = cells.n_band_ground
-    zmin_ng = cells.zmin_ng
-    zmax_up = cells.zmax_up
-    n_orig = cells.n_orig
-    g_min = cells.g_min
-    zobs_min = cells.zobs_min
-    zcov_min = cells.zcov_min
+    (n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, n_band_ground, zmin_ng, zmax_up, n_orig, g_min, zobs_min,
+     zcov_min, fill_w, fill_g) = cells
     n_out = 0
     has_oz = np.isfinite(oz)
     idd = exact_recip(d)
@@ -461,18 +450,9 @@ def map_layers(cells, gz, block_cover, rule):
     only and ``ground_weight`` is 0); the cells blocked by cover test ``block_cover`` when it has the
     grid's shape (NaN: not blocked), else the cover layer (see :func:`block_inflate`).
     """
-    n_all = cells.n_all
-    n_band = cells.n_band
-    n_cover = cells.n_cover
-    zmax = cells.zmax
-    obst_max = cells.obst_max
-    n_band_ground = cells.n_band_ground
-    zmin_ng = cells.zmin_ng
-    zmax_up = cells.zmax_up
-    n_orig = cells.n_orig
-    zobs_min = cells.zobs_min
-    top_m = rule.top_m
-    ground_weight = rule.ground_weight
+    (n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, n_band_ground, zmin_ng, zmax_up, n_orig, g_min, zobs_min,
+     zcov_min, fill_w, fill_g) = cells
+    top_m, ground_weight = rule[0], rule[1]
     nx, ny = n_all.shape
     height = np.empty((nx, ny))
     cover = np.empty((nx, ny))
@@ -516,12 +496,7 @@ def block_inflate(ground, obst_max, cover, block_cover, rule, trav):
     ``rule.cover_block``, ground slope over ``rule.k`` cells steeper than ``rule.tan_slope``)
     stamped into ``trav`` as 0 with the ``rule.inflate`` disk (in place); all arrays ``(nx, ny)``
     but ``block_cover`` (``(0, 0)``: the cover layer blocks), ``rule`` a :class:`LayerRule`."""
-    step_max = rule.step_max
-    cover_block = rule.cover_block
-    d = rule.d
-    k = rule.k
-    tan_slope = rule.tan_slope
-    inflate = rule.inflate
+    _, _, d, k, step_max, tan_slope, inflate, cover_block = rule
     nx, ny = ground.shape
     blocked = np.empty((nx, ny), dtype=np.bool_)
     own = block_cover.shape[0] == nx and block_cover.shape[1] == ny
@@ -574,8 +549,7 @@ def fused_ground_z(g_sum, g_n, g_min, spread, cone):
     where they span more than ``spread`` (m); with ``cone.on`` (a :class:`~encomp.perception.ground.Cone`),
     cells above the slope cone (:func:`~encomp.perception.ground.cone_envelope`) by more than
     ``cone.dh0`` are unknown. All arrays ``(nx, ny)``."""
-    rise_per_cell = cone.rise_per_cell
-    dh0 = cone.dh0
+    on, rise_per_cell, dh0 = cone
     nx, ny = g_n.shape
     z = np.full((nx, ny), np.inf)
     for i in range(nx):
@@ -583,7 +557,7 @@ def fused_ground_z(g_sum, g_n, g_min, spread, cone):
             if g_n[i, j] > 0:
                 m = g_sum[i, j] / g_n[i, j]
                 z[i, j] = g_min[i, j] if m - g_min[i, j] > spread else m
-    ref = cone_envelope(z, rise_per_cell) if cone.on else z
+    ref = cone_envelope(z, rise_per_cell) if on else z
     for i in range(nx):
         for j in range(ny):
             v = z[i, j]
@@ -619,11 +593,8 @@ def completion_free_cover(cells, ground_weight):
     """Cover density without the round-completion weights (NaN where no band point is
     left; see ``TraversabilityConfig.completion_blocks``) of the :class:`CellArrays` ``cells``:
     ``(nx, ny)``."""
-    n_band = cells.n_band
-    fill_w = cells.fill_w
-    n_cover = cells.n_cover
-    fill_g = cells.fill_g
-    n_band_ground = cells.n_band_ground
+    (n_all, n_band, n_cover, zmax, g_sum, g_n, obst_max, n_band_ground, zmin_ng, zmax_up, n_orig, g_min, zobs_min,
+     zcov_min, fill_w, fill_g) = cells
     nx, ny = n_band.shape
     out = np.empty((nx, ny))
     gw1 = 1.0 - ground_weight

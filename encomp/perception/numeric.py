@@ -1,7 +1,9 @@
 """numba helpers several perception steps share: exact division by a power-of-two cell size, a
 polynomial atan2, and the records the kernels take (a grid's geometry, a processed scan's points).
 
-The records are ``typing.NamedTuple``\\ s, which numba passes to a kernel as one argument.
+The records are ``typing.NamedTuple``\\ s; a kernel takes one as a single argument, in its field
+order. The package passes them as plain tuples (``tuple(record)``): numba's dispatcher types a
+plain tuple in C but a named one through Python, about 1.5 µs more per call.
 """
 from __future__ import annotations
 

@@ -48,7 +48,7 @@ def find_ground_under_cover(scan: ScanPoints, origin_m, config: CoverConfig) -> 
     o = np.asarray(origin_m, dtype=np.float64).ravel()
     rule = UnderCoverRule(float(config.band_m), math.radians(_AZ_STEP_DEG), float(config.overhang_reach_m),
                           float(_MIN_GAP_M), float(_MAX_RANGE_M))
-    return ground_under_cover(scan, (float(o[0]), float(o[1]), float(o[2])), rule)
+    return ground_under_cover(tuple(scan), (float(o[0]), float(o[1]), float(o[2])), tuple(rule))
 
 
 @nb.njit(cache=True)

@@ -82,7 +82,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         cstats = link_facades(cstats, cv)
     is_cover, band_h, cover_label = point_cover_band(
         ground.is_ground, clusters.labels,
-        ClusterCover(cstats.is_cover, np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m),
+        tuple(ClusterCover(cstats.is_cover, np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m)),
         ground.height_above_ground_m, p)
     if origin_m is not None:
         under = find_ground_under_cover(ScanPoints(p, ground.height_above_ground_m, band_h, ground.is_ground, is_cover),
@@ -119,20 +119,21 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     if origin_xy_m is not None and config.cover.round_max_radius_m > 0:
         rounds = find_round_objects(result, (ox, oy), config, cols.point_mask)
         weights = round_cell_weights(result, rounds, grid, config)
-    cg = cell_grid(grid)
-    cells = stats.kernel_arrays()
+    cg = tuple(cell_grid(grid))
+    cells = tuple(stats.kernel_arrays())
     rule = ScanRule(ox, oy, float(origin_z_m) if origin_z_m is not None else np.nan, push, float(config.cover.band_m),
                     float(t.robot_height_m + t.clearance_m), float(t.step_max_m))
     stats.n_outside += accumulate_scan(
-        ScanPoints(p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, cover_pts),
-        cols.point_mask, cg, rule, cells)
+        tuple(ScanPoints(p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground,
+                         cover_pts)), cols.point_mask, cg, tuple(rule), cells)
     if len(cols.radius_m):
         d = grid.resolution_m
         # Spread a column's points over its disc's cells so it weighs like its points.
         n_cells = np.maximum(1.0, np.pi * cols.radius_m ** 2 / (d * d))
         w = np.maximum(1, np.round(cols.n_points / n_cells)).astype(np.int64)
-        stamp_discs(Discs(np.ascontiguousarray(cols.center_xy_m[:, 0]), np.ascontiguousarray(cols.center_xy_m[:, 1]),
-                          cols.radius_m, w), cg, float(MIN_CELL_FRACTION), stats.n_band, stats.n_cover)
+        stamp_discs(tuple(Discs(np.ascontiguousarray(cols.center_xy_m[:, 0]),
+                                np.ascontiguousarray(cols.center_xy_m[:, 1]), cols.radius_m, w)),
+                    cg, float(MIN_CELL_FRACTION), stats.n_band, stats.n_cover)
     if weights is not None:
         add_cell_weights(weights[0], weights[1], cells)
     return stats

@@ -141,8 +141,8 @@ def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig
     rule = RoundRule(float(cc.band_m), math.radians(_AZ_DEG), int(_GAP_BINS), float(_JUMP_M), float(_KINK_M),
                      int(_MIN_POINTS), float(_MIN_RADIUS_M), float(cc.round_max_radius_m), float(_RMS_M),
                      float(_RMS_REL), math.radians(_MIN_ARC_DEG), float(_MIN_SAG_RMS), float(_CUT_FRAC))
-    cx, cy, r, cnt, cl = round_discs(p, result.band_height_m, cand, (float(origin_xy_m[0]), float(origin_xy_m[1])),
-                                     rule)
+    cx, cy, r, cnt, cl = round_discs(p, result.band_height_m, tuple(cand),
+                                     (float(origin_xy_m[0]), float(origin_xy_m[1])), tuple(rule))
     if len(r):
         # ground seen beneath the disc's middle: an overhang (a canopy seen over a wrong ground), not a solid
         under = seen_beneath(p, (cx, cy, r), np.ascontiguousarray(st.bbox_min[cl, 2]), float(_INNER_FRAC),
@@ -166,16 +166,16 @@ def round_cell_weights(result: ScanResult, rounds: RoundObjects, grid: GridSpec,
     # the completed disc weighs like the object's points spread over it
     cells = np.maximum(1.0, np.pi * rounds.radius_m ** 2 / (d * d))
     w = np.maximum(1, np.round(_WEIGHT * rounds.n_points / cells)).astype(np.int64)
-    cg = cell_grid(grid)
+    cg = tuple(cell_grid(grid))
     wcell = np.zeros(grid.shape, np.int64)
-    disc_cell_weights(Discs(np.ascontiguousarray(rounds.center_xy_m[:, 0]),
-                            np.ascontiguousarray(rounds.center_xy_m[:, 1]), rounds.radius_m, w),
+    disc_cell_weights(tuple(Discs(np.ascontiguousarray(rounds.center_xy_m[:, 0]),
+                                  np.ascontiguousarray(rounds.center_xy_m[:, 1]), rounds.radius_m, w)),
                       cg, float(MIN_CELL_FRACTION), wcell)
     # ground returns inside the footprint lie under the object's overhang: cover points there
     gcell = np.zeros(grid.shape, np.int64)
     scan = ScanPoints(result.points, result.ground.height_above_ground_m, result.band_height_m,
                       result.ground.is_ground, result.is_cover)
-    ground_in_cells(scan, result.under_cover, float(config.cover.band_m), wcell, cg, gcell)
+    ground_in_cells(tuple(scan), result.under_cover, float(config.cover.band_m), wcell, cg, gcell)
     return wcell, gcell
 
 
@@ -208,7 +208,7 @@ def round_discs(points, band_h, cand, origin, rule):
     """
     cover_idx, cover_label, exclude, eligible, n_cand = cand
     ox, oy = origin
-    band_m, az_step, gap_bins, jump_m, min_points = rule.band_m, rule.az_step, rule.gap_bins, rule.jump_m, rule.min_points
+    band_m, az_step, gap_bins, jump_m, _, min_points = rule[:6]
     n = points.shape[0]
     m = eligible.shape[0]
     idx = np.empty(n_cand, dtype=np.int64)
@@ -335,9 +335,8 @@ def _split_fit(sil, run, origin, rule, out, no):
     xs, ys, rs, cut_above = sil
     i0, i1 = run
     out_cx, out_cy, out_r, out_i0, out_i1 = out
-    min_points = rule.min_points
-    kink_m = rule.kink_m
-    cut_frac = rule.cut_frac
+    (band_m, az_step, gap_bins, jump_m, kink_m, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms,
+     cut_frac) = rule
     start = i0
     lo = rs[i0]
     hi = rs[i0]
@@ -389,12 +388,8 @@ def _fit_segment(xs, ys, n, origin, rule):
     """Kåsa circle fit of the silhouette points ``xs[:n], ys[:n]`` and the round-object
     tests of :func:`round_discs` (``rule``: a :class:`RoundRule`). Returns ``(ok, cx, cy, r)``."""
     ox, oy = origin
-    min_radius = rule.min_radius
-    max_radius = rule.max_radius
-    rms_abs = rule.rms_abs
-    rms_rel = rule.rms_rel
-    min_arc = rule.min_arc
-    min_sag_rms = rule.min_sag_rms
+    (band_m, az_step, gap_bins, jump_m, kink_m, min_points, min_radius, max_radius, rms_abs, rms_rel, min_arc, min_sag_rms,
+     cut_frac) = rule
     mx = 0.0
     my = 0.0
     for k in range(n):
@@ -576,11 +571,7 @@ def add_cell_weights(wcell, gcell, cells):
     ``gcell`` ground points counted there into cover points (unpushed); both are added to
     ``fill_w`` and ``fill_g`` (see ``CellStats.fill_w``); ``cells``: the fused map's
     :class:`~encomp.perception.layers.CellArrays` (in place)."""
-    n_band = cells.n_band
-    n_cover = cells.n_cover
-    n_band_ground = cells.n_band_ground
-    fill_w = cells.fill_w
-    fill_g = cells.fill_g
+    _, n_band, n_cover, _, _, _, _, n_band_ground, _, _, _, _, _, _, fill_w, fill_g = cells
     for i in range(wcell.shape[0]):
         for j in range(wcell.shape[1]):
             w = wcell[i, j]
