@@ -2,7 +2,6 @@
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -12,8 +11,10 @@ from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
 from encomp.perception.config import PerceptionConfig
+from encomp.perception.ground import GROUND_MARGIN_M
 from encomp.perception.layers import CellStats, build_layers
-from encomp.perception.pipeline import ScanResult, process_scan, scan_stats
+from encomp.perception.pipeline import process_scan, scan_stats
+from encomp.perception.scan import ScanResult
 
 __all__ = ["FusedMap", "crop_layer", "robot_crop", "critic_stack", "CRITIC_LAYERS", "MAX_WINDOW_CELLS"]
 
@@ -108,18 +109,22 @@ class FusedMap:
         self.stats = fresh
 
     def update(self, scan, pose: Pose2, origin_m=None) -> ScanResult:
-        """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud or a :class:`ScanResult`
-        taken with the sensor above ``pose`` (its position orients ``CoverConfig.push_m``).
+        """Fuse one scan: ``scan`` is an ``(N, 3)`` world-frame cloud (m) or a :class:`ScanResult`
+        taken with the sensor above ``pose`` (its position orients the cover push,
+        :data:`~encomp.perception.pipeline.COVER_PUSH_M`, and the fitted discs).
 
         The window is recentred on ``pose`` first; points beyond the window (plus
-        ``config.ground.margin_m``) are dropped before processing. An empty or all-invalid scan
-        leaves the map unchanged (and is still counted in ``n_scans``).
+        :data:`~encomp.perception.ground.GROUND_MARGIN_M`) are dropped before processing. An
+        empty or all-invalid scan leaves the map unchanged (and is still counted in ``n_scans``).
 
         ``origin_m``: the sensor's world position ``(x, y, z)`` when known; otherwise
         it is taken above ``pose`` at ``config.ground.sensor_height_m`` over the ground
         there (the fused ground, else the scan's lowest returns near the robot). It
-        drives the free-space carving of the ground segmentation, the ground seen
-        under cover objects and the ``top_unseen`` layer.
+        drives the ground seen under cover objects and the ``top_unseen`` layer.
+
+        Raises:
+            InputError: ``pose`` is not a :class:`~encomp.geometry.Pose2`, or the cloud is not
+                ``(N, 3)`` numeric, or ``origin_m`` is not three finite numbers.
         """
         if not isinstance(pose, Pose2):
             raise InputError(f"pose must be a Pose2, got {type(pose).__name__}")
@@ -127,7 +132,7 @@ class FusedMap:
         if isinstance(scan, ScanResult):
             res = scan
         else:
-            g, m = self.grid, self.config.ground.margin_m
+            g, m = self.grid, GROUND_MARGIN_M
             prior = None
             if self.ground_prior and self.n_scans > 0:
                 prior = (g, self.stats.g_sum, self.stats.g_n)

@@ -1,9 +1,8 @@
-"""One scan through the perception stage: ground, clusters, cover, cell statistics."""
+"""One scan through the perception stage (stage layer): crop, ground, clusters, cover, and the
+scan's per-cell statistics (:class:`~encomp.perception.layers.CellStats`)."""
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
-from functools import lru_cache
 
 import numpy as np
 
@@ -11,101 +10,24 @@ from encomp._validate import as_float_array
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 from encomp.maps import MultiMap
-from encomp.grid import SNAP_CELLS
-from encomp.perception._kernels import (accumulate_scan, add_cell_weights, attach_feet, band_cover_xy, circle_fits,
-                                        disc_cell_weights, finite_crop_bbox, grid2_labels, ground_in_cells,
-                                        ground_under_cover, labelled_mask, point_cover_band, round_discs, seen_beneath,
-                                        stamp_discs)
-from encomp.perception.cloud import as_cloud_array
-from encomp.perception.clusters import ClusterStats, Clusters, cluster_points, cluster_stats, cover_mask
+from encomp.perception.cloud import as_cloud_array, finite_crop_bbox
+from encomp.perception.clusters import ClusterCover, Clusters, cluster_points, cluster_stats, link_facades, \
+    point_cover_band
+from encomp.perception.columns import MIN_CELL_FRACTION, Columns, Discs, find_columns, stamp_discs
 from encomp.perception.config import PerceptionConfig
-from encomp.perception.ground import GroundResult, segment_and_split
-from encomp.perception.layers import CellStats, build_layers
+from encomp.perception.ground import GROUND_MARGIN_M, segment_and_split
+from encomp.perception.layers import CellStats, ScanRule, accumulate_scan, build_layers
+from encomp.perception.numeric import ScanPoints, cell_grid
+from encomp.perception.overhang import find_ground_under_cover
+from encomp.perception.round_objects import add_cell_weights, find_round_objects, round_cell_weights
+from encomp.perception.scan import ScanResult
 
-__all__ = ["ScanResult", "Columns", "find_columns", "RoundObjects", "find_round_objects", "process_scan", "scan_stats", "maps_from_points"]
+__all__ = ["ScanResult", "process_scan", "scan_stats", "maps_from_points", "COVER_PUSH_M"]
 
-
-@dataclass(frozen=True)
-class Columns:
-    """Thin round cover objects (trunks, poles) of one scan, found by :func:`find_columns`.
-
-    Attributes:
-        center_xy_m: ``(K, 2)`` fitted circle centres, world frame, m.
-        radius_m: ``(K,)`` fitted radii, m.
-        n_points: ``(K,)`` band cover points of each column.
-        point_mask: ``(N,)`` bool over the scan's points: the point belongs to a column
-            (it is then left out of the per-point cover counts).
-    """
-
-    center_xy_m: np.ndarray
-    radius_m: np.ndarray
-    n_points: np.ndarray
-    point_mask: np.ndarray
-
-    @classmethod
-    def none(cls, n: int) -> "Columns":
-        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64), np.zeros(n, bool))
-
-
-@dataclass(frozen=True)
-class RoundObjects:
-    """Round cover objects (bushes, shrubs) of one scan completed from their visible arc,
-    found by :func:`find_round_objects`.
-
-    Attributes:
-        center_xy_m: ``(K, 2)`` fitted circle centres, world frame, m.
-        radius_m: ``(K,)`` fitted radii, m.
-        n_points: ``(K,)`` band cover points of the fitted piece of each object.
-    """
-
-    center_xy_m: np.ndarray
-    radius_m: np.ndarray
-    n_points: np.ndarray
-
-    @classmethod
-    def none(cls) -> "RoundObjects":
-        return cls(np.zeros((0, 2)), np.zeros(0), np.zeros(0, np.int64))
-
-
-@dataclass(frozen=True)
-class ScanResult:
-    """Everything perception derived from one cloud.
-
-    Attributes:
-        points: ``(N, 3)`` the finite input points (world frame), m.
-        n_dropped: input rows dropped for NaN/inf coordinates.
-        n_cropped: finite rows dropped for lying outside ``bounds_xy_m``.
-        ground: ground segmentation of ``points``.
-        clusters: clusters of the non-ground points (labels index ``points[~ground.is_ground]``).
-        cluster_stats: per-cluster ``h_j, v_j, d_j`` and the cover decision.
-        is_cover: ``(N,)`` bool, point belongs to a cover object.
-        band_height_m: ``(N,)`` height tested against ``CoverConfig.band_m``: above
-            the local ground for non-cover points; for cover points above their
-            object's lowest point (plus that point's height above ground when
-            positive), so a wrong ground estimate under a canopy seen from afar
-            does not pull the canopy into the band.
-        under_cover: ``(N,)`` bool, ground point seen under a cover object's
-            overhang (the bulge of a bush; see ``CoverConfig.overhang_reach_m``):
-            it stays ground, and counts as a cover point in the cover map.
-            All False when the sensor position was not given.
-        cover_label: ``(N,)`` int32, the cluster of each cover point, ``-1`` for the
-            other points (None when the result was built without it).
-    """
-
-    points: np.ndarray
-    n_dropped: int
-    n_cropped: int
-    ground: GroundResult
-    clusters: Clusters
-    cluster_stats: ClusterStats
-    is_cover: np.ndarray
-    band_height_m: np.ndarray
-    under_cover: np.ndarray
-    cover_label: np.ndarray | None = None
-
-    @property
-    def n_cover_objects(self) -> int:
-        return int(np.count_nonzero(self.cluster_stats.is_cover))
+#: with the sensor position known, a cover point counts in the cover map this much further along
+#: its ray (m): a LiDAR sees an object's near face, whose returns lie on the cell edge toward the
+#: sensor
+COVER_PUSH_M = 0.15
 
 
 def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_xy_m=None,
@@ -119,12 +41,12 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
             dropped and counted in ``n_cropped`` before anything else.
         ground_prior: optional ``(GridSpec, g_sum, g_n)`` of earlier scans (see
             :func:`~encomp.perception.ground.segment_ground`).
-        origin_m: optional sensor position ``(x, y, z)`` (m) for free-space carving in
-            the ground segmentation (see ``GroundConfig.carve_stride``) and for the
-            ground seen under cover objects (``CoverConfig.overhang_reach_m``).
+        origin_m: optional sensor position ``(x, y, z)`` (world, m) for the ground seen under
+            cover objects (``CoverConfig.overhang_reach_m``).
     Raises:
-        InputError: ``points`` has the wrong shape or is not numeric, or (without
-            bounds) spans more than ``config.ground.max_extent_m``.
+        InputError: ``points`` has the wrong shape or is not numeric, ``origin_m`` is not three
+            finite numbers, or (without bounds) the cloud spans more than
+            ``config.ground.max_extent_m``.
     """
     p = as_cloud_array(points, "points")
     # non-finite rows dropped, then the crop (as clean_points and the xy and |z| crop), and the bounds: one pass
@@ -134,8 +56,7 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
         if b.shape != (4,) or np.isnan(b).any():
             raise InputError(f"bounds_xy_m must be (x_min, y_min, x_max, y_max), m, got {bounds_xy_m!r}")
     x0, y0, x1, y1 = (float(v) for v in b) if crop else (0.0, 0.0, 0.0, 0.0)
-    keep, n_dropped, n_cropped, lo, hi = finite_crop_bbox(p, crop, x0, y0, x1, y1,
-                                                          float(config.ground.max_extent_m))
+    keep, n_dropped, n_cropped, lo, hi = finite_crop_bbox(p, crop, (x0, y0, x1, y1, float(config.ground.max_extent_m)))
     if n_dropped or n_cropped:
         p = p[keep]
     if len(p):
@@ -151,125 +72,29 @@ def process_scan(points, config: PerceptionConfig = PerceptionConfig(), bounds_x
     window = ccfg.min_height_m > 0 or math.isfinite(ccfg.max_height_m)
     # the ground, and the non-ground points split off in the same pass (the cloud's bounds from above)
     ground, p_ng, hag_ng, inb, p_in = segment_and_split(
-        p, config.ground, ground_prior, origin_m, (lo[0], hi[0], lo[1], hi[1]) if len(p) else None, window,
+        p, config.ground, ground_prior, (lo[0], hi[0], lo[1], hi[1]) if len(p) else None, window,
         ccfg.min_height_m, ccfg.max_height_m)
-    stat_labels = None
     if window:
         sub = cluster_points(p_in, ccfg)
         labels = np.full(len(p_ng), -1, np.int64)
         labels[inb] = sub.labels
         clusters = Clusters(labels, sub.n_clusters)
-        if ccfg.foot_link_m > 0 and ccfg.min_height_m > 0 and sub.n_clusters:
-            # the object's foot joins it for h_j, v_j, d_j and the base only (see ClusterConfig.foot_link_m)
-            stat_labels = labels.copy()
-            attach_feet(np.ascontiguousarray(p_ng[:, 0]), np.ascontiguousarray(p_ng[:, 1]),
-                        np.ascontiguousarray(hag_ng), stat_labels, float(ccfg.voxel_xy_m), 0.0,
-                        float(ccfg.min_height_m), float(ccfg.foot_link_m))
     else:
         clusters = cluster_points(p_ng, ccfg)
-    cstats = cluster_stats(p_ng, hag_ng, clusters if stat_labels is None else Clusters(stat_labels, clusters.n_clusters),
-                           config.cover)
     cv = config.cover
+    cstats = cluster_stats(p_ng, hag_ng, clusters, cv)
     if cv.facade_link_m > 0 and cstats.n_points.size:
-        cstats = _link_facades(cstats, cv)
-    is_cover, band_h, cover_label = point_cover_band(ground.is_ground, clusters.labels, cstats.is_cover,
-                                        np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m,
-                                        ground.height_above_ground_m, p)
-    if origin_m is not None and cv.overhang_reach_m > 0 and len(p):
-        under = ground_under_cover(p, ground.is_ground, is_cover, band_h, float(cv.band_m), float(o[0]), float(o[1]),
-                                   float(o[2]), math.radians(cv.overhang_az_deg), float(cv.overhang_reach_m),
-                                   float(cv.overhang_min_gap_m), float(cv.overhang_max_range_m))
+        cstats = link_facades(cstats, cv)
+    is_cover, band_h, cover_label = point_cover_band(
+        ground.is_ground, clusters.labels,
+        tuple(ClusterCover(cstats.is_cover, np.ascontiguousarray(cstats.bbox_min[:, 2]), cstats.base_height_m)),
+        ground.height_above_ground_m, p)
+    if origin_m is not None:
+        under = find_ground_under_cover(ScanPoints(p, ground.height_above_ground_m, band_h, ground.is_ground, is_cover),
+                                        o, cv)
     else:
         under = np.zeros(len(p), bool)
     return ScanResult(p, int(n_dropped), int(n_cropped), ground, clusters, cstats, is_cover, band_h, under, cover_label)
-
-
-@lru_cache(maxsize=8)
-def _plain_height_rule(cv):
-    # the config without CoverConfig.h_top_base_max_m (validating a new config per scan costs 0.1 ms)
-    return replace(cv, h_top_base_max_m=0.0)
-
-
-def _link_facades(cstats: ClusterStats, cv) -> ClusterStats:
-    """Thin vertical columns of one face seen at a grazing angle, linked into cover
-    (see ``CoverConfig.facade_link_m``)."""
-    from scipy.sparse import csr_matrix
-    from scipy.sparse.csgraph import connected_components
-
-    # the whole cover test but the volume (the plain height rule: columns stand on the ground)
-    ok_but_v = cover_mask(cstats.n_points, cstats.height_m, np.full(cstats.n_points.shape, np.inf),
-                          cstats.density_per_m3, cstats.base_height_m, _plain_height_rule(cv))
-    cand = np.flatnonzero(ok_but_v & ~cstats.is_cover)
-    if len(cand) < cv.facade_min_columns:
-        return cstats
-    c = 0.5 * (cstats.bbox_min[cand, :2] + cstats.bbox_max[cand, :2])
-    near = ((c[:, None, :] - c[None, :, :]) ** 2).sum(-1) <= cv.facade_link_m ** 2
-    _, roots = connected_components(csr_matrix(near), directed=False)
-    cover = cstats.is_cover.copy()
-    for r in np.unique(roots):
-        g = np.flatnonzero(roots == r)
-        if len(g) < cv.facade_min_columns:
-            continue
-        q = c[g] - c[g].mean(axis=0)
-        # smallest principal axis: RMS distance of the column centres from their best line
-        ev = np.linalg.eigvalsh(q.T @ q / len(g))
-        if math.sqrt(max(float(ev[0]), 0.0)) <= cv.facade_line_rms_m:
-            cover[cand[g]] = True
-    return replace(cstats, is_cover=cover)
-
-
-def find_columns(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig()) -> Columns:
-    """Thin round cover objects of a scan taken from sensor position ``origin_xy_m``
-    (see ``CoverConfig.column_max_radius_m``); none when that is 0."""
-    cc = config.cover
-    n = len(result.points)
-    if cc.column_max_radius_m <= 0 or n == 0:
-        return Columns.none(n)
-    cand, x, y = band_cover_xy(result.is_cover, result.band_height_m, float(cc.band_m), result.points)
-    if len(cand) < cc.column_min_points:
-        return Columns.none(n)
-    lab, m = grid2_labels(x, y, float(cc.column_link_m))
-    cx, cy, r, cnt, ok = circle_fits(x, y, lab, m, float(origin_xy_m[0]), float(origin_xy_m[1]),
-                                     float(cc.column_max_radius_m), float(cc.column_rms_m),
-                                     float(cc.column_rms_rel), int(cc.column_min_points))
-    mask = labelled_mask(n, cand, ok, lab)
-    return Columns(np.column_stack([cx[ok], cy[ok]]), r[ok], cnt[ok].astype(np.int64), mask)
-
-
-def find_round_objects(result: ScanResult, origin_xy_m, config: PerceptionConfig = PerceptionConfig(),
-                       exclude=None) -> RoundObjects:
-    """Round cover objects of a scan taken from sensor position ``origin_xy_m``, completed
-    from the visible arc of their footprint's outline (see ``CoverConfig.round_max_radius_m``);
-    none when that is 0. ``exclude``: ``(N,)`` bool, points left out (the columns' points)."""
-    cc = config.cover
-    n = len(result.points)
-    if cc.round_max_radius_m <= 0 or n == 0:
-        return RoundObjects.none()
-    st = result.cluster_stats
-    # every cover cluster: a bush beside a wall is one cluster with it, its arc a piece of the silhouette
-    eligible = st.is_cover
-    if not eligible.any():
-        return RoundObjects.none()
-    p = result.points
-    lab = result.cover_label
-    if lab is None:
-        lab = np.full(n, -1, np.int32)
-        lab[np.flatnonzero(~result.ground.is_ground)] = result.clusters.labels
-        lab[~result.is_cover] = -1
-    cx, cy, r, cnt, cl = round_discs(
-        p, np.flatnonzero(result.is_cover), lab, result.band_height_m, float(cc.band_m), np.zeros(0, bool) if exclude is None else exclude, eligible,
-        int(st.n_points[eligible].sum()), float(origin_xy_m[0]),
-        float(origin_xy_m[1]), math.radians(cc.round_az_deg), int(cc.round_gap_bins), float(cc.round_jump_m),
-        float(cc.round_kink_m), int(cc.round_min_points), float(cc.round_min_radius_m), float(cc.round_max_radius_m),
-        float(cc.round_rms_m), float(cc.round_rms_rel), math.radians(cc.round_min_arc_deg), float(cc.round_min_sag_rms),
-        float(cc.round_cut_frac))
-    if len(r) and cc.round_inner_frac > 0:
-        # ground seen beneath the disc's middle: an overhang (a canopy seen over a wrong ground), not a solid
-        under = seen_beneath(p, cx, cy, r, np.ascontiguousarray(st.bbox_min[cl, 2]), float(cc.round_inner_frac),
-                             float(cc.round_beneath_m))
-        ok = under < cc.round_beneath_max
-        cx, cy, r, cnt = cx[ok], cy[ok], r[ok], cnt[ok]
-    return RoundObjects(np.column_stack([cx, cy]), r, cnt)
 
 
 def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
@@ -278,9 +103,10 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
 
     Args:
         into: add to this accumulator (same grid) and return it.
-        origin_xy_m: sensor position; when given, cover points count in the cover
-            map ``config.cover.push_m`` further along their ray, and thin round
-            objects enter as fitted discs (see :class:`CoverConfig`).
+        origin_xy_m: sensor position (world, m); when given, cover points count in the cover
+            map :data:`COVER_PUSH_M` further along their ray, thin round objects enter as fitted
+            discs and round objects as completed discs (see
+            :class:`~encomp.perception.config.CoverConfig`).
         origin_z_m: the sensor's height (world z, m) when known: returns above it
             were seen from below (``CellStats.zmax_up``, the ``top_unseen`` layer).
     """
@@ -288,56 +114,46 @@ def scan_stats(result: ScanResult, grid: GridSpec, config: PerceptionConfig = Pe
     p = result.points
     if len(p) == 0:
         return stats
-    push = float(config.cover.push_m) if origin_xy_m is not None else 0.0
+    push = float(COVER_PUSH_M) if origin_xy_m is not None else 0.0
     ox, oy = (float(origin_xy_m[0]), float(origin_xy_m[1])) if origin_xy_m is not None else (0.0, 0.0)
     cols = find_columns(result, (ox, oy), config) if origin_xy_m is not None else Columns.none(len(p))
     t = config.traversability
     # ground seen under a cover object counts as cover here (and still as ground)
     cover_pts = result.is_cover | result.under_cover if result.under_cover.any() else result.is_cover
-    wcell = None
+    weights = None
     if origin_xy_m is not None and config.cover.round_max_radius_m > 0:
         rounds = find_round_objects(result, (ox, oy), config, cols.point_mask)
-        if len(rounds.radius_m):
-            d = grid.resolution_m
-            # the completed disc weighs like the object's points spread over it
-            cells = np.maximum(1.0, np.pi * rounds.radius_m ** 2 / (d * d))
-            w = np.maximum(1, np.round(config.cover.round_weight * rounds.n_points / cells)).astype(np.int64)
-            wcell = np.zeros(grid.shape, np.int64)
-            disc_cell_weights(np.ascontiguousarray(rounds.center_xy_m[:, 0]),
-                              np.ascontiguousarray(rounds.center_xy_m[:, 1]), rounds.radius_m, w,
-                              grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
-                              float(config.cover.column_min_fraction), wcell)
-            # ground returns inside the footprint lie under the object's overhang: cover points there
-            gcell = np.zeros(grid.shape, np.int64)
-            ground_in_cells(p, result.ground.is_ground, result.under_cover, result.band_height_m,
-                            float(config.cover.band_m), wcell,
-                            grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS, gcell)
+        weights = round_cell_weights(result, rounds, grid, config)
+    cg = tuple(cell_grid(grid))
+    cells = tuple(stats.kernel_arrays())
+    rule = ScanRule(ox, oy, float(origin_z_m) if origin_z_m is not None else np.nan, push, float(config.cover.band_m),
+                    float(t.robot_height_m + t.clearance_m), float(t.step_max_m))
     stats.n_outside += accumulate_scan(
-        p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground, cover_pts,
-        grid.x_min_m, grid.y_min_m, grid.resolution_m, grid.nx, grid.ny, SNAP_CELLS, ox, oy, push,
-        float(config.cover.band_m), float(t.robot_height_m + t.clearance_m),
-        stats.n_all, stats.n_band, stats.n_cover, stats.zmax, stats.g_sum, stats.g_n, stats.obst_max,
-        cols.point_mask, stats.n_band_ground, stats.zmin_ng,
-        float(origin_z_m) if origin_z_m is not None else np.nan, stats.zmax_up, stats.n_orig, stats.g_min,
-        float(t.step_max_m), stats.zobs_min, stats.zcov_min)
+        tuple(ScanPoints(p, result.ground.height_above_ground_m, result.band_height_m, result.ground.is_ground,
+                         cover_pts)), cols.point_mask, cg, tuple(rule), cells)
     if len(cols.radius_m):
         d = grid.resolution_m
         # Spread a column's points over its disc's cells so it weighs like its points.
-        cells = np.maximum(1.0, np.pi * cols.radius_m ** 2 / (d * d))
-        w = np.maximum(1, np.round(cols.n_points / cells)).astype(np.int64)
-        stamp_discs(np.ascontiguousarray(cols.center_xy_m[:, 0]), np.ascontiguousarray(cols.center_xy_m[:, 1]),
-                    cols.radius_m, w, grid.x_min_m, grid.y_min_m, d, grid.nx, grid.ny, SNAP_CELLS,
-                    float(config.cover.column_min_fraction), stats.n_band, stats.n_cover)
-    if wcell is not None:
-        add_cell_weights(wcell, gcell, stats.n_band, stats.n_cover, stats.n_band_ground, stats.fill_w, stats.fill_g)
+        n_cells = np.maximum(1.0, np.pi * cols.radius_m ** 2 / (d * d))
+        w = np.maximum(1, np.round(cols.n_points / n_cells)).astype(np.int64)
+        stamp_discs(tuple(Discs(np.ascontiguousarray(cols.center_xy_m[:, 0]),
+                                np.ascontiguousarray(cols.center_xy_m[:, 1]), cols.radius_m, w)),
+                    cg, float(MIN_CELL_FRACTION), stats.n_band, stats.n_cover)
+    if weights is not None:
+        add_cell_weights(weights[0], weights[1], cells)
     return stats
 
 
 def maps_from_points(points, grid: GridSpec, config: PerceptionConfig = PerceptionConfig(),
                      goal_xy_m=None) -> MultiMap:
-    """One cloud to a :class:`MultiMap` on ``grid`` (see :func:`build_layers` for the layers)."""
+    """One cloud (``(N, 3)``, world frame, m) to a :class:`MultiMap` on ``grid`` (see
+    :func:`~encomp.perception.layers.build_layers` for the layers); points more than
+    :data:`~encomp.perception.ground.GROUND_MARGIN_M` beyond the grid are dropped.
+
+    Raises:
+        InputError: ``grid`` is not a GridSpec, or a bad cloud."""
     if not isinstance(grid, GridSpec):
         raise InputError(f"grid must be a GridSpec, got {type(grid).__name__}")
-    m = config.ground.margin_m
+    m = GROUND_MARGIN_M
     res = process_scan(points, config, (grid.x_min_m - m, grid.y_min_m - m, grid.x_max_m + m, grid.y_max_m + m))
     return build_layers(scan_stats(res, grid, config), config, goal_xy_m)

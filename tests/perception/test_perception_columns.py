@@ -9,8 +9,8 @@ from encomp.errors import ConfigError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.perception import (ClusterConfig, CoverConfig, FusedMap, PerceptionConfig, build_layers, process_scan)
-from encomp.perception.layers import CellStats
-from encomp.perception.pipeline import find_columns
+from encomp.perception.columns import find_columns
+from encomp.perception.layers import GROUND_WEIGHT, CellStats
 from encomp.perception.synthetic import lattice_ground
 
 GRID_D = 0.5
@@ -109,16 +109,14 @@ def _stats_one_cell(n_band, n_cover, n_band_ground):
     return s
 
 
-@pytest.mark.parametrize("dilutes, weight, expect", [(False, 0.0, [1.0, 0.0]), (True, 0.0, [0.25, 0.0]),
-                                                     (False, 0.3, [1 / 1.9, 0.0]), (True, 0.3, [0.25, 0.0])])
-def test_cover_density_with_and_without_ground_in_the_denominator(dilutes, weight, expect):
+def test_cover_density_weighs_the_ground_points_of_the_band():
     # cell 0: one cover point over three ground points (a bush over the ground it
     # overhangs); cell 1: ground only; cell 2: nothing (unobserved -> NaN).
-    # ground_weight w: c = 1 / (4 - (1 - w)·3); ground_dilutes is w = 1
+    # ground weight w = 0.3: c = 1 / (4 - (1 - w)·3) = 1 / 1.9
+    assert GROUND_WEIGHT == 0.3
     s = _stats_one_cell([4, 3], [1, 0], [3, 3])
-    cfg = PerceptionConfig(cover=CoverConfig(ground_dilutes=dilutes, ground_weight=weight))
-    c = build_layers(s, cfg)["cover"][0]
-    np.testing.assert_allclose(c[:2], expect)
+    c = build_layers(s)["cover"][0]
+    np.testing.assert_allclose(c[:2], [1 / 1.9, 0.0])
     assert np.isnan(c[2])
 
 
@@ -140,9 +138,7 @@ def test_cluster_height_window_leaves_canopy_and_low_clutter_unclustered():
         ~lit.ground.is_ground] > 3.0] >= 0)
 
 
-@pytest.mark.parametrize("kw", [dict(column_min_fraction=0.0), dict(column_min_fraction=1.5),
-                                dict(column_max_radius_m=-1.0), dict(column_link_m=0.0),
-                                dict(column_min_points=0), dict(column_rms_m=float("nan"))])
+@pytest.mark.parametrize("kw", [dict(column_max_radius_m=-1.0), dict(column_max_radius_m=float("nan"))])
 def test_bad_column_config(kw):
     with pytest.raises(ConfigError, match=next(iter(kw))):
         CoverConfig(**kw)
@@ -182,38 +178,14 @@ def test_underside_fuses_as_the_minimum():
     pts = canopy_plate_scene()
     low = pts.copy()
     low[:, 2] = np.where(pts[:, 2] > 2.5, pts[:, 2] - 0.5, pts[:, 2])
-    fm = FusedMap(size_m=6.0, resolution_m=0.5, ground_prior=False, config=PerceptionConfig(
-        ground=PerceptionConfig().ground.__class__(carve_stride=0)))
+    fm = FusedMap(size_m=6.0, resolution_m=0.5, ground_prior=False)
     fm.update(pts, Pose2(0.0, 0.0, 0.0))
     fm.update(low, Pose2(0.0, 0.0, 0.0))
     u = fm.to_multimap()["underside"]
     assert np.nanmin(u) == pytest.approx(2.5) and np.nanmax(u) == pytest.approx(2.5)
 
 
-def test_free_space_carving_rejects_a_canopy_underside_taken_for_ground():
-    # ground seen only near the sensor; far cells see only a plate 2.5 m up (its ground
-    # shadowed), but rays that passed under the plate ended on a wall beyond it
-    from encomp.perception import GroundConfig, segment_ground
-
-    near = lattice_ground(-2, 2, -2, 2, 0.1)
-    xs = np.arange(6.05, 12.0, 0.1)
-    X, Y = np.meshgrid(xs, np.arange(-2.95, 3.0, 0.1))
-    plate = np.column_stack([X.ravel(), Y.ravel(), np.full(X.size, 2.5)])
-    wall = np.column_stack([np.full(200, 15.0), np.linspace(-2.9, 2.9, 200), np.tile([0.6, 0.8], 100)])
-    pts = np.concatenate([near, plate, wall])
-    # (the surface-seen-from-below test, GroundConfig.overhang_reach_m, is off to isolate the carving)
-    cfg_off = GroundConfig(carve_stride=0, cone_slope_deg=90.0, overhang_reach_m=0.0)
-    cfg_on = GroundConfig(carve_stride=1, cone_slope_deg=90.0, overhang_reach_m=0.0)
-    is_plate = np.zeros(len(pts), bool)
-    is_plate[len(near):len(near) + len(plate)] = True
-    off = segment_ground(pts, cfg_off, origin_m=(0.0, 0.0, 0.6))
-    on = segment_ground(pts, cfg_on, origin_m=(0.0, 0.0, 0.6))
-    assert off.is_ground[is_plate].mean() > 0.9  # without carving the plate reads as ground
-    assert not on.is_ground[is_plate].any()
-    assert on.is_ground[:len(near)].all()
-
-
-def test_bad_origin_and_carve_config():
+def test_bad_origin_and_sensor_height():
     from encomp.errors import InputError
     from encomp.perception import GroundConfig
 
@@ -221,9 +193,6 @@ def test_bad_origin_and_carve_config():
         process_scan(lattice_ground(-1, 1, -1, 1, 0.1), origin_m=(0.0, float("nan"), 0.6))
     with pytest.raises(InputError, match="origin_m"):
         process_scan(lattice_ground(-1, 1, -1, 1, 0.1), origin_m=(0.0, 0.6))
-    for bad in (-1, 1.5, True):
-        with pytest.raises(ConfigError, match="carve_stride"):
-            GroundConfig(carve_stride=bad)
     with pytest.raises(ConfigError, match="sensor_height_m"):
         GroundConfig(sensor_height_m=0.0)
 
@@ -243,10 +212,9 @@ def test_cover_cells_block_traversability(cover_blocks):
     s.n_band_ground[:] = 3
     s.n_band[2, 2] = 4
     s.n_cover[2, 2] = 1
-    cfg = PerceptionConfig(cover=CoverConfig(ground_weight=0.0),
-                           traversability=TraversabilityConfig(cover_blocks=cover_blocks))
+    cfg = PerceptionConfig(traversability=TraversabilityConfig(cover_blocks=cover_blocks))
     mm = build_layers(s, cfg)
-    assert mm["cover"][2, 2] == 1.0
+    assert mm["cover"][2, 2] == pytest.approx(1 / 1.9)  # 1 / (4 - 0.7·3): a cover cell (>= 0.5)
     trav = mm["traversable"]
     if cover_blocks:
         expect = np.ones((5, 5))

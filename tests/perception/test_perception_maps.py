@@ -43,18 +43,18 @@ def test_box_blocks_its_cells_and_the_robot_radius_around_them():
     assert np.all(trav[~expect] == 1.0)
 
 
-@pytest.mark.parametrize("min_height_m, foot_link_m, z_min", [(0.0, 0.3, 0.25), (0.3, 0.0, 0.35), (0.3, 0.3, 0.25)])
-def test_box_is_one_cover_cluster_with_paper_quantities(min_height_m, foot_link_m, z_min):
+@pytest.mark.parametrize("min_height_m, z_min", [(0.0, 0.25), (0.3, 0.35)])
+def test_box_is_one_cover_cluster_with_paper_quantities(min_height_m, z_min):
     from encomp.perception import ClusterConfig, PerceptionConfig
 
-    cfg = PerceptionConfig(cluster=ClusterConfig(min_height_m=min_height_m, foot_link_m=foot_link_m))
+    cfg = PerceptionConfig(cluster=ClusterConfig(min_height_m=min_height_m))
     res = process_scan(box_scene(), cfg)
     st = res.cluster_stats
     assert res.n_cover_objects == 1
     k = int(np.flatnonzero(st.is_cover)[0])
     # the lowest rows (within the 0.2 m ground tolerance) are ground and rows below
-    # ClusterConfig.min_height_m are not clustered: min z 0.35 without the foot, max 1.0;
-    # with ClusterConfig.foot_link_m the 0.25 m row under the box joins it (min z 0.25)
+    # ClusterConfig.min_height_m are not clustered: min z 0.35, max 1.0; with no height
+    # window the 0.25 m row joins the cluster (min z 0.25)
     h = 1.0 - z_min
     assert st.height_m[k] == pytest.approx(h)
     assert st.volume_m3[k] == pytest.approx(0.96 * 0.96 * h)
@@ -147,3 +147,26 @@ def test_shelter_spreads_cover_over_radius():
     # cell (13, 10) is two cells (1 m) from the nearest box cell (11, 10): c·(1 − 1/2)
     assert s[13, 10] == pytest.approx(mm["cover"][11, 10] * 0.5)
     assert s[0, 0] == 0.0  # observed, no cover within 2 m
+
+
+def test_traversability_of_a_ground_and_obstacle_grid():
+    from encomp.perception import traversability
+
+    g = GridSpec(0.0, 0.0, 0.5, (8, 8))
+    ground = np.zeros(g.shape)
+    ground[0, 0] = np.nan  # unobserved, no obstacle: unknown
+    ground[:, 6:] = 0.5  # a 0.5 m step between columns 5 and 6
+    obst = np.full(g.shape, -np.inf)
+    obst[3, 2] = 0.4  # a body-height obstacle
+    obst[5, 2] = 0.1  # below the 0.2 m step: drivable
+    trav = traversability(g, ground, obst)
+    assert np.isnan(trav[0, 0])
+    # r = 0.3 m at 0.5 m cells: the obstacle's cell and its four edge neighbours (centres 0.5 m away)
+    expect = np.ones(g.shape)
+    expect[0, 0] = np.nan
+    expect[3, 1:4] = 0.0
+    expect[2:5, 2] = 0.0
+    # the step is a slope of 0.5 m over a 1 m baseline (one cell each side): the cells either side
+    # block, inflated into the next columns (4 and 7)
+    expect[:, 4:8] = 0.0
+    np.testing.assert_array_equal(trav, expect)

@@ -9,8 +9,8 @@ import pytest
 from encomp.errors import ConfigError
 from encomp.geometry import Pose2
 from encomp.perception import CoverConfig, FusedMap, process_scan
-from encomp.perception._kernels import seen_beneath
-from encomp.perception.pipeline import find_columns, find_round_objects
+from encomp.perception.columns import find_columns
+from encomp.perception.round_objects import find_round_objects, seen_beneath
 from encomp.perception.synthetic import lattice_ground
 
 from tests.perception.test_perception_columns import trunk_face
@@ -140,16 +140,12 @@ def test_seen_beneath_counts_returns_under_the_disc_middle():
                     [0.8, 0.0, 0.0],    # under the rim, outside the inner half: not counted
                     [0.2, 0.2, 1.5],    # only 0.5 m below: not counted (margin 0.6 m)
                     [5.0, 5.0, 0.0]])   # far away
-    np.testing.assert_array_equal(seen_beneath(pts, cx, cy, r, zmin, 0.5, 0.6), [2])
-    assert len(seen_beneath(pts, cx[:0], cy[:0], r[:0], zmin[:0], 0.5, 0.6)) == 0
+    np.testing.assert_array_equal(seen_beneath(pts, (cx, cy, r), zmin, 0.5, 0.6), [2])
+    assert len(seen_beneath(pts, (cx[:0], cy[:0], r[:0]), zmin[:0], 0.5, 0.6)) == 0
 
 
-@pytest.mark.parametrize("field,value", [
-    ("round_max_radius_m", -1.0), ("round_az_deg", 0.0), ("round_gap_bins", -1), ("round_gap_bins", 1.5),
-    ("round_jump_m", 0.0), ("round_kink_m", 0.0), ("round_min_points", 2), ("round_rms_m", float("nan")),
-    ("round_min_arc_deg", 400.0), ("round_weight", 0.0), ("round_inner_frac", 1.5), ("round_beneath_max", 0),
-    ("round_cut_frac", -0.1),
-])
+@pytest.mark.parametrize("field,value", [("round_max_radius_m", -1.0), ("round_max_radius_m", float("nan")),
+                                         ("round_max_radius_m", "big")])
 def test_bad_round_config_names_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
         CoverConfig(**{field: value})
