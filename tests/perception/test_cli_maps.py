@@ -74,9 +74,9 @@ def test_set_changes_a_perception_field(tmp_path):
     f = _write_ply(tmp_path / "a.ply", _airborne())
     assert main(["maps", str(f), "--out", str(tmp_path / "d"), "--no-png"]) == 0
     assert main(["maps", str(f), "--out", str(tmp_path / "s"), "--no-png", "--set", "ground.cell_m=40",
-                 "--set", "ground.tolerance_m=0.3"]) == 0
+                 "--set", "ground.cone_slope_deg=25"]) == 0
     d, s = _summary(tmp_path / "d"), _summary(tmp_path / "s")
-    assert s["perception_sets"] == ["ground.cell_m=40", "ground.tolerance_m=0.3"] and s["sparsity"]["cell_m"] == 40.0
+    assert s["perception_sets"] == ["ground.cell_m=40", "ground.cone_slope_deg=25"] and s["sparsity"]["cell_m"] == 40.0
     # 1 m cells: every lone return is its own ground; 40 m cells see the raised ones
     assert d["ground_points"] == d["points"] and s["ground_points"] < s["points"]
     z = np.load(tmp_path / "s" / "points.npz")
