@@ -12,7 +12,7 @@ import numpy as np
 
 from encomp.errors import InputError
 
-__all__ = ["Pose2", "Trajectory", "wrap_angle", "rotation_2d", "path_length", "densify_polyline"]
+__all__ = ["Pose2", "Trajectory", "wrap_angle", "rotation_2d", "path_length", "densify_polyline", "densify_kernel"]
 
 
 def wrap_angle(a):
@@ -153,7 +153,9 @@ class Trajectory:
 
 
 @nb.njit(cache=True)
-def _densify(pts, spacing):
+def densify_kernel(pts, spacing):
+    """The kernel of :func:`densify_polyline` (numba; no checks): ``pts`` a C-contiguous
+    float64 ``(N, 2)`` array with N >= 1, ``spacing`` > 0 (m)."""
     total = 0
     for k in range(pts.shape[0] - 1):
         L = math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
@@ -185,4 +187,4 @@ def densify_polyline(xy_m, max_step_m: float) -> np.ndarray:
         raise InputError(f"xy_m must be a finite (N, 2) polyline with N >= 1, got shape {a.shape}")
     if not (max_step_m > 0 and math.isfinite(max_step_m)):
         raise InputError(f"max_step_m must be finite and > 0, got {max_step_m!r}")
-    return _densify(a, float(max_step_m))
+    return densify_kernel(a, float(max_step_m))

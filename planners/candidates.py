@@ -49,6 +49,8 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
+
+from encomp.geometry import densify_kernel
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
@@ -59,7 +61,7 @@ from encomp.grid import GridSpec
 
 from planners.costs import CostConfig, edge_costs, edge_costs_reusing, polyline_cost, rate_field
 from planners.grid_optimal import grid_optimal, nearest_free_cell
-from planners.roadmap import (Roadmap, _densify, csr_adjacency, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
+from planners.roadmap import (Roadmap, csr_adjacency, dijkstra_path, dijkstra_path_h, grow_roadmap, hausdorff_below,
                               any_hausdorff_below, dilate_square, heuristic_to,
                               corridor_mask, penalise_near, refine, shortcut)
 from planners.types import Candidate, PlanStatus
@@ -460,7 +462,7 @@ class CandidateGenerator:
             pts = shortcut(np.ascontiguousarray(raw), rate, phi_f, x0, y0, res, SHORTCUT_WINDOW)
             # a path found again gets a stronger push out of its corridor
             penalise_near(nodes2, edges2, pen, raw, PENALTY_RADIUS_M, PENALTY_FACTOR ** (1 + dup), si, gi)
-            d = _densify(pts, 1.0)
+            d = densify_kernel(pts, 1.0)
             if dense and any_hausdorff_below(d, dense_cat, dense_off, MIN_SEPARATION_M):
                 dup += 1
                 continue
@@ -484,7 +486,7 @@ class CandidateGenerator:
             if escaped:
                 seed = np.vstack([start[None], seed])
             cand = Candidate(seed, pc.cost, pc.phi_cost, pc.length_m + float(np.hypot(*(s_use - start))), True)
-            d = _densify(seed[1:] if escaped else seed, 1.0)
+            d = densify_kernel(seed[1:] if escaped else seed, 1.0)
             near = [n_ for n_, o in enumerate(dense) if hausdorff_below(d, o, MIN_SEPARATION_M)]
             if near:  # the roadmap found this corridor: keep the cheaper of the two
                 if cand.cost < kept[near[0]].cost:
@@ -549,7 +551,7 @@ def _warm_kernels() -> None:
     shortcut(pts, rate, phi, 0.0, 0.0, 1.0, 4)
     penalise_near(nodes, edges, w, pts, 1.0, 2.0, 0, 2)
     polyline_cost(pts, g, rate, phi)
-    d = _densify(pts, 1.0)
+    d = densify_kernel(pts, 1.0)
     hausdorff_below(d, d, 1.0)
     any_hausdorff_below(d, d, np.array([0, len(d)], dtype=np.int64), 1.0)
     refine(pts, rate, phi, 0.0, 0.0, 1.0, 1.0, np.array([0.5]), 1)

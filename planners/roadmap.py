@@ -21,6 +21,8 @@ from dataclasses import dataclass
 import numba as nb
 import numpy as np
 
+from encomp.geometry import densify_kernel
+
 from encomp.errors import InputError
 from encomp.grid import GridSpec
 
@@ -406,25 +408,6 @@ def shortcut(pts, rate, phi, x0, y0, res, window):
     return out
 
 
-@nb.njit(cache=True)
-def _densify(pts, spacing):
-    total = 0
-    for k in range(pts.shape[0] - 1):
-        L = math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
-        total += max(1, int(math.ceil(L / spacing)))
-    out = np.empty((total + 1, 2))
-    c = 0
-    for k in range(pts.shape[0] - 1):
-        L = math.hypot(pts[k + 1, 0] - pts[k, 0], pts[k + 1, 1] - pts[k, 1])
-        m = max(1, int(math.ceil(L / spacing)))
-        for s in range(m):
-            t = s / m
-            out[c, 0] = pts[k, 0] + t * (pts[k + 1, 0] - pts[k, 0])
-            out[c, 1] = pts[k, 1] + t * (pts[k + 1, 1] - pts[k, 1])
-            c += 1
-    out[c, 0] = pts[-1, 0]
-    out[c, 1] = pts[-1, 1]
-    return out
 
 
 @nb.njit(cache=True)
@@ -451,8 +434,8 @@ def hausdorff(a, b):
 
 def polyline_hausdorff(a: np.ndarray, b: np.ndarray, spacing_m: float = 0.5) -> float:
     """Hausdorff distance between two polylines, densified every ``spacing_m`` (m)."""
-    return float(hausdorff(_densify(np.ascontiguousarray(a, dtype=np.float64), spacing_m),
-                           _densify(np.ascontiguousarray(b, dtype=np.float64), spacing_m)))
+    return float(hausdorff(densify_kernel(np.ascontiguousarray(a, dtype=np.float64), spacing_m),
+                           densify_kernel(np.ascontiguousarray(b, dtype=np.float64), spacing_m)))
 
 
 @nb.njit(cache=True)
@@ -497,7 +480,7 @@ def refine(pts, rate, phi, x0, y0, res, spacing, scales, passes):
 
     Start and end points are fixed. Returns the refined polyline (never costlier).
     """
-    d = _densify(pts, spacing)
+    d = densify_kernel(pts, spacing)
     m = d.shape[0]
     if m <= 2:
         return d
