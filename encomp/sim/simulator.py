@@ -209,14 +209,49 @@ class Simulator:
         Returns ``(in_sight (M,), xy, heading, eye)``."""
         xy, hd, eye = self.threat_states(t_s)
         body = body_points(pose, self.ground_z(pose), self.config.robot)
-        los = self.world.line_of_sight(eye, body)  # (M, 5)
-        d = body[None, :, :] - eye[:, None, :]
+        return self._sight_of(body[None], xy, hd, eye)[0], xy, hd, eye
+
+    def sight_truth_many(self, poses: np.ndarray, t_s=None) -> np.ndarray:
+        """:meth:`sight_truth` for many robot poses in one ray cast (the same truth, pose by pose).
+
+        Args:
+            poses: ``(N, 3)`` world ``x_m, y_m, yaw_rad``.
+            t_s: one time (s; default: now), or a 1-D sequence of ``T`` times.
+        Returns:
+            ``(N, M)`` bool per pose and threat for one time; ``(T, N, M)`` for a sequence.
+        """
+        p = np.asarray(poses, dtype=np.float64)
+        if p.ndim != 2 or p.shape[1] != 3 or not np.isfinite(p).all():
+            raise InputError(f"poses must be a finite (N, 3) array of x_m, y_m, yaw_rad, got shape {p.shape}")
+        body = self._body_many(p)
+        if t_s is None or np.ndim(t_s) == 0:
+            return self._sight_of(body, *self.threat_states(t_s))
+        times = np.asarray(t_s, dtype=np.float64)
+        if times.ndim != 1 or not np.isfinite(times).all():
+            raise InputError(f"t_s must be a finite time or a 1-D sequence of times, got shape {times.shape}")
+        out = np.zeros((len(times), len(p), len(self.scenario.threats)), dtype=bool)
+        for k, t in enumerate(times):
+            out[k] = self._sight_of(body, *self.threat_states(float(t)))
+        return out
+
+    def _body_many(self, poses: np.ndarray) -> np.ndarray:
+        """``(N, 5, 3)`` :func:`body_points` of poses ``(N, 3)`` on the true terrain."""
+        pp = [Pose2(*q) for q in poses]
+        return np.stack([body_points(q, self.ground_z(q), self.config.robot) for q in pp]).reshape(len(pp), -1, 3)
+
+    def _sight_of(self, body: np.ndarray, xy: np.ndarray, hd: np.ndarray, eye: np.ndarray) -> np.ndarray:
+        """``(N, M)`` truth for robot bodies ``(N, 5, 3)`` against threats at ``xy``, ``hd``, ``eye``."""
+        n = len(body)
+        if n == 0:
+            return np.zeros((0, len(xy)), dtype=bool)
+        los = self.world.line_of_sight(eye, body.reshape(-1, 3)).reshape(len(eye), n, -1).transpose(1, 0, 2)  # (N, M, 5)
+        d = body[:, None, :, :] - eye[None, :, None, :]
         dist = np.linalg.norm(d, axis=-1)
-        rng_ok = dist <= np.array([th.range_m for th in self.scenario.threats])[:, None]
+        rng_ok = dist <= np.array([th.range_m for th in self.scenario.threats])[None, :, None]
         bearing = np.arctan2(d[..., 1], d[..., 0])
-        half_fov = np.radians([th.fov_deg for th in self.scenario.threats])[:, None] / 2
-        fov_ok = (np.abs(wrap_angle(bearing - hd[:, None])) <= half_fov) | (half_fov >= math.pi)
-        return np.any(los & rng_ok & fov_ok, axis=1), xy, hd, eye
+        half_fov = np.radians([th.fov_deg for th in self.scenario.threats])[None, :, None] / 2
+        fov_ok = (np.abs(wrap_angle(bearing - hd[None, :, None])) <= half_fov) | (half_fov >= math.pi)
+        return np.any(los & rng_ok & fov_ok, axis=2)
 
     def sight_map(self, grid, target_height_m: float | None = None, t_s: float | None = None) -> np.ndarray:
         """Ground-truth sight regions: ``(M,) + grid.shape`` bool, per threat, cells whose

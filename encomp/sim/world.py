@@ -181,6 +181,16 @@ class World:
         occ = self.scene.test_occlusions(o3d.core.Tensor(rays), tnear=1e-4, tfar=1.0 - 1e-4).numpy()
         return ~occ.reshape(len(eyes), len(targets))
 
+    def line_of_sight_pairs(self, eyes: np.ndarray, targets: np.ndarray) -> np.ndarray:
+        """True 3-D line of sight between eye ``k`` and target ``k`` of ``(K, 3)`` arrays
+        (pairs, not every combination as :meth:`line_of_sight`): ``(K,)`` bool."""
+        eyes = np.asarray(eyes, dtype=np.float64)
+        targets = np.asarray(targets, dtype=np.float64)
+        if eyes.ndim != 2 or eyes.shape[-1] != 3 or targets.shape != eyes.shape:
+            raise InputError(f"eyes and targets must both be (K, 3), got {eyes.shape}, {targets.shape}")
+        rays = np.hstack([eyes, targets - eyes]).astype(np.float32)
+        return ~self.scene.test_occlusions(o3d.core.Tensor(rays), tnear=1e-4, tfar=1.0 - 1e-4).numpy()
+
     def clearance(self, xy: np.ndarray) -> np.ndarray:
         """Distance (m) from points ``(N, 2)`` to the nearest solid object footprint (< 0 inside)."""
         return objects_clearance(self.scenario.objects, xy, self._arrays)[0]

@@ -126,3 +126,27 @@ def test_height_and_footprint_truth():
     fp = w.footprint_mask(g)
     assert fp.sum() == 16 and np.allclose(h[fp], 3.0, atol=0.06)
     assert np.allclose(h[~fp], 0.0, atol=1e-6)
+
+
+@pytest.mark.parametrize("name", ["urban", "forest"])
+def test_sight_truth_many_is_sight_truth_pose_by_pose(name):
+    from encomp.sim import load_scenario
+
+    sim = Simulator(load_scenario(name))
+    rng = np.random.default_rng(5)
+    poses = np.column_stack([rng.uniform(0, 120, (300, 2)), rng.uniform(-math.pi, math.pi, 300)])
+    times = [0.0, 17.3, 61.0]  # the patrol of each scenario moves between them
+    many = sim.sight_truth_many(poses, times)
+    assert many.shape == (3, 300, len(sim.scenario.threats)) and many.any()
+    for k, t in enumerate(times):
+        assert np.array_equal(sim.sight_truth_many(poses, t), many[k])
+        for q, row in zip(poses[::10], many[k, ::10]):
+            assert np.array_equal(sim.sight_truth(Pose2(*q), t)[0], row)
+
+
+def test_line_of_sight_pairs_match_the_product():
+    s = world([ObjectSpec("box", (61.0, 50.0), size=(2.0, 6.0, 2.0))])
+    w = World(s)
+    eyes = np.array([[50.0, 50.0, 1.0], [50.0, 60.0, 1.0]])
+    tg = np.array([[70.0, 50.0, 0.5], [70.0, 60.0, 0.5]])
+    assert w.line_of_sight_pairs(eyes, tg).tolist() == np.diag(w.line_of_sight(eyes, tg)).tolist() == [False, True]
