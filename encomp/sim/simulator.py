@@ -211,27 +211,39 @@ class Simulator:
         body = body_points(pose, self.ground_z(pose), self.config.robot)
         return self._sight_of(body[None], xy, hd, eye)[0], xy, hd, eye
 
-    def sight_truth_many(self, poses: np.ndarray, t_s=None) -> np.ndarray:
+    def sight_truth_many(self, poses: np.ndarray, t_s=None, threats=None) -> np.ndarray:
         """:meth:`sight_truth` for many robot poses in one ray cast (the same truth, pose by pose).
 
         Args:
             poses: ``(N, 3)`` world ``x_m, y_m, yaw_rad``.
             t_s: one time (s; default: now), or a 1-D sequence of ``T`` times.
+            threats: indices of the threats to test (default: all ``M``), e.g. only the
+                moving ones at many times.
         Returns:
-            ``(N, M)`` bool per pose and threat for one time; ``(T, N, M)`` for a sequence.
+            ``(N, M)`` bool per pose and threat for one time; ``(T, N, M)`` for a sequence
+            (``M``: the threats tested, in the order given).
         """
         p = np.asarray(poses, dtype=np.float64)
         if p.ndim != 2 or p.shape[1] != 3 or not np.isfinite(p).all():
             raise InputError(f"poses must be a finite (N, 3) array of x_m, y_m, yaw_rad, got shape {p.shape}")
+        n_thr = len(self.scenario.threats)
+        ids = np.arange(n_thr) if threats is None else np.asarray(threats, dtype=np.int64).reshape(-1)
+        if ids.size and (ids.min() < 0 or ids.max() >= n_thr):
+            raise InputError(f"threats must be indices in [0, {n_thr}), got {list(ids)}")
         body = self._body_many(p)
+
+        def at(t):
+            xy, hd, eye = self.threat_states(t)
+            return self._sight_of(body, xy[ids], hd[ids], eye[ids], ids)
+
         if t_s is None or np.ndim(t_s) == 0:
-            return self._sight_of(body, *self.threat_states(t_s))
+            return at(t_s)
         times = np.asarray(t_s, dtype=np.float64)
         if times.ndim != 1 or not np.isfinite(times).all():
             raise InputError(f"t_s must be a finite time or a 1-D sequence of times, got shape {times.shape}")
-        out = np.zeros((len(times), len(p), len(self.scenario.threats)), dtype=bool)
+        out = np.zeros((len(times), len(p), len(ids)), dtype=bool)
         for k, t in enumerate(times):
-            out[k] = self._sight_of(body, *self.threat_states(float(t)))
+            out[k] = at(float(t))
         return out
 
     def _body_many(self, poses: np.ndarray) -> np.ndarray:
@@ -239,19 +251,27 @@ class Simulator:
         pp = [Pose2(*q) for q in poses]
         return np.stack([body_points(q, self.ground_z(q), self.config.robot) for q in pp]).reshape(len(pp), -1, 3)
 
-    def _sight_of(self, body: np.ndarray, xy: np.ndarray, hd: np.ndarray, eye: np.ndarray) -> np.ndarray:
-        """``(N, M)`` truth for robot bodies ``(N, 5, 3)`` against threats at ``xy``, ``hd``, ``eye``."""
+    def _sight_of(self, body: np.ndarray, xy: np.ndarray, hd: np.ndarray, eye: np.ndarray,
+                  ids: np.ndarray | None = None) -> np.ndarray:
+        """``(N, M)`` truth for robot bodies ``(N, 5, 3)`` against threats ``ids`` (default: all) at
+        ``xy``, ``hd``, ``eye``: a body point in range and field of view, then in line of sight
+        (rays only for those)."""
         n = len(body)
-        if n == 0:
-            return np.zeros((0, len(xy)), dtype=bool)
-        los = self.world.line_of_sight(eye, body.reshape(-1, 3)).reshape(len(eye), n, -1).transpose(1, 0, 2)  # (N, M, 5)
+        if n == 0 or len(xy) == 0:
+            return np.zeros((n, len(xy)), dtype=bool)
+        thr = self.scenario.threats if ids is None else [self.scenario.threats[k] for k in ids]
         d = body[:, None, :, :] - eye[None, :, None, :]
         dist = np.linalg.norm(d, axis=-1)
-        rng_ok = dist <= np.array([th.range_m for th in self.scenario.threats])[None, :, None]
+        rng_ok = dist <= np.array([th.range_m for th in thr])[None, :, None]
         bearing = np.arctan2(d[..., 1], d[..., 0])
-        half_fov = np.radians([th.fov_deg for th in self.scenario.threats])[None, :, None] / 2
+        half_fov = np.radians([th.fov_deg for th in thr])[None, :, None] / 2
         fov_ok = (np.abs(wrap_angle(bearing - hd[None, :, None])) <= half_fov) | (half_fov >= math.pi)
-        return np.any(los & rng_ok & fov_ok, axis=2)
+        cand = rng_ok & fov_ok  # (N, M, 5)
+        los = np.zeros_like(cand)
+        if cand.any():
+            i, m, b = np.nonzero(cand)
+            los[i, m, b] = self.world.line_of_sight_pairs(eye[m], body[i, b])
+        return np.any(los, axis=2)
 
     def sight_map(self, grid, target_height_m: float | None = None, t_s: float | None = None) -> np.ndarray:
         """Ground-truth sight regions: ``(M,) + grid.shape`` bool, per threat, cells whose

@@ -4,6 +4,7 @@ import math
 import numpy as np
 import pytest
 
+from encomp.errors import InputError
 from encomp.geometry import Pose2
 from encomp.grid import GridSpec
 from encomp.sim import LidarConfig, ObjectSpec, Scenario, SimConfig, Simulator, Terrain, ThreatSpec, World
@@ -142,6 +143,10 @@ def test_sight_truth_many_is_sight_truth_pose_by_pose(name):
         assert np.array_equal(sim.sight_truth_many(poses, t), many[k])
         for q, row in zip(poses[::10], many[k, ::10]):
             assert np.array_equal(sim.sight_truth(Pose2(*q), t)[0], row)
+    some = [len(sim.scenario.threats) - 1, 0]
+    assert np.array_equal(sim.sight_truth_many(poses, times, threats=some), many[:, :, some])
+    with pytest.raises(InputError, match="threats must be indices"):
+        sim.sight_truth_many(poses, 0.0, threats=[7])
 
 
 def test_line_of_sight_pairs_match_the_product():
