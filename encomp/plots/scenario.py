@@ -25,9 +25,12 @@ def _rect(o):
 
 
 def draw_scenario(ax, sim, grid: GridSpec | None = None, sight: np.ndarray | None = None, trajectories=None,
-                  show_route: bool = True, title: str | None = None):
-    """Draw ``sim``'s scenario on ``ax``. ``sight``: ``(M,)+grid.shape`` bool or None to compute.
-    ``trajectories``: list of ``(label, (N,2) xy, color)`` (optionally with a 4th item: exposed mask)."""
+                  show_route: bool = True, title: str | None = None, seen_any=None):
+    """Draw ``sim``'s scenario on ``ax``. ``sight``: ``(M,)+grid.shape`` bool or None to compute
+    (the sight at t = 0, red). ``seen_any``: ``(grid, mask)``, cells some threat sees at some
+    time (e.g. :func:`encomp.sim.families.seen_at_any_time`), drawn orange where not red.
+    ``trajectories``: list of ``(label, (N,2) xy, color)`` (optionally with a 4th item: exposed mask).
+    Threats are labelled with their eye height when it is above 3 m, patrols with their speed."""
     scn = sim.scenario
     x0, y0, x1, y1 = scn.bounds_m
     if grid is None:
@@ -42,6 +45,10 @@ def draw_scenario(ax, sim, grid: GridSpec | None = None, sight: np.ndarray | Non
         ax.clabel(cs, fontsize=5, fmt="%.0f m")
     if sight is None:
         sight = sim.sight_map(grid)
+    if seen_any is not None:
+        g2, m2 = seen_any
+        ax.imshow(np.ma.masked_where(~m2.T, m2.T.astype(float)), origin="lower", extent=g2.extent_m,
+                  cmap="Oranges", alpha=0.3, vmin=0, vmax=1.5)
     if len(sight):
         union = np.any(sight, axis=0).astype(float)
         ax.imshow(np.ma.masked_where(union.T == 0, union.T), origin="lower", extent=grid.extent_m,
@@ -64,7 +71,9 @@ def draw_scenario(ax, sim, grid: GridSpec | None = None, sight: np.ndarray | Non
         if th.fov_deg < 360:
             for a in (hd[k] - math.radians(th.fov_deg) / 2, hd[k] + math.radians(th.fov_deg) / 2):
                 ax.plot([xy[k][0], xy[k][0] + 8 * math.cos(a)], [xy[k][1], xy[k][1] + 8 * math.sin(a)], "r-", lw=0.8, zorder=5)
-        ax.annotate(f"T{k}", xy[k], xytext=(4, 4), textcoords="offset points", color="darkred", fontsize=8, zorder=6)
+        label = f"T{k}" + (f" {th.eye_height_m:.1f} m up" if th.eye_height_m > 3.0 else "") + \
+            ("" if th.is_static else f" {th.speed_mps:.1f} m/s")
+        ax.annotate(label, xy[k], xytext=(4, 4), textcoords="offset points", color="darkred", fontsize=8, zorder=6)
     if show_route and scn.covert_route:
         r = np.vstack([scn.start.xy, scn.covert_route, scn.goal_xy])
         ax.plot(r[:, 0], r[:, 1], color="#1565c0", ls="--", lw=1.0, alpha=0.8, label="reference covert route", zorder=5)
@@ -82,17 +91,19 @@ def draw_scenario(ax, sim, grid: GridSpec | None = None, sight: np.ndarray | Non
     ax.set_aspect("equal")
     ax.set_xlabel("x east (m)")
     ax.set_ylabel("y north (m)")
-    ax.set_title(title or f"{scn.name}: red = ground-truth sight at robot height")
+    ax.set_title(title or (f"{scn.name}: red = ground-truth sight at robot height" if seen_any is None else
+                           f"{scn.name}: red = true sight at t = 0, orange = at some time"))
     ax.legend(loc="upper right", fontsize=6, framealpha=0.8)
     return ax
 
 
-def save_scenario_figure(sim, path: str | Path, trajectories=None, title: str | None = None, dpi: int = 130) -> Path:
-    """Write a top view of ``sim``'s scenario to ``path`` (PNG)."""
+def save_scenario_figure(sim, path: str | Path, trajectories=None, title: str | None = None, dpi: int = 130,
+                         seen_any=None) -> Path:
+    """Write a top view of ``sim``'s scenario to ``path`` (PNG); ``seen_any`` as :func:`draw_scenario`."""
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fig, ax = plt.subplots(figsize=(7.5, 7.5))
-    draw_scenario(ax, sim, trajectories=trajectories, title=title)
+    draw_scenario(ax, sim, trajectories=trajectories, title=title, seen_any=seen_any)
     fig.tight_layout()
     try:
         with atomic_path(path) as tmp:
