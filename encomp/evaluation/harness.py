@@ -10,6 +10,9 @@ Output folder layout::
     OUT/table.md                   the paper's table layout (metrics × methods × scenarios),
                                    then success per fault when faults were run
     OUT/plots/                     trajectories and metric bar charts
+    OUT/worlds/, OUT/families.json, OUT/families.md   with a suite (``encomp eval --suite``): the
+                                   generated worlds (encomp.evaluation.suites) and the summary
+                                   per family
 
 Re-running with the same ``OUT`` resumes: rows already in ``runs.jsonl`` are kept
 and their runs skipped; a torn last line (a kill mid-write) is dropped and redone.
@@ -37,8 +40,8 @@ from encomp._io import write_atomic
 from encomp.errors import InputError
 from encomp.evaluation.stats import mean_interval, wilson_interval
 
-__all__ = ["EvalJob", "check_grid", "run_grid", "read_rows", "summarize", "summarize_faults", "markdown_table",
-           "run_one"]
+__all__ = ["EvalJob", "check_grid", "run_grid", "read_rows", "summarize", "summarize_groups", "summarize_faults",
+           "markdown_table", "run_one"]
 
 
 @dataclass(frozen=True)
@@ -147,7 +150,7 @@ _ARGS = {"scenarios": "scenarios", "planners": "planners", "seeds": "seeds", "fa
          "max_time_s": "max_time_s", "cover_radius_m": "cover_radius_m"}
 
 
-def check_grid(scenarios: list[str], planners: list[str], seeds: list[int], faults=("none",),
+def check_grid(scenarios: list[str] | None, planners: list[str], seeds: list[int], faults=("none",),
                perception_sets: tuple[str, ...] = (), backend: str = "local", workers: int = 1,
                max_time_s: float | None = None, cover_radius_m: float = 3.0,
                arg_names: dict[str, str] | None = None) -> None:
@@ -155,6 +158,8 @@ def check_grid(scenarios: list[str], planners: list[str], seeds: list[int], faul
     policy name, each scenario loads (an unknown name or a malformed file fails), each fault
     is known, each ``perception_sets`` item sets a :class:`~encomp.perception.PerceptionConfig`
     field to a valid value, two scenario files do not share a name (their rows' key).
+    ``scenarios=None`` checks everything else (for scenarios that do not exist yet, e.g. a
+    suite's worlds before they are generated).
 
     ``arg_names`` maps argument names to the names the message shows (e.g. a command's
     ``{"planners": "--planners"}``).
@@ -172,8 +177,11 @@ def check_grid(scenarios: list[str], planners: list[str], seeds: list[int], faul
 
     arg = {**_ARGS, **(arg_names or {})}
     check_names(arg["planners"], _as_list(planners), policy_names(), "planner")
-    scenarios = _as_list(scenarios)
-    check_scenarios(arg["scenarios"], scenarios)
+    if scenarios is None:
+        scenarios = []
+    else:
+        scenarios = _as_list(scenarios)
+        check_scenarios(arg["scenarios"], scenarios)
     first: dict[str, str] = {}
     for spec in scenarios:
         stem = Path(spec).stem
@@ -321,6 +329,18 @@ def summarize(rows: list[dict]) -> dict:
         for p, rs in sorted(by_p.items()):
             summ.setdefault(scn, {})[p] = _summary_of(rs)
     return summ
+
+
+def summarize_groups(rows: list[dict], group_of: dict[str, str]) -> dict:
+    """:func:`summarize` with the scenarios pooled into groups (e.g. a suite's families):
+    ``{group: {planner: summary}}`` over the runs without a fault; ``group_of`` maps each
+    scenario name to its group (a scenario not in it is its own group)."""
+    out: dict = {}
+    for r in rows:
+        if _fault_of(r) == "none":
+            g = group_of.get(r["scenario"], r["scenario"])
+            out.setdefault(g, {}).setdefault(r["planner"], []).append(r)
+    return {g: {p: _summary_of(rs) for p, rs in sorted(by_p.items())} for g, by_p in sorted(out.items())}
 
 
 def summarize_faults(rows: list[dict]) -> dict:
