@@ -32,7 +32,7 @@ elevated            1-2 observers on slim towers or (p 0.4) at a   the elevated 
                     (6-18 high) 14-22 away; clutter 8 low walls     watcher (1.7; 50-70; 120-200)
                     (seen over), 15 trees, 6 bushes /ha
 terrain             a ridge of explicit Gaussian hills (crest      1-2 watchers on knolls (2-5 high) beyond     300 s
-                    4-6 high, sigma 8-12) from north of the start   the ridge (1.7; 80-110; 360 or 200); with
+                    4-6 high, sigma 12-16) from north of the start  the ridge (1.7; 80-110; 360 or 200); with
                     to north of the goal, bowing 20-35 south; with  the valley one more beyond the second ridge
                     p 0.5 a second ridge south of it (a valley
                     between); 2-4 random hills (<= 1.5); few
@@ -60,7 +60,7 @@ simulator's own truth before a world is returned (:func:`check_route`), else the
 draws again (up to ``max_draws`` layouts, several threat draws each):
 
 * it stays inside the bounds and :data:`ROUTE_CLEARANCE_M` from every object footprint
-  (sampled every 0.1 m);
+  (sampled every 0.1 m), on terrain no steeper than :data:`MAX_ROUTE_SLOPE_DEG`;
 * no threat sees it: :meth:`~encomp.sim.Simulator.sight_truth_many` (true 3-D line of
   sight to the robot's five body points, range, field of view), every 0.25 m of the route
   and of its copies shifted 0.3 m to either side (:data:`ROUTE_TUBE_M`), the body heading
@@ -116,7 +116,7 @@ __all__ = [
     "MultiSideConfig", "ElevatedConfig", "TerrainConfig", "ForestPatrolConfig", "OpenTimingConfig",
     "GoalNearObserverConfig", "FamilyWorld", "RouteCheck", "generate_family", "family_world", "check_route",
     "timed_leg_exposure", "seen_at_any_time", "check_family", "check_world_seed", "split_seeds", "suite_worlds",
-    "world_name", "ROUTE_CLEARANCE_M", "ROUTE_STEP_M", "ROUTE_TUBE_M", "VERIFY_DT_S", "REF_SPEED_MPS",
+    "world_name", "ROUTE_CLEARANCE_M", "ROUTE_STEP_M", "ROUTE_TUBE_M", "VERIFY_DT_S", "REF_SPEED_MPS", "MAX_ROUTE_SLOPE_DEG",
 ]
 
 FAMILY_NAMES = ("street-grid-patrol", "multi-side", "elevated", "terrain", "forest-patrol", "open-timing",
@@ -136,6 +136,8 @@ ROUTE_STEP_M = 0.25
 ROUTE_TUBE_M = 0.3
 #: speed (m/s) of the reference robot: the timed leg of ``open-timing``, the hardness check
 REF_SPEED_MPS = 1.0
+#: steepest terrain slope (degrees) along the hidden route (perception's traversability limit is 25)
+MAX_ROUTE_SLOPE_DEG = 18.0
 
 _GRID_M = 1.0  # route search grid
 _CELL_CLEARANCE_M = 0.8  # a search cell's centre from every object
@@ -261,7 +263,7 @@ class TerrainConfig(FamilyConfig):
     """``terrain``: ridges and a valley from explicit hills; few objects."""
 
     ridge_height_m: Range = (4.0, 6.0)
-    ridge_sigma_m: Range = (8.0, 12.0)
+    ridge_sigma_m: Range = (12.0, 16.0)
     bow_m: Range = (20.0, 35.0)
     valley_prob: float = 0.5
     n_watchers: tuple[int, int] = (1, 2)
@@ -823,6 +825,9 @@ def _finish(lay: _Layout, family: str, seed: int, cfg: FamilyConfig, rng, draw: 
         if not chk.collision_free:
             no("route check: too close to an object")
             continue
+        if _max_slope_deg(sim, poly) > MAX_ROUTE_SLOPE_DEG:
+            no("route check: too steep")
+            continue
         if legs is None:
             if not chk.hidden:
                 no("route check: seen")
@@ -855,6 +860,16 @@ def _finish(lay: _Layout, family: str, seed: int, cfg: FamilyConfig, rng, draw: 
             continue
         return FamilyWorld(scn, family, seed, draw, exposure, legs, windows, period, tuple(sorted(tally.items())))
     return None
+
+
+def _max_slope_deg(sim, poly) -> float:
+    """Steepest terrain slope (degrees) along ``poly`` (every 0.5 m, central differences of 0.25 m)."""
+    p = _resample(poly, 0.5)
+    h = 0.25
+    z = sim.world.terrain_height
+    gx = (z(p + [h, 0.0]) - z(p - [h, 0.0])) / (2 * h)
+    gy = (z(p + [0.0, h]) - z(p - [0.0, h])) / (2 * h)
+    return float(np.degrees(np.arctan(np.hypot(gx, gy))).max())
 
 
 def _exposure_at_speed(scn, sim, poly) -> np.ndarray:
