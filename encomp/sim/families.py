@@ -8,9 +8,10 @@ same TOML text through :func:`~encomp.sim.scenario_to_toml`). A world is named
 y north, the world ``[0, size] x [0, size]``), headings degrees counter-clockwise from east.
 
 Families (sizes in m, speeds in m/s, angles in degrees, densities per hectare, i.e. per
-100 m x 100 m; ``a-b``: drawn uniformly per world). Every number is a field of the
-family's frozen config in :data:`FAMILY_CONFIGS` (change one with ``dataclasses.replace``
-and pass it as ``config``):
+100 m x 100 m; ``a-b``: drawn uniformly per world). The parameters in the table are
+fields of the family's frozen config in :data:`FAMILY_CONFIGS` (change one with
+``dataclasses.replace`` and pass it as ``config``); the layout's geometry otherwise
+(margins, piece lengths, car sizes, ...) is fixed in its builder below:
 
 =================== ============================================== ============================================ =====
 family              layout (objects)                               threats (eye height; range; FOV; speed)      limit
@@ -900,7 +901,7 @@ def _windows(dep: np.ndarray, seen: np.ndarray, period: float) -> tuple[tuple[fl
     return tuple((float(dep[r[0]]), float(dep[r[0]] + 0.5 * (len(r) - 1))) for r in out)
 
 
-# ----------------------------------------------------------------------------- helpers of the layouts
+# ----------------------------------------------------------------------------- layout utilities
 def _rnd(x, n: int | None = None):
     """``round`` of ``x`` as a Python float (never a numpy scalar: the scenario's repr stays plain)."""
     return round(float(x)) if n is None else round(float(x), n)
