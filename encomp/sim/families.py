@@ -22,7 +22,7 @@ street-grid-patrol  a grid of 4-5 x 4-5 blocks, one building each  2 watchers at
                     across each watched street between the watcher  street the route crosses (1.7; 40-60; 120;
                     and the crossing; start and goal on opposite    0.8-1.4), a barricade between
                     corners (the grid crossed diagonally)
-multi-side          a corridor from west to east bowing 25-40 to   observers on both flanks of the straight     300 s
+multi-side          a corridor from west to east bowing 30-45 to   observers on both flanks of the straight     300 s
                     one side (2-4 bends), lined on both sides by    line (the one the corridor bows to beyond
                     walls, sheds and buildings (doors with screen   the corridor), and 1-2 ahead of the goal /
                     walls, p 0.15); the straight line crosses open  behind the start, off its axis: 3-4 in all
@@ -85,8 +85,9 @@ loops), one cell of margin around every seen cell; shortened along straight line
 that set, then checked as above. It is a reference (a hidden route exists, and one this
 long), not the shortest hidden route. A world is rejected as too easy when the shortest
 collision-free route on the same grid is seen on less than ``min_shortest_exposure`` of
-its samples by a robot driving it at 1 m/s from t = 0, and as too long when the hidden
-route at 1 m/s would take more than 60 % of the time limit.
+its samples by a robot driving it at 1 m/s from t = 0 (and, in ``multi-side``, when the
+hidden route is not 1.1 times as long as that one or longer: ``min_detour``), and as too
+long when the hidden route at 1 m/s would take more than 60 % of the time limit.
 
 Splits (:data:`SPLITS`): the ``dev`` split is world seeds 0-99 (tuning, design choices),
 the ``report`` split world seeds 1000-1099 (reported figures only). The same ranges give
@@ -165,6 +166,9 @@ class FamilyConfig:
         detection_time_s: each threat's time in sight to detect, s.
         min_shortest_exposure: least share of the shortest collision-free route a threat
             sees (a world where going straight is safe is rejected as too easy).
+        min_detour: least length of the hidden route over that of the shortest one (a world
+            whose hidden route is about as short is rejected: a planner minimizing length
+            would find it).
         max_draws: layouts drawn before the family gives up (a :class:`ScenarioError`).
     """
 
@@ -172,6 +176,7 @@ class FamilyConfig:
     time_limit_s: float = 300.0
     detection_time_s: Range = (2.0, 3.0)
     min_shortest_exposure: float = 0.15
+    min_detour: float = 1.0
     max_draws: int = 40
 
     def __post_init__(self) -> None:
@@ -225,8 +230,9 @@ class MultiSideConfig(FamilyConfig):
     n_observers: tuple[int, int] = (3, 4)
     observer_range_m: Range = (50.0, 75.0)
     observer_fov_deg: Range = (120.0, 240.0)
+    min_detour: float = 1.1
     n_bends: tuple[int, int] = (2, 4)
-    bow_m: Range = (25.0, 40.0)
+    bow_m: Range = (30.0, 45.0)
     jitter_m: float = 5.0
     cover_offset_m: Range = (2.5, 4.0)
     door_prob: float = 0.15
@@ -858,6 +864,9 @@ def _finish(lay: _Layout, family: str, seed: int, cfg: FamilyConfig, rng, draw: 
         exposure = float(np.mean(_exposure_at_speed(scn, sim, short)))
         if exposure < cfg.min_shortest_exposure:
             no("too easy (the shortest route is hidden)")
+            continue
+        if _length(poly) < cfg.min_detour * _length(short):
+            no("too easy (the hidden route is about as short as the shortest)")
             continue
         return FamilyWorld(scn, family, seed, draw, exposure, legs, windows, period, tuple(sorted(tally.items())))
     return None
