@@ -143,13 +143,12 @@ class NavigatorConfig:
 class Navigator:
     """Closed-loop covert navigation; implements the evaluation harness's policy protocol.
 
-    Example::
+    Example (in the simulator; on a robot, call :meth:`reset` and then :meth:`act` each cycle)::
 
-        from encomp import Navigator
-        from encomp.evaluation import run_episode
-        from encomp.sim import load_scenario
-        rec = run_episode(load_scenario("urban"), Navigator(planner="encomp"), seed=0)
-        print(rec.metrics)
+        >>> from encomp import Navigator
+        >>> from encomp.evaluation import run_episode
+        >>> from encomp.sim import load_scenario
+        >>> rec = run_episode(load_scenario("urban"), Navigator(planner="encomp"), seed=0)  # doctest: +SKIP
     """
 
     def __init__(self, config: NavigatorConfig | None = None, planner: str | None = None, critic=None, **overrides):

@@ -175,7 +175,7 @@ def names() -> list[str]:
 list = names  # noqa: A001  (the registry's list(); the builtin is not used below)
 
 
-# ------------------------------------------------------------------ shared helpers
+# ------------------------------------------------------------------ shared functions
 @dataclass(frozen=True)
 class _Prepared:
     maps: MultiMap

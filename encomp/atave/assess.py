@@ -168,7 +168,7 @@ class AtaveResult:
         return MultiMap(self.grid, {"belief": self.belief, "tau": self.tau, "rho": self.rho, "phi": self.phi})
 
 
-# ----------------------------------------------------------------------------- helpers
+# ----------------------------------------------------------------------------- internal functions
 def _check_prob_layer(name: str, a, grid: GridSpec, allow_nan: bool = False) -> np.ndarray:
     x = as_float_array(name, a)
     if x.shape != grid.shape:

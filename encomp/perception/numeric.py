@@ -1,4 +1,4 @@
-"""numba helpers several perception steps share: exact division by a power-of-two cell size, a
+"""numba functions several perception steps share: exact division by a power-of-two cell size, a
 polynomial atan2, and the records the kernels take (a grid's geometry, a processed scan's points).
 
 The records are ``typing.NamedTuple``\\ s; a kernel takes one as a single argument, in its field
