@@ -126,7 +126,7 @@ def _check_call_inputs(planner, ranker, current_command) -> None:
 def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.ndarray | None = None,
          belief=None, threats=None, context: MissionContext | None = None, config: NavigatorConfig | None = None,
          planner=None, ranker=None, trajectory_xy=None, detections_xy=None, bounds_m=None,
-         current_command=(0.0, 0.0), time_budget_s: float | None = None, seed: int = 0) -> Plan:
+         current_command=(0.0, 0.0), time_budget_s: float | None = None, seed: int | None = None) -> Plan:
     """One decision: maps (given, or fused from a world-frame point cloud), the threat belief,
     ATAVE, candidates, ranking, and the first control command — the Navigator's decision.
 
@@ -202,9 +202,10 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
         raise InputError("give either belief or threats, not both")
     if time_budget_s is not None and not (isinstance(time_budget_s, (int, float)) and 0 <= time_budget_s < math.inf):
         raise InputError(f"time_budget_s must be a finite time >= 0, s, got {time_budget_s!r}")
-    if detections_xy is None:
-        detections_xy = np.zeros((0, 2))
-    det = V.as_float_array("detections_xy", detections_xy).reshape(-1, 2) if np.size(detections_xy) else np.zeros((0, 2))
+    det = np.zeros((0, 2)) if detections_xy is None else V.as_float_array("detections_xy", detections_xy)
+    det = det.reshape(0, 2) if det.size == 0 else det
+    if det.ndim != 2 or det.shape[1] != 2 or not np.all(np.isfinite(det)):
+        raise InputError(f"detections_xy must be a finite (K, 2) array, m, got {V.describe(detections_xy)}")
     known = None
     if threats is not None:
         xy, known = _known_threats(threats, cfg)
@@ -218,7 +219,8 @@ def plan(maps: MultiMap | None = None, pose=None, goal_xy=None, *, cloud: np.nda
     else:
         ctx = MissionContext((float(goal[0]), float(goal[1])), pose, bounds_m, xy, np.zeros(0), np.zeros(0),
                              math.inf, 0.1, 1.5, 0)
-    seed = int(context.seed) if (context is not None and seed == 0) else seed
+    if seed is None:
+        seed = int(context.seed) if context is not None else 0
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
         raise InputError(f"seed must be an int >= 0, got {seed!r}")
 

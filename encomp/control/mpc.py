@@ -329,7 +329,7 @@ class MpcController:
             obstacles_xy_m: ``(K, 2)`` obstacle points; the ``MAX_OBSTACLES`` nearest are used.
         """
         cfg = self.config
-        N, M = cfg.horizon_steps, MAX_OBSTACLES
+        M = MAX_OBSTACLES
         x0 = V.as_float_array("pose", pose.as_array() if hasattr(pose, "as_array") else pose).ravel()
         if x0.shape != (3,) or not np.all(np.isfinite(x0)):
             raise InputError(f"pose must be 3 finite numbers (x, y, yaw), got {pose!r}")

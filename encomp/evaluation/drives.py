@@ -17,8 +17,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from encomp.control import (MpcConfig, MpcController, ReferencePath, SafetySupervisor, SupervisorConfig,
-                            unicycle_step)
+from encomp.control import MpcConfig, ReferencePath, SafetySupervisor, SupervisorConfig, unicycle_step
 from encomp.localization import Localizer, LocalizerConfig, ate_rmse
 from encomp.localization import batch_smooth as _smooth
 from encomp.localization import PoseTrackerConfig
@@ -87,7 +86,7 @@ def sim_gps_drive(seed: int, *, length_m: float = 200.0, speed_mps: float = 1.0,
     import dataclasses
 
     from encomp.sim.scenario import parse_scenario
-    from encomp.sim.simulator import SensorConfig, SimConfig, Simulator
+    from encomp.sim.simulator import SimConfig, Simulator
 
     sc = parse_scenario({
         "name": "open", "seed": seed, "time_limit_s": 10_000.0,
